@@ -1,0 +1,771 @@
+"""Compiled hot path: fit a trajectory through waypoints and integrate its costs.
+
+The planner evaluates one trajectory per candidate neighbour and the environment one
+per step, hundreds of thousands of times, so this path is compiled with numba
+(SPEC section 4 allows it; scipy's fit alone costs about 150 us). Every function here
+mirrors a readable reference in :mod:`attgym.core.bspline` and
+:mod:`attgym.core.dynamics`, and the tests hold the two together to 1e-12.
+
+No input checks happen here: callers validate at the public edge (scipy's
+``construct_fast`` idea). Arrays are float64 and C-contiguous.
+
+Parameter vector ``par`` (float64) shared by all entry points, see :func:`pack_params`:
+``[omega_avg, law, lsq, n_ctrl, method, samples, I_ws, eta]`` with ``law`` 0 = chord,
+1 = rate; ``lsq`` 0/1; ``n_ctrl`` <= 0 for the default; ``method`` 0 = exact wheel
+speeds with knot-span Gauss-Legendre quadrature, 1 = RK4 with the trapezoid rule.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_SHADOW_EPS2 = 1e-16
+_GL_MAX = 48
+
+
+def gauss_legendre_table(n_max: int = _GL_MAX) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [0, 1] for orders 1..n_max.
+
+    Returns
+    -------
+    x, w : ndarray, shape (n_max + 1, n_max)
+        Row ``g`` holds the ``g`` nodes / weights of the order-``g`` rule (zero padded).
+    """
+    x = np.zeros((n_max + 1, n_max))
+    w = np.zeros((n_max + 1, n_max))
+    for g in range(1, n_max + 1):
+        xg, wg = np.polynomial.legendre.leggauss(g)
+        x[g, :g] = 0.5 * (xg + 1.0)
+        w[g, :g] = 0.5 * wg
+    return x, w
+
+
+GL_X, GL_W = gauss_legendre_table()
+
+
+@njit(cache=True, fastmath=False)
+def _dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
+    """Shadow-aware MRP distance (SPEC section 3)."""
+    a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+    b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
+    ta = a2 > _SHADOW_EPS2
+    tb = b2 > _SHADOW_EPS2
+    best = 1e300
+    for ia in range(2):
+        if ia == 1 and not ta:
+            continue
+        for ib in range(2):
+            if ib == 1 and not tb:
+                continue
+            d2 = 0.0
+            for c in range(3):
+                x = a[c] if ia == 0 else -a[c] / a2
+                y = b[c] if ib == 0 else -b[c] / b2
+                d2 += (x - y) * (x - y)
+            if d2 < best:
+                best = d2
+    return np.sqrt(best)
+
+
+@njit(cache=True)
+def store_waypoints(raw: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """Compiled twin of :func:`attgym.core.bspline.store_waypoints` (writes ``out``)."""
+    n_pts = raw.shape[0]
+    shadow = False
+    for n in range(n_pts):
+        s2 = raw[n, 0] ** 2 + raw[n, 1] ** 2 + raw[n, 2] ** 2
+        if shadow:
+            if s2 <= _SHADOW_EPS2:
+                for m in range(n):
+                    p2 = out[m, 0] ** 2 + out[m, 1] ** 2 + out[m, 2] ** 2
+                    for c in range(3):
+                        out[m, c] = -out[m, c] / p2
+                shadow = False
+                for c in range(3):
+                    out[n, c] = raw[n, c]
+            else:
+                for c in range(3):
+                    out[n, c] = -raw[n, c] / s2
+        else:
+            for c in range(3):
+                out[n, c] = raw[n, c]
+        if n + 1 < n_pts:
+            d2 = 0.0
+            for c in range(3):
+                d2 += (raw[n, c] - raw[n + 1, c]) ** 2
+            if d2 > 1.0:
+                shadow = not shadow
+
+
+@njit(cache=True)
+def waypoint_times(stored: np.ndarray, omega_avg: float, law: int, t: np.ndarray) -> None:  # pragma: no cover
+    """Compiled twin of :func:`attgym.core.bspline.waypoint_times` (writes ``t``)."""
+    t[0] = 0.0
+    for m in range(stored.shape[0] - 1):
+        if law == 0:
+            d = _dist(stored[m], stored[m + 1])
+            dt = 4.0 * d / omega_avg
+        else:
+            d2 = 0.0
+            s2 = 0.0
+            for c in range(3):
+                d2 += (stored[m + 1, c] - stored[m, c]) ** 2
+                s2 += (0.5 * (stored[m + 1, c] + stored[m, c])) ** 2
+            dt = 4.0 * np.sqrt(d2) / ((1.0 + s2) * omega_avg)
+        t[m + 1] = t[m] + dt
+
+
+@njit(cache=True)
+def find_span(n: int, p: int, u: float, U: np.ndarray) -> int:  # pragma: no cover
+    """Knot span index of ``u`` (Piegl & Tiller A2.1); ``n`` = number of controls - 1."""
+    if u >= U[n + 1]:
+        return n
+    if u <= U[p]:
+        return p
+    lo = p
+    hi = n + 1
+    mid = (lo + hi) // 2
+    while u < U[mid] or u >= U[mid + 1]:
+        if u < U[mid]:
+            hi = mid
+        else:
+            lo = mid
+        mid = (lo + hi) // 2
+    return mid
+
+
+@njit(cache=True)
+def basis_ders(
+    span: int, u: float, p: int, U: np.ndarray, ders: np.ndarray, scratch: np.ndarray
+) -> None:  # pragma: no cover
+    """Non-zero basis functions and their derivatives (Piegl & Tiller A2.3).
+
+    Writes ``ders[k, j]`` = k-th derivative of ``N_{span-p+j, p}(u)``,
+    k = 0..nd with ``nd = ders.shape[0] - 1 <= p``.
+    ``scratch`` is a work array of shape (p + 5, p + 1).
+    """
+    nd = ders.shape[0] - 1
+    ndu = scratch[0 : p + 1]
+    left = scratch[p + 1]
+    right = scratch[p + 2]
+    a = scratch[p + 3 : p + 5]
+    ndu[0, 0] = 1.0
+    for j in range(1, p + 1):
+        left[j] = u - U[span + 1 - j]
+        right[j] = U[span + j] - u
+        saved = 0.0
+        for r in range(j):
+            ndu[j, r] = right[r + 1] + left[j - r]
+            temp = ndu[r, j - 1] / ndu[j, r]
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    for j in range(p + 1):
+        ders[0, j] = ndu[j, p]
+        for k in range(1, nd + 1):
+            ders[k, j] = 0.0
+    for r in range(p + 1):
+        s1 = 0
+        s2 = 1
+        a[0, 0] = 1.0
+        for k in range(1, nd + 1):
+            d = 0.0
+            rk = r - k
+            pk = p - k
+            if pk < 0:
+                break
+            if r >= k:
+                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
+                d = a[s2, 0] * ndu[rk, pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = k - 1 if r - 1 <= pk else p - r
+            for j in range(j1, j2 + 1):
+                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
+                d += a[s2, j] * ndu[rk + j, pk]
+            if r <= pk:
+                a[s2, k] = -a[s1, k - 1] / ndu[pk + 1, r]
+                d += a[s2, k] * ndu[r, pk]
+            ders[k, r] = d
+            s1, s2 = s2, s1
+    fac = float(p)
+    for k in range(1, nd + 1):
+        for j in range(p + 1):
+            ders[k, j] *= fac
+        fac *= p - k
+
+
+@njit(cache=True)
+def fit(
+    stored: np.ndarray,
+    t: np.ndarray,
+    sd0: np.ndarray,
+    sdq: np.ndarray,
+    lsq: int,
+    n_ctrl: int,
+) -> tuple[np.ndarray, np.ndarray, int]:  # pragma: no cover
+    """Compiled twin of :func:`attgym.core.bspline.fit_control_points`.
+
+    Returns ``(knots, ctrl, p)``.
+    """
+    q = stored.shape[0] - 1
+    T = t[q]
+    uk = t / T
+    p = 4 if q + 2 >= 4 else q + 2
+    if lsq == 1 and q >= 3:
+        nc = q + 2 if n_ctrl <= 0 else n_ctrl
+        n = nc - 1
+        U = np.zeros(nc + p + 1)
+        for i in range(n + 1, nc + p + 1):
+            U[i] = 1.0
+        d = (q + 1) / (n - p + 1)
+        for j in range(1, n - p + 1):
+            i = int(j * d)
+            alpha = j * d - i
+            U[p + j] = (1.0 - alpha) * uk[i - 1] + alpha * uk[i]
+            if j == 1 and U[p + 1] < uk[1]:
+                U[p + 1] = uk[1]
+            if j == n - p and U[n] > uk[q - 1]:
+                U[n] = uk[q - 1]
+    else:
+        nc = q + 3
+        n = nc - 1
+        U = np.zeros(nc + p + 1)
+        for i in range(n + 1, nc + p + 1):
+            U[i] = 1.0
+        for j in range(nc - p - 1):
+            acc = 0.0
+            for i in range(j, j + p):
+                acc += uk[min(i, q)] / p
+            U[p + 1 + j] = acc
+    ctrl = np.empty((nc, 3))
+    for c in range(3):
+        ctrl[0, c] = stored[0, c]
+        ctrl[1, c] = stored[0, c] + U[p + 1] / p * T * sd0[c]
+        ctrl[n, c] = stored[q, c]
+        ctrl[n - 1, c] = stored[q, c] - (1.0 - U[n]) / p * T * sdq[c]
+    m_in = nc - 4
+    if m_in > 0:
+        rows = q - 1
+        A = np.zeros((rows, m_in))
+        rhs = np.empty((rows, 3))
+        ders = np.empty((3, p + 1))
+        scratch = np.empty((p + 5, p + 1))
+        for r in range(rows):
+            u = uk[r + 1]
+            span = find_span(n, p, u, U)
+            basis_ders(span, u, p, U, ders, scratch)
+            for c in range(3):
+                rhs[r, c] = stored[r + 1, c]
+            for jj in range(p + 1):
+                col = span - p + jj
+                b = ders[0, jj]
+                if col == 0 or col == 1 or col == n - 1 or col == n:
+                    for c in range(3):
+                        rhs[r, c] -= b * ctrl[col, c]
+                else:
+                    A[r, col - 2] = b
+        if rows == m_in:
+            sol = np.linalg.solve(A, rhs)
+        else:
+            sol = np.linalg.solve(A.T @ A, A.T @ rhs)
+        for i in range(m_in):
+            for c in range(3):
+                ctrl[2 + i, c] = sol[i, c]
+    return U, ctrl, p
+
+
+@njit(cache=True)
+def to_pp(U: np.ndarray, ctrl: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """Piecewise-polynomial (Taylor) form of the spline on its non-empty knot spans.
+
+    Returns ``brk`` (ns + 1,) span breaks in u and ``coef`` (ns, p + 1, 3) with
+    ``sigma(u) = sum_k coef[i, k] (u - brk[i])^k`` on span i. Evaluating this is much
+    cheaper than de Boor's recursion at every sample.
+    """
+    n = ctrl.shape[0] - 1
+    ns = 0
+    for k in range(p, n + 1):
+        if U[k + 1] > U[k]:
+            ns += 1
+    brk = np.empty(ns + 1)
+    coef = np.zeros((ns, p + 1, 3))
+    ders = np.empty((p + 1, p + 1))
+    scratch = np.empty((p + 5, p + 1))
+    i = 0
+    for k in range(p, n + 1):
+        if U[k + 1] <= U[k]:
+            continue
+        brk[i] = U[k]
+        basis_ders(k, U[k], p, U, ders, scratch)
+        fact = 1.0
+        for d in range(p + 1):
+            if d > 0:
+                fact *= d
+            for j in range(p + 1):
+                b = ders[d, j] / fact
+                for c in range(3):
+                    coef[i, d, c] += b * ctrl[k - p + j, c]
+        brk[i + 1] = U[k + 1]
+        i += 1
+    return brk, coef
+
+
+@njit(cache=True)
+def _point(
+    brk: np.ndarray, coef: np.ndarray, p: int, T: float, u: float, out: np.ndarray
+) -> None:  # pragma: no cover
+    """sigma, omega, omega_dot at ``u`` into ``out[0:3]``, ``out[3:6]``, ``out[6:9]``."""
+    ns = coef.shape[0]
+    i = 0
+    if u >= brk[ns]:
+        i = ns - 1
+    else:
+        lo = 0
+        hi = ns
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if u >= brk[mid]:
+                lo = mid
+            else:
+                hi = mid
+        i = lo
+    x = u - brk[i]
+    s0 = coef[i, p, 0]
+    s1 = coef[i, p, 1]
+    s2 = coef[i, p, 2]
+    d0 = p * coef[i, p, 0]
+    d1 = p * coef[i, p, 1]
+    d2 = p * coef[i, p, 2]
+    a0 = p * (p - 1) * coef[i, p, 0]
+    a1 = p * (p - 1) * coef[i, p, 1]
+    a2 = p * (p - 1) * coef[i, p, 2]
+    for k in range(p - 1, -1, -1):
+        s0 = s0 * x + coef[i, k, 0]
+        s1 = s1 * x + coef[i, k, 1]
+        s2 = s2 * x + coef[i, k, 2]
+        if k >= 1:
+            d0 = d0 * x + k * coef[i, k, 0]
+            d1 = d1 * x + k * coef[i, k, 1]
+            d2 = d2 * x + k * coef[i, k, 2]
+        if k >= 2:
+            f = k * (k - 1)
+            a0 = a0 * x + f * coef[i, k, 0]
+            a1 = a1 * x + f * coef[i, k, 1]
+            a2 = a2 * x + f * coef[i, k, 2]
+    d0 /= T
+    d1 /= T
+    d2 /= T
+    T2 = T * T
+    a0 /= T2
+    a1 /= T2
+    a2 /= T2
+    ss = s0 * s0 + s1 * s1 + s2 * s2
+    g = 1.0 - ss
+    # B = g I + 2 [s~] + 2 s s^T ; B^T x = g x - 2 s x x + 2 s (s.x)
+    f = 4.0 / (1.0 + ss) ** 2
+    sx = s0 * d0 + s1 * d1 + s2 * d2
+    w0 = f * (g * d0 - 2.0 * (s1 * d2 - s2 * d1) + 2.0 * s0 * sx)
+    w1 = f * (g * d1 - 2.0 * (s2 * d0 - s0 * d2) + 2.0 * s1 * sx)
+    w2 = f * (g * d2 - 2.0 * (s0 * d1 - s1 * d0) + 2.0 * s2 * sx)
+    # Bdot w = -2 (s.sd) w + 2 sd x w + 2 (s (sd.w) + sd (s.w))
+    sdw = d0 * w0 + d1 * w1 + d2 * w2
+    sw = s0 * w0 + s1 * w1 + s2 * w2
+    y0 = -2.0 * sx * w0 + 2.0 * (d1 * w2 - d2 * w1) + 2.0 * (s0 * sdw + d0 * sw)
+    y1 = -2.0 * sx * w1 + 2.0 * (d2 * w0 - d0 * w2) + 2.0 * (s1 * sdw + d1 * sw)
+    y2 = -2.0 * sx * w2 + 2.0 * (d0 * w1 - d1 * w0) + 2.0 * (s2 * sdw + d2 * sw)
+    # omega_dot = 4 B^-1 (sddot - Bdot omega / 4)   (eq. 8)
+    x0 = a0 - 0.25 * y0
+    x1 = a1 - 0.25 * y1
+    x2 = a2 - 0.25 * y2
+    sxx = s0 * x0 + s1 * x1 + s2 * x2
+    out[0] = s0
+    out[1] = s1
+    out[2] = s2
+    out[3] = w0
+    out[4] = w1
+    out[5] = w2
+    out[6] = f * (g * x0 - 2.0 * (s1 * x2 - s2 * x1) + 2.0 * s0 * sxx)
+    out[7] = f * (g * x1 - 2.0 * (s2 * x0 - s0 * x2) + 2.0 * s1 * sxx)
+    out[8] = f * (g * x2 - 2.0 * (s0 * x1 - s1 * x0) + 2.0 * s2 * sxx)
+
+
+@njit(cache=True)
+def _dcm(s: np.ndarray, C: np.ndarray, S: np.ndarray) -> None:  # pragma: no cover
+    """[BN] of an MRP into C (3, 3); S is a (3, 3) work array."""
+    ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    den = (1.0 + ss) ** 2
+    S[0, 0] = 0.0
+    S[0, 1] = -s[2]
+    S[0, 2] = s[1]
+    S[1, 0] = s[2]
+    S[1, 1] = 0.0
+    S[1, 2] = -s[0]
+    S[2, 0] = -s[1]
+    S[2, 1] = s[0]
+    S[2, 2] = 0.0
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += S[i, k] * S[k, j]
+            C[i, j] = (8.0 * acc - 4.0 * (1.0 - ss) * S[i, j]) / den
+        C[i, i] += 1.0
+
+
+@njit(cache=True)
+def _rw_rhs(
+    w: np.ndarray,
+    wd: np.ndarray,
+    Om: np.ndarray,
+    I_RW: np.ndarray,
+    Gs: np.ndarray,
+    Gp: np.ndarray,
+    I_ws: float,
+    us: np.ndarray,
+    Lr: np.ndarray,
+) -> None:  # pragma: no cover
+    """Eq. 19 torques ``us`` and ``Lr = I_RW w' + w x (I_RW w + Gs h_s)`` for given Omega."""
+    M = Gs.shape[1]
+    h0 = I_RW[0, 0] * w[0] + I_RW[0, 1] * w[1] + I_RW[0, 2] * w[2]
+    h1 = I_RW[1, 0] * w[0] + I_RW[1, 1] * w[1] + I_RW[1, 2] * w[2]
+    h2 = I_RW[2, 0] * w[0] + I_RW[2, 1] * w[1] + I_RW[2, 2] * w[2]
+    for m in range(M):
+        hs = I_ws * (Gs[0, m] * w[0] + Gs[1, m] * w[1] + Gs[2, m] * w[2] + Om[m])
+        h0 += Gs[0, m] * hs
+        h1 += Gs[1, m] * hs
+        h2 += Gs[2, m] * hs
+    for i in range(3):
+        Lr[i] = I_RW[i, 0] * wd[0] + I_RW[i, 1] * wd[1] + I_RW[i, 2] * wd[2]
+    Lr[0] += w[1] * h2 - w[2] * h1
+    Lr[1] += w[2] * h0 - w[0] * h2
+    Lr[2] += w[0] * h1 - w[1] * h0
+    for m in range(M):
+        us[m] = -(Gp[m, 0] * Lr[0] + Gp[m, 1] * Lr[1] + Gp[m, 2] * Lr[2])
+
+
+@njit(cache=True, inline="always")
+def _mv(A: np.ndarray, x0: float, x1: float, x2: float) -> tuple[float, float, float]:  # pragma: no cover
+    """3x3 matrix times vector, as a tuple (no allocation)."""
+    return (
+        A[0, 0] * x0 + A[0, 1] * x1 + A[0, 2] * x2,
+        A[1, 0] * x0 + A[1, 1] * x1 + A[1, 2] * x2,
+        A[2, 0] * x0 + A[2, 1] * x1 + A[2, 2] * x2,
+    )
+
+
+@njit(cache=True, inline="always")
+def _euler_norm(
+    I: np.ndarray, w0: float, w1: float, w2: float, a0: float, a1: float, a2: float,
+    h0: float, h1: float, h2: float,
+) -> float:  # pragma: no cover
+    """``|I a + w x h|``: eq. 15 with h = I w (C0), eq. 27 with h = H_B (C1)."""
+    l0, l1, l2 = _mv(I, a0, a1, a2)
+    l0 += w1 * h2 - w2 * h1
+    l1 += w2 * h0 - w0 * h2
+    l2 += w0 * h1 - w1 * h0
+    return np.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+
+
+@njit(cache=True)
+def trajectory_costs(
+    U: np.ndarray,
+    ctrl: np.ndarray,
+    p: int,
+    T: float,
+    I_B: np.ndarray,
+    I_RW: np.ndarray,
+    Gs: np.ndarray,
+    Gp: np.ndarray,
+    I_ws: float,
+    Omega0: np.ndarray,
+    method: int,
+    samples: int,
+    t_state: float,
+    out: np.ndarray,
+    state: np.ndarray,
+) -> None:  # pragma: no cover
+    """Costs of a fitted trajectory (eqs. 15-29; SPEC section 5).
+
+    Writes ``out = [C0, C1, E_plus, W_net]`` with ``E_plus = sum_i int max(W_i, 0) dt``
+    and ``W_net = sum_i int W_i dt`` (so ``C2(eta) = (1 - eta) E_plus + eta W_net``), and
+    ``state = [omega (3), Omega (M)]`` at time ``t_state`` (exact method: evaluated
+    there; rk4: at the nearest integration sample).
+    """
+    M = Gs.shape[1]
+    pt = np.empty(9)
+    brk, coef = to_pp(U, ctrl, p)
+    C = np.empty((3, 3))
+    Sk = np.empty((3, 3))
+    us = np.empty(M)
+    Lr = np.empty(3)
+    c0 = 0.0
+    c1 = 0.0
+    ep = 0.0
+    wn = 0.0
+    _point(brk, coef, p, T, 0.0, pt)
+    if method == 0:
+        # Exact wheel speeds from momentum conservation, knot-span Gauss-Legendre.
+        _dcm(pt[0:3], C, Sk)
+        hb0, hb1, hb2 = _mv(I_RW, pt[3], pt[4], pt[5])
+        for m in range(M):
+            hs = I_ws * (Gs[0, m] * pt[3] + Gs[1, m] * pt[4] + Gs[2, m] * pt[5] + Omega0[m])
+            hb0 += Gs[0, m] * hs
+            hb1 += Gs[1, m] * hs
+            hb2 += Gs[2, m] * hs
+        # H_N = [BN]^T H_B
+        HN0 = C[0, 0] * hb0 + C[1, 0] * hb1 + C[2, 0] * hb2
+        HN1 = C[0, 1] * hb0 + C[1, 1] * hb1 + C[2, 1] * hb2
+        HN2 = C[0, 2] * hb0 + C[1, 2] * hb1 + C[2, 2] * hb2
+        g0 = 0.0
+        g1 = 0.0
+        g2 = 0.0
+        for m in range(M):
+            g0 += Gs[0, m] * Omega0[m]
+            g1 += Gs[1, m] * Omega0[m]
+            g2 += Gs[2, m] * Omega0[m]
+        GGt = np.zeros((3, 3))
+        for i in range(3):
+            for j in range(3):
+                for m in range(M):
+                    GGt[i, j] += Gs[i, m] * Gs[j, m]
+        n_ctrl = ctrl.shape[0]
+        n_spans = 0
+        for k in range(p, n_ctrl):
+            if U[k + 1] > U[k]:
+                n_spans += 1
+        g = samples // n_spans
+        if g < 3:
+            g = 3
+        if g > GL_X.shape[1]:
+            g = GL_X.shape[1]
+        # one extra pass (k == n_ctrl) evaluates the state at t_state
+        for k in range(p, n_ctrl + 1):
+            if k < n_ctrl:
+                if U[k + 1] <= U[k]:
+                    continue
+                ua = U[k]
+                h = U[k + 1] - U[k]
+                n_nodes = g
+            else:
+                ua = t_state / T
+                h = 0.0
+                n_nodes = 1
+            for e in range(n_nodes):
+                if k < n_ctrl:
+                    u = ua + h * GL_X[g, e]
+                    wq = h * GL_W[g, e] * T
+                else:
+                    u = ua
+                    wq = 0.0
+                _point(brk, coef, p, T, u, pt)
+                _dcm(pt[0:3], C, Sk)
+                w0 = pt[3]
+                w1 = pt[4]
+                w2 = pt[5]
+                a0 = pt[6]
+                a1 = pt[7]
+                a2 = pt[8]
+                H0, H1, H2 = _mv(C, HN0, HN1, HN2)
+                i0, i1, i2 = _mv(I_B, w0, w1, w2)
+                f0 = _euler_norm(I_B, w0, w1, w2, a0, a1, a2, i0, i1, i2)
+                # Lr = I_RW w' + w x H_B ; us = -Gs^+ Lr
+                l0, l1, l2 = _mv(I_RW, a0, a1, a2)
+                l0 += w1 * H2 - w2 * H1
+                l1 += w2 * H0 - w0 * H2
+                l2 += w0 * H1 - w1 * H0
+                # Gs (Omega - Omega0) = (H_B - I_RW w)/I_ws - Gs Gs^T w - Gs Omega0
+                r0, r1, r2 = _mv(I_RW, w0, w1, w2)
+                q0, q1, q2 = _mv(GGt, w0, w1, w2)
+                d0 = (H0 - r0) / I_ws - q0 - g0
+                d1 = (H1 - r1) / I_ws - q1 - g1
+                d2 = (H2 - r2) / I_ws - q2 - g2
+                wsum = 0.0
+                psum = 0.0
+                for m in range(M):
+                    om = Omega0[m] + Gp[m, 0] * d0 + Gp[m, 1] * d1 + Gp[m, 2] * d2
+                    um = -(Gp[m, 0] * l0 + Gp[m, 1] * l1 + Gp[m, 2] * l2)
+                    Wm = um * om
+                    wsum += Wm
+                    if Wm > 0.0:
+                        psum += Wm
+                    if k == n_ctrl:
+                        state[3 + m] = om
+                if k < n_ctrl:
+                    c0 += wq * f0
+                    c1 += wq * np.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+                    ep += wq * psum
+                    wn += wq * wsum
+                else:
+                    state[0] = w0
+                    state[1] = w1
+                    state[2] = w2
+    else:
+        # The paper's RK4 (eqs. 22-24) on a uniform grid, trapezoid rule.
+        S = samples
+        n_ev = 2 * S - 1
+        W_ = np.empty((n_ev, 3))
+        WD = np.empty((n_ev, 3))
+        for e in range(n_ev):
+            u = e / (n_ev - 1.0)
+            _point(brk, coef, p, T, u, pt)
+            for i in range(3):
+                W_[e, i] = pt[3 + i]
+                WD[e, i] = pt[6 + i]
+        dt = T / (S - 1.0)
+        Om = Omega0.copy()
+        K = np.empty((4, M))
+        tmp = np.empty(M)
+        i_state = int(np.floor(t_state / dt + 0.5))
+        if i_state > S - 1:
+            i_state = S - 1
+        if i_state < 0:
+            i_state = 0
+        prev_c0 = 0.0
+        prev_c1 = 0.0
+        prev_p = 0.0
+        prev_w = 0.0
+        for s in range(S):
+            e = 2 * s
+            w = W_[e]
+            wd = WD[e]
+            _rw_rhs(w, wd, Om, I_RW, Gs, Gp, I_ws, us, Lr)
+            i0, i1, i2 = _mv(I_B, w[0], w[1], w[2])
+            f0 = _euler_norm(I_B, w[0], w[1], w[2], wd[0], wd[1], wd[2], i0, i1, i2)
+            f1 = np.sqrt(Lr[0] ** 2 + Lr[1] ** 2 + Lr[2] ** 2)
+            wsum = 0.0
+            psum = 0.0
+            for m in range(M):
+                Wm = us[m] * Om[m]
+                wsum += Wm
+                if Wm > 0.0:
+                    psum += Wm
+            if s == i_state:
+                for i in range(3):
+                    state[i] = w[i]
+                for m in range(M):
+                    state[3 + m] = Om[m]
+            if s > 0:
+                c0 += 0.5 * dt * (prev_c0 + f0)
+                c1 += 0.5 * dt * (prev_c1 + f1)
+                ep += 0.5 * dt * (prev_p + psum)
+                wn += 0.5 * dt * (prev_w + wsum)
+            prev_c0 = f0
+            prev_c1 = f1
+            prev_p = psum
+            prev_w = wsum
+            if s == S - 1:
+                break
+            # RK4 step to s + 1 with stage rates at e, e + 1 (midpoint), e + 2.
+            for stage in range(4):
+                if stage == 0:
+                    ee = e
+                    for m in range(M):
+                        tmp[m] = Om[m]
+                elif stage == 3:
+                    ee = e + 2
+                    for m in range(M):
+                        tmp[m] = Om[m] + dt * K[2, m]
+                else:
+                    ee = e + 1
+                    for m in range(M):
+                        tmp[m] = Om[m] + 0.5 * dt * K[stage - 1, m]
+                wS = W_[ee]
+                wdS = WD[ee]
+                _rw_rhs(wS, wdS, tmp, I_RW, Gs, Gp, I_ws, us, Lr)
+                for m in range(M):
+                    K[stage, m] = us[m] / I_ws - (
+                        Gs[0, m] * wdS[0] + Gs[1, m] * wdS[1] + Gs[2, m] * wdS[2]
+                    )
+            for m in range(M):
+                Om[m] += dt * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m]) / 6.0
+    out[0] = c0
+    out[1] = c1
+    out[2] = ep
+    out[3] = wn
+
+
+@njit(cache=True)
+def _end_rate(s: np.ndarray, w: np.ndarray, sd: np.ndarray) -> None:  # pragma: no cover
+    """sigma' = (1/4) B(s) w (eq. 3) of the stored set s."""
+    ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    g = 1.0 - ss
+    sw = s[0] * w[0] + s[1] * w[1] + s[2] * w[2]
+    sd[0] = 0.25 * (g * w[0] + 2.0 * (s[1] * w[2] - s[2] * w[1]) + 2.0 * s[0] * sw)
+    sd[1] = 0.25 * (g * w[1] + 2.0 * (s[2] * w[0] - s[0] * w[2]) + 2.0 * s[1] * sw)
+    sd[2] = 0.25 * (g * w[2] + 2.0 * (s[0] * w[1] - s[1] * w[0]) + 2.0 * s[2] * sw)
+
+
+@njit(cache=True)
+def path_costs(
+    raw: np.ndarray,
+    omega_0: np.ndarray,
+    omega_q: np.ndarray,
+    I_B: np.ndarray,
+    I_RW: np.ndarray,
+    Gs: np.ndarray,
+    Gp: np.ndarray,
+    Omega0: np.ndarray,
+    par: np.ndarray,
+    i_state: int,
+    out: np.ndarray,
+    state: np.ndarray,
+) -> None:  # pragma: no cover
+    """Store, time, fit and cost one waypoint path (the whole hot path).
+
+    ``raw`` (q+1, 3) waypoints as on the grid; ``omega_0``/``omega_q`` end rates in B;
+    ``i_state`` the waypoint whose time the ``state`` output refers to.
+    """
+    n_pts = raw.shape[0]
+    stored = np.empty((n_pts, 3))
+    store_waypoints(raw, stored)
+    t = np.empty(n_pts)
+    waypoint_times(stored, par[0], int(par[1]), t)
+    sd0 = np.empty(3)
+    sdq = np.empty(3)
+    _end_rate(stored[0], omega_0, sd0)
+    _end_rate(stored[n_pts - 1], omega_q, sdq)
+    U, ctrl, p = fit(stored, t, sd0, sdq, int(par[2]), int(par[3]))
+    T = t[n_pts - 1]
+    trajectory_costs(
+        U, ctrl, p, T, I_B, I_RW, Gs, Gp, par[6], Omega0, int(par[4]), int(par[5]),
+        t[i_state], out, state,
+    )
+
+
+@njit(cache=True)
+def extension_costs(
+    prefix: np.ndarray,
+    cands: np.ndarray,
+    goal: np.ndarray,
+    cand_is_goal: np.ndarray,
+    omega_0: np.ndarray,
+    omega_q: np.ndarray,
+    I_B: np.ndarray,
+    I_RW: np.ndarray,
+    Gs: np.ndarray,
+    Gp: np.ndarray,
+    Omega0: np.ndarray,
+    par: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover
+    """Costs of ``prefix + [cand] + [goal]`` for every candidate (effort A*'s batch).
+
+    ``out`` has shape (C, 4). Where ``cand_is_goal[c]`` the goal is not appended twice.
+    """
+    L = prefix.shape[0]
+    M = Gs.shape[1]
+    buf = np.empty((L + 2, 3))
+    for i in range(L):
+        for c in range(3):
+            buf[i, c] = prefix[i, c]
+    state = np.empty(3 + M)
+    res = np.empty(4)
+    for k in range(cands.shape[0]):
+        for c in range(3):
+            buf[L, c] = cands[k, c]
+            buf[L + 1, c] = goal[c]
+        n_pts = L + 1 if cand_is_goal[k] else L + 2
+        path_costs(buf[:n_pts], omega_0, omega_q, I_B, I_RW, Gs, Gp, Omega0, par, 0, res, state)
+        for j in range(4):
+            out[k, j] = res[j]

@@ -1,0 +1,295 @@
+"""Evaluate a waypoint path: trajectory, wheel dynamics, costs (paper eqs. 15-29).
+
+Two paths compute the same numbers:
+
+* :func:`evaluate_path` - the readable reference on scipy/NumPy that also returns the
+  time series; for users, reports and tests.
+* :class:`CostModel` - the compiled hot path (:mod:`attgym.core.kernels`) that the
+  planner and the environment call for every candidate and step; costs only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from attgym.core import dynamics as dyn
+from attgym.core import kernels
+from attgym.core.mrp import mrp_distance, mrp_switch
+from attgym.scenario import Scenario
+from attgym.trajectory import Trajectory
+
+FloatArray = NDArray[np.float64]
+
+COST_NAMES = ("C0", "C1", "C2")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Costs and time series of one trajectory (SPEC section 9).
+
+    Attributes
+    ----------
+    costs : dict
+        ``{"C0": N m s, "C1": N m s, "C2": J}``, C2 at the scenario's ``eta``.
+    E_plus : float
+        Positive motor work ``sum_i int max(W_i, 0) dt``, J.
+    W_net : float
+        Net motor work ``sum_i int W_i dt``, J (equals ``K(T) - K(0)``).
+    K0, KT : float
+        Kinetic energy of hub and wheels at start and end, J.
+    t : ndarray, shape (S,)
+        Uniform sample times, s.
+    sigma : ndarray, shape (S, 3)
+        Attitude, short MRP sets.
+    omega, omega_dot : ndarray, shape (S, 3)
+        Body rate and acceleration in B, rad/s and rad/s^2.
+    Omega : ndarray, shape (S, M)
+        Wheel speeds relative to the body, rad/s.
+    u_s : ndarray, shape (S, M)
+        Motor torques (eq. 19), N m.
+    W : ndarray, shape (S, M)
+        Motor powers (eq. 25), W.
+    trajectory : Trajectory
+    min_margin_deg : float
+        Worst constraint margin of the continuous curve, deg.
+    """
+
+    costs: dict[str, float]
+    E_plus: float
+    W_net: float
+    K0: float
+    KT: float
+    t: FloatArray
+    sigma: FloatArray
+    omega: FloatArray
+    omega_dot: FloatArray
+    Omega: FloatArray
+    u_s: FloatArray
+    W: FloatArray
+    trajectory: Trajectory
+    min_margin_deg: float
+
+    @property
+    def compliant(self) -> bool:
+        """Whether the continuous curve satisfies every constraint."""
+        return self.min_margin_deg > 0.0
+
+    def c2(self, eta: float) -> float:
+        """C2 at another regeneration efficiency, J (SPEC section 5)."""
+        return dyn.c2_from_parts(self.E_plus, self.W_net, eta)
+
+
+def quadrature_nodes(knots: FloatArray, samples: int, T: float) -> tuple[FloatArray, FloatArray]:
+    """Knot-span Gauss-Legendre nodes and weights in time (method "exact").
+
+    Each non-empty knot span gets ``max(3, samples // spans)`` nodes (capped at 48), so
+    that the integrands are smooth on every sub-interval.
+
+    Returns
+    -------
+    t, w : ndarray, shape (S,)
+        Nodes in s and weights in s.
+    """
+    brk = np.unique(knots)
+    spans = brk.size - 1
+    g = min(max(3, samples // spans), kernels.GL_X.shape[1])
+    x, wg = kernels.GL_X[g, :g], kernels.GL_W[g, :g]
+    h = np.diff(brk)
+    u = (brk[:-1, None] + h[:, None] * x[None, :]).ravel()
+    w = (h[:, None] * wg[None, :]).ravel()
+    return u * T, w * T
+
+
+def _series(
+    scenario: Scenario, traj: Trajectory, t: FloatArray, method: str, Omega_0: FloatArray
+) -> tuple[FloatArray, ...]:
+    sc = scenario.spacecraft
+    s, _, _, w, wd = traj.states(t)
+    if method == "exact":
+        s0, _, _, w0, _ = traj.states(np.zeros(1))
+        Om = dyn.wheel_speeds_exact(s, w, s0[0], w0[0], Omega_0, sc.I_RW, sc.Gs_B_array, sc.Gs_pinv, sc.I_ws)
+    else:
+        tt = np.linspace(0.0, traj.T, 2 * t.size - 1)
+        _, _, _, ws, wds = traj.states(tt)
+        Om = dyn.wheel_speeds_rk4(ws, wds, t[1] - t[0], Omega_0, sc.I_RW, sc.Gs_B_array, sc.Gs_pinv, sc.I_ws)
+    u_s = dyn.wheel_torques(w, wd, Om, sc.I_RW, sc.Gs_B_array, sc.Gs_pinv, sc.I_ws)
+    return s, w, wd, Om, u_s, u_s * Om
+
+
+def _check_endpoints(scenario: Scenario, wp: FloatArray) -> None:
+    if wp.ndim != 2 or wp.shape[1] != 3:
+        raise ValueError(f"waypoints must have shape (k, 3), got {wp.shape}")
+    if wp.shape[0] < 2:
+        raise ValueError(f"a path needs at least two waypoints (start and goal), got {wp.shape[0]}")
+    if not np.all(np.isfinite(wp)):
+        raise ValueError("waypoints must be finite (found NaN or inf)")
+    for k, (name, ref) in enumerate((("start", scenario.sigma_start), ("goal", scenario.sigma_goal))):
+        i = 0 if k == 0 else -1
+        d = float(mrp_distance(wp[i], ref))
+        if d > 1e-9:
+            raise ValueError(
+                f"waypoints[{i}] = {wp[i].tolist()} is not the scenario's {name} attitude "
+                f"{ref.tolist()} (distance {d:.3g}); a path runs from start to goal"
+            )
+
+
+def evaluate_path(
+    scenario: Scenario,
+    waypoints: ArrayLike,
+    samples: int | None = None,
+    wheel_method: str | None = None,
+    check_samples: int = 2001,
+) -> Evaluation:
+    """Fit the trajectory through ``waypoints`` and evaluate it (SPEC section 9).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Spacecraft, boundary states and settings.
+    waypoints : array_like, shape (k, 3)
+        The path, from the start attitude to the goal attitude (``k >= 2``).
+    samples : int, optional
+        Cost evaluations; default ``scenario.samples``. Also the number of uniform
+        samples of the returned time series.
+    wheel_method : {"exact", "rk4"}, optional
+        Default ``scenario.wheel_method``.
+    check_samples : int
+        Dense samples of the constraint check of the continuous curve.
+
+    Returns
+    -------
+    Evaluation
+    """
+    wp = np.asarray(waypoints, dtype=np.float64)
+    _check_endpoints(scenario, wp)
+    S = scenario.samples if samples is None else int(samples)
+    if S < 10:
+        raise ValueError(f"samples must be >= 10, got {S}")
+    method = scenario.wheel_method if wheel_method is None else wheel_method
+    if method not in ("exact", "rk4"):
+        raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {method!r}")
+    traj = Trajectory.fit(
+        wp, scenario.omega_BN_B_start, scenario.omega_BN_B_goal, scenario.omega_avg,
+        scenario.time_law, scenario.fit, scenario.n_ctrl,
+    )
+    sc = scenario.spacecraft
+    Om0 = np.array(scenario.Omega_start)
+    t_u = traj.uniform_times(S)
+    s, w, wd, Om, u_s, W = _series(scenario, traj, t_u, method, Om0)
+    if method == "exact":
+        tq, wq = quadrature_nodes(traj.knots, S, traj.T)
+        sq, wq_, wdq, Omq, usq, Wq = _series(scenario, traj, tq, "exact", Om0)
+        L0 = dyn.euler_torque(sc.I_B_array, wq_, wdq)
+        Lr = usq @ sc.Gs_B_array.T
+        C0 = float(wq @ np.linalg.norm(L0, axis=1))
+        C1 = float(wq @ np.linalg.norm(Lr, axis=1))
+        E_plus = float(wq @ np.sum(np.maximum(Wq, 0.0), axis=1))
+        W_net = float(wq @ np.sum(Wq, axis=1))
+    else:
+        L0 = dyn.euler_torque(sc.I_B_array, w, wd)
+        Lr = u_s @ sc.Gs_B_array.T
+        C0 = float(np.trapezoid(np.linalg.norm(L0, axis=1), t_u))
+        C1 = float(np.trapezoid(np.linalg.norm(Lr, axis=1), t_u))
+        E_plus = float(np.trapezoid(np.sum(np.maximum(W, 0.0), axis=1), t_u))
+        W_net = float(np.trapezoid(np.sum(W, axis=1), t_u))
+    K = dyn.kinetic_energy(w[[0, -1]], Om[[0, -1]], sc.I_RW, sc.Gs_B_array, sc.I_ws)
+    margin = traj.worst_margin(scenario.constraints, check_samples)[0]
+    arrays = [t_u, mrp_switch(s), w, wd, Om, u_s, W]
+    for a in arrays:
+        a.setflags(write=False)
+    return Evaluation(
+        costs={"C0": C0, "C1": C1, "C2": dyn.c2_from_parts(E_plus, W_net, scenario.eta)},
+        E_plus=E_plus, W_net=W_net, K0=float(K[0]), KT=float(K[1]),
+        t=arrays[0], sigma=arrays[1], omega=arrays[2], omega_dot=arrays[3],
+        Omega=arrays[4], u_s=arrays[5], W=arrays[6], trajectory=traj, min_margin_deg=margin,
+    )
+
+
+class CostModel:
+    """Compiled cost evaluation of waypoint paths for one scenario (the hot path).
+
+    Holds the scenario's arrays in the layout of :mod:`attgym.core.kernels`. Inputs are
+    trusted (no checks): the planner and the environment build paths from the grid.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    eta : float, optional
+        Regeneration efficiency for C2; default ``scenario.eta``.
+    """
+
+    def __init__(self, scenario: Scenario, eta: float | None = None) -> None:
+        sc = scenario.spacecraft
+        self.scenario = scenario
+        self.eta = scenario.eta if eta is None else float(eta)
+        self.M = sc.M
+        self._I_B = np.ascontiguousarray(sc.I_B_array, dtype=np.float64)
+        self._I_RW = np.ascontiguousarray(sc.I_RW, dtype=np.float64)
+        self._Gs = np.ascontiguousarray(sc.Gs_B_array, dtype=np.float64)
+        self._Gp = np.ascontiguousarray(sc.Gs_pinv, dtype=np.float64)
+        self._Om0 = np.array(scenario.Omega_start, dtype=np.float64)
+        self._w0 = np.array(scenario.omega_BN_B_start, dtype=np.float64)
+        self._wq = np.array(scenario.omega_BN_B_goal, dtype=np.float64)
+        self.par = np.array(
+            [
+                scenario.omega_avg,
+                0.0 if scenario.time_law == "chord" else 1.0,
+                1.0 if scenario.fit == "lsq" else 0.0,
+                -1.0 if scenario.n_ctrl is None else float(scenario.n_ctrl),
+                0.0 if scenario.wheel_method == "exact" else 1.0,
+                float(scenario.samples),
+                sc.I_ws,
+                self.eta,
+            ]
+        )
+        self._out = np.empty(4)
+        self._state = np.empty(3 + self.M)
+
+    def parts(self, waypoints: FloatArray, i_state: int = 0) -> tuple[FloatArray, FloatArray]:
+        """``[C0, C1, E_plus, W_net]`` and ``[omega, Omega]`` at waypoint ``i_state``.
+
+        Parameters
+        ----------
+        waypoints : ndarray, shape (k, 3), float64, C-contiguous
+            Path from start to goal as on the grid.
+        i_state : int
+            Waypoint at whose time the state is reported.
+
+        Returns
+        -------
+        parts : ndarray, shape (4,)
+        state : ndarray, shape (3 + M,)
+            Fresh arrays.
+        """
+        kernels.path_costs(
+            waypoints, self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp,
+            self._Om0, self.par, i_state, self._out, self._state,
+        )
+        return self._out.copy(), self._state.copy()
+
+    def costs(self, waypoints: FloatArray) -> dict[str, float]:
+        """``{"C0", "C1", "C2"}`` of a path (C2 at this model's eta)."""
+        p, _ = self.parts(waypoints)
+        return {"C0": float(p[0]), "C1": float(p[1]), "C2": dyn.c2_from_parts(p[2], p[3], self.eta)}
+
+    def extensions(
+        self, prefix: FloatArray, cands: FloatArray, goal: FloatArray, cand_is_goal: NDArray[np.bool_]
+    ) -> FloatArray:
+        """Parts of ``prefix + [cand] + [goal]`` for every candidate, shape (C, 4)."""
+        out = np.empty((cands.shape[0], 4))
+        kernels.extension_costs(
+            prefix, cands, goal, cand_is_goal, self._w0, self._wq, self._I_B, self._I_RW,
+            self._Gs, self._Gp, self._Om0, self.par, out,
+        )
+        return out
+
+    def select(self, parts: FloatArray, cost: str) -> FloatArray:
+        """Pick one cost from parts arrays (..., 4): ``"C0"``, ``"C1"`` or ``"C2"``."""
+        if cost == "C0":
+            return parts[..., 0]
+        if cost == "C1":
+            return parts[..., 1]
+        return (1.0 - self.eta) * parts[..., 2] + self.eta * parts[..., 3]

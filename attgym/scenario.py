@@ -1,0 +1,202 @@
+"""`Scenario`: one maneuver instance, frozen and JSON round-trippable (SPEC section 9)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Literal
+
+import numpy as np
+
+from attgym.constraints import KeepIn, KeepOut, constraint_from_dict, require_compliant
+from attgym.core.mrp import mrp_switch
+from attgym.spacecraft import Spacecraft
+
+#: Version of the JSON schema written by :meth:`Scenario.to_dict`.
+SCHEMA_VERSION = 1
+
+Vec3 = tuple[float, float, float]
+Constraint = KeepOut | KeepIn
+
+
+def _vec3(name: str, v: Any) -> Vec3:
+    a = np.asarray(v, dtype=np.float64)
+    if a.shape != (3,):
+        raise ValueError(f"{name} must be a 3-vector, got shape {a.shape}: {v!r}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One constrained slew: spacecraft, constraints, boundary states and settings.
+
+    Parameters
+    ----------
+    spacecraft : Spacecraft
+        Hub and wheels; default the paper's hub with 3 wheels on the principal axes.
+    constraints : tuple of KeepOut / KeepIn
+        Attitude constraints; the start and the goal must satisfy all of them.
+    sigma_BN_start, sigma_BN_goal : 3-tuple
+        Start and goal attitude (MRP of B w.r.t. N); stored as the short set
+        ``|sigma| <= 1`` (the same attitude).
+    omega_BN_B_start, omega_BN_B_goal : 3-tuple
+        Body rates at start and goal, in B, rad/s.
+    Omega_start : tuple, length M
+        Initial wheel speeds relative to the body, rad/s; default all zero.
+    N : int
+        Grid nodes per semi-axis, 2..20 (SPEC section 3). Default 7 (the paper's).
+    omega_avg : float
+        Mean body rate of the trajectory time law, rad/s (> 0). Default 0.03.
+    fit : {"interp", "lsq"}
+        B-spline interpolation through all waypoints or least squares (SPEC section 4).
+    n_ctrl : int or None
+        Control points of the least-squares fit (default q + 2, the authors').
+    time_law : {"chord", "rate"}
+        Waypoint time law (SPEC section 4).
+    samples : int
+        Evaluations per cost integral (default 100, the paper's), 10..10000.
+    wheel_method : {"exact", "rk4"}
+        Wheel speeds by momentum conservation with knot-span Gauss-Legendre quadrature
+        (default), or the paper's RK4 with the trapezoid rule.
+    eta : float
+        Regeneration efficiency of C2 (eq. 29), 0..1.
+    name : str
+        Free label, not part of the identity hash.
+    """
+
+    spacecraft: Spacecraft = field(default_factory=Spacecraft.three_wheel)
+    constraints: tuple[Constraint, ...] = ()
+    sigma_BN_start: Vec3 = (0.0, 0.0, 0.0)
+    omega_BN_B_start: Vec3 = (0.0, 0.0, 0.0)
+    sigma_BN_goal: Vec3 = (0.5, 0.0, 0.0)
+    omega_BN_B_goal: Vec3 = (0.0, 0.0, 0.0)
+    Omega_start: tuple[float, ...] | None = None
+    N: int = 7
+    omega_avg: float = 0.03
+    fit: Literal["interp", "lsq"] = "interp"
+    n_ctrl: int | None = None
+    time_law: Literal["chord", "rate"] = "chord"
+    samples: int = 100
+    wheel_method: Literal["exact", "rk4"] = "exact"
+    eta: float = 0.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.spacecraft, Spacecraft):
+            raise TypeError(f"spacecraft must be a Spacecraft, got {type(self.spacecraft).__name__}")
+        cons = tuple(self.constraints)
+        for c in cons:
+            if not isinstance(c, KeepOut | KeepIn):
+                raise TypeError(f"constraints must be KeepOut or KeepIn objects, got {c!r}")
+        set_ = object.__setattr__
+        set_(self, "constraints", cons)
+        for nm in ("sigma_BN_start", "sigma_BN_goal"):
+            v = np.array(_vec3(nm, getattr(self, nm)))
+            set_(self, nm, tuple(float(x) for x in mrp_switch(v)))
+        for nm in ("omega_BN_B_start", "omega_BN_B_goal"):
+            set_(self, nm, _vec3(nm, getattr(self, nm)))
+        M = self.spacecraft.M
+        Om = np.zeros(M) if self.Omega_start is None else np.asarray(self.Omega_start, dtype=np.float64)
+        if Om.shape != (M,):
+            raise ValueError(f"Omega_start must have one speed per wheel (M={M}), got shape {Om.shape}")
+        if not np.all(np.isfinite(Om)):
+            raise ValueError(f"Omega_start must be finite, got {Om.tolist()}")
+        set_(self, "Omega_start", tuple(float(x) for x in Om))
+        if isinstance(self.N, bool) or not isinstance(self.N, int | np.integer) or not 2 <= int(self.N) <= 20:
+            raise ValueError(f"N (grid nodes per semi-axis) must be an integer in [2, 20], got {self.N!r}")
+        set_(self, "N", int(self.N))
+        oa = float(self.omega_avg)
+        if not np.isfinite(oa) or oa <= 0.0:
+            raise ValueError(f"omega_avg must be a positive finite rate in rad/s, got {self.omega_avg!r}")
+        set_(self, "omega_avg", oa)
+        if self.fit not in ("interp", "lsq"):
+            raise ValueError(f"fit must be 'interp' or 'lsq', got {self.fit!r}")
+        if self.time_law not in ("chord", "rate"):
+            raise ValueError(f"time_law must be 'chord' or 'rate', got {self.time_law!r}")
+        if self.wheel_method not in ("exact", "rk4"):
+            raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {self.wheel_method!r}")
+        if self.n_ctrl is not None and (not isinstance(self.n_ctrl, int | np.integer) or self.n_ctrl < 5):
+            raise ValueError(f"n_ctrl must be None or an integer >= 5 (degree 4 needs 5), got {self.n_ctrl!r}")
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int | np.integer) or not 10 <= self.samples <= 10000:
+            raise ValueError(f"samples must be an integer in [10, 10000], got {self.samples!r}")
+        set_(self, "samples", int(self.samples))
+        eta = float(self.eta)
+        if not np.isfinite(eta) or not 0.0 <= eta <= 1.0:
+            raise ValueError(f"eta (regeneration efficiency) must lie in [0, 1], got {self.eta!r}")
+        set_(self, "eta", eta)
+        require_compliant(cons, np.array(self.sigma_BN_start), what="start attitude sigma_BN_start")
+        require_compliant(cons, np.array(self.sigma_BN_goal), what="goal attitude sigma_BN_goal")
+
+    # -- arrays --------------------------------------------------------------------
+    @property
+    def sigma_start(self) -> np.ndarray:
+        """Start MRP, (3,)."""
+        return np.array(self.sigma_BN_start)
+
+    @property
+    def sigma_goal(self) -> np.ndarray:
+        """Goal MRP, (3,)."""
+        return np.array(self.sigma_BN_goal)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    # -- serialisation -------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict (schema version :data:`SCHEMA_VERSION`)."""
+        d: dict[str, Any] = {"schema": SCHEMA_VERSION}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "spacecraft":
+                d[f.name] = v.to_dict()
+            elif f.name == "constraints":
+                d[f.name] = [c.to_dict() for c in v]
+            elif isinstance(v, tuple):
+                d[f.name] = list(v)
+            else:
+                d[f.name] = v
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Scenario:
+        """Inverse of :meth:`to_dict`; unknown fields are an error naming them."""
+        d = dict(d)
+        schema = d.pop("schema", SCHEMA_VERSION)
+        if schema != SCHEMA_VERSION:
+            raise ValueError(f"unsupported scenario schema {schema!r}; this attgym reads {SCHEMA_VERSION}")
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown scenario field(s) {unknown}; valid fields are {sorted(names)}")
+        kw: dict[str, Any] = {}
+        for k, v in d.items():
+            if k == "spacecraft":
+                kw[k] = Spacecraft.from_dict(v)
+            elif k == "constraints":
+                kw[k] = tuple(constraint_from_dict(c) for c in v)
+            elif isinstance(v, list):
+                kw[k] = tuple(v)
+            else:
+                kw[k] = v
+        return cls(**kw)
+
+    def to_json(self) -> str:
+        """Canonical JSON text (sorted keys)."""
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+
+    @classmethod
+    def from_json(cls, text: str) -> Scenario:
+        """Inverse of :meth:`to_json`."""
+        return cls.from_dict(json.loads(text))
+
+    @property
+    def hash(self) -> str:
+        """Stable 16-hex-digit identity of the instance (the ``name`` excluded)."""
+        d = self.to_dict()
+        d.pop("name", None)
+        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]

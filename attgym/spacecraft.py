@@ -1,0 +1,156 @@
+"""The spacecraft: hub inertia and a set of reaction wheels (paper section 3, eq. 17)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from attgym.core.dynamics import min_norm_map, rw_inertia
+
+FloatArray = NDArray[np.float64]
+
+#: Paper values (eqs. 31-32).
+PAPER_I_B = ((1700.0, 0.0, 0.0), (0.0, 1700.0, 0.0), (0.0, 0.0, 1800.0))
+PAPER_I_WS = 0.16
+PAPER_I_WT = 0.16
+
+
+def _finite(name: str, a: FloatArray) -> None:
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+
+
+@dataclass(frozen=True)
+class Spacecraft:
+    """Rigid hub with M >= 3 reaction wheels (SPEC section 5).
+
+    Parameters
+    ----------
+    I_B : array_like, shape (3, 3)
+        Hub inertia about the centre of mass in B, kg m^2; symmetric positive definite.
+    Gs_B : array_like, shape (3, M)
+        Unit spin axes of the wheels in B, as columns; rank 3.
+    I_ws : float
+        Wheel inertia about its spin axis, kg m^2 (the same for all wheels).
+    I_wt : float
+        Wheel inertia about a transverse axis, kg m^2.
+
+    Notes
+    -----
+    Stored as nested tuples so that instances are hashable and serialise to JSON. The
+    presets :meth:`three_wheel` and :meth:`four_wheel` are the paper's two wheel sets.
+    """
+
+    I_B: tuple[tuple[float, float, float], ...] = PAPER_I_B
+    Gs_B: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    I_ws: float = PAPER_I_WS
+    I_wt: float = PAPER_I_WT
+
+    def __post_init__(self) -> None:
+        I_B = np.asarray(self.I_B, dtype=np.float64)
+        if I_B.shape != (3, 3):
+            raise ValueError(f"I_B must have shape (3, 3), got {I_B.shape}")
+        _finite("I_B", I_B)
+        if not np.allclose(I_B, I_B.T, rtol=1e-12, atol=1e-12 * np.abs(I_B).max()):
+            raise ValueError(f"I_B must be symmetric, got {I_B.tolist()}")
+        if np.linalg.eigvalsh(I_B).min() <= 0.0:
+            raise ValueError(
+                f"I_B must be positive definite, got eigenvalues {np.linalg.eigvalsh(I_B).tolist()}"
+            )
+        Gs = np.asarray(self.Gs_B, dtype=np.float64)
+        if Gs.ndim != 2 or Gs.shape[0] != 3 or Gs.shape[1] < 3:
+            raise ValueError(f"Gs_B must have shape (3, M) with M >= 3, got {Gs.shape}")
+        _finite("Gs_B", Gs)
+        norms = np.linalg.norm(Gs, axis=0)
+        if np.any(np.abs(norms - 1.0) > 1e-9):
+            raise ValueError(f"wheel spin axes (columns of Gs_B) must be unit vectors, got norms {norms.tolist()}")
+        if np.linalg.matrix_rank(Gs, tol=1e-9) < 3:
+            raise ValueError("wheel spin axes Gs_B must span 3-D space (rank 3) to control all axes")
+        for name in ("I_ws", "I_wt"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v <= 0.0:
+                raise ValueError(f"{name} must be a positive finite inertia in kg m^2, got {v}")
+        object.__setattr__(self, "I_B", tuple(tuple(float(x) for x in r) for r in I_B))
+        object.__setattr__(self, "Gs_B", tuple(tuple(float(x) for x in r) for r in Gs))
+        object.__setattr__(self, "I_ws", float(self.I_ws))
+        object.__setattr__(self, "I_wt", float(self.I_wt))
+
+    # -- presets ---------------------------------------------------------------
+    @classmethod
+    def three_wheel(cls, I_B: ArrayLike = PAPER_I_B, I_ws: float = PAPER_I_WS, I_wt: float = PAPER_I_WT) -> Spacecraft:
+        """Three wheels on the principal body axes b_x, b_y, b_z (paper cases a, b)."""
+        return cls(I_B=_tup33(I_B), Gs_B=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), I_ws=I_ws, I_wt=I_wt)
+
+    @classmethod
+    def four_wheel(
+        cls,
+        I_B: ArrayLike = PAPER_I_B,
+        I_ws: float = PAPER_I_WS,
+        I_wt: float = PAPER_I_WT,
+        tilt_deg: float = 30.0,
+    ) -> Spacecraft:
+        """Four wheels along +b_x, -b_x, +b_y, -b_y tilted ``tilt_deg`` towards +b_z.
+
+        The paper's redundant set (Fig. 4b, cases c, d); wheel order +x, -x, +y, -y.
+        """
+        c, s = np.cos(np.radians(tilt_deg)), np.sin(np.radians(tilt_deg))
+        cols = np.array([[c, 0.0, s], [-c, 0.0, s], [0.0, c, s], [0.0, -c, s]]).T
+        return cls(I_B=_tup33(I_B), Gs_B=tuple(tuple(r) for r in cols.tolist()), I_ws=I_ws, I_wt=I_wt)
+
+    # -- derived arrays -----------------------------------------------------------
+    @property
+    def M(self) -> int:  # noqa: N802
+        """Number of wheels."""
+        return len(self.Gs_B[0])
+
+    @cached_property
+    def I_B_array(self) -> FloatArray:  # noqa: N802
+        """Hub inertia, (3, 3) kg m^2."""
+        return _ro(np.array(self.I_B))
+
+    @cached_property
+    def Gs_B_array(self) -> FloatArray:  # noqa: N802
+        """Spin axes, (3, M)."""
+        return _ro(np.array(self.Gs_B))
+
+    @cached_property
+    def I_RW(self) -> FloatArray:  # noqa: N802
+        """Hub plus transverse wheel inertia (eq. 17), (3, 3) kg m^2."""
+        return _ro(rw_inertia(self.I_B_array, self.Gs_B_array, self.I_wt))
+
+    @cached_property
+    def Gs_pinv(self) -> FloatArray:  # noqa: N802
+        """Minimum-norm map ``Gs^T (Gs Gs^T)^-1`` (eq. 19), (M, 3)."""
+        return _ro(min_norm_map(self.Gs_B_array))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict."""
+        return {"I_B": [list(r) for r in self.I_B], "Gs_B": [list(r) for r in self.Gs_B], "I_ws": self.I_ws, "I_wt": self.I_wt}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Spacecraft:
+        """Inverse of :meth:`to_dict`."""
+        return cls(I_B=_tup33(d["I_B"]), Gs_B=tuple(tuple(float(x) for x in r) for r in d["Gs_B"]), I_ws=float(d["I_ws"]), I_wt=float(d["I_wt"]))
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in ("I_B", "Gs_B", "I_ws", "I_wt")}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+
+
+def _tup33(a: ArrayLike) -> tuple[tuple[float, float, float], ...]:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.shape != (3, 3):
+        raise ValueError(f"I_B must have shape (3, 3), got {arr.shape}")
+    return tuple((float(r[0]), float(r[1]), float(r[2])) for r in arr)
+
+
+def _ro(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a

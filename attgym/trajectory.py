@@ -1,0 +1,185 @@
+"""`Trajectory`: the degree-4 B-spline reference through a waypoint path (SPEC section 4)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from attgym.core import bspline
+from attgym.core.mrp import (
+    mrp_distance,
+    mrp_switch,
+    omega_to_sigma_dot,
+    sigma_ddot_to_omega_dot,
+    sigma_dot_to_omega,
+)
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A fitted reference trajectory ``sigma(t)``, ``t`` in ``[0, T]``.
+
+    Build it with :meth:`fit`. The curve runs through the *stored* waypoints (shadow
+    sets after a boundary crossing, SPEC section 4), so it is continuous in R^3 and may
+    leave the unit sphere; :meth:`sigma` returns those values, :meth:`sigma_short` the
+    short sets.
+
+    Attributes
+    ----------
+    waypoints : ndarray, shape (q+1, 3)
+        Waypoints as given (``|sigma| <= 1``).
+    stored : ndarray, shape (q+1, 3)
+        Waypoints as fitted.
+    t_waypoints : ndarray, shape (q+1,)
+        Time tags, s.
+    knots : ndarray
+        Clamped knot vector in ``u = t/T``.
+    ctrl : ndarray, shape (n+1, 3)
+        Control points.
+    degree : int
+        4, or 3 for a two-waypoint path.
+    """
+
+    waypoints: FloatArray
+    stored: FloatArray
+    t_waypoints: FloatArray
+    knots: FloatArray
+    ctrl: FloatArray
+    degree: int
+
+    @classmethod
+    def fit(
+        cls,
+        waypoints: ArrayLike,
+        omega_BN_B_start: ArrayLike,
+        omega_BN_B_goal: ArrayLike,
+        omega_avg: float,
+        time_law: bspline.TimeLaw = "chord",
+        mode: bspline.FitMode = "interp",
+        n_ctrl: int | None = None,
+    ) -> Trajectory:
+        """Fit the trajectory (eqs. 13-14) through waypoints with both end rates.
+
+        Parameters
+        ----------
+        waypoints : array_like, shape (q+1, 3)
+            MRP waypoints, ``q >= 1``; consecutive waypoints must be distinct attitudes.
+        omega_BN_B_start, omega_BN_B_goal : array_like, shape (3,)
+            Body rates at both ends, rad/s. The MRP rate at an end uses ``B`` of the set
+            stored there (SPEC's correction: shadow-set ends get the shadow-set rate).
+        omega_avg : float
+            Mean rate of the time law, rad/s.
+        time_law, mode, n_ctrl
+            See :func:`attgym.core.bspline.waypoint_times` and
+            :func:`attgym.core.bspline.fit_control_points`.
+        """
+        wp = np.asarray(waypoints, dtype=np.float64)
+        if wp.ndim != 2 or wp.shape[1] != 3:
+            raise ValueError(f"waypoints must have shape (k, 3), got {wp.shape}")
+        if wp.shape[0] < 2:
+            raise ValueError(f"a trajectory needs at least two waypoints, got {wp.shape[0]}")
+        if not np.all(np.isfinite(wp)):
+            raise ValueError("waypoints must be finite (found NaN or inf)")
+        w0 = np.asarray(omega_BN_B_start, dtype=np.float64)
+        wq = np.asarray(omega_BN_B_goal, dtype=np.float64)
+        if w0.shape != (3,) or wq.shape != (3,) or not (np.all(np.isfinite(w0)) and np.all(np.isfinite(wq))):
+            raise ValueError("end rates must be finite 3-vectors in rad/s")
+        if not np.isfinite(omega_avg) or omega_avg <= 0.0:
+            raise ValueError(f"omega_avg must be a positive rate in rad/s, got {omega_avg!r}")
+        if mode == "lsq" and n_ctrl is not None and not 5 <= n_ctrl <= wp.shape[0] + 1:
+            raise ValueError(
+                f"n_ctrl={n_ctrl} is outside [5, q + 2] = [5, {wp.shape[0] + 1}] for {wp.shape[0]} waypoints"
+            )
+        wp = mrp_switch(wp)
+        steps = mrp_distance(wp[:-1], wp[1:])
+        if np.any(steps <= 1e-12):
+            k = int(np.argmin(steps))
+            raise ValueError(
+                f"waypoints {k} and {k + 1} are the same attitude; consecutive waypoints must differ"
+            )
+        stored = bspline.store_waypoints(wp)
+        t = bspline.waypoint_times(stored, float(omega_avg), time_law)
+        sd0 = omega_to_sigma_dot(stored[0], w0)
+        sdq = omega_to_sigma_dot(stored[-1], wq)
+        U, ctrl, p = bspline.fit_control_points(stored, t, sd0, sdq, mode, n_ctrl)
+        for a in (wp, stored, t, U, ctrl):
+            a.setflags(write=False)
+        return cls(wp, stored, t, U, ctrl, p)
+
+    @property
+    def T(self) -> float:  # noqa: N802
+        """Duration, s."""
+        return float(self.t_waypoints[-1])
+
+    def states(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``sigma, sigma_dot, sigma_ddot, omega, omega_dot`` at times ``t``.
+
+        Parameters
+        ----------
+        t : array_like, shape (S,)
+            Times in ``[0, T]``, s (clipped to it).
+
+        Returns
+        -------
+        tuple of ndarray, each shape (S, 3)
+            MRP (stored sets), 1/s, 1/s^2, rad/s (eq. 4), rad/s^2 (eq. 8).
+        """
+        tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        s, sd, sdd = bspline.evaluate_spline(self.knots, self.ctrl, self.degree, self.T, tt)
+        w = sigma_dot_to_omega(s, sd)
+        wd = sigma_ddot_to_omega_dot(s, sd, sdd)
+        return s, sd, sdd, w, wd
+
+    def sigma(self, t: ArrayLike) -> FloatArray:
+        """MRP on the curve (stored sets, possibly ``|sigma| > 1``), shape (S, 3)."""
+        return self.states(t)[0]
+
+    def sigma_short(self, t: ArrayLike) -> FloatArray:
+        """MRP switched to the short set ``|sigma| <= 1``, shape (S, 3)."""
+        return mrp_switch(self.sigma(t))
+
+    def omega(self, t: ArrayLike) -> FloatArray:
+        """Body rate in B, rad/s, shape (S, 3) (eq. 4)."""
+        return self.states(t)[3]
+
+    def omega_dot(self, t: ArrayLike) -> FloatArray:
+        """Body acceleration in B, rad/s^2, shape (S, 3) (eq. 8)."""
+        return self.states(t)[4]
+
+    def uniform_times(self, samples: int) -> FloatArray:
+        """``samples`` equally spaced times from 0 to T, s."""
+        return np.linspace(0.0, self.T, samples)
+
+    def worst_margin(self, constraints: Sequence[object], samples: int = 2001) -> tuple[float, float, int]:
+        """Worst constraint margin along the continuous curve (SPEC section 5).
+
+        Parameters
+        ----------
+        constraints : sequence of KeepOut / KeepIn
+        samples : int
+            Dense uniform samples in time.
+
+        Returns
+        -------
+        margin_deg : float
+            Smallest signed margin over time and constraints, deg (positive = compliant);
+            ``inf`` without constraints.
+        t_worst : float
+            Time of the worst margin, s.
+        which : int
+            Index of the constraint attaining it (-1 without constraints).
+        """
+        from attgym.constraints import margins_deg
+
+        if len(constraints) == 0:
+            return float("inf"), 0.0, -1
+        tt = self.uniform_times(samples)
+        m = margins_deg(constraints, self.sigma(tt))  # (S, n)
+        flat = int(np.argmin(m))
+        i, j = np.unravel_index(flat, m.shape)
+        return float(m[i, j]), float(tt[i]), int(j)

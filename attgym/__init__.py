@@ -1,0 +1,34 @@
+"""attgym: constrained spacecraft attitude planning (Calaon & Schaub, IAC-22) as a benchmark.
+
+Layers, bottom up:
+
+* :mod:`attgym.core` - pure functions of arrays in SI units (MRP kinematics, the grid,
+  cones, B-splines, wheel dynamics, the compiled hot path). No RL framework.
+* objects - :class:`Spacecraft`, :class:`KeepOut`/:class:`KeepIn`, :class:`MRPGrid`,
+  :class:`Scenario`, :class:`Trajectory`, :func:`evaluate_path`, :func:`plan`.
+* :mod:`attgym.envs` - thin Gymnasium adapters (``attgym/ConstrainedSlew-v0``).
+"""
+
+from __future__ import annotations
+
+from attgym.constraints import KeepIn, KeepOut
+from attgym.evaluation import CostModel, Evaluation, evaluate_path
+from attgym.grid import MRPGrid
+from attgym.scenario import Scenario
+from attgym.spacecraft import Spacecraft
+from attgym.trajectory import Trajectory
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CostModel",
+    "Evaluation",
+    "KeepIn",
+    "KeepOut",
+    "MRPGrid",
+    "Scenario",
+    "Spacecraft",
+    "Trajectory",
+    "__version__",
+    "evaluate_path",
+]

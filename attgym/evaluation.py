@@ -110,11 +110,15 @@ def _series(
     s, _, _, w, wd = traj.states(t)
     if method == "exact":
         s0, _, _, w0, _ = traj.states(np.zeros(1))
-        Om = dyn.wheel_speeds_exact(s, w, s0[0], w0[0], Omega_0, sc.I_RW, sc.Gs_B_array, sc.Gs_pinv, sc.I_ws)
+        Om = dyn.wheel_speeds_exact(
+            s, w, s0[0], w0[0], Omega_0, sc.I_RW, sc.Gs_B_array, sc.Gs_pinv, sc.I_ws
+        )
     else:
         tt = np.linspace(0.0, traj.T, 2 * t.size - 1)
         _, _, _, ws, wds = traj.states(tt)
-        Om = dyn.wheel_speeds_rk4(ws, wds, t[1] - t[0], Omega_0, sc.I_RW, sc.Gs_B_array, sc.Gs_pinv, sc.I_ws)
+        Om = dyn.wheel_speeds_rk4(
+            ws, wds, t[1] - t[0], Omega_0, sc.I_RW, sc.Gs_B_array, sc.Gs_pinv, sc.I_ws
+        )
     u_s = dyn.wheel_torques(w, wd, Om, sc.I_RW, sc.Gs_B_array, sc.Gs_pinv, sc.I_ws)
     return s, w, wd, Om, u_s, u_s * Om
 
@@ -126,7 +130,9 @@ def _check_endpoints(scenario: Scenario, wp: FloatArray) -> None:
         raise ValueError(f"a path needs at least two waypoints (start and goal), got {wp.shape[0]}")
     if not np.all(np.isfinite(wp)):
         raise ValueError("waypoints must be finite (found NaN or inf)")
-    for k, (name, ref) in enumerate((("start", scenario.sigma_start), ("goal", scenario.sigma_goal))):
+    for k, (name, ref) in enumerate(
+        (("start", scenario.sigma_start), ("goal", scenario.sigma_goal))
+    ):
         i = 0 if k == 0 else -1
         d = float(mrp_distance(wp[i], ref))
         if d > 1e-9:
@@ -172,8 +178,13 @@ def evaluate_path(
     if method not in ("exact", "rk4"):
         raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {method!r}")
     traj = Trajectory.fit(
-        wp, scenario.omega_BN_B_start, scenario.omega_BN_B_goal, scenario.omega_avg,
-        scenario.time_law, scenario.fit, scenario.n_ctrl,
+        wp,
+        scenario.omega_BN_B_start,
+        scenario.omega_BN_B_goal,
+        scenario.omega_avg,
+        scenario.time_law,
+        scenario.fit,
+        scenario.n_ctrl,
     )
     sc = scenario.spacecraft
     Om0 = np.array(scenario.Omega_start)
@@ -181,7 +192,7 @@ def evaluate_path(
     s, w, wd, Om, u_s, W = _series(scenario, traj, t_u, method, Om0)
     if method == "exact":
         tq, wq = quadrature_nodes(traj.knots, S, traj.T)
-        sq, wq_, wdq, Omq, usq, Wq = _series(scenario, traj, tq, "exact", Om0)
+        _, wq_, wdq, _, usq, Wq = _series(scenario, traj, tq, "exact", Om0)
         L0 = dyn.euler_torque(sc.I_B_array, wq_, wdq)
         Lr = usq @ sc.Gs_B_array.T
         C0 = float(wq @ np.linalg.norm(L0, axis=1))
@@ -202,9 +213,19 @@ def evaluate_path(
         a.setflags(write=False)
     return Evaluation(
         costs={"C0": C0, "C1": C1, "C2": dyn.c2_from_parts(E_plus, W_net, scenario.eta)},
-        E_plus=E_plus, W_net=W_net, K0=float(K[0]), KT=float(K[1]),
-        t=arrays[0], sigma=arrays[1], omega=arrays[2], omega_dot=arrays[3],
-        Omega=arrays[4], u_s=arrays[5], W=arrays[6], trajectory=traj, min_margin_deg=margin,
+        E_plus=E_plus,
+        W_net=W_net,
+        K0=float(K[0]),
+        KT=float(K[1]),
+        t=arrays[0],
+        sigma=arrays[1],
+        omega=arrays[2],
+        omega_dot=arrays[3],
+        Omega=arrays[4],
+        u_s=arrays[5],
+        W=arrays[6],
+        trajectory=traj,
+        min_margin_deg=margin,
     )
 
 
@@ -219,9 +240,12 @@ class CostModel:
     scenario : Scenario
     eta : float, optional
         Regeneration efficiency for C2; default ``scenario.eta``.
+    c0_only : bool
+        Integrate C0 alone (no wheel dynamics; about 3x faster). The other parts and
+        the state are then zero. For the C0 planner, which needs nothing else.
     """
 
-    def __init__(self, scenario: Scenario, eta: float | None = None) -> None:
+    def __init__(self, scenario: Scenario, eta: float | None = None, c0_only: bool = False) -> None:
         sc = scenario.spacecraft
         self.scenario = scenario
         self.eta = scenario.eta if eta is None else float(eta)
@@ -243,8 +267,10 @@ class CostModel:
                 float(scenario.samples),
                 sc.I_ws,
                 self.eta,
+                1.0 if c0_only else 0.0,
             ]
         )
+        self.c0_only = c0_only
         self._out = np.empty(4)
         self._state = np.empty(3 + self.M)
 
@@ -265,8 +291,18 @@ class CostModel:
             Fresh arrays.
         """
         kernels.path_costs(
-            waypoints, self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp,
-            self._Om0, self.par, i_state, self._out, self._state,
+            waypoints,
+            self._w0,
+            self._wq,
+            self._I_B,
+            self._I_RW,
+            self._Gs,
+            self._Gp,
+            self._Om0,
+            self.par,
+            i_state,
+            self._out,
+            self._state,
         )
         return self._out.copy(), self._state.copy()
 
@@ -276,13 +312,28 @@ class CostModel:
         return {"C0": float(p[0]), "C1": float(p[1]), "C2": dyn.c2_from_parts(p[2], p[3], self.eta)}
 
     def extensions(
-        self, prefix: FloatArray, cands: FloatArray, goal: FloatArray, cand_is_goal: NDArray[np.bool_]
+        self,
+        prefix: FloatArray,
+        cands: FloatArray,
+        goal: FloatArray,
+        cand_is_goal: NDArray[np.bool_],
     ) -> FloatArray:
         """Parts of ``prefix + [cand] + [goal]`` for every candidate, shape (C, 4)."""
         out = np.empty((cands.shape[0], 4))
         kernels.extension_costs(
-            prefix, cands, goal, cand_is_goal, self._w0, self._wq, self._I_B, self._I_RW,
-            self._Gs, self._Gp, self._Om0, self.par, out,
+            prefix,
+            cands,
+            goal,
+            cand_is_goal,
+            self._w0,
+            self._wq,
+            self._I_B,
+            self._I_RW,
+            self._Gs,
+            self._Gp,
+            self._Om0,
+            self.par,
+            out,
         )
         return out
 

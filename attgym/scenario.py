@@ -86,7 +86,9 @@ class Scenario:
 
     def __post_init__(self) -> None:
         if not isinstance(self.spacecraft, Spacecraft):
-            raise TypeError(f"spacecraft must be a Spacecraft, got {type(self.spacecraft).__name__}")
+            raise TypeError(
+                f"spacecraft must be a Spacecraft, got {type(self.spacecraft).__name__}"
+            )
         cons = tuple(self.constraints)
         for c in cons:
             if not isinstance(c, KeepOut | KeepIn):
@@ -99,18 +101,32 @@ class Scenario:
         for nm in ("omega_BN_B_start", "omega_BN_B_goal"):
             set_(self, nm, _vec3(nm, getattr(self, nm)))
         M = self.spacecraft.M
-        Om = np.zeros(M) if self.Omega_start is None else np.asarray(self.Omega_start, dtype=np.float64)
+        Om = (
+            np.zeros(M)
+            if self.Omega_start is None
+            else np.asarray(self.Omega_start, dtype=np.float64)
+        )
         if Om.shape != (M,):
-            raise ValueError(f"Omega_start must have one speed per wheel (M={M}), got shape {Om.shape}")
+            raise ValueError(
+                f"Omega_start must have one speed per wheel (M={M}), got shape {Om.shape}"
+            )
         if not np.all(np.isfinite(Om)):
             raise ValueError(f"Omega_start must be finite, got {Om.tolist()}")
         set_(self, "Omega_start", tuple(float(x) for x in Om))
-        if isinstance(self.N, bool) or not isinstance(self.N, int | np.integer) or not 2 <= int(self.N) <= 20:
-            raise ValueError(f"N (grid nodes per semi-axis) must be an integer in [2, 20], got {self.N!r}")
+        if (
+            isinstance(self.N, bool)
+            or not isinstance(self.N, int | np.integer)
+            or not 2 <= int(self.N) <= 20
+        ):
+            raise ValueError(
+                f"N (grid nodes per semi-axis) must be an integer in [2, 20], got {self.N!r}"
+            )
         set_(self, "N", int(self.N))
         oa = float(self.omega_avg)
         if not np.isfinite(oa) or oa <= 0.0:
-            raise ValueError(f"omega_avg must be a positive finite rate in rad/s, got {self.omega_avg!r}")
+            raise ValueError(
+                f"omega_avg must be a positive finite rate in rad/s, got {self.omega_avg!r}"
+            )
         set_(self, "omega_avg", oa)
         if self.fit not in ("interp", "lsq"):
             raise ValueError(f"fit must be 'interp' or 'lsq', got {self.fit!r}")
@@ -118,17 +134,25 @@ class Scenario:
             raise ValueError(f"time_law must be 'chord' or 'rate', got {self.time_law!r}")
         if self.wheel_method not in ("exact", "rk4"):
             raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {self.wheel_method!r}")
-        if self.n_ctrl is not None and (not isinstance(self.n_ctrl, int | np.integer) or self.n_ctrl < 5):
-            raise ValueError(f"n_ctrl must be None or an integer >= 5 (degree 4 needs 5), got {self.n_ctrl!r}")
-        if isinstance(self.samples, bool) or not isinstance(self.samples, int | np.integer) or not 10 <= self.samples <= 10000:
+        if self.n_ctrl is not None and (
+            not isinstance(self.n_ctrl, int | np.integer) or self.n_ctrl < 5
+        ):
+            raise ValueError(
+                f"n_ctrl must be None or an integer >= 5 (degree 4 needs 5), got {self.n_ctrl!r}"
+            )
+        if (
+            isinstance(self.samples, bool)
+            or not isinstance(self.samples, int | np.integer)
+            or not 10 <= self.samples <= 10000
+        ):
             raise ValueError(f"samples must be an integer in [10, 10000], got {self.samples!r}")
         set_(self, "samples", int(self.samples))
         eta = float(self.eta)
         if not np.isfinite(eta) or not 0.0 <= eta <= 1.0:
             raise ValueError(f"eta (regeneration efficiency) must lie in [0, 1], got {self.eta!r}")
         set_(self, "eta", eta)
-        require_compliant(cons, np.array(self.sigma_BN_start), what="start attitude sigma_BN_start")
-        require_compliant(cons, np.array(self.sigma_BN_goal), what="goal attitude sigma_BN_goal")
+        require_compliant(cons, np.array(self.sigma_BN_start), what="start attitude")
+        require_compliant(cons, np.array(self.sigma_BN_goal), what="goal attitude")
 
     # -- arrays --------------------------------------------------------------------
     @property
@@ -167,11 +191,15 @@ class Scenario:
         d = dict(d)
         schema = d.pop("schema", SCHEMA_VERSION)
         if schema != SCHEMA_VERSION:
-            raise ValueError(f"unsupported scenario schema {schema!r}; this attgym reads {SCHEMA_VERSION}")
+            raise ValueError(
+                f"unsupported scenario schema {schema!r}; this attgym reads {SCHEMA_VERSION}"
+            )
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"unknown scenario field(s) {unknown}; valid fields are {sorted(names)}")
+            raise ValueError(
+                f"unknown scenario field(s) {unknown}; valid fields are {sorted(names)}"
+            )
         kw: dict[str, Any] = {}
         for k, v in d.items():
             if k == "spacecraft":

@@ -67,9 +67,14 @@ class Spacecraft:
         _finite("Gs_B", Gs)
         norms = np.linalg.norm(Gs, axis=0)
         if np.any(np.abs(norms - 1.0) > 1e-9):
-            raise ValueError(f"wheel spin axes (columns of Gs_B) must be unit vectors, got norms {norms.tolist()}")
+            raise ValueError(
+                "wheel spin axes (columns of Gs_B) must be unit vectors, "
+                f"got norms {norms.tolist()}"
+            )
         if np.linalg.matrix_rank(Gs, tol=1e-9) < 3:
-            raise ValueError("wheel spin axes Gs_B must span 3-D space (rank 3) to control all axes")
+            raise ValueError(
+                "wheel spin axes Gs_B must span 3-D space (rank 3) to control all axes"
+            )
         for name in ("I_ws", "I_wt"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0.0:
@@ -81,9 +86,16 @@ class Spacecraft:
 
     # -- presets ---------------------------------------------------------------
     @classmethod
-    def three_wheel(cls, I_B: ArrayLike = PAPER_I_B, I_ws: float = PAPER_I_WS, I_wt: float = PAPER_I_WT) -> Spacecraft:
+    def three_wheel(
+        cls, I_B: ArrayLike = PAPER_I_B, I_ws: float = PAPER_I_WS, I_wt: float = PAPER_I_WT
+    ) -> Spacecraft:
         """Three wheels on the principal body axes b_x, b_y, b_z (paper cases a, b)."""
-        return cls(I_B=_tup33(I_B), Gs_B=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), I_ws=I_ws, I_wt=I_wt)
+        return cls(
+            I_B=_tup33(I_B),
+            Gs_B=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+            I_ws=I_ws,
+            I_wt=I_wt,
+        )
 
     @classmethod
     def four_wheel(
@@ -99,42 +111,54 @@ class Spacecraft:
         """
         c, s = np.cos(np.radians(tilt_deg)), np.sin(np.radians(tilt_deg))
         cols = np.array([[c, 0.0, s], [-c, 0.0, s], [0.0, c, s], [0.0, -c, s]]).T
-        return cls(I_B=_tup33(I_B), Gs_B=tuple(tuple(r) for r in cols.tolist()), I_ws=I_ws, I_wt=I_wt)
+        return cls(
+            I_B=_tup33(I_B), Gs_B=tuple(tuple(r) for r in cols.tolist()), I_ws=I_ws, I_wt=I_wt
+        )
 
     # -- derived arrays -----------------------------------------------------------
     @property
-    def M(self) -> int:  # noqa: N802
+    def M(self) -> int:
         """Number of wheels."""
         return len(self.Gs_B[0])
 
     @cached_property
-    def I_B_array(self) -> FloatArray:  # noqa: N802
+    def I_B_array(self) -> FloatArray:
         """Hub inertia, (3, 3) kg m^2."""
         return _ro(np.array(self.I_B))
 
     @cached_property
-    def Gs_B_array(self) -> FloatArray:  # noqa: N802
+    def Gs_B_array(self) -> FloatArray:
         """Spin axes, (3, M)."""
         return _ro(np.array(self.Gs_B))
 
     @cached_property
-    def I_RW(self) -> FloatArray:  # noqa: N802
+    def I_RW(self) -> FloatArray:
         """Hub plus transverse wheel inertia (eq. 17), (3, 3) kg m^2."""
         return _ro(rw_inertia(self.I_B_array, self.Gs_B_array, self.I_wt))
 
     @cached_property
-    def Gs_pinv(self) -> FloatArray:  # noqa: N802
+    def Gs_pinv(self) -> FloatArray:
         """Minimum-norm map ``Gs^T (Gs Gs^T)^-1`` (eq. 19), (M, 3)."""
         return _ro(min_norm_map(self.Gs_B_array))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict."""
-        return {"I_B": [list(r) for r in self.I_B], "Gs_B": [list(r) for r in self.Gs_B], "I_ws": self.I_ws, "I_wt": self.I_wt}
+        return {
+            "I_B": [list(r) for r in self.I_B],
+            "Gs_B": [list(r) for r in self.Gs_B],
+            "I_ws": self.I_ws,
+            "I_wt": self.I_wt,
+        }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Spacecraft:
         """Inverse of :meth:`to_dict`."""
-        return cls(I_B=_tup33(d["I_B"]), Gs_B=tuple(tuple(float(x) for x in r) for r in d["Gs_B"]), I_ws=float(d["I_ws"]), I_wt=float(d["I_wt"]))
+        return cls(
+            I_B=_tup33(d["I_B"]),
+            Gs_B=tuple(tuple(float(x) for x in r) for r in d["Gs_B"]),
+            I_ws=float(d["I_ws"]),
+            I_wt=float(d["I_wt"]),
+        )
 
     def __getstate__(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in ("I_B", "Gs_B", "I_ws", "I_wt")}

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from attgym.constraints import Constraint, margins_deg
 from attgym.core import bspline
 from attgym.core.mrp import (
     mrp_distance,
@@ -87,20 +88,26 @@ class Trajectory:
             raise ValueError("waypoints must be finite (found NaN or inf)")
         w0 = np.asarray(omega_BN_B_start, dtype=np.float64)
         wq = np.asarray(omega_BN_B_goal, dtype=np.float64)
-        if w0.shape != (3,) or wq.shape != (3,) or not (np.all(np.isfinite(w0)) and np.all(np.isfinite(wq))):
+        if (
+            w0.shape != (3,)
+            or wq.shape != (3,)
+            or not (np.all(np.isfinite(w0)) and np.all(np.isfinite(wq)))
+        ):
             raise ValueError("end rates must be finite 3-vectors in rad/s")
         if not np.isfinite(omega_avg) or omega_avg <= 0.0:
             raise ValueError(f"omega_avg must be a positive rate in rad/s, got {omega_avg!r}")
         if mode == "lsq" and n_ctrl is not None and not 5 <= n_ctrl <= wp.shape[0] + 1:
             raise ValueError(
-                f"n_ctrl={n_ctrl} is outside [5, q + 2] = [5, {wp.shape[0] + 1}] for {wp.shape[0]} waypoints"
+                f"n_ctrl={n_ctrl} is outside [5, q + 2] = [5, {wp.shape[0] + 1}] "
+                f"for {wp.shape[0]} waypoints"
             )
         wp = mrp_switch(wp)
         steps = mrp_distance(wp[:-1], wp[1:])
         if np.any(steps <= 1e-12):
             k = int(np.argmin(steps))
             raise ValueError(
-                f"waypoints {k} and {k + 1} are the same attitude; consecutive waypoints must differ"
+                f"waypoints {k} and {k + 1} are the same attitude; "
+                "consecutive waypoints must differ"
             )
         stored = bspline.store_waypoints(wp)
         t = bspline.waypoint_times(stored, float(omega_avg), time_law)
@@ -112,11 +119,13 @@ class Trajectory:
         return cls(wp, stored, t, U, ctrl, p)
 
     @property
-    def T(self) -> float:  # noqa: N802
+    def T(self) -> float:
         """Duration, s."""
         return float(self.t_waypoints[-1])
 
-    def states(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    def states(
+        self, t: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """``sigma, sigma_dot, sigma_ddot, omega, omega_dot`` at times ``t``.
 
         Parameters
@@ -155,7 +164,9 @@ class Trajectory:
         """``samples`` equally spaced times from 0 to T, s."""
         return np.linspace(0.0, self.T, samples)
 
-    def worst_margin(self, constraints: Sequence[object], samples: int = 2001) -> tuple[float, float, int]:
+    def worst_margin(
+        self, constraints: Sequence[Constraint], samples: int = 2001
+    ) -> tuple[float, float, int]:
         """Worst constraint margin along the continuous curve (SPEC section 5).
 
         Parameters
@@ -174,8 +185,6 @@ class Trajectory:
         which : int
             Index of the constraint attaining it (-1 without constraints).
         """
-        from attgym.constraints import margins_deg
-
         if len(constraints) == 0:
             return float("inf"), 0.0, -1
         tt = self.uniform_times(samples)

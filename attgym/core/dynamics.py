@@ -192,9 +192,7 @@ def wheel_speeds_rk4(
     out[0] = Om
 
     def f(e: int, x: FloatArray) -> FloatArray:
-        return wheel_speed_rate(
-            omega_stages[e], omega_dot_stages[e], x, I_RW, Gs_B, Gs_pinv, I_ws
-        )
+        return wheel_speed_rate(omega_stages[e], omega_dot_stages[e], x, I_RW, Gs_B, Gs_pinv, I_ws)
 
     for s in range(S - 1):
         e = 2 * s

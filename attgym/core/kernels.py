@@ -10,7 +10,7 @@ No input checks happen here: callers validate at the public edge (scipy's
 ``construct_fast`` idea). Arrays are float64 and C-contiguous.
 
 Parameter vector ``par`` (float64) shared by all entry points, see :func:`pack_params`:
-``[omega_avg, law, lsq, n_ctrl, method, samples, I_ws, eta]`` with ``law`` 0 = chord,
+``[omega_avg, law, lsq, n_ctrl, method, samples, I_ws, eta, c0_only]`` with ``law`` 0 = chord,
 1 = rate; ``lsq`` 0/1; ``n_ctrl`` <= 0 for the default; ``method`` 0 = exact wheel
 speeds with knot-span Gauss-Legendre quadrature, 1 = RK4 with the trapezoid rule.
 """
@@ -99,7 +99,9 @@ def store_waypoints(raw: np.ndarray, out: np.ndarray) -> None:  # pragma: no cov
 
 
 @njit(cache=True)
-def waypoint_times(stored: np.ndarray, omega_avg: float, law: int, t: np.ndarray) -> None:  # pragma: no cover
+def waypoint_times(
+    stored: np.ndarray, omega_avg: float, law: int, t: np.ndarray
+) -> None:  # pragma: no cover
     """Compiled twin of :func:`attgym.core.bspline.waypoint_times` (writes ``t``)."""
     t[0] = 0.0
     for m in range(stored.shape[0] - 1):
@@ -276,7 +278,9 @@ def fit(
 
 
 @njit(cache=True)
-def to_pp(U: np.ndarray, ctrl: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+def to_pp(
+    U: np.ndarray, ctrl: np.ndarray, p: int
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """Piecewise-polynomial (Taylor) form of the spline on its non-empty knot spans.
 
     Returns ``brk`` (ns + 1,) span breaks in u and ``coef`` (ns, p + 1, 3) with
@@ -445,7 +449,9 @@ def _rw_rhs(
 
 
 @njit(cache=True, inline="always")
-def _mv(A: np.ndarray, x0: float, x1: float, x2: float) -> tuple[float, float, float]:  # pragma: no cover
+def _mv(
+    A: np.ndarray, x0: float, x1: float, x2: float
+) -> tuple[float, float, float]:  # pragma: no cover
     """3x3 matrix times vector, as a tuple (no allocation)."""
     return (
         A[0, 0] * x0 + A[0, 1] * x1 + A[0, 2] * x2,
@@ -456,8 +462,16 @@ def _mv(A: np.ndarray, x0: float, x1: float, x2: float) -> tuple[float, float, f
 
 @njit(cache=True, inline="always")
 def _euler_norm(
-    I: np.ndarray, w0: float, w1: float, w2: float, a0: float, a1: float, a2: float,
-    h0: float, h1: float, h2: float,
+    I: np.ndarray,
+    w0: float,
+    w1: float,
+    w2: float,
+    a0: float,
+    a1: float,
+    a2: float,
+    h0: float,
+    h1: float,
+    h2: float,
 ) -> float:  # pragma: no cover
     """``|I a + w x h|``: eq. 15 with h = I w (C0), eq. 27 with h = H_B (C1)."""
     l0, l1, l2 = _mv(I, a0, a1, a2)
@@ -482,6 +496,7 @@ def trajectory_costs(
     method: int,
     samples: int,
     t_state: float,
+    c0_only: int,
     out: np.ndarray,
     state: np.ndarray,
 ) -> None:  # pragma: no cover
@@ -490,7 +505,8 @@ def trajectory_costs(
     Writes ``out = [C0, C1, E_plus, W_net]`` with ``E_plus = sum_i int max(W_i, 0) dt``
     and ``W_net = sum_i int W_i dt`` (so ``C2(eta) = (1 - eta) E_plus + eta W_net``), and
     ``state = [omega (3), Omega (M)]`` at time ``t_state`` (exact method: evaluated
-    there; rk4: at the nearest integration sample).
+    there; rk4: at the nearest integration sample). With ``c0_only`` only C0 is
+    integrated (same quadrature, no wheel dynamics); the other outputs are zero.
     """
     M = Gs.shape[1]
     pt = np.empty(9)
@@ -504,6 +520,40 @@ def trajectory_costs(
     ep = 0.0
     wn = 0.0
     _point(brk, coef, p, T, 0.0, pt)
+    if c0_only == 1:
+        n_ctrl = ctrl.shape[0]
+        if method == 0:
+            n_spans = coef.shape[0]
+            g = max(3, min(samples // n_spans, GL_X.shape[1]))
+            for k in range(n_spans):
+                ua = brk[k]
+                h = brk[k + 1] - brk[k]
+                for e in range(g):
+                    _point(brk, coef, p, T, ua + h * GL_X[g, e], pt)
+                    i0, i1, i2 = _mv(I_B, pt[3], pt[4], pt[5])
+                    c0 += (
+                        h
+                        * GL_W[g, e]
+                        * T
+                        * _euler_norm(I_B, pt[3], pt[4], pt[5], pt[6], pt[7], pt[8], i0, i1, i2)
+                    )
+        else:
+            dt = T / (samples - 1.0)
+            prev = 0.0
+            for s in range(samples):
+                _point(brk, coef, p, T, s / (samples - 1.0), pt)
+                i0, i1, i2 = _mv(I_B, pt[3], pt[4], pt[5])
+                f0 = _euler_norm(I_B, pt[3], pt[4], pt[5], pt[6], pt[7], pt[8], i0, i1, i2)
+                if s > 0:
+                    c0 += 0.5 * dt * (prev + f0)
+                prev = f0
+        out[0] = c0
+        out[1] = 0.0
+        out[2] = 0.0
+        out[3] = 0.0
+        for i in range(state.shape[0]):
+            state[i] = 0.0
+        return
     if method == 0:
         # Exact wheel speeds from momentum conservation, knot-span Gauss-Legendre.
         _dcm(pt[0:3], C, Sk)
@@ -687,7 +737,7 @@ def trajectory_costs(
 
 @njit(cache=True)
 def _end_rate(s: np.ndarray, w: np.ndarray, sd: np.ndarray) -> None:  # pragma: no cover
-    """sigma' = (1/4) B(s) w (eq. 3) of the stored set s."""
+    """Sigma' = (1/4) B(s) w (eq. 3) of the stored set s."""
     ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
     g = 1.0 - ss
     sw = s[0] * w[0] + s[1] * w[1] + s[2] * w[2]
@@ -728,8 +778,22 @@ def path_costs(
     U, ctrl, p = fit(stored, t, sd0, sdq, int(par[2]), int(par[3]))
     T = t[n_pts - 1]
     trajectory_costs(
-        U, ctrl, p, T, I_B, I_RW, Gs, Gp, par[6], Omega0, int(par[4]), int(par[5]),
-        t[i_state], out, state,
+        U,
+        ctrl,
+        p,
+        T,
+        I_B,
+        I_RW,
+        Gs,
+        Gp,
+        par[6],
+        Omega0,
+        int(par[4]),
+        int(par[5]),
+        t[i_state],
+        int(par[8]),
+        out,
+        state,
     )
 
 

@@ -97,7 +97,6 @@ def dcm_to_quat(C: ArrayLike) -> FloatArray:
         axis=-1,
     )
     i = np.argmax(b2, axis=-1)
-    b = np.empty(C.shape[:-2] + (4,))
     c01 = (C[..., 1, 2] - C[..., 2, 1]) / 4.0
     c02 = (C[..., 2, 0] - C[..., 0, 2]) / 4.0
     c03 = (C[..., 0, 1] - C[..., 1, 0]) / 4.0
@@ -253,7 +252,7 @@ def mrp_switch(sigma_BN: ArrayLike, threshold: float = 1.0) -> FloatArray:
     return np.where(s2 > threshold**2, -s / np.where(s2 > 0.0, s2, 1.0), s)
 
 
-def B_matrix(sigma: ArrayLike) -> FloatArray:  # noqa: N802 - the paper's name
+def B_matrix(sigma: ArrayLike) -> FloatArray:
     """Kinematic matrix ``[B(sigma)] = (1 - s^2) I + 2 [s~] + 2 s s^T`` (eq. 5).
 
     Parameters
@@ -269,7 +268,7 @@ def B_matrix(sigma: ArrayLike) -> FloatArray:  # noqa: N802 - the paper's name
     return (1.0 - s2) * np.eye(3) + 2.0 * skew(s) + 2.0 * s[..., :, None] * s[..., None, :]
 
 
-def B_inverse(sigma: ArrayLike) -> FloatArray:  # noqa: N802 - the paper's name
+def B_inverse(sigma: ArrayLike) -> FloatArray:
     """Inverse ``[B]^-1 = [B]^T / (1 + s^2)^2`` (eq. 6).
 
     Parameters
@@ -285,7 +284,7 @@ def B_inverse(sigma: ArrayLike) -> FloatArray:  # noqa: N802 - the paper's name
     return np.swapaxes(B_matrix(s), -1, -2) / (1.0 + s2) ** 2
 
 
-def B_dot(sigma: ArrayLike, sigma_dot: ArrayLike) -> FloatArray:  # noqa: N802
+def B_dot(sigma: ArrayLike, sigma_dot: ArrayLike) -> FloatArray:
     """Rate of the kinematic matrix (eq. 9).
 
     ``[B'] = -2 (s . s') I + 2 [s'~] + 2 (s s'^T + s' s^T)``.

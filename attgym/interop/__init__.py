@@ -1,0 +1,1 @@
+"""Adapters to outside implementations (Basilisk's planner module), for cross-checks."""

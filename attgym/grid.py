@@ -109,8 +109,7 @@ class MRPGrid:
         boundary = _g.boundary_mask(sigma)
         free = is_compliant(cs, sigma)
         indptr, indices, slots = _g.links_csr(_g.slot_table(keys, free, boundary, n))
-        edge_length = _g.edge_lengths(sigma, indptr, indices)
-        self._set(n, cs, keys, sigma, free, boundary, indptr, indices, slots, edge_length)
+        self._set(n, cs, keys, sigma, free, boundary, indptr, indices, slots, None)
 
     def _set(
         self,
@@ -123,7 +122,8 @@ class MRPGrid:
         indptr: IntArray,
         indices: IntArray,
         slots: NDArray[np.int8],
-        edge_length: FloatArray,
+        edge_length: FloatArray | None,
+        lookup: IntArray | None = None,
     ) -> None:
         self.N = N
         self.constraints = constraints
@@ -134,8 +134,9 @@ class MRPGrid:
         self._indptr = _frozen(indptr)
         self._indices = _frozen(indices)
         self._slots = _frozen(slots)
-        self._edge_length = _frozen(edge_length)
-        self._lookup = _frozen(_g.key_lookup(keys, N))
+        # computed on first use: the effort planner and the env never need them
+        self._edge_length = None if edge_length is None else _frozen(edge_length)
+        self._lookup = _frozen(_g.key_lookup(keys, N)) if lookup is None else lookup
 
     # -- read-only arrays ------------------------------------------------------------------
     @property
@@ -175,7 +176,9 @@ class MRPGrid:
 
     @property
     def edge_length(self) -> FloatArray:
-        """Distance ``d`` of each link, shape (E,)."""
+        """Distance ``d`` of each link, shape (E,) (computed on first access)."""
+        if self._edge_length is None:
+            self._edge_length = _frozen(_g.edge_lengths(self._sigma, self._indptr, self._indices))
         return self._edge_length
 
     @property
@@ -373,12 +376,14 @@ class MRPGrid:
         sigma = self._sigma.copy()
         sigma[i0] = s0
         sigma[i1] = s1
-        src = _g.edge_sources(self._indptr)
-        touched = np.flatnonzero(
-            (src == i0) | (src == i1) | (self._indices == i0) | (self._indices == i1)
-        )
-        edge_length = self._edge_length.copy()
-        edge_length[touched] = mrp_distance(sigma[src[touched]], sigma[self._indices[touched]])
+        edge_length = None
+        if self._edge_length is not None:
+            src = _g.edge_sources(self._indptr)
+            touched = np.flatnonzero(
+                (src == i0) | (src == i1) | (self._indices == i0) | (self._indices == i1)
+            )
+            edge_length = self._edge_length.copy()
+            edge_length[touched] = mrp_distance(sigma[src[touched]], sigma[self._indices[touched]])
         new = MRPGrid.__new__(MRPGrid)
         new._set(
             self.N,
@@ -391,6 +396,7 @@ class MRPGrid:
             self._indices,
             self._slots,
             edge_length,
+            self._lookup,
         )
         return new, i0, i1
 
@@ -404,13 +410,13 @@ class MRPGrid:
         """
         k = len(self)
         return scipy.sparse.csr_matrix(
-            (self._edge_length.copy(), self._indices.copy(), self._indptr.copy()), shape=(k, k)
+            (self.edge_length.copy(), self._indices.copy(), self._indptr.copy()), shape=(k, k)
         )
 
     # -- pickling (restores the read-only flags) ----------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
         state: dict[str, Any] = {"N": self.N, "constraints": self.constraints}
-        state.update({name: getattr(self, "_" + name) for name in _ARRAYS})
+        state.update({name: getattr(self, name) for name in _ARRAYS})
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:

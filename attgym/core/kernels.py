@@ -69,6 +69,13 @@ def _dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def pair_distances(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """``out[e] = d(a[e], b[e])``, the shadow-aware distance of many pairs."""
+    for e in range(a.shape[0]):
+        out[e] = _dist(a[e], b[e])
+
+
+@njit(cache=True)
 def store_waypoints(raw: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
     """Compiled twin of :func:`attgym.core.bspline.store_waypoints` (writes ``out``)."""
     n_pts = raw.shape[0]

@@ -21,7 +21,7 @@ Constraint = KeepOut | KeepIn
 
 
 def _vec3(name: str, v: Any) -> Vec3:
-    a = np.asarray(v, dtype=np.float64)
+    a = np.asarray(v, dtype=np.float64) + 0.0  # + 0.0 turns -0.0 into 0.0 (stable hashes)
     if a.shape != (3,):
         raise ValueError(f"{name} must be a 3-vector, got shape {a.shape}: {v!r}")
     if not np.all(np.isfinite(a)):
@@ -97,7 +97,7 @@ class Scenario:
         set_(self, "constraints", cons)
         for nm in ("sigma_BN_start", "sigma_BN_goal"):
             v = np.array(_vec3(nm, getattr(self, nm)))
-            set_(self, nm, tuple(float(x) for x in mrp_switch(v)))
+            set_(self, nm, tuple(float(x) + 0.0 for x in mrp_switch(v)))
         for nm in ("omega_BN_B_start", "omega_BN_B_goal"):
             set_(self, nm, _vec3(nm, getattr(self, nm)))
         M = self.spacecraft.M
@@ -112,7 +112,7 @@ class Scenario:
             )
         if not np.all(np.isfinite(Om)):
             raise ValueError(f"Omega_start must be finite, got {Om.tolist()}")
-        set_(self, "Omega_start", tuple(float(x) for x in Om))
+        set_(self, "Omega_start", tuple(float(x) + 0.0 for x in Om))
         if (
             isinstance(self.N, bool)
             or not isinstance(self.N, int | np.integer)
@@ -140,6 +140,8 @@ class Scenario:
             raise ValueError(
                 f"n_ctrl must be None or an integer >= 5 (degree 4 needs 5), got {self.n_ctrl!r}"
             )
+        if self.n_ctrl is not None:
+            set_(self, "n_ctrl", int(self.n_ctrl))
         if (
             isinstance(self.samples, bool)
             or not isinstance(self.samples, int | np.integer)

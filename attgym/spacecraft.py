@@ -71,9 +71,11 @@ class Spacecraft:
                 "wheel spin axes (columns of Gs_B) must be unit vectors, "
                 f"got norms {norms.tolist()}"
             )
-        if np.linalg.matrix_rank(Gs, tol=1e-9) < 3:
+        rank = int(np.linalg.matrix_rank(Gs, tol=1e-9))
+        if rank < 3:
             raise ValueError(
-                "wheel spin axes Gs_B must span 3-D space (rank 3) to control all axes"
+                f"wheel spin axes Gs_B must span 3-D space (rank 3) to control all axes; "
+                f"the axes {Gs.T.tolist()} have rank {rank}"
             )
         for name in ("I_ws", "I_wt"):
             v = float(getattr(self, name))
@@ -152,7 +154,15 @@ class Spacecraft:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Spacecraft:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`; unknown or missing fields are an error naming them."""
+        names = {"I_B", "Gs_B", "I_ws", "I_wt"}
+        unknown = sorted(set(d) - names)
+        missing = sorted(names - set(d))
+        if unknown or missing:
+            raise ValueError(
+                f"spacecraft dict: unknown field(s) {unknown}, missing field(s) {missing}; "
+                f"the fields are {sorted(names)}"
+            )
         return cls(
             I_B=_tup33(d["I_B"]),
             Gs_B=tuple(tuple(float(x) for x in r) for r in d["Gs_B"]),

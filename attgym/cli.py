@@ -1,0 +1,488 @@
+"""The ``attgym`` command-line tool.
+
+Subcommands live in :mod:`attgym.commands`, one module each, and are found at start-up:
+a module there that defines ``register(subparsers)`` adds its subcommand (an
+:class:`argparse` sub-parser whose ``func`` default takes the parsed arguments and
+returns the exit code). ``plan`` and ``reproduce`` come with attgym; adding e.g.
+``attgym/commands/evaluate.py`` adds ``attgym evaluate`` without touching this file.
+Modules whose name starts with ``_`` are skipped. This module also holds the helpers
+the subcommands share: scenario files, atomic writes, the trajectory CSV, tables.
+
+Exit codes: 0 success; 1 a planning failure or a reproduced claim that does not hold;
+2 a usage error or a bad input file (one-line message, no traceback); 130 interrupted.
+
+Scenario files
+--------------
+JSON (``.json``) or TOML (``.toml``), in the schema of :meth:`attgym.Scenario.to_dict`.
+Every field is optional (the defaults are :class:`attgym.Scenario`'s); SI units, rad/s.
+
+====================  =============================================================
+field                 rule
+====================  =============================================================
+``schema``            1 (the schema version)
+``name``              free label
+``spacecraft``        a preset name, ``"three_wheel"`` or ``"four_wheel"``, or a table
+                      ``{I_B: 3x3 kg m^2, Gs_B: 3xM unit spin axes as columns,
+                      I_ws: kg m^2, I_wt: kg m^2}``
+``constraints``       list of tables ``{type = "keep_out", boresight_B = [3],
+                      direction_N = [3], half_angle_deg}`` or ``{type = "keep_in",
+                      boresights_B = [[3], ...], direction_N = [3], half_angle_deg}``
+``sigma_BN_start``    start attitude, MRP, 3 numbers; must satisfy the constraints
+``omega_BN_B_start``  start body rate in B, rad/s, 3 numbers
+``sigma_BN_goal``     goal attitude, MRP, 3 numbers; must satisfy the constraints
+``omega_BN_B_goal``   goal body rate in B, rad/s, 3 numbers
+``Omega_start``       initial wheel speeds, rad/s, one per wheel (default zeros)
+``N``                 grid nodes per semi-axis, integer 2..20 (default 7)
+``omega_avg``         mean rate of the time law, rad/s, > 0 (default 0.03)
+``fit``               ``"interp"`` or ``"lsq"``
+``n_ctrl``            least-squares control points, integer >= 5 (omit for q + 2)
+``time_law``          ``"chord"`` or ``"rate"``
+``samples``           cost samples, integer 10..10000 (default 100)
+``wheel_method``      ``"exact"`` or ``"rk4"``
+``eta``               regeneration efficiency of C2, 0..1 (default 0)
+====================  =============================================================
+
+Example (TOML)::
+
+    name = "demo"
+    spacecraft = "three_wheel"
+    sigma_BN_start = [0.0, 0.0, 0.0]
+    sigma_BN_goal = [0.0, -0.22, 0.735]
+    omega_BN_B_start = [0.0, 0.0, 0.03]
+    N = 7
+
+    [[constraints]]
+    type = "keep_out"
+    boresight_B = [1.0, 0.0, 0.0]
+    direction_N = [0.309, 0.911, 0.273]
+    half_angle_deg = 20.0
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import json
+import math
+import numbers
+import os
+import pkgutil
+import sys
+import tempfile
+import tomllib
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from attgym.constraints import constraint_from_dict
+from attgym.scenario import Scenario
+from attgym.spacecraft import Spacecraft
+
+__all__ = [
+    "SCENARIO_EPILOG",
+    "CLIError",
+    "atomic_open",
+    "atomic_savefig",
+    "atomic_write_text",
+    "build_parser",
+    "format_table",
+    "load_scenario_file",
+    "main",
+    "parse_scenario_dict",
+    "trajectory_csv_text",
+]
+
+
+class CLIError(Exception):
+    """A usage or input error: printed as one line, exit code 2."""
+
+
+#: Help epilog of subcommands that read a scenario file.
+SCENARIO_EPILOG = __doc__.split("Scenario files\n--------------\n", 1)[1]
+
+_PRESETS: dict[str, Callable[[], Spacecraft]] = {
+    "three_wheel": Spacecraft.three_wheel,
+    "four_wheel": Spacecraft.four_wheel,
+}
+
+_VEC3 = ("sigma_BN_start", "omega_BN_B_start", "sigma_BN_goal", "omega_BN_B_goal")
+_INTS = ("N", "samples", "schema")
+_REALS = ("omega_avg", "eta")
+_CHOICES = {
+    "fit": ("interp", "lsq"),
+    "time_law": ("chord", "rate"),
+    "wheel_method": ("exact", "rk4"),
+}
+
+
+def _is_real(x: Any) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(float(x))
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
+
+
+def _spacecraft(value: Any) -> Spacecraft:
+    if isinstance(value, str):
+        if value not in _PRESETS:
+            raise CLIError(
+                f"field 'spacecraft': unknown preset {value!r}; use one of {sorted(_PRESETS)}"
+            )
+        return _PRESETS[value]()
+    if not isinstance(value, dict):
+        raise CLIError(
+            "field 'spacecraft': must be a preset name ('three_wheel', 'four_wheel') or a table "
+            f"with I_B, Gs_B, I_ws, I_wt; got {type(value).__name__}"
+        )
+    need = ("I_B", "Gs_B", "I_ws", "I_wt")
+    missing = [k for k in need if k not in value]
+    extra = sorted(set(value) - set(need))
+    if missing or extra:
+        raise CLIError(
+            f"field 'spacecraft': needs exactly the fields {list(need)}"
+            + (f"; missing {missing}" if missing else "")
+            + (f"; unknown {extra}" if extra else "")
+        )
+    try:
+        return Spacecraft.from_dict(value)
+    except (ValueError, TypeError) as exc:
+        raise CLIError(f"field 'spacecraft': {exc}") from None
+
+
+def parse_scenario_dict(d: Any) -> Scenario:
+    """Validate a scenario mapping field by field and build the :class:`Scenario`.
+
+    Parameters
+    ----------
+    d : dict
+        The file's content (:meth:`Scenario.to_dict` schema; ``spacecraft`` may also be
+        a preset name).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    CLIError
+        Naming the field and the rule it breaks.
+    """
+    if not isinstance(d, dict):
+        raise CLIError(f"the scenario must be a table/object of fields, got {type(d).__name__}")
+    known = set(Scenario.__dataclass_fields__) | {"schema"}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise CLIError(f"unknown field(s) {unknown}; valid fields are {sorted(known)}")
+    out: dict[str, Any] = dict(d)
+    if "spacecraft" in d:
+        out["spacecraft"] = _spacecraft(d["spacecraft"]).to_dict()
+    if "constraints" in d:
+        cons = d["constraints"]
+        if not isinstance(cons, list):
+            raise CLIError(
+                f"field 'constraints': must be a list of tables, got {type(cons).__name__}"
+            )
+        parsed = []
+        for m, c in enumerate(cons):
+            try:
+                parsed.append(constraint_from_dict(c).to_dict())
+            except (ValueError, TypeError) as exc:
+                raise CLIError(f"field 'constraints[{m}]': {exc}") from None
+        out["constraints"] = parsed
+    for k in _VEC3:
+        if k in d:
+            v = d[k]
+            if not (isinstance(v, list) and len(v) == 3 and all(_is_real(x) for x in v)):
+                raise CLIError(f"field {k!r}: must be a list of 3 finite numbers, got {v!r}")
+    if "Omega_start" in d and d["Omega_start"] is not None:
+        v = d["Omega_start"]
+        if not (isinstance(v, list) and all(_is_real(x) for x in v)):
+            raise CLIError(
+                f"field 'Omega_start': must be a list of finite numbers (rad/s), got {v!r}"
+            )
+    for k in _INTS:
+        if k in d and not _is_int(d[k]):
+            raise CLIError(f"field {k!r}: must be an integer, got {d[k]!r}")
+    if "n_ctrl" in d and d["n_ctrl"] is not None and not _is_int(d["n_ctrl"]):
+        raise CLIError(f"field 'n_ctrl': must be an integer >= 5 or omitted, got {d['n_ctrl']!r}")
+    for k in _REALS:
+        if k in d and not _is_real(d[k]):
+            raise CLIError(f"field {k!r}: must be a finite number, got {d[k]!r}")
+    for k, allowed in _CHOICES.items():
+        if k in d and d[k] not in allowed:
+            raise CLIError(f"field {k!r}: must be one of {list(allowed)}, got {d[k]!r}")
+    if "name" in d and not isinstance(d["name"], str):
+        raise CLIError(f"field 'name': must be a string, got {d['name']!r}")
+    try:
+        return Scenario.from_dict(out)
+    except (ValueError, TypeError, KeyError) as exc:
+        msg = str(exc)
+        if "start attitude" in msg:
+            msg = f"field 'sigma_BN_start': {msg}"
+        elif "goal attitude" in msg:
+            msg = f"field 'sigma_BN_goal': {msg}"
+        raise CLIError(msg) from None
+
+
+def load_scenario_file(path: str | os.PathLike[str]) -> Scenario:
+    """Read a scenario from a JSON or TOML file (schema in the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        ``.json`` or ``.toml``.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    CLIError
+        If the file is missing, not valid JSON/TOML, or a field breaks its rule; the
+        message names the file and the field.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise CLIError(f"scenario file {str(p)!r} does not exist")
+    suffix = p.suffix.lower()
+    if suffix not in (".json", ".toml"):
+        raise CLIError(
+            f"scenario file {str(p)!r}: use a .json or .toml file, got {suffix or 'no extension'!r}"
+        )
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CLIError(f"scenario file {str(p)!r}: cannot read it: {exc}") from None
+    try:
+        data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
+    except json.JSONDecodeError as exc:
+        raise CLIError(f"scenario file {str(p)!r}: invalid JSON: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CLIError(f"scenario file {str(p)!r}: invalid TOML: {exc}") from None
+    try:
+        sc = parse_scenario_dict(data)
+    except CLIError as exc:
+        raise CLIError(f"scenario file {str(p)!r}: {exc}") from None
+    if not sc.name:
+        sc = sc.replace(name=p.stem)
+    return sc
+
+
+# -- atomic output --------------------------------------------------------------------------
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[Any]]:
+    r"""Open a temporary file next to ``path``; on success it replaces ``path`` (os.replace).
+
+    Parameters
+    ----------
+    path : path-like
+        Destination; its folder is created if missing.
+    mode : {"w", "wb"}
+        Text (UTF-8, ``\n`` line ends) or binary.
+
+    Yields
+    ------
+    file object
+        On an exception the temporary file is removed and ``path`` is left as it was.
+    """
+    dest = Path(path)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    try:
+        if "b" in mode:
+            f: IO[Any] = os.fdopen(fd, mode)
+        else:
+            f = os.fdopen(fd, mode, encoding="utf-8", newline="\n")
+        with f:
+            yield f
+        os.replace(tmp, dest)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write text atomically (:func:`atomic_open`); returns the path."""
+    with atomic_open(path, "w") as f:
+        f.write(text)
+    return Path(path)
+
+
+def atomic_savefig(fig: Any, path: str | os.PathLike[str], dpi: float = 120.0) -> Path:
+    """Save a matplotlib figure as PNG atomically; returns the path."""
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=dpi)
+    return Path(path)
+
+
+# -- tables and CSV ---------------------------------------------------------------------------
+def format_table(rows: Sequence[Sequence[Any]], headers: Sequence[str] | None = None) -> str:
+    """Plain-text table with aligned columns (numbers right-aligned).
+
+    Parameters
+    ----------
+    rows : sequence of sequences
+        Cells; floats are printed with 6 significant digits.
+    headers : sequence of str, optional
+
+    Returns
+    -------
+    str
+    """
+
+    def cell(x: Any) -> str:
+        if isinstance(x, float):
+            return f"{x:.6g}"
+        return str(x)
+
+    table = [[cell(x) for x in r] for r in rows]
+    if headers is not None:
+        table.insert(0, list(headers))
+    if not table:
+        return ""
+    widths = [
+        max(len(r[c]) for r in table if c < len(r)) for c in range(max(len(r) for r in table))
+    ]
+    numeric = [
+        all(_looks_numeric(r[c]) for r in table[1 if headers else 0 :] if c < len(r))
+        for c in range(len(widths))
+    ]
+    lines = []
+    for n, r in enumerate(table):
+        parts = [
+            (v.rjust(widths[c]) if numeric[c] else v.ljust(widths[c])) for c, v in enumerate(r)
+        ]
+        lines.append("  ".join(parts).rstrip())
+        if n == 0 and headers is not None:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _looks_numeric(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def trajectory_csv_text(evaluation: Any) -> str:
+    """Time series of an evaluation as CSV, one header row with units.
+
+    Columns: ``t [s]``, ``sigma1..3 [-]`` (MRP ``sigma_BN``, short sets),
+    ``omega1..3 [rad/s]`` and ``omega_dot1..3 [rad/s^2]`` (in B), ``Omega1..M [rad/s]``
+    (wheel speeds relative to the body), ``u_s1..M [N m]`` (motor torques),
+    ``W1..M [W]`` (motor powers).
+
+    Parameters
+    ----------
+    evaluation : Evaluation
+
+    Returns
+    -------
+    str
+    """
+    ev = evaluation
+    M = ev.Omega.shape[1]
+    cols = (
+        ["t [s]"]
+        + [f"sigma{i} [-]" for i in (1, 2, 3)]
+        + [f"omega{i} [rad/s]" for i in (1, 2, 3)]
+        + [f"omega_dot{i} [rad/s^2]" for i in (1, 2, 3)]
+        + [f"Omega{m} [rad/s]" for m in range(1, M + 1)]
+        + [f"u_s{m} [N m]" for m in range(1, M + 1)]
+        + [f"W{m} [W]" for m in range(1, M + 1)]
+    )
+    data = np.column_stack([ev.t, ev.sigma, ev.omega, ev.omega_dot, ev.Omega, ev.u_s, ev.W])
+    lines = [",".join(cols)]
+    lines.extend(",".join(f"{x:.17g}" for x in row) for row in data)
+    return "\n".join(lines) + "\n"
+
+
+# -- parser -------------------------------------------------------------------------------------
+def _command_modules() -> list[Any]:
+    import attgym.commands as pkg
+
+    mods = []
+    for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda i: i.name):
+        if info.name.startswith("_"):
+            continue
+        try:
+            mod = importlib.import_module(f"{pkg.__name__}.{info.name}")
+        except Exception as exc:  # one broken command must not disable the others
+            print(f"attgym: skipping command module {info.name!r}: {exc!r}", file=sys.stderr)
+            continue
+        if hasattr(mod, "register"):
+            mods.append(mod)
+    mods.sort(key=lambda m: (getattr(m, "ORDER", 100), m.__name__))
+    return mods
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``attgym`` parser with every subcommand of :mod:`attgym.commands` registered."""
+    parser = argparse.ArgumentParser(
+        prog="attgym",
+        description=(
+            "Constrained spacecraft attitude slews: plan with A* on the MRP grid, evaluate "
+            "wheel torques, speeds and power, reproduce Calaon & Schaub (IAC-22)."
+        ),
+        epilog="Run 'attgym COMMAND --help' for the options of a command.",
+    )
+    parser.add_argument("--version", action="version", version=f"attgym {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for mod in _command_modules():
+        mod.register(sub)
+    return parser
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("attgym")
+    except Exception:  # pragma: no cover - not installed
+        return "unknown"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``attgym`` tool.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        Exit code (module docstring).
+    """
+    from attgym.planning import PlanningError
+
+    parser = build_parser()
+    try:
+        args = parser.parse_args(None if argv is None else list(argv))
+    except SystemExit as exc:  # --help, --version, usage errors
+        return int(exc.code) if isinstance(exc.code, int) else 2
+    prog = f"attgym {args.command}"
+    try:
+        return int(args.func(args))
+    except CLIError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except PlanningError as exc:
+        print(f"{prog}: planning failed: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

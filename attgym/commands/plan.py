@@ -1,0 +1,192 @@
+"""``attgym plan``: plan one slew from a scenario file and export it.
+
+Writes into ``--out`` (default ``./<file stem>-plan``), with ``<prefix>`` =
+``<stem>_metric`` or ``<stem>_effort-<cost>``:
+
+* ``<prefix>_trajectory.csv`` - the reference trajectory's time series
+  (:func:`attgym.cli.trajectory_csv_text`: t, sigma, omega, omega_dot, Omega, u_s, W);
+* ``<prefix>_plan.json`` - :meth:`attgym.planning.Plan.to_dict` (costs, waypoints, search
+  statistics, the scenario);
+* ``<prefix>_boresight.png``, ``<prefix>_wheels.png``, ``<prefix>_grid.png`` - unless
+  ``--no-plots``.
+
+Every file is written to a temporary file and moved into place (``os.replace``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from attgym import cli
+from attgym.evaluation import evaluate_path
+
+ORDER = 10
+
+_DESCRIPTION = """\
+Plan a constraint-compliant slew for the scenario in SCENARIO_FILE, print a summary
+and write the trajectory (CSV), the plan (JSON) and figures (PNG).
+
+  metric A* (default)   shortest path on the MRP grid (distance d, SPEC section 3)
+  effort A* (--cost)    priority = cost of the trajectory through start..node..goal:
+                        C0 hub torque (eq. 26), C1 wheel torque (eq. 27),
+                        C2 motor energy at --eta (eq. 29)
+
+Whatever the search minimises, the summary reports all three costs of the final
+trajectory and the worst constraint margin along the continuous curve.
+
+examples:
+  attgym plan slew.toml
+  attgym plan slew.json --cost C1 --out results/
+  attgym plan slew.toml --method effort --cost C2 --eta 0.5 --no-plots
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``plan`` subcommand."""
+    p = subparsers.add_parser(
+        "plan",
+        help="plan a slew for a scenario file (JSON/TOML) and export it",
+        description=_DESCRIPTION,
+        epilog="scenario file schema:\n" + cli.SCENARIO_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("scenario_file", metavar="SCENARIO_FILE", help="scenario, .json or .toml")
+    p.add_argument(
+        "--method",
+        choices=("metric", "effort"),
+        default=None,
+        help="search: 'metric' (default) or 'effort' (default when --cost is given)",
+    )
+    p.add_argument(
+        "--cost",
+        choices=("C0", "C1", "C2"),
+        default=None,
+        help="effort A* priority (default C0); implies --method effort",
+    )
+    p.add_argument(
+        "--eta",
+        type=float,
+        default=None,
+        help="regeneration efficiency 0..1 of C2 (default: the scenario's eta)",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", default=None, help="output folder (default ./<stem>-plan)"
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--max-expansions",
+        type=int,
+        default=None,
+        metavar="K",
+        help="expansion cap of the search (default 2000 for effort A*)",
+    )
+    p.add_argument(
+        "--csv-samples",
+        type=int,
+        default=501,
+        metavar="S",
+        help="uniform time samples of the CSV (default 501)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``attgym plan``; returns the exit code."""
+    from attgym.planning import plan
+
+    method: str = args.method or ("effort" if args.cost else "metric")
+    if method == "metric" and args.cost is not None:
+        raise cli.CLIError("--cost applies to --method effort only (metric A* minimises distance)")
+    cost: str = args.cost or "C0"
+    if args.eta is not None and not 0.0 <= args.eta <= 1.0:
+        raise cli.CLIError(f"--eta {args.eta} is outside [0, 1] (the regeneration efficiency)")
+    if args.csv_samples < 10:
+        raise cli.CLIError(f"--csv-samples {args.csv_samples} must be >= 10")
+    if args.max_expansions is not None and args.max_expansions < 1:
+        raise cli.CLIError(f"--max-expansions {args.max_expansions} must be >= 1")
+    path = Path(args.scenario_file)
+    scenario = cli.load_scenario_file(path)
+    progress = not args.quiet and sys.stderr.isatty()
+    try:
+        p = plan(
+            scenario,
+            method=method,
+            cost=cost,
+            eta=args.eta,
+            max_expansions=args.max_expansions,
+            progress=progress,
+        )
+    except ValueError as exc:
+        raise cli.CLIError(str(exc)) from None
+
+    out = Path(args.out) if args.out else Path(f"{path.stem}-plan")
+    prefix = f"{path.stem}_{'metric' if method == 'metric' else 'effort-' + cost}"
+    written = []
+    series = evaluate_path(p.scenario, p.waypoints, samples=args.csv_samples)
+    written.append(
+        cli.atomic_write_text(out / f"{prefix}_trajectory.csv", cli.trajectory_csv_text(series))
+    )
+    doc = p.to_dict()
+    written.append(
+        cli.atomic_write_text(out / f"{prefix}_plan.json", json.dumps(doc, indent=2) + "\n")
+    )
+    if not args.no_plots:
+        written.extend(_figures(p, out, prefix, series))
+
+    print(summary(p, scenario.name or path.stem))
+    print("\nwritten:")
+    for f in written:
+        print(f"  {f}")
+    return 0
+
+
+def summary(p: object, name: str) -> str:
+    """Plain-text summary table of a plan."""
+    from attgym.planning import Plan
+
+    assert isinstance(p, Plan)
+    search = "metric A* (distance)" if p.method == "metric" else f"effort A* ({p.cost})"
+    keys = " ".join("(" + ",".join(str(int(v)) for v in k) + ")" for k in p.node_keys)
+    margin = (
+        "inf (no constraints)" if p.min_margin_deg == float("inf") else f"{p.min_margin_deg:.3f}"
+    )
+    rows = [
+        ("scenario", f"{name} (hash {p.scenario.hash})"),
+        ("search", search),
+        ("grid", f"N = {p.scenario.N}"),
+        ("waypoints", f"{len(p.waypoints)}: {keys}"),
+        ("C0 [N m s]", f"{p.costs['C0']:.6g}"),
+        ("C1 [N m s]", f"{p.costs['C1']:.6g}"),
+        (f"C2 [J] (eta={p.eta:g})", f"{p.costs['C2']:.6g}"),
+        ("duration [s]", f"{p.duration_s:.6g}"),
+        ("worst margin [deg]", margin),
+        ("compliant", "yes" if p.compliant else "NO: the curve violates a constraint"),
+        ("expansions", str(p.expansions)),
+        ("evaluations", str(p.evaluations)),
+        ("wall time [ms]", f"{1e3 * p.wall_time_s:.1f}"),
+    ]
+    return cli.format_table(rows)
+
+
+def _figures(p: object, out: Path, prefix: str, series: object) -> list[Path]:
+    from attgym import plotting
+    from attgym.grid import MRPGrid
+    from attgym.planning import Plan
+
+    assert isinstance(p, Plan)
+    label = "metric A*" if p.method == "metric" else f"{p.cost}-optimal"
+    sc = p.scenario
+    files = []
+    fig = plotting.plot_boresight_sphere(
+        {label: p}, sc.constraints, title=f"{sc.name}: boresight in N"
+    )
+    files.append(cli.atomic_savefig(fig, out / f"{prefix}_boresight.png"))
+    fig = plotting.plot_wheels(series, title=f"{sc.name}: {label}")
+    files.append(cli.atomic_savefig(fig, out / f"{prefix}_wheels.png"))
+    fig = plotting.plot_grid_paths(MRPGrid(sc.N, sc.constraints), {label: p})
+    files.append(cli.atomic_savefig(fig, out / f"{prefix}_grid.png"))
+    return files

@@ -1,0 +1,397 @@
+"""Graph searches on the MRP grid: metric A* and effort A* (SPEC section 6, paper section 4).
+
+Both searches work on an :class:`attgym.grid.MRPGrid` whose start and goal nodes carry the
+exact attitudes (:meth:`~attgym.grid.MRPGrid.with_endpoints`). They trust their inputs:
+:func:`attgym.planning.plan` validates at the public edge, and the loops below do no checks.
+
+Metric A*
+    Edge cost: the shadow-aware distance ``d`` of SPEC section 3 (``grid.edge_length``).
+    Heuristic: a quarter of the rotation angle between the node and the goal,
+    ``h(n) = Phi(n, goal) / 4`` (:func:`angle_heuristic`). It is *consistent*, so the
+    search returns a shortest path of the graph: the rotation angle is a metric on SO(3),
+    and every link satisfies ``Phi(a, b) <= 4 d(a, b)``, because the straight segment
+    between any two MRP sets of ``a`` and ``b`` is a rotation path of angle
+    ``int 4 |dsigma| / (1 + |sigma|^2) <= 4 |a - b|`` (eq. 4 with
+    ``|B(sigma)^-1 x| = |x| / (1 + sigma^2)``, eq. 6). The heuristic ``d(n, goal)`` that the
+    SPEC names and Basilisk's ``AStar`` uses is *not* admissible: the shadow map
+    ``sigma -> -sigma/|sigma|^2`` is not an isometry, so ``d`` breaks the triangle
+    inequality next to the unit sphere (by up to 0.28 on the N = 5..9 grids), and A*
+    with it can miss the shortest path (2 of 40 random instances at N = 5..9, longer
+    by up to 0.0028). It is
+    kept as ``heuristic="distance"`` for comparisons with Basilisk. Closed nodes are
+    reopened when a shorter path reaches them, so even that heuristic gives a valid path.
+
+Effort A* (Basilisk's ``effortBasedAStar``)
+    The priority of a node ``n`` reached from the expanded node ``m`` is the cost
+    (C0, C1 or C2(eta), paper eqs. 26, 27, 29) of the trajectory fitted through
+    ``{sigma_start, ..., sigma_m, sigma_n, sigma_goal}`` along ``m``'s backpointers
+    (the goal not repeated when ``n`` is the goal). A closed set; an open node's priority
+    and backpointer are replaced when a lower priority is found; the search ends when the
+    goal has the lowest priority of the open set. All candidate neighbours of one
+    expansion are evaluated in one :meth:`attgym.evaluation.CostModel.extensions` call.
+    Not provably optimal (the paper says so, section 5).
+
+Determinism
+    The open set is a binary heap (:mod:`heapq`) of ``(f, h, node)`` tuples for metric A*
+    and ``(p, node)`` for effort A*: ties in ``f`` go to the node nearer the goal
+    (smaller ``h``), then to the smaller node index; ties in ``p`` to the smaller node
+    index. Neighbours are visited in slot order (:attr:`attgym.grid.MRPGrid.slots`).
+    Superseded heap entries are skipped when popped (lazy deletion). The same inputs
+    therefore give the same path, node for node.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
+
+from attgym.core.mrp import mrp_distance, mrp_to_quat
+from attgym.evaluation import CostModel
+from attgym.grid import MRPGrid
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Heuristics of metric A*: ``"angle"`` (consistent, the default) or ``"distance"`` (Basilisk's).
+HEURISTICS = ("angle", "distance")
+
+
+class PlanningError(RuntimeError):
+    """A search ended without a path from start to goal (SPEC section 6)."""
+
+
+class ExpansionLimitError(PlanningError):
+    """The search hit its expansion cap before the goal had the lowest priority.
+
+    Attributes
+    ----------
+    expansions : int
+        Expansions made (equal to the cap).
+    max_expansions : int
+        The cap.
+    """
+
+    def __init__(self, message: str, expansions: int, max_expansions: int) -> None:
+        super().__init__(message)
+        self.expansions = expansions
+        self.max_expansions = max_expansions
+
+
+class UnreachableGoalError(PlanningError):
+    """No chain of free, linked nodes joins the start node to the goal node.
+
+    Attributes
+    ----------
+    i_start, i_goal : int
+        Grid indices of the start and goal nodes.
+    """
+
+    def __init__(self, message: str, i_start: int, i_goal: int) -> None:
+        super().__init__(message)
+        self.i_start = i_start
+        self.i_goal = i_goal
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of one graph search.
+
+    Attributes
+    ----------
+    node_path : ndarray of int64, shape (k,)
+        Grid indices from the start node to the goal node.
+    expansions : int
+        Nodes expanded (taken from the open set and closed; the goal's final pop is not
+        counted, as in Basilisk).
+    evaluations : int
+        Trajectory evaluations made by the search (0 for metric A*).
+    search_cost : float
+        Metric A*: the path length ``sum d`` (MRP distance, dimensionless). Effort A*: the goal's
+        priority, the cost of the fitted trajectory (N m s for C0/C1, J for C2) as the
+        compiled :class:`~attgym.evaluation.CostModel` computes it.
+    """
+
+    node_path: IntArray
+    expansions: int
+    evaluations: int
+    search_cost: float
+
+
+def _key(grid: MRPGrid, i: int) -> tuple[int, ...]:
+    return tuple(int(x) for x in grid.keys[i])
+
+
+def angle_heuristic(sigma_BN: FloatArray, sigma_goal_BN: FloatArray) -> FloatArray:
+    """Quarter rotation angle to the goal, ``Phi / 4``: the consistent A* heuristic.
+
+    ``Phi = 4 atan2(min(|q - q_g|, |q + q_g|), max(|q - q_g|, |q + q_g|))`` with the unit
+    quaternions ``q`` of the attitudes (accurate at small and large angles).
+
+    Parameters
+    ----------
+    sigma_BN : ndarray, shape (K, 3)
+        Node attitudes (any MRP set).
+    sigma_goal_BN : ndarray, shape (3,)
+        Goal attitude.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        ``Phi(node, goal) / 4`` in rad / 4, in ``[0, pi/4]``; a lower bound of the
+        distance ``d`` along any path of the grid (module docstring).
+    """
+    q = mrp_to_quat(sigma_BN)
+    qg = mrp_to_quat(sigma_goal_BN)
+    a = np.linalg.norm(q - qg, axis=-1)
+    b = np.linalg.norm(q + qg, axis=-1)
+    return np.asarray(np.arctan2(np.minimum(a, b), np.maximum(a, b)), dtype=np.float64)
+
+
+def component_labels(grid: MRPGrid) -> IntArray:
+    """Connected component of every node of the link graph (scipy.sparse.csgraph).
+
+    Parameters
+    ----------
+    grid : MRPGrid
+
+    Returns
+    -------
+    ndarray of int, shape (K,)
+        Equal labels for nodes joined by a chain of links; a node that is not free is a
+        component of its own.
+    """
+    k = len(grid)
+    graph = scipy.sparse.csr_matrix(
+        (np.ones(grid.indices.size), grid.indices, grid.indptr), shape=(k, k)
+    )
+    _, labels = connected_components(graph, directed=False)
+    return np.asarray(labels, dtype=np.int64)
+
+
+def check_reachable(
+    grid: MRPGrid, i_start: int, i_goal: int, labels: IntArray | None = None
+) -> None:
+    """Fail fast when the goal node cannot be reached from the start node.
+
+    Parameters
+    ----------
+    grid : MRPGrid
+    i_start, i_goal : int
+        Node indices.
+    labels : ndarray of int, shape (K,), optional
+        :func:`component_labels` of ``grid`` (or of a grid with the same links), if known.
+
+    Raises
+    ------
+    UnreachableGoalError
+        Naming both nodes, the size of the start's component and what to do.
+    """
+    lab = component_labels(grid) if labels is None else labels
+    if lab[i_start] == lab[i_goal]:
+        return
+    n_comp = int(np.count_nonzero(lab == lab[i_start]))
+    n_free = int(np.count_nonzero(grid.free))
+    raise UnreachableGoalError(
+        f"the goal node {_key(grid, i_goal)} cannot be reached from the start node "
+        f"{_key(grid, i_start)}: the constraints wall it off on this grid (N={grid.N}; the "
+        f"start's connected region has {n_comp} of the {n_free} free nodes). Relax or "
+        "remove a constraint, move the goal, or refine the grid (larger N)",
+        i_start,
+        i_goal,
+    )
+
+
+def _backtrack(parent: list[int], node: int) -> list[int]:
+    path = [node]
+    while parent[node] >= 0:
+        node = parent[node]
+        path.append(node)
+    path.reverse()
+    return path
+
+
+def _limit_error(kind: str, expansions: int, cap: int, hint: str) -> ExpansionLimitError:
+    return ExpansionLimitError(
+        f"{kind} stopped after max_expansions={cap} expansions without the goal reaching "
+        f"the top of the open set; no path is returned. {hint}",
+        expansions,
+        cap,
+    )
+
+
+def metric_astar(
+    grid: MRPGrid,
+    i_start: int,
+    i_goal: int,
+    max_expansions: int,
+    heuristic: str = "angle",
+) -> SearchResult:
+    """Shortest path of the grid graph by A* on the distance ``d`` (SPEC section 6).
+
+    Parameters
+    ----------
+    grid : MRPGrid
+        Grid with the exact start and goal attitudes at ``i_start`` and ``i_goal``.
+    i_start, i_goal : int
+        Node indices (free, distinct).
+    max_expansions : int
+        Cap on expansions (reopened nodes count again).
+    heuristic : {"angle", "distance"}
+        ``"angle"``: :func:`angle_heuristic`, consistent, so the result is a shortest path.
+        ``"distance"``: ``d(n, goal)`` as Basilisk (not admissible, see module docstring).
+
+    Returns
+    -------
+    SearchResult
+        ``search_cost`` is the path length ``sum d``.
+
+    Raises
+    ------
+    ExpansionLimitError
+        If the cap is hit.
+    UnreachableGoalError
+        If the open set runs empty.
+    """
+    sig = grid.sigma
+    if heuristic == "angle":
+        h_arr = angle_heuristic(sig, sig[i_goal])
+    else:
+        h_arr = mrp_distance(sig, sig[i_goal])
+    h = h_arr.tolist()
+    indptr = grid.indptr.tolist()
+    indices = grid.indices
+    length = grid.edge_length
+    inf = float("inf")
+    g = [inf] * len(h)
+    parent = [-1] * len(h)
+    g[i_start] = 0.0
+    heap: list[tuple[float, float, int]] = [(h[i_start], h[i_start], i_start)]
+    pop, push = heapq.heappop, heapq.heappush
+    expansions = 0
+    while heap:
+        f, hn, n = pop(heap)
+        gn = g[n]
+        if f > gn + hn:  # superseded entry
+            continue
+        if n == i_goal:
+            path = np.asarray(_backtrack(parent, n), dtype=np.int64)
+            return SearchResult(path, expansions, 0, gn)
+        if expansions >= max_expansions:
+            raise _limit_error(
+                "metric A*",
+                expansions,
+                max_expansions,
+                "Raise max_expansions (a grid of K nodes needs at most about K).",
+            )
+        expansions += 1
+        a, b = indptr[n], indptr[n + 1]
+        for j, w in zip(indices[a:b].tolist(), length[a:b].tolist(), strict=True):
+            gj = gn + w
+            if gj < g[j]:
+                g[j] = gj
+                parent[j] = n
+                push(heap, (gj + h[j], h[j], j))
+    raise UnreachableGoalError(
+        f"metric A* exhausted the open set: the goal node {_key(grid, i_goal)} cannot be "
+        f"reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax a "
+        "constraint, move the goal, or refine the grid (larger N)",
+        i_start,
+        i_goal,
+    )
+
+
+def effort_astar(
+    grid: MRPGrid,
+    i_start: int,
+    i_goal: int,
+    model: CostModel,
+    cost: str,
+    max_expansions: int,
+    on_expansion: Callable[[int], object] | None = None,
+) -> SearchResult:
+    """Effort-based A* (paper section 4, Basilisk's ``effortBasedAStar``; SPEC section 6).
+
+    Parameters
+    ----------
+    grid : MRPGrid
+        Grid with the exact start and goal attitudes at ``i_start`` and ``i_goal``.
+    i_start, i_goal : int
+        Node indices (free, distinct, connected: see :func:`check_reachable`).
+    model : CostModel
+        Compiled cost of the scenario (its ``eta`` is the C2 efficiency).
+    cost : {"C0", "C1", "C2"}
+        Priority: eq. 26, 27 or 29.
+    max_expansions : int
+        Cap on expansions.
+    on_expansion : callable, optional
+        Called with the number of expansions after each (progress bars).
+
+    Returns
+    -------
+    SearchResult
+        ``search_cost`` is the goal's priority.
+
+    Raises
+    ------
+    ExpansionLimitError
+        If the cap is hit.
+    UnreachableGoalError
+        If the open set runs empty (cannot happen after :func:`check_reachable`).
+    """
+    sig = grid.sigma
+    goal = np.ascontiguousarray(sig[i_goal])
+    indptr = grid.indptr
+    indices = grid.indices
+    K = len(grid)
+    inf = float("inf")
+    prio = [inf] * K
+    parent = [-1] * K
+    closed = np.zeros(K, dtype=bool)
+    prio[i_start] = 0.0
+    heap: list[tuple[float, int]] = [(0.0, i_start)]
+    pop, push = heapq.heappop, heapq.heappush
+    extensions, select = model.extensions, model.select
+    expansions = 0
+    evaluations = 0
+    while heap:
+        p, n = pop(heap)
+        if closed[n] or p > prio[n]:  # superseded entry
+            continue
+        if n == i_goal:
+            path = np.asarray(_backtrack(parent, n), dtype=np.int64)
+            return SearchResult(path, expansions, evaluations, p)
+        if expansions >= max_expansions:
+            raise _limit_error(
+                f"effort A* ({cost})",
+                expansions,
+                max_expansions,
+                "Raise max_expansions, coarsen the grid (smaller N), or plan with method='metric'.",
+            )
+        expansions += 1
+        closed[n] = True
+        nb = indices[indptr[n] : indptr[n + 1]]
+        nb = nb[~closed[nb]]
+        if nb.size:
+            prefix = sig[_backtrack(parent, n)]
+            parts = extensions(prefix, sig[nb], goal, nb == i_goal)
+            evaluations += nb.size
+            for j, pj in zip(nb.tolist(), select(parts, cost).tolist(), strict=True):
+                if pj < prio[j]:
+                    prio[j] = pj
+                    parent[j] = n
+                    push(heap, (pj, j))
+        if on_expansion is not None:
+            on_expansion(expansions)
+    raise UnreachableGoalError(
+        f"effort A* ({cost}) exhausted the open set: the goal node {_key(grid, i_goal)} "
+        f"cannot be reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax "
+        "a constraint, move the goal, or refine the grid (larger N)",
+        i_start,
+        i_goal,
+    )

@@ -1,0 +1,378 @@
+"""`plan`: constraint-compliant slews by metric A* or effort A* (SPEC sections 6 and 9).
+
+``plan(scenario)`` builds the MRP grid of the scenario (``N`` and the constraints, SPEC
+section 3), puts the exact start and goal attitudes on their nearest free nodes, checks
+that the goal can be reached, searches the graph (:mod:`attgym.planning.astar`), and
+evaluates the trajectory through the path with :func:`attgym.evaluation.evaluate_path`:
+all three costs, the time series and the worst constraint margin of the continuous curve.
+
+Grids depend only on ``(N, constraints)``; the 8 most recent ones are cached (they are
+read-only), so planning many instances on the same grid skips the build.
+``Plan.timings["grid_s"]`` shows whether a call built one.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import numbers
+import time
+import warnings
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from attgym.constraints import Constraint
+from attgym.evaluation import COST_NAMES, CostModel, Evaluation, evaluate_path
+from attgym.grid import MRPGrid
+from attgym.planning.astar import (
+    HEURISTICS,
+    check_reachable,
+    component_labels,
+    effort_astar,
+    metric_astar,
+)
+from attgym.scenario import Scenario
+from attgym.trajectory import Trajectory
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Planning methods.
+METHODS = ("metric", "effort")
+
+#: Default expansion cap of effort A*. The paper's cases need 20-200 expansions at N = 7;
+#: every expansion costs about 0.3-1 ms, so the cap bounds a search to about 1-2 s.
+DEFAULT_MAX_EXPANSIONS_EFFORT = 2000
+
+#: Default expansion cap of metric A*, per grid node (a consistent heuristic expands every
+#: node at most once; reopening with ``heuristic="distance"`` may need more).
+DEFAULT_MAX_EXPANSIONS_METRIC_PER_NODE = 4
+
+_HAS_C0_ONLY = "c0_only" in inspect.signature(CostModel.__init__).parameters
+
+
+class ConstraintViolationWarning(UserWarning):
+    """A planned trajectory leaves a keep-in cone or enters a keep-out cone between waypoints."""
+
+
+@lru_cache(maxsize=8)
+def _base_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, IntArray]:
+    grid = MRPGrid(N, constraints)
+    # Compute the link lengths once: with_endpoints then patches only the start's and the
+    # goal's links instead of every grid from it computing all of them again.
+    grid.edge_length  # noqa: B018
+    return grid, component_labels(grid)
+
+
+def clear_grid_cache() -> None:
+    """Forget the cached grids (for timings that must include the grid build)."""
+    _base_grid.cache_clear()
+
+
+def _ro(a: NDArray[Any]) -> NDArray[Any]:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned slew: the graph path, its trajectory and its costs (SPEC section 9).
+
+    Attributes
+    ----------
+    waypoints : ndarray, shape (k, 3)
+        MRPs ``sigma_BN`` from the exact start to the exact goal attitude (short sets,
+        ``|sigma| <= 1``); read-only.
+    node_path : ndarray of int64, shape (k,)
+        Grid node indices of the waypoints (:class:`attgym.grid.MRPGrid` of the scenario).
+    node_keys : ndarray of int64, shape (k, 3)
+        Integer grid keys ``(i, j, k)`` of the waypoints (SPEC section 3).
+    costs : dict
+        ``{"C0": N m s, "C1": N m s, "C2": J}`` of the final trajectory by
+        :func:`~attgym.evaluation.evaluate_path` (eqs. 26, 27, 29), C2 at :attr:`eta`.
+        Always all three, whatever the search minimised.
+    expansions : int
+        Nodes the search expanded.
+    evaluations : int
+        Trajectory evaluations: one per candidate of effort A*, plus the final one.
+    wall_time_s : float
+        Wall time of the call: grid (built or cached), search and final evaluation, s.
+    min_margin_deg : float
+        Worst constraint margin of the continuous curve, deg (``inf`` without constraints).
+    compliant : bool
+        Whether the continuous curve satisfies every constraint (``min_margin_deg > 0``).
+    trajectory : Trajectory
+        The fitted B-spline reference (SPEC section 4).
+    evaluation : Evaluation
+        Time series (``t, sigma, omega, omega_dot, Omega, u_s, W``) and energy terms.
+    method : {"metric", "effort"}
+    cost : {"distance", "C0", "C1", "C2"}
+        What the search minimised: the path length ``sum d`` for metric A*.
+    eta : float
+        Regeneration efficiency of the reported C2 (and of the search for ``cost="C2"``).
+    search_cost : float
+        The search's own optimum: the path length for metric A*, the goal priority (the
+        compiled cost of the same trajectory) for effort A*.
+    path_length : float
+        ``sum d`` of the path (SPEC section 3 distance).
+    timings : dict
+        ``{"grid_s", "search_s", "evaluation_s"}``, s.
+    scenario : Scenario
+        The scenario with the options of the call applied.
+    """
+
+    waypoints: FloatArray
+    node_path: IntArray
+    node_keys: IntArray
+    costs: dict[str, float]
+    expansions: int
+    evaluations: int
+    wall_time_s: float
+    min_margin_deg: float
+    compliant: bool
+    trajectory: Trajectory = field(repr=False)
+    evaluation: Evaluation = field(repr=False)
+    method: str
+    cost: str
+    eta: float
+    search_cost: float
+    path_length: float
+    timings: dict[str, float]
+    scenario: Scenario = field(repr=False)
+
+    @property
+    def duration_s(self) -> float:
+        """Maneuver time ``T`` of the trajectory, s."""
+        return self.trajectory.T
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (no time series; non-finite numbers become ``None``).
+
+        Returns
+        -------
+        dict
+            ``method, cost, eta, costs, energy {E_plus, W_net, K0, KT} (J), duration_s,
+            min_margin_deg, compliant, expansions, evaluations, wall_time_s, timings,
+            search_cost, path_length, waypoints, node_path, node_keys, scenario_hash,
+            scenario`` (the :meth:`Scenario.to_dict` form).
+        """
+        ev = self.evaluation
+        return {
+            "method": self.method,
+            "cost": self.cost,
+            "eta": self.eta,
+            "costs": {k: float(v) for k, v in self.costs.items()},
+            "energy": {"E_plus": ev.E_plus, "W_net": ev.W_net, "K0": ev.K0, "KT": ev.KT},
+            "duration_s": self.duration_s,
+            "min_margin_deg": _finite_or_none(self.min_margin_deg),
+            "compliant": self.compliant,
+            "expansions": self.expansions,
+            "evaluations": self.evaluations,
+            "wall_time_s": self.wall_time_s,
+            "timings": dict(self.timings),
+            "search_cost": self.search_cost,
+            "path_length": self.path_length,
+            "waypoints": self.waypoints.tolist(),
+            "node_path": self.node_path.tolist(),
+            "node_keys": self.node_keys.tolist(),
+            "scenario_hash": self.scenario.hash,
+            "scenario": self.scenario.to_dict(),
+        }
+
+
+def _check_choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name}={value!r} is not one of {list(allowed)}")
+    return value
+
+
+def plan(
+    scenario: Scenario,
+    method: str = "metric",
+    cost: str = "C0",
+    eta: float | None = None,
+    fit: str | None = None,
+    time_law: str | None = None,
+    samples: int | None = None,
+    max_expansions: int | None = None,
+    progress: bool = False,
+    heuristic: str = "angle",
+) -> Plan:
+    """Plan a constraint-compliant slew on the MRP grid (SPEC sections 6 and 9).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The instance: spacecraft, constraints, boundary states, ``N``, trajectory settings.
+    method : {"metric", "effort"}
+        ``"metric"``: A* on the distance ``d``, the shortest path of the graph.
+        ``"effort"``: effort A* (paper section 4) with priority ``cost``.
+    cost : {"C0", "C1", "C2"}
+        Effort A*'s priority: eq. 26 (hub torque), eq. 27 (wheel torque), eq. 29 (motor
+        energy at ``eta``). Ignored by metric A* (``Plan.cost`` is then ``"distance"``).
+        All three are reported either way.
+    eta : float, optional
+        Regeneration efficiency ``0 <= eta <= 1`` of C2; default ``scenario.eta``. Effort
+        A* refuses ``cost="C2"`` with ``eta=1`` (no signal, SPEC section 5).
+    fit, time_law, samples : optional
+        Override the scenario's spline fit (``"interp"``/``"lsq"``), time law
+        (``"chord"``/``"rate"``) and cost samples (SPEC section 4).
+    max_expansions : int, optional
+        Expansion cap; default :data:`DEFAULT_MAX_EXPANSIONS_EFFORT` for effort A*,
+        :data:`DEFAULT_MAX_EXPANSIONS_METRIC_PER_NODE` times the node count for metric A*.
+    progress : bool
+        Show a tqdm bar of effort A*'s expansions (on stderr).
+    heuristic : {"angle", "distance"}
+        Metric A*'s heuristic: ``"angle"`` (consistent: the optimum of the graph) or
+        ``"distance"`` (Basilisk's ``d(n, goal)``, not admissible;
+        :mod:`attgym.planning.astar`).
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    ValueError
+        On an unknown option, an option outside its range, ``cost="C2"`` with ``eta=1``
+        for effort A*, or start and goal on the same grid node.
+    ExpansionLimitError
+        If the search hits ``max_expansions`` (no path is returned).
+    UnreachableGoalError
+        If the constraints wall the goal off from the start on this grid.
+
+    Warns
+    -----
+    ConstraintViolationWarning
+        If the continuous curve violates a constraint between compliant waypoints.
+
+    Examples
+    --------
+    >>> from attgym.scenarios import paper_case
+    >>> p = plan(paper_case("a"), method="effort", cost="C1")  # doctest: +SKIP
+    >>> p.costs["C1"], p.expansions  # doctest: +SKIP
+    """
+    # -- validation at the public edge ---------------------------------------------------
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be an attgym.Scenario, got {type(scenario).__name__}")
+    method = _check_choice("method", method, METHODS)
+    cost = _check_choice("cost", cost, COST_NAMES)
+    heuristic = _check_choice("heuristic", heuristic, HEURISTICS)
+    if max_expansions is not None and (
+        isinstance(max_expansions, bool)
+        or not isinstance(max_expansions, numbers.Integral)
+        or max_expansions < 1
+    ):
+        raise ValueError(f"max_expansions={max_expansions!r} must be a positive integer or None")
+    if eta is not None and (isinstance(eta, bool) or not isinstance(eta, numbers.Real)):
+        raise ValueError(f"eta={eta!r} must be a real number in [0, 1] or None")
+    overrides = {
+        k: v
+        for k, v in (("eta", eta), ("fit", fit), ("time_law", time_law), ("samples", samples))
+        if v is not None
+    }
+    sc = scenario.replace(**overrides) if overrides else scenario
+    if method == "effort" and cost == "C2" and sc.eta == 1.0:
+        raise ValueError(
+            "cost='C2' with eta=1 (perfect regeneration) gives effort A* no signal: then "
+            "C2 = K(T) - K(0), the change in kinetic energy, which the end states fix "
+            "(SPEC section 5), so every path has the same priority. Use eta < 1 (every "
+            "eta < 1 ranks paths as eta = 0 does) or cost='C1'"
+        )
+
+    # -- grid, reachability, search --------------------------------------------------------
+    t0 = time.perf_counter()
+    base, labels = _base_grid(sc.N, sc.constraints)
+    grid, i_start, i_goal = base.with_endpoints(sc.sigma_start, sc.sigma_goal)
+    check_reachable(grid, i_start, i_goal, labels)
+    t1 = time.perf_counter()
+    if method == "metric":
+        cap = (
+            DEFAULT_MAX_EXPANSIONS_METRIC_PER_NODE * len(grid)
+            if max_expansions is None
+            else int(max_expansions)
+        )
+        res = metric_astar(grid, i_start, i_goal, cap, heuristic)
+        evaluations = 1
+        cost_label = "distance"
+    else:
+        cap = DEFAULT_MAX_EXPANSIONS_EFFORT if max_expansions is None else int(max_expansions)
+        use_c0_only = cost == "C0" and _HAS_C0_ONLY
+        model = CostModel(sc, c0_only=True) if use_c0_only else CostModel(sc)
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=cap, desc=f"effort A* {cost}", unit="exp", leave=False)
+        try:
+            res = effort_astar(
+                grid,
+                i_start,
+                i_goal,
+                model,
+                cost,
+                cap,
+                None if bar is None else (lambda _n: bar.update(1)),
+            )
+        finally:
+            if bar is not None:
+                bar.close()
+        evaluations = res.evaluations + 1
+        cost_label = cost
+    t2 = time.perf_counter()
+
+    # -- final evaluation ------------------------------------------------------------------
+    waypoints = _ro(grid.sigma[res.node_path])
+    evaluation = evaluate_path(sc, waypoints)
+    t3 = time.perf_counter()
+    path = res.node_path
+    length = float(np.sum(grid.edge_length[_link_ids(grid, path)])) if path.size > 1 else 0.0
+    margin = evaluation.min_margin_deg
+    if not evaluation.compliant:
+        warnings.warn(
+            f"the planned trajectory violates a constraint between its waypoints: worst "
+            f"margin {margin:.3g} deg; the waypoints are compliant, the spline overshoots "
+            "between them. Another N or method gives another path; inspect "
+            "Plan.evaluation for where",
+            ConstraintViolationWarning,
+            stacklevel=2,
+        )
+    return Plan(
+        waypoints=waypoints,
+        node_path=_ro(path),
+        node_keys=_ro(grid.keys[path]),
+        costs=dict(evaluation.costs),
+        expansions=res.expansions,
+        evaluations=evaluations,
+        wall_time_s=t3 - t0,
+        min_margin_deg=margin,
+        compliant=evaluation.compliant,
+        trajectory=evaluation.trajectory,
+        evaluation=evaluation,
+        method=method,
+        cost=cost_label,
+        eta=sc.eta,
+        search_cost=float(res.search_cost),
+        path_length=length,
+        timings={"grid_s": t1 - t0, "search_s": t2 - t1, "evaluation_s": t3 - t2},
+        scenario=sc,
+    )
+
+
+def _link_ids(grid: MRPGrid, path: IntArray) -> IntArray:
+    """Link index (into ``grid.indices``) of each step of a node path."""
+    out = np.empty(path.size - 1, dtype=np.int64)
+    for m in range(path.size - 1):
+        a, b = int(path[m]), int(path[m + 1])
+        row = grid.indices[grid.indptr[a] : grid.indptr[a + 1]]
+        out[m] = grid.indptr[a] + int(np.flatnonzero(row == b)[0])
+    return out

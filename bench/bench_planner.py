@@ -1,0 +1,153 @@
+"""Planner benchmark: metric A* and effort A* timings, expansions, and effort-vs-metric quality.
+
+Run: ``.venv/bin/python bench/bench_planner.py [--repeats 7] [--instances 40]``.
+
+Prints medians over ``--repeats`` runs (after one warm-up run that also loads the numba
+kernels) of:
+
+* metric A* at N = 9 on the paper's constraints: search only, ``plan()`` with the grid
+  cached, and ``plan()`` with the grid built (target: search < 50 ms);
+* effort A* under C0 and C1 on paper case (a), N = 7 (target for C1: < 2 s; Basilisk's
+  C++ planner takes 4.5-43 ms), and the other paper cases for reference;
+* over a seeded set of random instances (N = 5), the share where effort A* is NOT
+  cheaper than metric A* under effort A*'s own cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import platform
+import statistics
+import time
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from attgym.constraints import KeepOut, is_compliant
+from attgym.planning import ConstraintViolationWarning, PlanningError, clear_grid_cache, plan
+from attgym.scenario import Scenario
+from attgym.scenarios.paper import paper_case
+from attgym.spacecraft import Spacecraft
+
+
+def median_ms(f: Callable[[], Any], repeats: int) -> tuple[float, Any]:
+    out = f()  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = f()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times), out
+
+
+def random_instance(seed: int, N: int = 5) -> Scenario | None:
+    """One random instance (1-2 keep-out cones, random rates and wheel speeds), or None."""
+    rng = np.random.default_rng(seed)
+    cons = tuple(
+        KeepOut(rng.normal(size=3), rng.normal(size=3), float(rng.uniform(15.0, 30.0)))
+        for _ in range(int(rng.integers(1, 3)))
+    )
+    for _ in range(50):
+        q = rng.normal(size=(2, 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        q *= np.sign(q[:, :1])
+        s = q[:, 1:] / (1.0 + q[:, :1])
+        if np.all(is_compliant(cons, s)) and np.linalg.norm(s[0] - s[1]) > 0.5:
+            break
+    else:
+        return None
+    four = bool(rng.integers(0, 2))
+    sc = Spacecraft.four_wheel() if four else Spacecraft.three_wheel()
+    try:
+        return Scenario(
+            spacecraft=sc,
+            constraints=cons,
+            sigma_BN_start=tuple(s[0]),
+            sigma_BN_goal=tuple(s[1]),
+            omega_BN_B_start=tuple(rng.uniform(-0.02, 0.02, 3)),
+            Omega_start=tuple(rng.uniform(-300.0, 300.0, sc.M)),
+            N=N,
+        )
+    except ValueError:
+        return None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--instances", type=int, default=40)
+    args = ap.parse_args()
+    R = max(5, args.repeats)
+    warnings.simplefilter("ignore", ConstraintViolationWarning)
+    print(
+        f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}"
+    )
+    print(f"medians over {R} repeats\n")
+
+    # -- metric A* at N = 9 ----------------------------------------------------------------------
+    sc9 = paper_case("a").replace(N=9)
+    ms_warm, p9 = median_ms(lambda: plan(sc9), R)
+    search = [plan(sc9).timings["search_s"] for _ in range(R)]
+
+    def cold() -> Any:
+        clear_grid_cache()
+        return plan(sc9)
+
+    ms_cold, pc = median_ms(cold, R)
+    print("metric A*, paper constraints, N = 9")
+    s_ms = 1e3 * statistics.median(search)
+    print(f"  search only                       {s_ms:8.2f} ms  (target < 50)")
+    print(f"  plan(), grid cached (+ evaluation) {ms_warm:8.2f} ms")
+    g_ms = 1e3 * pc.timings["grid_s"]
+    print(f"  plan(), grid built  (+ evaluation) {ms_cold:8.2f} ms  (grid {g_ms:.1f} ms)")
+    k = len(p9.waypoints)
+    print(f"  expansions {p9.expansions}, waypoints {k}, length {p9.path_length:.4f}\n")
+
+    # -- effort A* on the paper cases --------------------------------------------------------------
+    print("effort A*, paper cases, N = 7 (plan(): search + final evaluation, grid cached)")
+    print(f"  {'case':4s} {'cost':4s} {'plan [ms]':>10s} {'search [ms]':>12s} {'expansions':>10s} "
+          f"{'evaluations':>11s} {'cost value':>12s}")  # fmt: skip
+    for case in ("a", "b", "c", "d"):
+        sc = paper_case(case)
+        for cost in ("C0", "C1", "C2"):
+            ms, p = median_ms(functools.partial(plan, sc, method="effort", cost=cost), R)
+            s_ms = 1e3 * statistics.median(
+                plan(sc, method="effort", cost=cost).timings["search_s"] for _ in range(R)
+            )
+            tgt = "  (target < 2000)" if (case, cost) == ("a", "C1") else ""
+            print(f"  ({case})  {cost:4s} {ms:10.2f} {s_ms:12.2f} {p.expansions:10d} "
+                  f"{p.evaluations:11d} {p.costs[cost]:12.2f}{tgt}")  # fmt: skip
+    print()
+
+    # -- effort vs metric on random instances ----------------------------------------------------
+    n = 0
+    worse = {"C0": 0, "C1": 0, "C2": 0}
+    ratio: dict[str, list[float]] = {"C0": [], "C1": [], "C2": []}
+    seed = 0
+    t0 = time.perf_counter()
+    while n < args.instances and seed < 20 * args.instances:
+        sc_r = random_instance(seed)
+        seed += 1
+        if sc_r is None:
+            continue
+        try:
+            pm = plan(sc_r)
+            pe = {c: plan(sc_r, method="effort", cost=c) for c in worse}
+        except (PlanningError, ValueError):
+            continue
+        n += 1
+        for c, p in pe.items():
+            worse[c] += p.costs[c] >= pm.costs[c]
+            ratio[c].append(p.costs[c] / pm.costs[c])
+    dt = time.perf_counter() - t0
+    print(f"effort A* vs metric A* on {n} seeded random instances (N = 5), {dt:.1f} s")
+    for c in worse:
+        print(f"  {c}: effort NOT cheaper on {worse[c]}/{n} = {100 * worse[c] / max(n, 1):.0f} %;"
+              f" median cost ratio effort/metric {statistics.median(ratio[c]):.3f}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -14,6 +14,13 @@ from __future__ import annotations
 from attgym.constraints import KeepIn, KeepOut
 from attgym.evaluation import CostModel, Evaluation, evaluate_path
 from attgym.grid import MRPGrid
+from attgym.planning import (
+    ExpansionLimitError,
+    Plan,
+    PlanningError,
+    UnreachableGoalError,
+    plan,
+)
 from attgym.scenario import Scenario
 from attgym.spacecraft import Spacecraft
 from attgym.trajectory import Trajectory
@@ -23,12 +30,17 @@ __version__ = "0.1.0"
 __all__ = [
     "CostModel",
     "Evaluation",
+    "ExpansionLimitError",
     "KeepIn",
     "KeepOut",
     "MRPGrid",
+    "Plan",
+    "PlanningError",
     "Scenario",
     "Spacecraft",
     "Trajectory",
+    "UnreachableGoalError",
     "__version__",
     "evaluate_path",
+    "plan",
 ]

@@ -1,0 +1,72 @@
+"""Scoring solvers against the A* reference: results, metrics and reports (SPEC section 8).
+
+Pure NumPy/SciPy/matplotlib; no RL framework is imported here, so results of any solver
+(stable-baselines3 policies, heuristics, other planners) are scored the same way.
+
+* :mod:`.results` - :class:`InstanceResult` (one solver on one instance) and
+  :class:`RunResult` (one solver on one suite, with seeds, versions and the machine),
+  strict-JSON round trip, atomic :meth:`RunResult.save`.
+* :mod:`.metrics` - per-instance cost ratios C(policy) / C(A*) (:func:`cost_ratios`),
+  :func:`iqm`, :func:`summary`, the stratified bootstrap
+  (:func:`stratified_bootstrap_ci`), :func:`performance_profile` and :func:`compare`,
+  which gathers everything a report shows.
+* :mod:`.report` - :func:`write_report` (``report.md``, ``report.json`` and PNG figures)
+  and :func:`format_table` for the console.
+
+Example
+-------
+>>> from attgym.benchmark import RunResult, compare, format_table, write_report
+>>> ref = RunResult.load("baselines/test-astar-effort-C1.json")      # doctest: +SKIP
+>>> pol = RunResult.load("runs/maskable_ppo-test.json")              # doctest: +SKIP
+>>> print(format_table(compare(pol, ref, "C1")))                     # doctest: +SKIP
+>>> write_report("reports/test", [pol], ref, cost="C1")              # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from attgym.benchmark.metrics import (
+    TIE_RTOL,
+    PairedCosts,
+    compare,
+    cost_ratios,
+    iqm,
+    paired_costs,
+    performance_profile,
+    stratified_bootstrap_ci,
+    stratified_bootstrap_indices,
+    summary,
+    wheel_cone_strata,
+)
+from attgym.benchmark.report import Example, examples_from_runs, format_table, write_report
+from attgym.benchmark.results import (
+    RESULTS_SCHEMA_VERSION,
+    InstanceResult,
+    RunResult,
+    atomic_write_bytes,
+    atomic_write_text,
+    machine_info,
+)
+
+__all__ = [
+    "RESULTS_SCHEMA_VERSION",
+    "TIE_RTOL",
+    "Example",
+    "InstanceResult",
+    "PairedCosts",
+    "RunResult",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "compare",
+    "cost_ratios",
+    "examples_from_runs",
+    "format_table",
+    "iqm",
+    "machine_info",
+    "paired_costs",
+    "performance_profile",
+    "stratified_bootstrap_ci",
+    "stratified_bootstrap_indices",
+    "summary",
+    "wheel_cone_strata",
+    "write_report",
+]

@@ -136,6 +136,10 @@ def interp_knots(uk: FloatArray, p: int = DEGREE) -> FloatArray:
 def lsq_knots(uk: FloatArray, n_ctrl: int, p: int = DEGREE) -> FloatArray:
     """Knot vector for least-squares approximation (Piegl & Tiller eqs. 9.68-9.69).
 
+    ``d = (q + 1) / (n - p + 1)``, ``U[p + j] = (1 - alpha) u_{i-1} + alpha u_i`` with
+    ``i = int(j d)``, ``alpha = j d - i``, exactly as the released Basilisk (2.12) places
+    them (no clamping of the first and last interior knots).
+
     Parameters
     ----------
     uk : ndarray, shape (q+1,)
@@ -155,10 +159,6 @@ def lsq_knots(uk: FloatArray, n_ctrl: int, p: int = DEGREE) -> FloatArray:
         i = int(j * d)
         alpha = j * d - i
         U[p + j] = (1.0 - alpha) * uk[i - 1] + alpha * uk[i]
-        if j == 1 and U[p + 1] < uk[1]:
-            U[p + 1] = uk[1]
-        if j == n - p and U[n] > uk[q - 1]:
-            U[n] = uk[q - 1]
     return U
 
 

@@ -232,10 +232,6 @@ def fit(
             i = int(j * d)
             alpha = j * d - i
             U[p + j] = (1.0 - alpha) * uk[i - 1] + alpha * uk[i]
-            if j == 1 and U[p + 1] < uk[1]:
-                U[p + 1] = uk[1]
-            if j == n - p and U[n] > uk[q - 1]:
-                U[n] = uk[q - 1]
     else:
         nc = q + 3
         n = nc - 1

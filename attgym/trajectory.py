@@ -146,7 +146,9 @@ class Trajectory:
 
     def sigma(self, t: ArrayLike) -> FloatArray:
         """MRP on the curve (stored sets, possibly ``|sigma| > 1``), shape (S, 3)."""
-        return self.states(t)[0]
+        tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        u = np.clip(tt / self.T, 0.0, 1.0)
+        return np.asarray(bspline.spline_of(self.knots, self.ctrl, self.degree)(u))
 
     def sigma_short(self, t: ArrayLike) -> FloatArray:
         """MRP switched to the short set ``|sigma| <= 1``, shape (S, 3)."""

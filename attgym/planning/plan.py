@@ -19,13 +19,14 @@ import numbers
 import time
 import warnings
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from attgym.constraints import Constraint
+from attgym.core.mrp import mrp_distance
 from attgym.evaluation import COST_NAMES, CostModel, Evaluation, evaluate_path
 from attgym.grid import MRPGrid
 from attgym.planning.astar import (
@@ -113,7 +114,9 @@ class Plan:
     trajectory : Trajectory
         The fitted B-spline reference (SPEC section 4).
     evaluation : Evaluation
-        Time series (``t, sigma, omega, omega_dot, Omega, u_s, W``) and energy terms.
+        Time series (``t, sigma, omega, omega_dot, Omega, u_s, W``) and energy terms by
+        :func:`~attgym.evaluation.evaluate_path`, computed on first access (it costs a few
+        ms; :attr:`costs` come from the compiled evaluator and equal its costs to 1e-12).
     method : {"metric", "effort"}
     cost : {"distance", "C0", "C1", "C2"}
         What the search minimised: the path length ``sum d`` for metric A*.
@@ -140,7 +143,6 @@ class Plan:
     min_margin_deg: float
     compliant: bool
     trajectory: Trajectory = field(repr=False)
-    evaluation: Evaluation = field(repr=False)
     method: str
     cost: str
     eta: float
@@ -148,6 +150,11 @@ class Plan:
     path_length: float
     timings: dict[str, float]
     scenario: Scenario = field(repr=False)
+
+    @cached_property
+    def evaluation(self) -> Evaluation:
+        """The reference evaluation of the final trajectory (computed once, on demand)."""
+        return evaluate_path(self.scenario, self.waypoints)
 
     @property
     def duration_s(self) -> float:
@@ -332,12 +339,21 @@ def plan(
 
     # -- final evaluation ------------------------------------------------------------------
     waypoints = _ro(grid.sigma[res.node_path])
-    evaluation = evaluate_path(sc, waypoints)
+    trajectory = Trajectory.fit(
+        waypoints,
+        sc.omega_BN_B_start,
+        sc.omega_BN_B_goal,
+        sc.omega_avg,
+        sc.time_law,
+        sc.fit,
+        sc.n_ctrl,
+    )
+    costs = CostModel(sc).costs(np.ascontiguousarray(waypoints))
+    margin = trajectory.worst_margin(sc.constraints)[0]
     t3 = time.perf_counter()
     path = res.node_path
-    length = float(np.sum(grid.edge_length[_link_ids(grid, path)])) if path.size > 1 else 0.0
-    margin = evaluation.min_margin_deg
-    if not evaluation.compliant:
+    length = float(np.sum(mrp_distance(waypoints[:-1], waypoints[1:])))
+    if not margin > 0.0:
         warnings.warn(
             f"the planned trajectory violates a constraint between its waypoints: worst "
             f"margin {margin:.3g} deg; the waypoints are compliant, the spline overshoots "
@@ -350,14 +366,13 @@ def plan(
         waypoints=waypoints,
         node_path=_ro(path),
         node_keys=_ro(grid.keys[path]),
-        costs=dict(evaluation.costs),
+        costs=costs,
         expansions=res.expansions,
         evaluations=evaluations,
         wall_time_s=t3 - t0,
         min_margin_deg=margin,
-        compliant=evaluation.compliant,
-        trajectory=evaluation.trajectory,
-        evaluation=evaluation,
+        compliant=bool(margin > 0.0),
+        trajectory=trajectory,
         method=method,
         cost=cost_label,
         eta=sc.eta,
@@ -366,13 +381,3 @@ def plan(
         timings={"grid_s": t1 - t0, "search_s": t2 - t1, "evaluation_s": t3 - t2},
         scenario=sc,
     )
-
-
-def _link_ids(grid: MRPGrid, path: IntArray) -> IntArray:
-    """Link index (into ``grid.indices``) of each step of a node path."""
-    out = np.empty(path.size - 1, dtype=np.int64)
-    for m in range(path.size - 1):
-        a, b = int(path[m]), int(path[m + 1])
-        row = grid.indices[grid.indptr[a] : grid.indptr[a + 1]]
-        out[m] = grid.indptr[a] + int(np.flatnonzero(row == b)[0])
-    return out

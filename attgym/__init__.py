@@ -12,6 +12,7 @@ Layers, bottom up:
 from __future__ import annotations
 
 from attgym.constraints import KeepIn, KeepOut
+from attgym.envs import register_envs as _register_envs
 from attgym.evaluation import CostModel, Evaluation, evaluate_path
 from attgym.grid import MRPGrid
 from attgym.planning import (
@@ -26,6 +27,8 @@ from attgym.spacecraft import Spacecraft
 from attgym.trajectory import Trajectory
 
 __version__ = "0.1.0"
+
+_register_envs()  # attgym/ConstrainedSlew-v0 (the env module itself loads on first make)
 
 __all__ = [
     "CostModel",

@@ -1,0 +1,962 @@
+"""``attgym/ConstrainedSlew-v0``: constrained attitude slews as a graph walk (SPEC section 7).
+
+The agent walks the planner's MRP grid graph (:class:`attgym.grid.MRPGrid`) from the
+start node to the goal node, one link per step; the reward is the paper's effort-A*
+priority, telescoped, so that an episode's return is the (negated, scaled) extra cost of
+its trajectory over the direct start-goal trajectory, the quantity A* minimises.
+See :class:`ConstrainedSlewEnv` for the full specification.
+
+Per-instance constants (the link table, the per-node observation block, the compiled
+:class:`~attgym.evaluation.CostModel`, the direct cost) are kept in a process-wide LRU
+cache keyed by scenario hash (:data:`INSTANCE_CACHE_SIZE` entries), so resets on the
+instances of a suite are cheap after their first use.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal, SupportsFloat, SupportsInt
+
+import gymnasium as gym
+import numpy as np
+import scipy.sparse.csgraph
+from gymnasium import spaces
+from gymnasium.spaces.space import MaskNDArray
+from numba import njit
+from numpy.typing import NDArray
+
+from attgym.constraints import KeepOut
+from attgym.core import kernels
+from attgym.core.grid import N_SLOTS, OFFSETS
+from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
+from attgym.envs import ENV_ID
+from attgym.evaluation import CostModel
+from attgym.scenario import Scenario
+from attgym.scenarios.sampling import endpoint_grid, link_graph
+from attgym.scenarios.suites import Suite, get_suite
+
+__all__ = [
+    "COSTS",
+    "ENV_ID",
+    "INSTANCE_CACHE_SIZE",
+    "MAX_WHEELS",
+    "ConstrainedSlewEnv",
+    "InvalidActionError",
+    "SlotSpace",
+    "clear_instance_cache",
+    "observation_layout",
+]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+#: Reward costs accepted by the ``cost`` argument.
+COSTS = ("C1", "C2", "C0", "metric")
+
+#: Wheel slots of the observation (instances have 3 or 4 wheels; more is an error).
+MAX_WHEELS = 4
+
+#: Instances kept by the process-wide set-up cache (about 0.3 MB each for N = 7).
+INSTANCE_CACHE_SIZE = 256
+
+#: Relative floor of the reward scale (times the reference cost, see the Rewards section).
+SCALE_FLOOR = 0.01
+
+#: Clip bounds of the unbounded observation fields (rates, wheel speeds, cost to date).
+RATE_BOUND = 20.0
+COST_BOUND = 100.0
+
+#: Fields per constraint row of the observation.
+CONE_FIELDS = 10
+
+_SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
+    (int(o[0]), int(o[1]), int(o[2])) for o in OFFSETS.tolist()
+)
+
+
+class InvalidActionError(ValueError):
+    """A masked action (not a link of the current node) with ``invalid_action="raise"``."""
+
+
+class SlotSpace(spaces.Discrete):
+    """``Discrete(52)`` action space whose :meth:`sample` respects the current mask.
+
+    ``sample()`` without a mask draws uniformly among the actions that are valid at the
+    owning environment's current node (so the usual random-agent loop
+    ``env.step(env.action_space.sample())`` never hits a masked action); with a
+    ``mask`` or ``probability`` argument it is :meth:`gymnasium.spaces.Discrete.sample`.
+    A copy made without its environment (pickled alone, as vector environments do with
+    spaces) samples uniformly from all 52 actions. Equal to ``Discrete(52)``. A vector
+    environment that reuses its first environment's space (SB3's ``DummyVecEnv``) would
+    sample from that environment's mask only: take vectorised random actions from the
+    masks (``get_action_masks`` / ``info["action_mask"]``) instead.
+    """
+
+    def __init__(self, seed: int | np.random.Generator | None = None) -> None:
+        super().__init__(N_SLOTS, seed=seed)
+        self._live_mask: NDArray[np.int8] | None = None
+
+    def sample(
+        self, mask: MaskNDArray | None = None, probability: MaskNDArray | None = None
+    ) -> np.int64:
+        """Random action; valid at the current node unless ``mask``/``probability`` is given."""
+        live = self._live_mask
+        if mask is None and probability is None and live is not None:
+            valid = np.flatnonzero(live)
+            if valid.size:
+                # Uniform index from one double (Generator.integers is ~10x slower here).
+                k = min(int(self.np_random.random() * valid.size), valid.size - 1)
+                return np.int64(self.start + valid[k])
+        return super().sample(mask=mask, probability=probability)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_live_mask"] = None  # the environment re-links its own copy
+        return state
+
+
+@njit(cache=True)
+def _link_length(sigma: FloatArray, i: int, j: int) -> float:  # pragma: no cover - compiled
+    """Shadow-aware distance d (SPEC section 3) between nodes ``i`` and ``j``."""
+    return kernels._dist(sigma[i], sigma[j])
+
+
+def clear_instance_cache() -> None:
+    """Empty the process-wide instance cache."""
+    _CACHE.clear()
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Index ranges of the observation vector."""
+
+    max_cones: int
+
+    sigma: ClassVar[slice] = slice(0, 3)
+    sigma_rel: ClassVar[slice] = slice(3, 6)
+    sigma_goal: ClassVar[slice] = slice(6, 9)
+    omega: ClassVar[slice] = slice(9, 12)
+    wheel_speed: ClassVar[slice] = slice(12, 16)
+    omega_goal: ClassVar[slice] = slice(16, 19)
+    wheel_present: ClassVar[slice] = slice(19, 23)
+    spin_axes: ClassVar[slice] = slice(23, 35)
+    inertia: ClassVar[slice] = slice(35, 41)
+    grid_step: ClassVar[slice] = slice(41, 42)
+    mask: ClassVar[slice] = slice(42, 94)
+
+    @property
+    def cones(self) -> slice:
+        return slice(94, 94 + CONE_FIELDS * self.max_cones)
+
+    @property
+    def progress(self) -> slice:
+        a = 94 + CONE_FIELDS * self.max_cones
+        return slice(a, a + 3)
+
+    @property
+    def size(self) -> int:
+        return 97 + CONE_FIELDS * self.max_cones
+
+
+def observation_layout(max_cones: int = 8) -> dict[str, slice]:
+    """Name to index range of the observation vector (the Observation Space table).
+
+    Parameters
+    ----------
+    max_cones : int
+        The environment's ``max_cones``.
+
+    Returns
+    -------
+    dict of str to slice
+        Keys ``sigma_BN``, ``sigma_GB``, ``sigma_BN_goal``, ``omega_BN_B``, ``Omega``,
+        ``omega_BN_B_goal``, ``wheel_present``, ``Gs_B``, ``inertia``, ``grid_step``,
+        ``action_mask``, ``cones``, ``progress``; the cone rows are
+        ``cones.start + 10 r + (0..9)``.
+    """
+    lay = _Layout(max_cones)
+    return {
+        "sigma_BN": lay.sigma, "sigma_GB": lay.sigma_rel, "sigma_BN_goal": lay.sigma_goal,
+        "omega_BN_B": lay.omega, "Omega": lay.wheel_speed, "omega_BN_B_goal": lay.omega_goal,
+        "wheel_present": lay.wheel_present, "Gs_B": lay.spin_axes, "inertia": lay.inertia,
+        "grid_step": lay.grid_step, "action_mask": lay.mask, "cones": lay.cones,
+        "progress": lay.progress,
+    }  # fmt: skip
+
+
+def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    low = np.full(lay.size, -1.0, dtype=np.float32)
+    high = np.full(lay.size, 1.0, dtype=np.float32)
+    for s in (lay.omega, lay.wheel_speed, lay.omega_goal):
+        low[s], high[s] = -RATE_BOUND, RATE_BOUND
+    for s in (lay.wheel_present, lay.grid_step, lay.mask):
+        low[s] = 0.0
+    rows = np.arange(lay.max_cones) * CONE_FIELDS + lay.cones.start
+    for k in (7, 8, 9):  # keep-in, extra boresight, valid flags
+        low[rows + k] = 0.0
+    p = lay.progress.start
+    low[p], high[p] = 0.0, 1.0
+    low[p + 1], high[p + 1] = 0.0, 2.0
+    low[p + 2], high[p + 2] = -COST_BOUND, COST_BOUND
+    return low, high
+
+
+class _Instance:
+    """Per-scenario constants of the environment (cached; read-only after set-up)."""
+
+    def __init__(self, scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> None:
+        sc = scenario.spacecraft
+        self.key_hash = key_hash
+        if sc.M > MAX_WHEELS:
+            raise ValueError(
+                f"the observation holds at most {MAX_WHEELS} wheels; this spacecraft has {sc.M}"
+            )
+        rows: list[
+            tuple[tuple[float, float, float], tuple[float, float, float], float, bool, bool]
+        ] = []
+        for c in scenario.constraints:
+            if isinstance(c, KeepOut):
+                rows.append((c.boresight_B, c.direction_N, c.half_angle, False, False))
+            else:
+                for m, b in enumerate(c.boresights_B):
+                    rows.append((b, c.direction_N, c.half_angle, True, m > 0))
+        if len(rows) > lay.max_cones:
+            raise ValueError(
+                f"scenario {scenario.name or scenario.hash!r} has {len(rows)} cone rows (one per "
+                f"keep-out cone and per keep-in boresight); the observation holds "
+                f"max_cones={lay.max_cones}: pass a larger max_cones"
+            )
+        grid, i0, i1 = endpoint_grid(scenario)
+        _, labels = scipy.sparse.csgraph.connected_components(link_graph(grid), directed=False)
+        if labels[i0] != labels[i1]:
+            raise ValueError(
+                f"scenario {scenario.name or scenario.hash!r}: the goal node is not reachable from "
+                f"the start node in the constrained grid (N={scenario.N}); the episode could "
+                "never succeed (relax the constraints or change N)"
+            )
+        K = len(grid)
+        self.scenario = scenario
+        self.i_start, self.i_goal = int(i0), int(i1)
+        self.sigma: FloatArray = np.ascontiguousarray(grid.sigma, dtype=np.float64)
+        self.sigma_goal: FloatArray = self.sigma[i1].copy()
+        self.keys = grid.keys
+        src = np.repeat(np.arange(K), np.diff(grid.indptr))
+        tdtype = np.int16 if K < np.iinfo(np.int16).max else np.int32
+        targets = np.full((K, N_SLOTS), -1, dtype=tdtype)
+        targets[src, grid.slots] = grid.indices
+        self.targets = targets
+        self.d_goal: FloatArray = mrp_distance(self.sigma, self.sigma_goal)
+        self.d_direct = float(self.d_goal[i0])
+        self.N = scenario.N
+        self.max_steps_default = 4 * (scenario.N - 1)
+
+        # References: hub momentum and wheel energy of a slew at omega_avg.
+        lam = float(np.linalg.eigvalsh(sc.I_RW).max())
+        self.omega_avg = scenario.omega_avg
+        self.H_ref = lam * scenario.omega_avg
+        self.E_ref = self.H_ref**2 / sc.I_ws
+        self.Omega_ref = self.H_ref / sc.I_ws
+        self.eta = eta
+        self.cost_model = CostModel(scenario, eta=eta)
+        direct = np.ascontiguousarray(self.sigma[[i0, i1]])
+        self.parts_direct, _ = self.cost_model.parts(direct, 0)
+        self.M = sc.M
+        self.state0: FloatArray = np.array(
+            list(scenario.omega_BN_B_start) + list(scenario.Omega_start or ())
+        )
+        #: Observation units of the state [omega_BN_B (3), Omega (M)]: 1/omega_avg, 1/Omega_ref.
+        self.state_scale: FloatArray = np.array(
+            [1.0 / scenario.omega_avg] * 3 + [sc.I_ws / (lam * scenario.omega_avg)] * sc.M
+        )
+
+        # Per-node observation block: sigma_BN, sigma_GB, then d_B of every cone row.
+        C_BN = mrp_to_dcm(self.sigma)
+        C_GN = mrp_to_dcm(self.sigma_goal)
+        sigma_GB = mrp_switch(dcm_to_mrp(np.einsum("ij,kjl->kil", C_GN, np.swapaxes(C_BN, 1, 2))))
+        d_N = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 3)
+        d_B = np.einsum("kij,rj->kri", C_BN, d_N).reshape(K, -1)
+        node_obs = np.concatenate([self.sigma, sigma_GB, d_B], axis=1)
+        self.node_obs = np.ascontiguousarray(np.clip(node_obs, -1.0, 1.0), dtype=np.float32)
+        self.n_rows = len(rows)
+
+        # Scenario-constant part of the observation (dynamic fields left at zero).
+        t = np.zeros(lay.size, dtype=np.float64)
+        t[lay.sigma_goal] = self.sigma_goal
+        t[lay.omega_goal] = np.array(scenario.omega_BN_B_goal) / scenario.omega_avg
+        t[lay.wheel_present.start : lay.wheel_present.start + sc.M] = 1.0
+        Gs = sc.Gs_B_array
+        for m in range(sc.M):
+            t[lay.spin_axes.start + 3 * m : lay.spin_axes.start + 3 * m + 3] = Gs[:, m]
+        J = sc.I_RW / lam
+        t[lay.inertia] = (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2])
+        t[lay.grid_step] = 1.0 / (scenario.N - 1)
+        for r, (b_B, _, beta, keep_in, extra) in enumerate(rows):
+            a = lay.cones.start + CONE_FIELDS * r
+            t[a : a + 3] = b_B
+            t[a + 6] = math.cos(beta)
+            t[a + 7] = float(keep_in)
+            t[a + 8] = float(extra)
+            t[a + 9] = 1.0
+        low, high = _bounds(lay)
+        self.template = np.clip(t, low, high).astype(np.float32)
+        self.rows_cols = np.array(
+            [lay.cones.start + CONE_FIELDS * r + k for r in range(len(rows)) for k in (3, 4, 5)],
+            dtype=np.intp,
+        )
+
+    def p_direct(self, cost: str) -> float:
+        """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""
+        if cost == "metric":
+            return self.d_direct
+        return float(self.cost_model.select(self.parts_direct, cost))
+
+    def scale(self, cost: str) -> float:
+        """Reward scale: ``max(|p_direct|, SCALE_FLOOR * reference)``."""
+        ref = {"C0": self.H_ref, "C1": self.H_ref, "C2": self.E_ref, "metric": 1.0}[cost]
+        return max(abs(self.p_direct(cost)), SCALE_FLOOR * ref)
+
+
+_CACHE: OrderedDict[tuple[str, float, int], _Instance] = OrderedDict()
+
+
+def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _Instance:
+    key = (key_hash, eta, lay.max_cones)
+    inst = _CACHE.get(key)
+    if inst is None:
+        inst = _Instance(scenario, key_hash, eta, lay)
+        _CACHE[key] = inst
+        while len(_CACHE) > INSTANCE_CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return inst
+
+
+def _check_eta(eta: float, cost: str, where: str) -> None:
+    if cost == "C2" and eta >= 1.0:
+        raise ValueError(
+            f"cost='C2' with eta=1 ({where}) gives no learning signal: with perfect regeneration "
+            "C2(1) = K(T) - K(0) is fixed by the end states (SPEC section 5), so every path has "
+            "the same cost and every reward is 0. Use eta < 1 (all eta < 1 rank paths alike), "
+            "or cost='C1'."
+        )
+
+
+class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
+    r"""Constrained spacecraft slew on the MRP grid graph (Calaon & Schaub, IAC-22).
+
+    Description
+    -----------
+    One episode is one maneuver instance (:class:`~attgym.scenario.Scenario`: spacecraft
+    and reaction wheels, keep-out / keep-in cones, start and goal attitudes and rates,
+    initial wheel speeds, grid density ``N``). The agent sits on a node of the planner's
+    MRP grid graph (:class:`~attgym.grid.MRPGrid` with the exact start and goal
+    attitudes, SPEC section 3) and each action moves it along one link to a neighbour.
+    The visited nodes are the waypoints of a degree-4 B-spline attitude trajectory
+    (SPEC section 4) whose actuator effort (SPEC section 5) is the objective: the same
+    objective as effort A* (SPEC section 6), so a policy and A* are scored on the same
+    number.
+
+    Action Space
+    ------------
+    ``Discrete(52)`` (:class:`SlotSpace`), the grid's link slots exactly: action
+    ``s < 26`` moves to the node at key ``key + OFFSETS[s]``, action ``26 + s`` to the
+    node at ``-key + OFFSETS[s]`` (a neighbour of the antipodal key, for boundary nodes
+    on ``|sigma| = 1``; slots that repeat a regular link are masked), with ``OFFSETS``
+    the 26 lattice offsets of :data:`attgym.core.grid.OFFSETS`. Every link of the
+    current node is one action and every other action is masked: the mask is
+    ``info["action_mask"]`` (bool, (52,)), :meth:`action_masks` (sb3-contrib
+    ``MaskablePPO``) and observation entries 42-93. A masked action raises
+    :class:`InvalidActionError` (``invalid_action="raise"``), or is a no-op costing
+    ``invalid_action_penalty`` (``invalid_action="noop"``: the agent stays, the step
+    counts towards truncation, ``info["invalid_action"]`` is True). An action outside
+    ``0..51`` always raises ``ValueError``. ``action_space.sample()`` draws a valid
+    action of the current node (:class:`SlotSpace`). Gymnasium's ``check_env`` steps an
+    action sampled before a seeded reset, so run it with ``invalid_action="noop"``.
+
+    Observation Space
+    -----------------
+    ``Box(low, high, (97 + 10 max_cones,), float32)``, 177 entries by default; bounds are
+    finite and fields without a natural bound are clipped to them. Frames: N inertial,
+    B body at the current node, G body at the goal. ``H_ref = lambda_max(I_RW)
+    omega_avg`` (N m s) and ``Omega_ref = H_ref / I_ws`` (rad/s) are the hub momentum of a
+    slew at ``omega_avg`` and the wheel speed that stores it. Indices below are for the
+    default ``max_cones = 8``; the cone rows start at 94 and the three progress entries
+    follow them (:func:`observation_layout` gives the ranges for any ``max_cones``).
+
+    =========  ====  ===================  =============================================  ===========
+    Index      Size  Name                 Meaning (units, frame)                         Bounds
+    =========  ====  ===================  =============================================  ===========
+    0-2        3     ``sigma_BN``         attitude of the current node, MRP short set    [-1, 1]
+    3-5        3     ``sigma_GB``         goal relative to current body, MRP short set   [-1, 1]
+    6-8        3     ``sigma_BN_goal``    goal attitude, MRP short set                   [-1, 1]
+    9-11       3     ``omega_BN_B``       body rate at the current node / omega_avg, B   [-20, 20]
+    12-15      4     ``Omega``            wheel speeds / Omega_ref, 0-padded to 4        [-20, 20]
+    16-18      3     ``omega_BN_B_goal``  goal body rate / omega_avg, G                  [-20, 20]
+    19-22      4     ``wheel_present``    1 for each of the M wheels, then 0             [0, 1]
+    23-34      12    ``Gs_B``             spin axis of wheel m at 23+3m, B, 0-padded     [-1, 1]
+    35-40      6     ``inertia``          I_RW / lambda_max: xx, yy, zz, xy, xz, yz, B   [-1, 1]
+    41         1     ``grid_step``        lattice spacing 1/(N-1), MRP units             [0, 1]
+    42-93      52    ``action_mask``      1 where the action is a link (valid)           [0, 1]
+    94-173     80    ``cones``            ``max_cones`` rows of 10, see below            [-1, 1]
+    174        1     ``steps``            steps taken / step limit                       [0, 1]
+    175        1     ``distance``         MRP distance d(current, goal), SPEC 3          [0, 2]
+    176        1     ``cost_to_date``     (p(n) - p(start)) / scale = -(return so far)   [-100, 100]
+    =========  ====  ===================  =============================================  ===========
+
+    ``omega_BN_B`` and ``Omega`` are the state at the current node's time on the
+    intermediate trajectory ``{start, ..., current, goal}`` (the one that defines the
+    reward); at the start they are the initial state. With ``cost="metric"`` no
+    trajectory is fitted and both are 0. Cone row ``r`` (entries ``94 + 10 r + k``; one
+    row per keep-out cone and per keep-in boresight, in the order of
+    ``scenario.constraints``; unused rows are 0):
+
+    ======  ======================  ================================================
+    k       Name                    Meaning
+    ======  ======================  ================================================
+    0-2     ``boresight_B``         body-frame boresight (unit)
+    3-5     ``direction_B``         object direction at the current node, ``[BN] d_N``
+    6       ``cos_half_angle``      cos(beta)
+    7       ``keep_in``             1 for a keep-in row, 0 for keep-out
+    8       ``extra_boresight``     1 if a further boresight of the previous row's keep-in
+    9       ``valid``               1 for a used row
+    ======  ======================  ================================================
+
+    A keep-out row is violated when ``boresight_B . direction_B >= cos_half_angle``; a
+    keep-in (its rows together) holds when one of its rows has
+    ``boresight_B . direction_B >= cos_half_angle``.
+
+    Rewards
+    -------
+    ``r_t = -(p(n_{t+1}) - p(n_t)) / scale``, with ``p(n)`` the cost of the trajectory
+    fitted through ``{start, ..., n, goal}`` (the goal not repeated when ``n`` is the goal;
+    ``p(start)`` the direct ``{start, goal}`` trajectory), evaluated by
+    :class:`~attgym.evaluation.CostModel`; the cost is ``cost``: ``"C1"`` (N m s, eq. 27),
+    ``"C2"`` (J, eq. 29, at ``eta``), ``"C0"`` (N m s, eq. 26), or ``"metric"``:
+    ``p(n)`` = path length so far + d(n, goal) (MRP distance, SPEC 3; for ablations).
+    The return of an episode that reaches the goal is ``-(C(path) - C(direct)) / scale``
+    exactly (``info["episode_return_check"]``); a truncated episode's return is
+    ``-(p(n_T) - C(direct)) / scale``. ``scale = max(|C(direct)|, 0.01 C_ref)``, per
+    instance (``info["scale"]``), with ``C_ref = H_ref`` for C0 and C1, ``H_ref^2 / I_ws``
+    for C2 (the wheel energy of a slew at ``omega_avg``) and 1 for metric: returns are
+    relative extra costs, comparable across instances, and the floor guards
+    near-zero direct costs (C2 with initial wheel speeds can be near 0 or negative). A
+    masked action with ``invalid_action="noop"`` gives ``-invalid_action_penalty``.
+    ``cost="C2"`` with ``eta = 1`` is refused: C2(1) is fixed by the end states (SPEC 5).
+
+    Starting State
+    --------------
+    The start node of the instance (its exact start attitude), with the instance's
+    initial rate and wheel speeds. The instance is ``scenario``; or, from ``suite``,
+    instance ``index``, or one drawn uniformly by the environment's ``np_random`` at each
+    reset (``reset(seed=s)`` gives the same episode for the same ``s``). ``reset``
+    options: ``{"scenario": Scenario}`` or ``{"index": i}`` (suite mode) for one episode.
+    An instance whose goal is unreachable from its start is an error at its set-up.
+
+    Episode End
+    -----------
+    Termination: the agent reaches the goal node (``info["is_success"]`` True;
+    ``info["path_cost"]``, ``info["path_costs"]`` and ``info["episode_return_check"]``
+    are then set). Truncation: ``max_steps`` steps without reaching the goal (no-op steps
+    count); default ``4 (N - 1)`` per instance, 2.6 times the most links of a metric
+    shortest path on the ``train``, ``test``, ``hard`` and ``paper`` suites
+    (``1.5 (N - 1)``), so detours fit. The environment truncates itself (the id is
+    registered without a ``TimeLimit``), so ``gymnasium.make`` and direct construction
+    behave the same. Dead ends: with the default ``mask_visited=False`` every reachable
+    node has a valid action (links are undirected and the goal is reachable), so none
+    occur. With ``mask_visited=True`` the actions to visited nodes are masked too; at a
+    node whose links all lead to visited nodes they are unmasked again (backtracking is
+    allowed) and ``info["dead_end"]`` is True: a dead end never ends the episode.
+
+    Arguments
+    ---------
+    ===========================  ============  ================================================
+    Argument                     Default       Meaning
+    ===========================  ============  ================================================
+    ``scenario``                 ``None``      fixed instance (a Scenario); excludes ``suite``
+    ``suite``                    ``None``      suite name or Suite; None = "train" unless fixed
+    ``suite_size``               ``None``      instances of the named suite (default its size)
+    ``index``                    ``None``      fixed suite instance; None = drawn per reset
+    ``cost``                     ``'C1'``      reward cost: "C1", "C2", "C0" or "metric"
+    ``eta``                      ``None``      C2 regeneration efficiency; None = scenario's
+    ``max_steps``                ``None``      step limit; None = 4 (N - 1) per instance
+    ``invalid_action``           ``'raise'``   masked action: "raise" or "noop" (penalised)
+    ``invalid_action_penalty``   ``0.1``       reward cost of a no-op step (reward units)
+    ``mask_visited``             ``False``     also mask links to visited nodes
+    ``max_cones``                ``8``         cone rows of the observation
+    ``render_mode``              ``None``      None, "rgb_array" or "ansi"
+    ===========================  ============  ================================================
+
+    Info
+    ----
+    Every step and reset: ``node`` (int), ``action_mask`` (bool (52,)), ``cost`` (p of
+    the current node), ``cost_direct``, ``scale``, ``steps``, ``dead_end``,
+    ``invalid_action``, ``is_success``. Reset also: ``scenario_hash``, ``instance``
+    (suite index, -1 otherwise), ``max_steps``. At the episode's end: ``node_path``
+    (int array of visited nodes); on success also ``path_cost`` (C of the final
+    trajectory, or its length for metric), ``path_costs`` (``{"C0", "C1", "C2",
+    "length"}``) and ``episode_return_check`` = ``-(path_cost - cost_direct) / scale``.
+
+    Version History
+    ---------------
+    * v0: initial release (attgym 0.1).
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "ansi"], "render_fps": 4}  # noqa: RUF012
+
+    cost: str
+    eta: float | None
+    index: int | None
+    max_steps: int | None
+    invalid_action: str
+    invalid_action_penalty: float
+    mask_visited: bool
+    max_cones: int
+    _layout: _Layout
+    _mask: BoolArray
+    _metric: bool
+    _cost_col: int
+    _inst: _Instance | None
+    _inst_index: int
+    _wp: FloatArray
+    _nodes: NDArray[np.int64]
+    _visited: BoolArray
+    _targets_row: NDArray[np.integer[Any]]
+    _state: FloatArray
+    _parts: FloatArray | None
+    _scenario: Scenario
+    _fixed_hash: str
+    _dead_end: bool
+    _p0: int
+
+    def __init__(
+        self,
+        scenario: Scenario | None = None,
+        suite: str | Suite | None = None,
+        suite_size: int | None = None,
+        index: int | None = None,
+        cost: Literal["C1", "C2", "C0", "metric"] = "C1",
+        eta: float | None = None,
+        max_steps: int | None = None,
+        invalid_action: Literal["raise", "noop"] = "raise",
+        invalid_action_penalty: float = 0.1,
+        mask_visited: bool = False,
+        max_cones: int = 8,
+        render_mode: str | None = None,
+    ) -> None:
+        if cost not in COSTS:
+            raise ValueError(f"cost={cost!r} must be one of {COSTS}")
+        if eta is not None:
+            if (
+                isinstance(eta, bool)
+                or not isinstance(eta, numbers.Real)
+                or not 0.0 <= float(eta) <= 1.0
+            ):
+                raise ValueError(f"eta={eta!r} must be None or a regeneration efficiency in [0, 1]")
+            eta = float(eta)
+            _check_eta(eta, cost, "the eta argument")
+        if max_steps is not None and (
+            isinstance(max_steps, bool)
+            or not isinstance(max_steps, numbers.Integral)
+            or max_steps < 1
+        ):
+            raise ValueError(f"max_steps={max_steps!r} must be None or a positive integer")
+        if invalid_action not in ("raise", "noop"):
+            raise ValueError(f"invalid_action={invalid_action!r} must be 'raise' or 'noop'")
+        if (
+            isinstance(invalid_action_penalty, bool)
+            or not isinstance(invalid_action_penalty, numbers.Real)
+            or not math.isfinite(float(invalid_action_penalty))
+            or float(invalid_action_penalty) < 0.0
+        ):
+            raise ValueError(
+                f"invalid_action_penalty={invalid_action_penalty!r} must be a finite number >= 0"
+            )
+        if not isinstance(mask_visited, bool | np.bool_):
+            raise ValueError(f"mask_visited={mask_visited!r} must be a bool")
+        if (
+            isinstance(max_cones, bool)
+            or not isinstance(max_cones, numbers.Integral)
+            or not 1 <= max_cones <= 64
+        ):
+            raise ValueError(f"max_cones={max_cones!r} must be an integer in [1, 64]")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r} must be None or one of "
+                f"{self.metadata['render_modes']}"
+            )
+
+        self._fixed: Scenario | None = None
+        self._suite: Suite | None = None
+        if scenario is not None:
+            if not isinstance(scenario, Scenario):
+                raise TypeError(
+                    f"scenario must be an attgym.Scenario, got {type(scenario).__name__}"
+                )
+            if suite is not None or suite_size is not None or index is not None:
+                raise ValueError(
+                    "pass either scenario= (one fixed instance) or "
+                    "suite=/suite_size=/index=, not both"
+                )
+            self._fixed = scenario
+        else:
+            if isinstance(suite, Suite):
+                if suite_size is not None:
+                    raise ValueError(
+                        "suite_size applies to a suite given by name, not to a Suite object"
+                    )
+                self._suite = suite
+            elif suite is None or isinstance(suite, str):
+                self._suite = get_suite("train" if suite is None else suite, suite_size)
+            else:
+                raise TypeError(
+                    f"suite must be a suite name or a Suite, got {type(suite).__name__}"
+                )
+            if index is not None:
+                self._suite.check_index(index)  # raises on a bad index
+                index = int(index) % len(self._suite)
+
+        self.cost = cost
+        self.eta = eta
+        self.index = index
+        self.max_steps = None if max_steps is None else int(max_steps)
+        self.invalid_action = invalid_action
+        self.invalid_action_penalty = float(invalid_action_penalty)
+        self.mask_visited = bool(mask_visited)
+        self.max_cones = int(max_cones)
+        self.render_mode = render_mode
+        self._layout = _Layout(self.max_cones)
+        self._p0 = self._layout.progress.start
+        low, high = _bounds(self._layout)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space: SlotSpace = SlotSpace()
+        self._mask = np.zeros(N_SLOTS, dtype=bool)
+        self.action_space._live_mask = self._mask.view(np.int8)
+        self._metric = cost == "metric"
+        self._cost_col = {"C0": 0, "C1": 1}.get(cost, -1)
+        self._inst: _Instance | None = None
+        self._inst_index = -1
+        self._source: tuple[str, int] | str = ""
+        self._wp = np.empty((0, 3))
+        self._nodes = np.empty(0, dtype=np.int64)
+        if self._fixed is not None:
+            self._fixed_hash = self._fixed.hash
+            self._set_instance(self._fixed, self._fixed_hash, -1, "fixed")
+
+    # -- set-up ------------------------------------------------------------------------------
+    def _set_instance(
+        self, scenario: Scenario, key_hash: str, index: int, source: tuple[str, int] | str
+    ) -> None:
+        eta = scenario.eta if self.eta is None else self.eta
+        _check_eta(eta, self.cost, f"scenario {scenario.name or key_hash!r} has eta={eta}")
+        inst = _instance(scenario, key_hash, eta, self._layout)
+        self._inst = inst
+        self._scenario = scenario
+        self._source = source
+        self._inst_index = index
+        self._limit = inst.max_steps_default if self.max_steps is None else self.max_steps
+        if self._wp.shape[0] < self._limit + 2:
+            self._wp = np.empty((self._limit + 2, 3))
+            self._nodes = np.empty(self._limit + 1, dtype=np.int64)
+        self._p_direct = inst.p_direct(self.cost)
+        self._scale = inst.scale(self.cost)
+        self._visited = np.zeros(len(inst.sigma), dtype=bool)
+
+    def _choose(self, options: dict[str, Any] | None) -> None:
+        if options:
+            unknown = sorted(set(options) - {"scenario", "index"})
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {unknown}; valid: 'scenario', 'index'")
+            if "scenario" in options and "index" in options:
+                raise ValueError("reset options 'scenario' and 'index' exclude each other")
+            if "scenario" in options:
+                sc = options["scenario"]
+                if not isinstance(sc, Scenario):
+                    raise TypeError(
+                        f"options['scenario'] must be a Scenario, got {type(sc).__name__}"
+                    )
+                self._set_instance(sc, sc.hash, -1, "option")
+                return
+            if "index" in options:
+                if self._suite is None:
+                    raise ValueError(
+                        "options['index'] needs a suite; this environment has a fixed scenario"
+                    )
+                i = self._suite.check_index(options["index"])
+                self._set_instance(self._suite[i], self._suite.hash_of(i), i, ("index", i))
+                return
+        if self._fixed is not None:
+            if self._source != "fixed":
+                self._set_instance(self._fixed, self._fixed_hash, -1, "fixed")
+            return
+        assert self._suite is not None
+        i = self.index if self.index is not None else int(self.np_random.integers(len(self._suite)))
+        if self._source != ("index", i):
+            self._set_instance(self._suite[i], self._suite.hash_of(i), i, ("index", i))
+
+    # -- Gymnasium API -----------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start an episode at the instance's start node (see Starting State)."""
+        super().reset(seed=seed)
+        self._choose(options)
+        inst = self._inst
+        assert inst is not None
+        self._node = inst.i_start
+        self._nodes[0] = inst.i_start
+        self._n_path = 1
+        self._steps = 0
+        self._length = 0.0
+        self._p = self._p_direct
+        self._wp[0] = inst.sigma[inst.i_start]
+        self._visited[:] = False
+        self._visited[inst.i_start] = True
+        self._state = inst.state0
+        self._parts: FloatArray | None = None
+        dead_end = self._update_mask(inst.i_start)
+        info = self._info(dead_end, False, False)
+        info["scenario_hash"] = inst.key_hash
+        info["instance"] = self._inst_index
+        info["max_steps"] = self._limit
+        return self._observe(), info
+
+    def step(
+        self, action: SupportsInt
+    ) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
+        """Move along the link ``action`` of the current node (see Action Space)."""
+        a = int(action)
+        target = int(self._targets_row[a]) if 0 <= a < N_SLOTS else -1
+        if target < 0 or not self._mask[a]:
+            return self._invalid(a)
+        return self._transition(target)
+
+    def _transition(
+        self, target: int
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """Advance to ``target`` (a valid link): the one transition of every execution path."""
+        inst = self._inst
+        assert inst is not None
+        L = self._n_path
+        self._nodes[L] = target
+        self._n_path = L + 1
+        self._steps += 1
+        at_goal = target == inst.i_goal
+        if self._metric:
+            self._length += _link_length(inst.sigma, self._node, target)
+            p = self._length + float(inst.d_goal[target])
+        else:
+            wp = self._wp
+            wp[L] = inst.sigma[target]
+            if at_goal:
+                n = L + 1
+            else:
+                wp[L + 1] = inst.sigma_goal
+                n = L + 2
+            parts, self._state = inst.cost_model.parts(wp[:n], L)
+            self._parts = parts
+            c = self._cost_col
+            p = (
+                float(parts[c])
+                if c >= 0
+                else float((1.0 - inst.eta) * parts[2] + inst.eta * parts[3])
+            )
+        reward = (self._p - p) / self._scale
+        self._p = p
+        self._node = target
+        self._visited[target] = True
+        truncated = (not at_goal) and self._steps >= self._limit
+        dead_end = self._update_mask(target)
+        info = self._info(dead_end, False, at_goal)
+        if at_goal or truncated:
+            self._finish(info, at_goal)
+        return self._observe(), reward, at_goal, truncated, info
+
+    def _invalid(self, a: int) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        inst = self._inst
+        assert inst is not None
+        if not 0 <= a < N_SLOTS:
+            raise ValueError(f"action {a} is not in the action space Discrete({N_SLOTS})")
+        if self.invalid_action == "raise":
+            key = tuple(int(x) for x in inst.keys[self._node])
+            valid = np.flatnonzero(self._mask).tolist()
+            why = (
+                "it is not a link of the grid"
+                if self._targets_row[a] < 0
+                else "its target was already visited (mask_visited=True)"
+            )
+            raise InvalidActionError(
+                f"action {a} (to {_slot_description(a)}) is masked at node {self._node} "
+                f"(key {key}): {why}. "
+                f"Valid actions here: {valid}. Take actions from info['action_mask'] / "
+                "env.action_masks() (MaskablePPO), or pass invalid_action='noop' to make masked "
+                "actions a penalised no-op."
+            )
+        self._steps += 1
+        truncated = self._steps >= self._limit
+        info = self._info(self._dead_end, True, False)
+        if truncated:
+            self._finish(info, False)
+        return self._observe(), -self.invalid_action_penalty, False, truncated, info
+
+    def _update_mask(self, node: int) -> bool:
+        """Set the mask of ``node``; return (and keep) whether it is a dead end."""
+        inst = self._inst
+        assert inst is not None
+        row = inst.targets[node]
+        self._targets_row = row
+        mask = self._mask
+        np.greater_equal(row, 0, out=mask)
+        dead_end = False
+        if self.mask_visited:
+            open_ = mask & ~self._visited[row]
+            if open_.any():
+                mask[:] = open_
+            else:
+                dead_end = True
+        self._dead_end = dead_end
+        return dead_end
+
+    def _observe(self) -> NDArray[np.float32]:
+        inst = self._inst
+        assert inst is not None
+        lay = self._layout
+        obs = inst.template.copy()
+        row = inst.node_obs[self._node]
+        obs[0:6] = row[0:6]
+        if inst.n_rows:
+            obs[inst.rows_cols] = row[6:]
+        if not self._metric:
+            x = self._state * inst.state_scale
+            np.minimum(x, RATE_BOUND, out=x)
+            np.maximum(x, -RATE_BOUND, out=x)
+            obs[9 : 12 + inst.M] = x
+        obs[lay.mask] = self._mask
+        p0 = self._p0
+        obs[p0] = self._steps / self._limit
+        obs[p0 + 1] = min(float(inst.d_goal[self._node]), 2.0)
+        obs[p0 + 2] = min(max((self._p - self._p_direct) / self._scale, -COST_BOUND), COST_BOUND)
+        return obs
+
+    def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
+        return {
+            "node": self._node,
+            "action_mask": self._mask.copy(),
+            "cost": self._p,
+            "cost_direct": self._p_direct,
+            "scale": self._scale,
+            "steps": self._steps,
+            "dead_end": dead_end,
+            "invalid_action": invalid,
+            "is_success": success,
+        }
+
+    def _finish(self, info: dict[str, Any], success: bool) -> None:
+        """Episode-end entries of ``info``."""
+        inst = self._inst
+        assert inst is not None
+        nodes = self._nodes[: self._n_path].copy()
+        info["node_path"] = nodes
+        if not success:
+            return
+        parts = self._parts
+        if parts is None or self._metric:
+            parts, _ = inst.cost_model.parts(np.ascontiguousarray(inst.sigma[nodes]), 0)
+        length = float(np.sum(mrp_distance(inst.sigma[nodes[:-1]], inst.sigma[nodes[1:]])))
+        info["path_costs"] = {
+            "C0": float(parts[0]),
+            "C1": float(parts[1]),
+            "C2": float((1.0 - inst.eta) * parts[2] + inst.eta * parts[3]),
+            "length": length,
+        }
+        info["path_cost"] = self._p
+        info["episode_return_check"] = -(self._p - self._p_direct) / self._scale
+
+    def action_masks(self) -> BoolArray:
+        """Valid actions at the current node, bool (52,) (sb3-contrib ``MaskablePPO``)."""
+        return self._mask.copy()
+
+    # -- accessors ---------------------------------------------------------------------------
+    @property
+    def scenario(self) -> Scenario:
+        """The current instance."""
+        if self._inst is None:
+            raise RuntimeError("no instance yet: call reset() first")
+        return self._scenario
+
+    @property
+    def node(self) -> int:
+        """Current grid node index."""
+        return int(self._node)
+
+    @property
+    def node_path(self) -> NDArray[np.int64]:
+        """Visited nodes of the episode so far, start first."""
+        return self._nodes[: self._n_path].copy()
+
+    @property
+    def waypoints(self) -> FloatArray:
+        """Attitudes ``sigma_BN`` of the visited nodes, (k, 3)."""
+        assert self._inst is not None
+        return self._inst.sigma[self._nodes[: self._n_path]].copy()
+
+    @property
+    def start_goal_nodes(self) -> tuple[int, int]:
+        """Grid node indices of the start and the goal of the current instance."""
+        assert self._inst is not None
+        return self._inst.i_start, self._inst.i_goal
+
+    # -- rendering ---------------------------------------------------------------------------
+    def render(self) -> NDArray[np.uint8] | str | None:
+        """``"rgb_array"``: boresight path on the unit sphere; ``"ansi"``: a text summary."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'ansi'"
+            )
+            return None
+        if self._inst is None:
+            raise RuntimeError("render() needs an episode: call reset() first")
+        if self.render_mode == "ansi":
+            return self._render_ansi()
+        from attgym.envs.rendering import render_rgb
+
+        nodes = self._nodes[: self._n_path]
+        return render_rgb(
+            self._scenario, self._inst.sigma[nodes], self._inst.sigma_goal, self._title()
+        )
+
+    def _title(self) -> str:
+        inst = self._inst
+        assert inst is not None
+        name = self._scenario.name or inst.key_hash
+        return f"{name}  step {self._steps}/{self._limit}  cost {self.cost} = {self._p:.6g}"
+
+    def _render_ansi(self) -> str:
+        inst = self._inst
+        assert inst is not None
+        key = tuple(int(x) for x in inst.keys[self._node])
+        sig = ", ".join(f"{x:+.4f}" for x in inst.sigma[self._node])
+        return (
+            f"ConstrainedSlew-v0 | {self._title()}\n"
+            f"  node {self._node} key {key} sigma_BN [{sig}]  "
+            f"d(goal) {inst.d_goal[self._node]:.4f}\n"
+            f"  start {inst.i_start} goal {inst.i_goal}  "
+            f"path {self._nodes[: self._n_path].tolist()}\n"
+            f"  return so far {-(self._p - self._p_direct) / self._scale:+.6f}  "
+            f"(scale {self._scale:.6g}, direct {self._p_direct:.6g})  "
+            f"valid actions {int(self._mask.sum())}/{N_SLOTS}\n"
+        )
+
+    # -- pickling ----------------------------------------------------------------------------
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.action_space._live_mask = self._mask.view(np.int8)
+
+
+def _slot_description(a: int) -> str:
+    """Target of action ``a`` in words: ``key + (dx, dy, dz)`` or ``-key + (dx, dy, dz)``."""
+    return ("key + " if a < 26 else "-key + ") + str(_SLOT_OFFSETS[a % 26])

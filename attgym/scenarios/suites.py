@@ -1,0 +1,289 @@
+"""Named, versioned benchmark suites of maneuver instances (SPEC section 8).
+
+A suite is a fixed list of instances drawn by :func:`attgym.scenarios.sample` from a
+range of seeds with fixed sampler arguments, or, for ``paper``, the paper's four cases.
+Seed ranges are disjoint between suites, so no instance of ``test`` or ``hard`` is
+ever a training instance:
+
+========  =======  ==============================  ============  ==========================
+Suite     Version  Seeds                           Default size  Distribution
+========  =======  ==============================  ============  ==========================
+train     1        10_000_000 + i, i < 1_000_000   200           :data:`TRAIN_KWARGS`
+test      1        20_000_000 + i, i < 1_000_000   100           as ``train``
+hard      1        30_000_000 + i, i < 1_000_000   100           :data:`HARD_KWARGS` (OOD)
+paper     1        none (cases "a".."d")           4             :func:`paper_case`
+========  =======  ==============================  ============  ==========================
+
+``train`` and ``test`` are the same distribution on disjoint seeds (generalisation to
+new instances); ``hard`` is out of distribution: more and wider cones, a denser grid,
+a lighter hub with products of inertia, always-active constraints and larger slews. The
+default train size of 200 instances follows Procgen's convention; every instance of a
+suite of that size stays in the environment's per-process instance cache.
+
+Each instance's :attr:`~attgym.scenario.Scenario.name` is ``"<suite>-v<version>/<i>"``
+(not part of its hash). The version of a suite changes whenever its instances would
+change (generator, arguments or seeds); :meth:`Suite.manifest` records name, version,
+seeds and hashes next to stored results.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import numbers
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from attgym.scenario import Scenario
+from attgym.scenarios.sampling import sample
+
+__all__ = ["HARD_KWARGS", "SUITES", "TRAIN_KWARGS", "Suite", "SuiteSpec", "get_suite"]
+
+#: Sampler arguments of ``train`` and ``test`` (the training distribution).
+TRAIN_KWARGS: Mapping[str, Any] = MappingProxyType(
+    {
+        "n_cones": (1, 4),
+        "keep_in_prob": 0.25,
+        "N": (5, 7),
+        "wheels": (3, 4),
+        "rest_to_rest_prob": 0.5,
+        "inertia": (1500.0, 2000.0),
+        "inertia_tilt": False,
+        "keep_out_deg": (10.0, 35.0),
+        "keep_in_deg": (70.0, 110.0),
+        "rate_max": 0.03,
+        "wheel_speed_max": 500.0,
+        "omega_avg": 0.03,
+        "min_slew_deg": 45.0,
+        "min_hops": 3,
+        "active_prob": 0.75,
+    }
+)
+
+#: Sampler arguments of ``hard`` (out of distribution).
+HARD_KWARGS: Mapping[str, Any] = MappingProxyType(
+    {
+        **TRAIN_KWARGS,
+        "n_cones": (3, 6),
+        "keep_in_prob": 0.4,
+        "N": (8, 9),
+        "inertia": (300.0, 550.0),
+        "inertia_tilt": True,
+        "keep_out_deg": (15.0, 40.0),
+        "rest_to_rest_prob": 0.25,
+        "min_slew_deg": 60.0,
+        "min_hops": 4,
+        "active_prob": 1.0,
+    }
+)
+
+#: Seeds per sampled suite (seed ranges are ``base + [0, SEED_RANGE)``).
+SEED_RANGE = 1_000_000
+
+PAPER_CASES = ("a", "b", "c", "d")
+
+
+@dataclass(frozen=True)
+class SuiteSpec:
+    """Definition of one named suite.
+
+    Attributes
+    ----------
+    name : str
+    version : int
+    seed_base : int or None
+        First seed; ``None`` for ``paper`` (fixed cases, no seeds).
+    default_size : int
+    max_size : int
+    sample_kwargs : mapping
+        Arguments of :func:`attgym.scenarios.sample` (empty for ``paper``).
+    description : str
+    """
+
+    name: str
+    version: int
+    seed_base: int | None
+    default_size: int
+    max_size: int
+    sample_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    description: str = ""
+
+
+#: The suites by name.
+SUITES: Mapping[str, SuiteSpec] = MappingProxyType(
+    {
+        "train": SuiteSpec(
+            "train", 1, 10_000_000, 200, SEED_RANGE, TRAIN_KWARGS,
+            "training instances: 1-4 cones, N 5-7, 3 or 4 wheels",
+        ),
+        "test": SuiteSpec(
+            "test", 1, 20_000_000, 100, SEED_RANGE, TRAIN_KWARGS,
+            "held-out instances of the training distribution",
+        ),
+        "hard": SuiteSpec(
+            "hard", 1, 30_000_000, 100, SEED_RANGE, HARD_KWARGS,
+            "out of distribution: 3-6 cones, N 8-9, light tilted hub, always active",
+        ),
+        "paper": SuiteSpec(
+            "paper", 1, None, len(PAPER_CASES), len(PAPER_CASES), {},
+            "the paper's cases (a)-(d) (Calaon & Schaub, IAC-22, Table 1)",
+        ),
+    }
+)  # fmt: skip
+
+
+class Suite:
+    """A fixed, versioned list of instances; instances are drawn on first access and kept.
+
+    Build it with :func:`get_suite`.
+
+    Parameters
+    ----------
+    spec : SuiteSpec
+    size : int
+        Number of instances, ``1..spec.max_size``.
+
+    Attributes
+    ----------
+    name : str
+    version : int
+    seeds : tuple of int
+        The seeds of the instances, in order (empty for ``paper``).
+    labels : tuple of str
+        Seeds as strings, or the paper's case letters.
+    """
+
+    def __init__(self, spec: SuiteSpec, size: int) -> None:
+        self.spec = spec
+        self.name = spec.name
+        self.version = spec.version
+        if spec.seed_base is None:
+            self.seeds: tuple[int, ...] = ()
+            self.labels: tuple[str, ...] = PAPER_CASES[:size]
+        else:
+            self.seeds = tuple(range(spec.seed_base, spec.seed_base + size))
+            self.labels = tuple(str(s) for s in self.seeds)
+        self._scenarios: dict[int, Scenario] = {}
+        self._hashes: dict[int, str] = {}
+
+    @property
+    def id(self) -> str:
+        """``"<name>-v<version>"``."""
+        return f"{self.name}-v{self.version}"
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def __repr__(self) -> str:
+        return f"Suite({self.id!r}, size={len(self)})"
+
+    def check_index(self, i: int) -> int:
+        """Validate an instance index (negative counts from the end); return it in ``0..len-1``."""
+        if isinstance(i, bool) or not isinstance(i, numbers.Integral):
+            raise TypeError(f"suite index {i!r} must be an int")
+        n = len(self)
+        if not -n <= int(i) < n:
+            raise IndexError(f"index {i} is out of range for suite {self.id} of {n} instances")
+        return int(i) % n
+
+    def __getitem__(self, i: int) -> Scenario:
+        """Instance ``i`` (drawn on first access, then kept)."""
+        i = self.check_index(i)
+        sc = self._scenarios.get(i)
+        if sc is None:
+            label = f"{self.id}/{i}"
+            if self.spec.seed_base is None:
+                from attgym.scenarios.paper import paper_case
+
+                sc = paper_case(self.labels[i]).replace(name=label)
+            else:
+                sc = sample(self.seeds[i], name=label, **self.spec.sample_kwargs)
+            self._scenarios[i] = sc
+        return sc
+
+    def __iter__(self) -> Iterator[Scenario]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def hash_of(self, i: int) -> str:
+        """:attr:`Scenario.hash` of instance ``i`` (kept after the first call)."""
+        i = self.check_index(i)
+        h = self._hashes.get(i)
+        if h is None:
+            h = self._hashes[i] = self[i].hash
+        return h
+
+    def hashes(self) -> tuple[str, ...]:
+        """Hashes of all instances, in order (draws them all)."""
+        return tuple(self.hash_of(i) for i in range(len(self)))
+
+    def digest(self) -> str:
+        """16-hex-digit identity of the whole suite (id and instance hashes)."""
+        text = self.id + ":" + ",".join(self.hashes())
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def manifest(self) -> dict[str, Any]:
+        """JSON-able record of the suite: name, version, size, seeds, labels, hashes, digest."""
+        return {
+            "name": self.name,
+            "version": self.version,
+            "size": len(self),
+            "seeds": list(self.seeds),
+            "labels": list(self.labels),
+            "sample_kwargs": {
+                k: list(v) if isinstance(v, tuple) else v
+                for k, v in self.spec.sample_kwargs.items()
+            },
+            "hashes": list(self.hashes()),
+            "digest": self.digest(),
+        }
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # A named suite pickles by name and size (unpickling returns the process's shared
+        # suite, instances drawn again on access); a custom one by its spec.
+        if SUITES.get(self.name) is self.spec:
+            return (get_suite, (self.name, len(self)))
+        return (Suite, (self.spec, len(self)))
+
+
+@functools.cache
+def _suite(name: str, size: int) -> Suite:
+    return Suite(SUITES[name], size)
+
+
+def get_suite(name: str, size: int | None = None) -> Suite:
+    """The suite ``name`` with ``size`` instances (shared within the process).
+
+    Parameters
+    ----------
+    name : {"train", "test", "hard", "paper"}
+    size : int, optional
+        Number of instances; default the suite's default size (train 200, test 100,
+        hard 100, paper 4). A suite of size ``n`` is the first ``n`` instances of every
+        larger one.
+
+    Returns
+    -------
+    Suite
+
+    Raises
+    ------
+    ValueError
+        On an unknown name or a size outside ``1..max_size``.
+    """
+    if not isinstance(name, str) or name not in SUITES:
+        raise ValueError(f"unknown suite {name!r}; the suites are {sorted(SUITES)}")
+    spec = SUITES[name]
+    if size is None:
+        size = spec.default_size
+    if (
+        isinstance(size, bool)
+        or not isinstance(size, numbers.Integral)
+        or not 1 <= size <= spec.max_size
+    ):
+        raise ValueError(
+            f"size={size!r} of suite {name!r} must be an integer in [1, {spec.max_size}]"
+        )
+    return _suite(name, int(size))

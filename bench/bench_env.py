@@ -1,0 +1,125 @@
+"""Throughput of attgym/ConstrainedSlew-v0: steps per second, random valid actions, resets included.
+
+Prints the median over ``--repeats`` runs of:
+
+* single process, one core: C1 reward and metric reward (``env.action_space.sample()``,
+  which draws a valid action; ``reset()`` inside the timed loop), per wall-clock second
+  and per CPU second of the process (the latter is insensitive to other load);
+* SubprocVecEnv with 2 workers against DummyVecEnv with 1 environment, C1 reward, the
+  same driver loop (valid actions read from the mask in the observation, entries 42-93),
+  and their ratio.
+
+The instances are those of the chosen suite (default: the environment's default, the
+200-instance ``train`` suite), warmed into the per-process instance cache first (the
+warm-up, which draws and sets up every instance once, is timed and reported apart).
+
+Usage: ``python bench/bench_env.py [--steps 20000] [--repeats 5] [--suite train] [--size 200]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from attgym.envs.constrained_slew import ConstrainedSlewEnv
+
+
+def warm(env: ConstrainedSlewEnv) -> float:
+    """Set up every instance of the env's suite once; return the seconds it took."""
+    assert env._suite is not None
+    t = time.perf_counter()
+    for i in range(len(env._suite)):
+        env.reset(options={"index": i})
+    return time.perf_counter() - t
+
+
+def single(cost: str, steps: int, suite: str, size: int, seed: int) -> tuple[float, float]:
+    """Steps per wall-clock second and per CPU second of this process."""
+    env = ConstrainedSlewEnv(suite=suite, suite_size=size, cost=cost)
+    warm(env)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    sample = env.action_space.sample
+    step = env.step
+    t, c = time.perf_counter(), time.process_time()
+    for _ in range(steps):
+        _, _, term, trunc, _ = step(sample())
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t), steps / (time.process_time() - c)
+
+
+def _make(suite: str, size: int) -> Callable[[], ConstrainedSlewEnv]:
+    def init() -> ConstrainedSlewEnv:
+        env = ConstrainedSlewEnv(suite=suite, suite_size=size, cost="C1")
+        warm(env)
+        return env
+
+    return init
+
+
+def vec(n_envs: int, subproc: bool, steps: int, suite: str, size: int, seed: int) -> float:
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    fns = [_make(suite, size) for _ in range(n_envs)]
+    venv = SubprocVecEnv(fns, start_method="fork") if subproc else DummyVecEnv(fns)
+    try:
+        venv.seed(seed)
+        obs = venv.reset()
+        rng = np.random.default_rng(seed)
+        rounds = steps // n_envs
+        t = time.perf_counter()
+        for _ in range(rounds):
+            masks = obs[:, 42:94] > 0.5
+            u = rng.random(n_envs)
+            actions = np.array(
+                [np.flatnonzero(m)[int(x * m.sum())] for m, x in zip(masks, u, strict=True)]
+            )
+            obs, _, _, _ = venv.step(actions)
+        return rounds * n_envs / (time.perf_counter() - t)
+    finally:
+        venv.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--suite", default="train")
+    ap.add_argument("--size", type=int, default=200)
+    args = ap.parse_args()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"Python {platform.python_version()}, load average {load:.2f}")  # fmt: skip
+    env = ConstrainedSlewEnv(suite=args.suite, suite_size=args.size)
+    print(f"warm-up ({args.suite}, {args.size} instances, drawn and set up): {warm(env):.1f} s")
+    for cost in ("C1", "metric"):
+        runs = [single(cost, args.steps, args.suite, args.size, r) for r in range(args.repeats)]
+        wall = [w for w, _ in runs]
+        cpu = [c for _, c in runs]
+        print(
+            f"single process, {cost:6s}: median {statistics.median(wall):8.0f} steps/s wall, "
+            f"{statistics.median(cpu):8.0f} steps per CPU-s  "
+            f"(wall runs: {', '.join(f'{x:.0f}' for x in wall)})"
+        )
+    ratios, sub_runs, one_runs = [], [], []
+    for r in range(args.repeats):
+        one = vec(1, False, args.steps // 2, args.suite, args.size, seed=r)
+        sub = vec(2, True, args.steps // 2, args.suite, args.size, seed=r)
+        one_runs.append(one)
+        sub_runs.append(sub)
+        ratios.append(sub / one)
+    print(f"DummyVecEnv(1), C1:      median {statistics.median(one_runs):8.0f} steps/s")
+    print(f"SubprocVecEnv(2), C1:    median {statistics.median(sub_runs):8.0f} steps/s")
+    print(f"SubprocVecEnv(2) / DummyVecEnv(1): median ratio {statistics.median(ratios):.2f} "
+          f"(runs: {', '.join(f'{x:.2f}' for x in ratios)})")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

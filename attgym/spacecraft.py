@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -111,7 +112,10 @@ class Spacecraft:
 
         The paper's redundant set (Fig. 4b, cases c, d); wheel order +x, -x, +y, -y.
         """
-        c, s = np.cos(np.radians(tilt_deg)), np.sin(np.radians(tilt_deg))
+        if tilt_deg == 30.0:  # exact constants: the preset's bits (and hashes) are portable
+            c, s = math.sqrt(3.0) / 2.0, 0.5
+        else:
+            c, s = math.cos(math.radians(tilt_deg)), math.sin(math.radians(tilt_deg))
         cols = np.array([[c, 0.0, s], [-c, 0.0, s], [0.0, c, s], [0.0, -c, s]]).T
         return cls(
             I_B=_tup33(I_B), Gs_B=tuple(tuple(r) for r in cols.tolist()), I_ws=I_ws, I_wt=I_wt

@@ -23,6 +23,8 @@ loses the inclusive edge to rounding).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -124,7 +126,7 @@ def keep_out_violated(
     """
     b = np.asarray(boresight_B, dtype=np.float64).reshape(1, 3)
     c = boresight_cosines(sigma_BN, b, direction_N, C_BN=C_BN)[..., 0]
-    return np.asarray(c >= np.cos(half_angle))
+    return np.asarray(c >= math.cos(half_angle))  # libm, not numpy's SIMD: same bits everywhere
 
 
 def keep_in_satisfied(
@@ -156,7 +158,7 @@ def keep_in_satisfied(
         True where at least one boresight is inside the cone or on its edge.
     """
     c = boresight_cosines(sigma_BN, boresights_B, direction_N, C_BN=C_BN)
-    return np.asarray(np.any(c >= np.cos(half_angle), axis=-1))
+    return np.asarray(np.any(c >= math.cos(half_angle), axis=-1))
 
 
 def keep_out_margin(

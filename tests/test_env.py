@@ -103,14 +103,35 @@ def _wrappers(env: gym.Env) -> list[gym.Env]:
 
 
 @pytest.mark.parametrize("render_mode", [None, "rgb_array", "ansi"])
-def test_gymnasium_check_env_no_warnings(render_mode):
-    # Gymnasium's checker samples an action *before* a seeded reset and steps it after, so
-    # it needs masked actions to be accepted: invalid_action="noop" (carried by the spec to
-    # the re-made render-mode environments).
-    env = gym.make(ENV_ID, invalid_action="noop", render_mode=render_mode)
+@pytest.mark.parametrize("kwargs", [{}, {"invalid_action": "noop"}, {"cost": "metric"}])
+def test_gymnasium_check_env_no_warnings(render_mode, kwargs):
+    # The checker samples an action *before* a seeded reset and steps it after: a
+    # SampledAction resolves to a valid action at the node where it is stepped.
+    env = gym.make(ENV_ID, render_mode=render_mode, **kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         gym_check_env(env.unwrapped)
+
+
+def test_sampled_action_survives_a_reset_but_chosen_ints_raise():
+    from attgym.envs.constrained_slew import SampledAction
+
+    env = ConstrainedSlewEnv(**small_suite_kwargs())
+    env.reset(seed=0)
+    moved = 0
+    for seed in range(20):
+        a = env.action_space.sample()
+        assert isinstance(a, SampledAction)
+        env.reset(seed=seed)
+        mask = env.action_masks()
+        _, _, _, _, info = env.step(a)  # never raises
+        moved += int(not mask[int(a)])
+        assert len(env.node_path) == 2 and info["node"] == env.node_path[-1]  # it moved
+        masked = np.flatnonzero(~env.action_masks())
+        if masked.size:
+            with pytest.raises(InvalidActionError):
+                env.step(int(masked[0]))
+    assert moved > 0  # some draws were stepped at another node and were remapped
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"invalid_action": "noop"}, {"cost": "metric"}])

@@ -45,6 +45,7 @@ __all__ = [
     "MAX_WHEELS",
     "ConstrainedSlewEnv",
     "InvalidActionError",
+    "SampledAction",
     "SlotSpace",
     "clear_instance_cache",
     "observation_layout",
@@ -82,13 +83,37 @@ class InvalidActionError(ValueError):
     """A masked action (not a link of the current node) with ``invalid_action="raise"``."""
 
 
+class SampledAction(int):
+    """An action drawn by :meth:`SlotSpace.sample`: an ``int`` that remembers its draw.
+
+    If it is stepped at a node where it is masked (the environment was reset between the
+    draw and the step, as Gymnasium's ``check_env`` does), the environment resolves the
+    draw ``u`` in [0, 1) to the same-ranked valid action of the current node instead of
+    raising: a sample of the action space is a random *valid* action wherever it is
+    used. Actions an agent chooses are plain ints and are never remapped.
+    """
+
+    u: float
+
+    def __new__(cls, value: int, u: float) -> SampledAction:
+        """Action ``value`` drawn with the uniform number ``u``."""
+        obj = super().__new__(cls, value)
+        obj.u = u
+        return obj
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (SampledAction, (int(self), self.u))
+
+
 class SlotSpace(spaces.Discrete):
     """``Discrete(52)`` action space whose :meth:`sample` respects the current mask.
 
     ``sample()`` without a mask draws uniformly among the actions that are valid at the
     owning environment's current node (so the usual random-agent loop
-    ``env.step(env.action_space.sample())`` never hits a masked action); with a
-    ``mask`` or ``probability`` argument it is :meth:`gymnasium.spaces.Discrete.sample`.
+    ``env.step(env.action_space.sample())`` never hits a masked action), and returns a
+    :class:`SampledAction` that stays valid if the environment moves to another node
+    before it is stepped; with a ``mask`` or ``probability`` argument it is
+    :meth:`gymnasium.spaces.Discrete.sample`.
     A copy made without its environment (pickled alone, as vector environments do with
     spaces) samples uniformly from all 52 actions. Equal to ``Discrete(52)``. A vector
     environment that reuses its first environment's space (SB3's ``DummyVecEnv``) would
@@ -100,17 +125,18 @@ class SlotSpace(spaces.Discrete):
         super().__init__(N_SLOTS, seed=seed)
         self._live_mask: NDArray[np.int8] | None = None
 
-    def sample(
+    def sample(  # type: ignore[override]
         self, mask: MaskNDArray | None = None, probability: MaskNDArray | None = None
-    ) -> np.int64:
+    ) -> np.int64 | SampledAction:
         """Random action; valid at the current node unless ``mask``/``probability`` is given."""
         live = self._live_mask
         if mask is None and probability is None and live is not None:
             valid = np.flatnonzero(live)
             if valid.size:
                 # Uniform index from one double (Generator.integers is ~10x slower here).
-                k = min(int(self.np_random.random() * valid.size), valid.size - 1)
-                return np.int64(self.start + valid[k])
+                u = float(self.np_random.random())
+                k = min(int(u * valid.size), valid.size - 1)
+                return SampledAction(int(self.start + valid[k]), u)
         return super().sample(mask=mask, probability=probability)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -732,6 +758,11 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         a = int(action)
         target = int(self._targets_row[a]) if 0 <= a < N_SLOTS else -1
         if target < 0 or not self._mask[a]:
+            if type(action) is SampledAction:  # drawn at another node: same-ranked valid one
+                valid = np.flatnonzero(self._mask)
+                if valid.size:
+                    a = int(valid[min(int(action.u * valid.size), valid.size - 1)])
+                    return self._transition(int(self._targets_row[a]))
             return self._invalid(a)
         return self._transition(target)
 

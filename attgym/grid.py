@@ -11,6 +11,7 @@ the arrays come from :mod:`attgym.core.grid`.
 
 from __future__ import annotations
 
+import functools
 import numbers
 from collections.abc import Iterable
 from typing import Any
@@ -48,6 +49,23 @@ def _one_attitude(sigma_BN: ArrayLike, name: str) -> FloatArray:
     if s.shape != (3,):
         raise ValueError(f"{name} must have shape (3,), got shape {s.shape}")
     return s
+
+
+
+@functools.lru_cache(maxsize=32)
+def _topology(N: int) -> tuple[IntArray, FloatArray, BoolArray, IntArray]:
+    """Keys, node attitudes, boundary flags and key lookup of the lattice (no constraints).
+
+    They depend on ``N`` alone, so they are built once per ``N`` and shared (read-only).
+    """
+    keys, sigma = _g.lattice_nodes(N)
+    boundary = _g.boundary_mask(sigma)
+    return (
+        _frozen(keys),
+        _frozen(sigma),
+        _frozen(boundary),
+        _frozen(_g.key_lookup(keys, N)),
+    )
 
 
 class MRPGrid:
@@ -105,11 +123,10 @@ class MRPGrid:
                 f"N={n} is out of range: nodes per semi-axis must be in [{N_MIN}, {N_MAX}]"
             )
         cs = as_constraints(constraints)
-        keys, sigma = _g.lattice_nodes(n)
-        boundary = _g.boundary_mask(sigma)
+        keys, sigma, boundary, lookup = _topology(n)
         free = is_compliant(cs, sigma)
         indptr, indices, slots = _g.links_csr(_g.slot_table(keys, free, boundary, n))
-        self._set(n, cs, keys, sigma, free, boundary, indptr, indices, slots, None)
+        self._set(n, cs, keys, sigma, free, boundary, indptr, indices, slots, None, lookup)
 
     def _set(
         self,

@@ -66,18 +66,19 @@ from attgym import MRPGrid, evaluate_path  # noqa: E402
 from attgym.core import bspline  # noqa: E402
 from attgym.core.mrp import mrp_distance  # noqa: E402
 from attgym.evaluation import CostModel  # noqa: E402
-from attgym.interop.basilisk import BasiliskProblem, run_basilisk, unit_test_problem  # noqa: E402
+from attgym.interop.basilisk import (  # noqa: E402
+    BasiliskProblem,
+    run_basilisk,
+    scenario_from_problem,
+    unit_test_problem,
+)
 from attgym.planning import (  # noqa: E402
     astar,
     clear_grid_cache,
     plan,
 )
 from attgym.trajectory import Trajectory  # noqa: E402
-from tests.test_basilisk_crosscheck import (  # noqa: E402
-    SEEDED,
-    scenario_from_problem,
-    seeded_problem,
-)
+from tests.test_basilisk_crosscheck import SEEDED, seeded_problem  # noqa: E402
 
 METHODS = ("metric", "effort")
 

@@ -36,6 +36,8 @@ def _free_problem(N, start, goal, **kw):
 
 
 def test_missing_basilisk_raises_helpful_import_error(monkeypatch):
+    for name in [m for m in sys.modules if m == "Basilisk" or m.startswith("Basilisk.")]:
+        monkeypatch.setitem(sys.modules, name, None)
     monkeypatch.setitem(sys.modules, "Basilisk", None)
     with pytest.raises(ImportError, match=r"pip install attgym\[basilisk\]"):
         ab.run_basilisk(ab.unit_test_problem())

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from attgym import KeepIn, KeepOut, MRPGrid, Scenario, Spacecraft, Trajectory, evaluate_path
+from attgym import MRPGrid, Trajectory, evaluate_path
 from attgym.constraints import is_compliant
 from attgym.core import bspline
 from attgym.core import grid as core_grid
@@ -39,6 +39,7 @@ from attgym.core.mrp import (
     sigma_dot_to_omega,
 )
 from attgym.interop import basilisk as ab
+from attgym.interop.basilisk import constraints_from_problem, scenario_from_problem
 
 pytestmark = [
     pytest.mark.basilisk,
@@ -89,41 +90,6 @@ def _plan() -> Callable[..., Any]:
 
 def _planning() -> Any:
     return importlib.import_module("attgym.planning")
-
-
-def constraints_from_problem(p: ab.BasiliskProblem) -> tuple[KeepOut | KeepIn, ...]:
-    """attgym constraints equivalent to a Basilisk problem's boresights and bodies.
-
-    One :class:`KeepOut` per keep-out boresight (each with its own half angle) and one
-    :class:`KeepIn` holding all keep-in boresights (which must then share a half angle).
-    """
-    cons: list[KeepOut | KeepIn] = []
-    if p.keep_out_dir_N is not None:
-        cons += [
-            KeepOut(b, p.keep_out_dir_N, float(np.rad2deg(a)))
-            for b, a in zip(p.keep_out_boresights_B, p.keep_out_half_angles_rad, strict=True)
-        ]
-    if p.keep_in_dir_N is not None and p.keep_in_boresights_B:
-        angles = set(p.keep_in_half_angles_rad)
-        if len(angles) != 1:
-            raise ValueError("attgym's KeepIn has one half angle for all its boresights")
-        cons.append(KeepIn(p.keep_in_boresights_B, p.keep_in_dir_N, float(np.rad2deg(*angles))))
-    return tuple(cons)
-
-
-def scenario_from_problem(p: ab.BasiliskProblem) -> Scenario:
-    """The attgym :class:`Scenario` of a Basilisk problem (3 wheels; C0 does not see them)."""
-    return Scenario(
-        spacecraft=Spacecraft.three_wheel(I_B=p.I_B),
-        constraints=constraints_from_problem(p),
-        sigma_BN_start=p.sigma_BN_start,
-        omega_BN_B_start=p.omega_BN_B_start,
-        sigma_BN_goal=p.sigma_BN_goal,
-        omega_BN_B_goal=p.omega_BN_B_goal,
-        N=p.N,
-        omega_avg=p.omega_avg,
-        fit="lsq" if p.lsq else "interp",
-    )
 
 
 def path_length(waypoints: FloatArray) -> float:

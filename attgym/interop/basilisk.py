@@ -79,6 +79,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from attgym.constraints import KeepIn, KeepOut
+from attgym.scenario import Scenario
+from attgym.spacecraft import Spacecraft
+
 __all__ = [
     "BasiliskProblem",
     "BasiliskResult",
@@ -658,4 +662,39 @@ def unit_test_problem(N: int = 5, effort: bool = False) -> BasiliskProblem:
         keep_in_half_angles_rad=(keep_in_fov, keep_in_fov),
         effort=effort,
         lsq=False,
+    )
+
+
+def constraints_from_problem(p: BasiliskProblem) -> tuple[KeepOut | KeepIn, ...]:
+    """Attgym constraints equivalent to a Basilisk problem's boresights and bodies.
+
+    One :class:`KeepOut` per keep-out boresight (each with its own half angle) and one
+    :class:`KeepIn` holding all keep-in boresights (which must then share a half angle).
+    """
+    cons: list[KeepOut | KeepIn] = []
+    if p.keep_out_dir_N is not None:
+        cons += [
+            KeepOut(b, p.keep_out_dir_N, float(np.rad2deg(a)))
+            for b, a in zip(p.keep_out_boresights_B, p.keep_out_half_angles_rad, strict=True)
+        ]
+    if p.keep_in_dir_N is not None and p.keep_in_boresights_B:
+        angles = set(p.keep_in_half_angles_rad)
+        if len(angles) != 1:
+            raise ValueError("attgym's KeepIn has one half angle for all its boresights")
+        cons.append(KeepIn(p.keep_in_boresights_B, p.keep_in_dir_N, float(np.rad2deg(*angles))))
+    return tuple(cons)
+
+
+def scenario_from_problem(p: BasiliskProblem) -> Scenario:
+    """The attgym :class:`Scenario` of a Basilisk problem (3 wheels; C0 does not see them)."""
+    return Scenario(
+        spacecraft=Spacecraft.three_wheel(I_B=p.I_B),
+        constraints=constraints_from_problem(p),
+        sigma_BN_start=p.sigma_BN_start,
+        omega_BN_B_start=p.omega_BN_B_start,
+        sigma_BN_goal=p.sigma_BN_goal,
+        omega_BN_B_goal=p.omega_BN_B_goal,
+        N=p.N,
+        omega_avg=p.omega_avg,
+        fit="lsq" if p.lsq else "interp",
     )

@@ -213,3 +213,18 @@ def test_worst_margin_sees_violation_between_waypoints() -> None:
     assert m < -4.0
     assert which == 0
     assert abs(t_worst - t_mid) < 0.05 * tr.T
+
+
+def test_origin_revisited_after_a_crossing_stays_finite() -> None:
+    """A walk (an agent may take one) through the origin, across |sigma| = 1 and back to
+    the origin: the flip stops at the first origin visit, nothing is infinite, and the
+    compiled path agrees with the reference."""
+    wp = np.vstack([[[0.0, 0.0, 0.0]], origin_flip()])
+    st = bspline.store_waypoints(wp)
+    assert np.all(np.isfinite(st))
+    np.testing.assert_array_equal(st[0], 0.0)
+    st_k = np.empty_like(wp)
+    kernels.store_waypoints(np.ascontiguousarray(wp), st_k)
+    np.testing.assert_array_equal(st_k, st)
+    tr = Trajectory.fit(wp, W0, WQ, 0.03)
+    assert np.all(np.isfinite(tr.ctrl))

@@ -41,7 +41,10 @@ def store_waypoints(sigma_BN: FloatArray) -> FloatArray:
     the given sets) the following waypoints are stored as shadow sets; a second crossing
     switches back. If, in shadow mode, the path reaches the origin (whose shadow set is
     at infinity), all earlier waypoints are flipped to their other set instead and
-    shadow mode ends, as the authors' code does.
+    shadow mode ends, as the authors' code does. The flip stops at an earlier visit of
+    the origin: a walk that revisits the origin after a crossing has no continuous
+    representation (graph searches never produce one; agents may), and no stored set
+    may be infinite.
 
     Parameters
     ----------
@@ -62,9 +65,11 @@ def store_waypoints(sigma_BN: FloatArray) -> FloatArray:
         s2 = float(s @ s)
         if shadow:
             if s2 <= SHADOW_EPS**2:
-                prev = out[:n]
-                p2 = np.sum(prev * prev, axis=1, keepdims=True)
-                out[:n] = -prev / p2
+                norms2 = np.sum(out[:n] * out[:n], axis=1)
+                origins = np.flatnonzero(norms2 <= SHADOW_EPS**2)
+                first = int(origins[-1]) + 1 if origins.size else 0
+                prev = out[first:n]
+                out[first:n] = -prev / np.sum(prev * prev, axis=1, keepdims=True)
                 shadow = False
                 out[n] = s
             else:

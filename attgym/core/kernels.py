@@ -84,8 +84,10 @@ def store_waypoints(raw: np.ndarray, out: np.ndarray) -> None:  # pragma: no cov
         s2 = raw[n, 0] ** 2 + raw[n, 1] ** 2 + raw[n, 2] ** 2
         if shadow:
             if s2 <= _SHADOW_EPS2:
-                for m in range(n):
+                for m in range(n - 1, -1, -1):
                     p2 = out[m, 0] ** 2 + out[m, 1] ** 2 + out[m, 2] ** 2
+                    if p2 <= _SHADOW_EPS2:  # an earlier visit of the origin: stop there
+                        break
                     for c in range(3):
                         out[m, c] = -out[m, c] / p2
                 shadow = False

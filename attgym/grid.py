@@ -51,7 +51,6 @@ def _one_attitude(sigma_BN: ArrayLike, name: str) -> FloatArray:
     return s
 
 
-
 @functools.lru_cache(maxsize=32)
 def _topology(N: int) -> tuple[IntArray, FloatArray, BoolArray, IntArray]:
     """Keys, node attitudes, boundary flags and key lookup of the lattice (no constraints).
@@ -358,7 +357,10 @@ class MRPGrid:
         Both attitudes are switched to ``|sigma| <= 1`` and must satisfy the constraints
         (SPEC section 3); each replaces the ``sigma`` of its :meth:`nearest_free` node.
         Keys, free flags and links are kept; edge lengths of the links at those two nodes
-        are recomputed. This grid is not changed.
+        are recomputed. A free node that is the *same attitude* as the start or the goal
+        (``d < 1e-12``: the antipodal twin of a lattice boundary node that an endpoint
+        sits on exactly) would be a zero-length step; it is removed from the graph
+        (marked not free, links rebuilt). This grid is not changed.
 
         Parameters
         ----------
@@ -393,6 +395,32 @@ class MRPGrid:
         sigma = self._sigma.copy()
         sigma[i0] = s0
         sigma[i1] = s1
+        free, indptr, indices, slots = self._free, self._indptr, self._indices, self._slots
+        twins = np.flatnonzero(
+            self._free & ((mrp_distance(sigma, s0) < 1e-12) | (mrp_distance(sigma, s1) < 1e-12))
+        )
+        twins = twins[(twins != i0) & (twins != i1)]
+        if twins.size:
+            free = self._free.copy()
+            free[twins] = False
+            indptr, indices, slots = _g.links_csr(
+                _g.slot_table(self._keys, free, self._boundary, self.N)
+            )
+            new = MRPGrid.__new__(MRPGrid)
+            new._set(
+                self.N,
+                self.constraints,
+                self._keys,
+                sigma,
+                free,
+                self._boundary,
+                indptr,
+                indices,
+                slots,
+                None,
+                self._lookup,
+            )
+            return new, i0, i1
         edge_length = None
         if self._edge_length is not None:
             src = _g.edge_sources(self._indptr)

@@ -555,3 +555,23 @@ def test_nodes_and_free_flags_match_basilisk(N: int) -> None:
         assert sigma == g.sigma[i].tolist(), key
         assert c.returnNodeState(list(key)) == bool(g.free[i]), key
     assert count == len(g)
+
+
+def test_endpoint_on_a_boundary_node_removes_its_twin() -> None:
+    """A goal exactly at a lattice boundary attitude: its antipodal twin (same attitude)
+    would be a zero-length step, so it leaves the graph; planning still works."""
+    import attgym
+    from attgym.core.mrp import mrp_distance as _d
+
+    g = MRPGrid(5)
+    g2, _, i1 = g.with_endpoints((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    twin = g.index_of((-4, 0, 0)) if tuple(g.keys[i1]) == (4, 0, 0) else g.index_of((4, 0, 0))
+    assert _d(g2.sigma[twin], g2.sigma[i1]) < 1e-12
+    assert not g2.free[twin] and g.free[twin]
+    assert g2.neighbors(twin).size == 0
+    for i in range(len(g2)):
+        assert twin not in set(g2.neighbors(i).tolist())
+    sc = attgym.Scenario(sigma_BN_start=(0.0, 0.0, 0.0), sigma_BN_goal=(1.0, 0.0, 0.0), N=5)
+    for cost in ("C0", "C1"):
+        p = attgym.plan(sc, method="effort", cost=cost)
+        assert np.all(np.isfinite(list(p.costs.values())))

@@ -22,6 +22,7 @@ from attgym.planning import (
     UnreachableGoalError,
     plan,
 )
+from attgym.policies import Policy, load_policy
 from attgym.scenario import Scenario
 from attgym.spacecraft import Spacecraft
 from attgym.trajectory import Trajectory
@@ -39,11 +40,13 @@ __all__ = [
     "MRPGrid",
     "Plan",
     "PlanningError",
+    "Policy",
     "Scenario",
     "Spacecraft",
     "Trajectory",
     "UnreachableGoalError",
     "__version__",
     "evaluate_path",
+    "load_policy",
     "plan",
 ]

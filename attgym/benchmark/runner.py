@@ -1,0 +1,814 @@
+"""Run solvers over a suite: policies in the environment, and the A* reference (SPEC 8).
+
+* :func:`run_policy` - one :class:`attgym.policies.Policy` on every instance of a suite,
+  stepping ``attgym/ConstrainedSlew-v0`` (or, for planner policies, planning directly);
+  one :class:`~attgym.benchmark.results.InstanceResult` per instance.
+* :func:`run_astar` - metric or effort A* over a suite, in parallel over the machine's
+  cores, resumable after an interruption.
+* :func:`load_reference`, :func:`get_reference` - the stored A* references shipped in
+  ``attgym/data/references/<suite>-v<version>/<solver>.json`` (computed by
+  ``python -m baselines.run_references``), so a policy is scored without rerunning A*.
+
+What is timed
+-------------
+``wall_time_s`` is the solver's planning time on the instance. For a policy: every
+``policy.act`` call plus every ``env.step`` (which fits the intermediate trajectory
+and evaluates its cost), plus ``policy.reset``; not ``env.reset`` (the instance set-up,
+cached per instance). For A*: the search (``Plan.timings["search_s"]``, including the
+trajectory evaluations of effort A*); not the grid set-up and not the final
+evaluation. Neither includes the final :func:`attgym.evaluate_path` that scores the
+path, so the two are timed alike.
+
+Costs
+-----
+All three costs of each final path are :func:`attgym.evaluate_path` of the path (C2 at
+``eta``; the stored references use ``eta = 0``), for policies and A* alike: equal paths
+give equal costs, bit for bit.
+
+Resuming (:func:`run_astar` with ``out``)
+-----------------------------------------
+Each finished instance is appended as one JSON line to ``out + ".partial.jsonl"``
+(flushed and fsynced), after a header line recording the attgym version, the
+environment id, the suite and its version, and the solver settings. A rerun with the
+same ``out`` skips the instances found there (and in ``out`` itself, if it exists);
+at the end the full :class:`~attgym.benchmark.results.RunResult` is written to ``out``
+atomically and the partial file is removed. Files from another attgym version,
+environment version, suite version or solver setting are refused
+(:class:`ResultsMismatchError`): delete them or pass ``resume=False`` (``--fresh``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import time
+import warnings
+from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from attgym.benchmark.results import InstanceResult, RunResult, _package_version
+from attgym.scenarios.suites import Suite, get_suite
+
+__all__ = [
+    "ENV_ID",
+    "PARTIAL_SUFFIX",
+    "REFERENCES_ROOT",
+    "REFERENCE_ETA",
+    "REFERENCE_SOLVERS",
+    "ReferenceNotFoundError",
+    "ResultsMismatchError",
+    "astar_solver_name",
+    "get_reference",
+    "instance_seed",
+    "load_reference",
+    "reference_dir",
+    "reference_path",
+    "run_astar",
+    "run_policy",
+]
+
+#: The environment (its id carries its version).
+ENV_ID = "attgym/ConstrainedSlew-v0"
+
+#: Suffix of the resumable partial-results file of :func:`run_astar`.
+PARTIAL_SUFFIX = ".partial.jsonl"
+
+#: Version of the partial file's layout.
+_PARTIAL_SCHEMA = 1
+
+#: Where the stored references live (shipped with the package).
+REFERENCES_ROOT = Path(__file__).resolve().parents[1] / "data" / "references"
+
+#: Regeneration efficiency of the stored references' C2.
+REFERENCE_ETA = 0.0
+
+#: The stored reference solvers: name -> (method, cost, eta).
+REFERENCE_SOLVERS: Mapping[str, tuple[str, str, float]] = {
+    "astar-metric": ("metric", "C0", REFERENCE_ETA),
+    "astar-effort-C0": ("effort", "C0", REFERENCE_ETA),
+    "astar-effort-C1": ("effort", "C1", REFERENCE_ETA),
+    "astar-effort-C2": ("effort", "C2", REFERENCE_ETA),
+}
+
+
+class ResultsMismatchError(ValueError):
+    """Stored or partial results that were made by another version or setting."""
+
+
+class ReferenceNotFoundError(FileNotFoundError):
+    """No stored A* reference for a suite and solver."""
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _as_suite(suite: Suite | str) -> Suite:
+    if isinstance(suite, Suite):
+        return suite
+    if isinstance(suite, str):
+        return get_suite(suite)
+    raise TypeError(f"suite must be a Suite or a suite name, got {type(suite).__name__}")
+
+
+def _margin(x: float) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _error_text(exc: BaseException) -> str:
+    msg = str(exc).strip().replace("\n", " ")
+    return f"error: {type(exc).__name__}: {msg}" if msg else f"error: {type(exc).__name__}"
+
+
+def instance_seed(seed: int, index: int) -> int:
+    """Seed of instance ``index`` in a run with ``seed`` (independent of the order run).
+
+    Parameters
+    ----------
+    seed : int
+    index : int
+
+    Returns
+    -------
+    int
+        A 32-bit seed from ``numpy.random.SeedSequence([seed, index])``.
+    """
+    return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0])
+
+
+def astar_solver_name(method: str, cost: str = "C1", eta: float = REFERENCE_ETA) -> str:
+    """Label of an A* run: ``astar-metric``, ``astar-effort-C1``, ``astar-effort-C2[-eta0.5]``.
+
+    Parameters
+    ----------
+    method : {"metric", "effort"}
+    cost : {"C0", "C1", "C2"}
+    eta : float
+        Part of the label only when it matters (C2 with ``eta != 0``).
+
+    Returns
+    -------
+    str
+    """
+    if method == "metric":
+        name = "astar-metric"
+    elif method == "effort":
+        if cost not in ("C0", "C1", "C2"):
+            raise ValueError(f"cost={cost!r} is not one of ['C0', 'C1', 'C2']")
+        name = f"astar-effort-{cost}"
+    else:
+        raise ValueError(f"method={method!r} is not 'metric' or 'effort'")
+    if eta != REFERENCE_ETA:
+        name += f"-eta{eta:g}"
+    return name
+
+
+# --------------------------------------------------------------------------- policies
+
+
+def _episode(
+    pol: Any,
+    env: Any,
+    suite: Suite,
+    i: int,
+    seed: int,
+    eta: float | None,
+    store_waypoints: bool,
+) -> InstanceResult:
+    from attgym.evaluation import evaluate_path
+    from attgym.policies import PlannerPolicy
+
+    h = suite.hash_of(i)
+    base = {"suite": suite.name, "index": i, "instance_hash": h, "solver": pol.name}
+    s = instance_seed(seed, i)
+    sc = suite[i]
+    expansions: int | None = None
+    if isinstance(pol, PlannerPolicy):
+        try:
+            sol = pol.solve(sc)
+        except Exception as exc:
+            return InstanceResult(**base, success=False, failure=_error_text(exc))
+        waypoints = np.asarray(sol.waypoints)
+        wall = float(sol.search_time_s)
+        expansions = sol.expansions
+        steps = len(waypoints) - 1
+    else:
+        try:
+            obs, info = env.reset(seed=s, options={"index": i})
+        except Exception as exc:
+            return InstanceResult(**base, success=False, failure=_error_text(exc))
+        wall = 0.0
+        dead = False
+        failure: str | None = None
+        success = False
+        try:
+            t0 = time.perf_counter()
+            pol.reset(env, s)
+            wall += time.perf_counter() - t0
+            while True:
+                t0 = time.perf_counter()
+                a = pol.act(obs, info["action_mask"], env)
+                obs, _, terminated, truncated, info = env.step(a)
+                wall += time.perf_counter() - t0
+                dead = dead or bool(info.get("dead_end", False))
+                if terminated or truncated:
+                    success = bool(terminated and info.get("is_success", False))
+                    if not success:
+                        failure = "dead_end" if dead else "truncated"
+                    break
+        except Exception as exc:
+            failure = _error_text(exc)
+        steps = len(env.node_path) - 1
+        if not success:
+            return InstanceResult(
+                **base,
+                success=False,
+                wall_time_s=wall,
+                steps=steps,
+                failure=failure or "truncated",
+            )
+        waypoints = env.waypoints
+    try:
+        ev = evaluate_path(sc if eta is None else sc.replace(eta=eta), waypoints)
+    except Exception as exc:
+        return InstanceResult(
+            **base,
+            success=False,
+            wall_time_s=wall,
+            steps=steps,
+            failure=f"error: evaluating the path: {_error_text(exc)[7:]}",
+        )
+    return InstanceResult(
+        **base,
+        success=True,
+        costs=dict(ev.costs),
+        wall_time_s=wall,
+        min_margin_deg=_margin(ev.min_margin_deg),
+        steps=steps,
+        expansions=expansions,
+        waypoints=np.asarray(waypoints).tolist() if store_waypoints else None,
+    )
+
+
+def _warm_policy_run(pol: Any, env: Any, suite: Suite, i: int) -> None:
+    """Load the compiled kernels before timing (nothing is recorded).
+
+    A planner solves instance ``i`` once; an environment policy's environment takes a
+    few untimed steps (first valid action). The policy itself is not called for
+    environment policies (it may keep state).
+    """
+    from attgym.policies import PlannerPolicy
+
+    with contextlib.suppress(Exception), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if isinstance(pol, PlannerPolicy):
+            pol.solve(suite[i])
+            return
+        _, info = env.reset(options={"index": i})
+        for _ in range(3):
+            a = int(np.flatnonzero(info["action_mask"])[0])
+            _, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+
+
+def run_policy(
+    policy: Any,
+    suite: Suite | str,
+    *,
+    cost: str = "C1",
+    seed: int = 0,
+    progress: bool = True,
+    eta: float | None = REFERENCE_ETA,
+    env_kwargs: Mapping[str, Any] | None = None,
+    store_waypoints: bool = True,
+    indices: Iterable[int] | None = None,
+) -> RunResult:
+    """Run a policy on every instance of a suite.
+
+    Each instance ``i`` is one episode: ``env.reset(seed=instance_seed(seed, i),
+    options={"index": i})``, ``policy.reset(env, instance_seed(seed, i))``, then
+    ``policy.act`` and ``env.step`` until the episode terminates or is truncated. A
+    :class:`~attgym.policies.PlannerPolicy` plans the instance instead
+    (:meth:`~attgym.policies.PlannerPolicy.solve`).
+
+    Parameters
+    ----------
+    policy : Policy, str or callable
+        A :class:`~attgym.policies.Policy`, a :func:`~attgym.policies.load_policy`
+        spec, or a function ``f(observation, action_mask, env) -> action``.
+    suite : Suite or str
+    cost : {"C1", "C2", "C0", "metric"}
+        The environment's reward cost (what the policy sees in its observation); all
+        three costs of the final path are recorded either way.
+    seed : int
+        Run seed; instance ``i`` gets :func:`instance_seed` ``(seed, i)``.
+    progress : bool
+        A tqdm bar on stderr.
+    eta : float or None
+        C2's regeneration efficiency for the environment and the recorded C2 (default
+        0, that of the stored references); None: each scenario's own.
+    env_kwargs : mapping, optional
+        Further environment arguments (override the policy's
+        :attr:`~attgym.policies.Policy.env_kwargs`).
+    store_waypoints : bool
+        Record each solved path's waypoints (for the report's example figures).
+    indices : iterable of int, optional
+        Run only these instances (default all).
+
+    Returns
+    -------
+    RunResult
+        Solver ``policy.name``; ``seed`` recorded for non-deterministic policies.
+        Failures are results with ``success=False`` and a ``failure`` reason:
+        ``"truncated"`` (step limit), ``"dead_end"`` (truncated after a dead end) or
+        ``"error: <exception>"`` (the policy raised, e.g. a masked action).
+
+    Raises
+    ------
+    PolicyError
+        If the policy does not fit the environment's spaces.
+    """
+    from attgym.envs.constrained_slew import ConstrainedSlewEnv
+    from attgym.policies import CallablePolicy, Policy, load_policy
+
+    if isinstance(policy, Policy):
+        pol = policy
+    elif isinstance(policy, str):
+        pol = load_policy(policy, seed=seed)
+    elif callable(policy):
+        pol = CallablePolicy(policy, name=getattr(policy, "__name__", "callable"))
+    else:
+        raise TypeError(f"policy must be a Policy, a spec string or a callable, got {policy!r}")
+    s = _as_suite(suite)
+    kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
+    env = ConstrainedSlewEnv(suite=s, cost=cost, eta=eta, **kw)  # type: ignore[arg-type]
+    pol.check_env(env)
+    training_cost = getattr(pol, "training_env_kwargs", {}).get("cost")
+    if training_cost is not None and training_cost != cost:
+        warnings.warn(
+            f"{pol.name} was trained with cost={training_cost!r} and is run with cost={cost!r}; "
+            "its observation's cost_to_date field follows the run's cost",
+            stacklevel=2,
+        )
+    idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
+    if idx:
+        _warm_policy_run(pol, env, s, idx[0])
+    from tqdm.auto import tqdm
+
+    results = []
+    with tqdm(total=len(idx), desc=pol.name, unit="inst", disable=not progress) as bar:
+        for i in idx:
+            results.append(_episode(pol, env, s, i, seed, eta, store_waypoints))
+            bar.update(1)
+    return RunResult.new(
+        pol.name,
+        s.name,
+        s.version,
+        results,
+        env_id=ENV_ID,
+        seed=None if pol.deterministic else int(seed),
+    )
+
+
+# --------------------------------------------------------------------------- A*
+
+
+def _astar_task(
+    suite: Suite, index: int, method: str, cost: str, eta: float, solver: str
+) -> dict[str, Any]:
+    """Plan one instance (a worker task; deterministic). Failures become results."""
+    from attgym.evaluation import evaluate_path
+    from attgym.planning import ConstraintViolationWarning, plan
+
+    base: dict[str, Any] = {"suite": suite.name, "index": index, "solver": solver}
+    try:
+        sc = suite[index]
+        base["instance_hash"] = suite.hash_of(index)
+    except Exception as exc:
+        return InstanceResult(
+            **base, instance_hash="unavailable", success=False, failure=_error_text(exc)
+        ).to_dict()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConstraintViolationWarning)
+            p = plan(sc, method=method, cost=cost, eta=eta)
+    except Exception as exc:
+        return InstanceResult(**base, success=False, failure=_error_text(exc)).to_dict()
+    try:
+        # the same evaluation as run_policy's, so equal paths get bit-identical costs
+        ev = evaluate_path(sc.replace(eta=eta), p.waypoints)
+    except Exception as exc:
+        return InstanceResult(
+            **base, success=False, failure=f"error: evaluating the path: {_error_text(exc)[7:]}"
+        ).to_dict()
+    return InstanceResult(
+        **base,
+        success=True,
+        costs={k: float(v) for k, v in ev.costs.items()},
+        wall_time_s=float(p.timings["search_s"]),
+        min_margin_deg=_margin(ev.min_margin_deg),
+        steps=len(p.waypoints) - 1,
+        expansions=int(p.expansions),
+        waypoints=np.asarray(p.waypoints).tolist(),
+    ).to_dict()
+
+
+def _warm_astar(suite: Suite, method: str, cost: str, eta: float) -> None:
+    """Plan instance 0 once, untimed, so compiled kernels are loaded before timing.
+
+    The first call of the compiled hot path in a process loads (or compiles) it, which
+    would otherwise be charged to the first instance's search time. Errors are ignored
+    here (the timed task reports them).
+    """
+    from attgym.planning import plan
+
+    with contextlib.suppress(Exception), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        plan(suite[0], method=method, cost=cost, eta=eta)
+
+
+def _header(suite: Suite, solver: str, method: str, cost: str, eta: float) -> dict[str, Any]:
+    return {
+        "attgym_partial": _PARTIAL_SCHEMA,
+        "solver": solver,
+        "suite": suite.name,
+        "suite_version": suite.version,
+        "env_id": ENV_ID,
+        "package_version": _package_version(),
+        "method": method,
+        "cost": cost if method == "effort" else None,
+        "eta": float(eta),
+    }
+
+
+def _fresh_hint(path: Path) -> str:
+    return (
+        f"results of different versions are never mixed: delete {str(path)!r} or pass "
+        "--fresh (resume=False) to start over"
+    )
+
+
+def _check_header(got: Mapping[str, Any], want: Mapping[str, Any], path: Path) -> None:
+    diffs = [
+        f"{k}: file {got.get(k)!r}, this run {v!r}" for k, v in want.items() if got.get(k) != v
+    ]
+    if diffs:
+        raise ResultsMismatchError(
+            f"{str(path)!r} was made by another setting or version ({'; '.join(diffs)}); "
+            + _fresh_hint(path)
+        )
+
+
+def _check_run(run: RunResult, suite: Suite, solver: str, path: Path) -> None:
+    want = {
+        "solver": solver,
+        "suite": suite.name,
+        "suite_version": suite.version,
+        "env_id": ENV_ID,
+        "package_version": _package_version(),
+    }
+    got = {k: getattr(run, k) for k in want}
+    _check_header(got, want, path)
+
+
+def _check_hashes(results: Iterable[InstanceResult], suite: Suite, path: Path) -> None:
+    for r in results:
+        if r.index < len(suite) and r.instance_hash != suite.hash_of(r.index):
+            raise ResultsMismatchError(
+                f"{str(path)!r}: instance {suite.name}[{r.index}] has hash {r.instance_hash}, "
+                f"the suite's instance has {suite.hash_of(r.index)}; " + _fresh_hint(path)
+            )
+
+
+def _read_partial(path: Path, header: Mapping[str, Any]) -> tuple[dict[int, InstanceResult], int]:
+    """Results in a partial file, and the byte length of its complete lines."""
+    data = path.read_bytes()
+    good = data.rfind(b"\n") + 1  # a torn last line (no newline) is dropped
+    lines = data[:good].decode("utf-8").splitlines()
+    if not lines:
+        return {}, 0
+    try:
+        head = json.loads(lines[0])
+    except json.JSONDecodeError:
+        head = None
+    if not isinstance(head, dict) or "attgym_partial" not in head:
+        raise ResultsMismatchError(
+            f"{str(path)!r} has no attgym header line; it is not a partial-results file of "
+            "this solver. " + _fresh_hint(path)
+        )
+    _check_header(head, header, path)
+    out: dict[int, InstanceResult] = {}
+    for n, line in enumerate(lines[1:], start=2):
+        try:
+            r = InstanceResult.from_dict(json.loads(line))
+        except (json.JSONDecodeError, TypeError, ValueError) as exc:
+            raise ResultsMismatchError(
+                f"{str(path)!r}, line {n}: not a result ({exc}); " + _fresh_hint(path)
+            ) from None
+        if r.solver != header["solver"]:
+            raise ResultsMismatchError(
+                f"{str(path)!r}, line {n}: result of solver {r.solver!r}, not "
+                f"{header['solver']!r}; " + _fresh_hint(path)
+            )
+        out[r.index] = r
+    return out, good
+
+
+def _append(fh: IO[str], r: InstanceResult) -> None:
+    fh.write(json.dumps(r.to_dict(), allow_nan=False) + "\n")
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+def _subset(run: RunResult, suite: Suite) -> RunResult:
+    keep = tuple(r for r in run.results if r.index < len(suite))
+    if len(keep) == len(run.results):
+        return run
+    return dataclasses.replace(run, results=keep)
+
+
+def run_astar(
+    suite: Suite | str,
+    method: str = "effort",
+    cost: str = "C1",
+    eta: float = REFERENCE_ETA,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+    out: str | os.PathLike[str] | None = None,
+    resume: bool = True,
+    on_result: Callable[[InstanceResult], None] | None = None,
+) -> RunResult:
+    """Run A* on every instance of a suite (the reference of SPEC section 8).
+
+    Parameters
+    ----------
+    suite : Suite or str
+    method : {"metric", "effort"}
+    cost : {"C0", "C1", "C2"}
+        Effort A*'s priority (ignored by metric A*).
+    eta : float
+        C2's regeneration efficiency, for the search (``cost="C2"``) and the recorded C2.
+    workers : int, optional
+        Worker processes (default: the machine's cores). ``1`` plans in this process.
+    progress : bool
+        A tqdm bar on stderr.
+    out : path-like, optional
+        Result file. With it the run is resumable (module docstring) and its result is
+        written there atomically; an existing compatible ``out`` is reused.
+    resume : bool
+        Reuse the results found in ``out`` and its partial file (default); False deletes
+        both first (``--fresh``).
+    on_result : callable, optional
+        Called with each newly finished :class:`InstanceResult`, after it is saved.
+
+    Returns
+    -------
+    RunResult
+        Solver :func:`astar_solver_name` ``(method, cost, eta)``, one result per instance
+        in index order. A planner failure (expansion cap, unreachable goal, ...) is a
+        result with ``success=False`` and the error text as ``failure``.
+
+    Raises
+    ------
+    ResultsMismatchError
+        If ``out`` or its partial file were made by another attgym version, environment
+        version, suite version or solver setting.
+    """
+    s = _as_suite(suite)
+    solver = astar_solver_name(method, cost, eta)
+    if method == "effort" and cost == "C2" and eta >= 1.0:
+        raise ValueError("cost='C2' with eta=1 gives effort A* no signal (SPEC section 5)")
+    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
+        raise ValueError(f"workers={workers!r} must be a positive integer or None")
+    n = len(s)
+    header = _header(s, solver, method, cost, eta)
+    done: dict[int, InstanceResult] = {}
+    stored: list[InstanceResult] = []
+    out_p = None if out is None else Path(out)
+    partial = None if out_p is None else Path(str(out_p) + PARTIAL_SUFFIX)
+    good_bytes = 0
+    if out_p is not None and partial is not None:
+        if not resume:
+            for f in (out_p, partial):
+                with contextlib.suppress(FileNotFoundError):
+                    f.unlink()
+        if out_p.exists():
+            run = RunResult.load(out_p)
+            _check_run(run, s, solver, out_p)
+            _check_hashes(run.results, s, out_p)
+            stored = list(run.results)
+            done.update({r.index: r for r in stored if r.index < n})
+            if len(done) == n and not partial.exists():
+                return _subset(run, s)
+        if partial.exists():
+            got, good_bytes = _read_partial(partial, header)
+            _check_hashes(got.values(), s, partial)
+            done.update({i: r for i, r in got.items() if i < n})
+            stored = [r for r in stored if r.index not in got] + list(got.values())
+    todo = [i for i in range(n) if i not in done]
+
+    fh: IO[str] | None = None
+    if partial is not None and todo:
+        partial.parent.mkdir(parents=True, exist_ok=True)
+        if partial.exists() and good_bytes > 0:
+            with open(partial, "r+b") as fb:  # drop a torn last line before appending
+                fb.truncate(good_bytes)
+            fh = open(partial, "a", encoding="utf-8")
+        else:
+            fh = open(partial, "w", encoding="utf-8")
+            fh.write(json.dumps(header) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    new: list[InstanceResult] = []
+
+    def finish(d: dict[str, Any]) -> None:
+        r = InstanceResult.from_dict(d)
+        if fh is not None:
+            _append(fh, r)
+        new.append(r)
+        done[r.index] = r
+        if on_result is not None:
+            on_result(r)
+
+    from tqdm.auto import tqdm
+
+    n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    n_workers = max(1, min(n_workers, len(todo)))
+    try:
+        if n_workers == 1:
+            if todo:
+                _warm_astar(s, method, cost, eta)
+            with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
+                for i in todo:
+                    finish(_astar_task(s, i, method, cost, eta, solver))
+                    bar.update(1)
+        elif todo:
+            ex = ProcessPoolExecutor(
+                max_workers=n_workers,
+                initializer=_warm_astar,
+                initargs=(s, method, cost, eta),
+            )
+            try:
+                futs: set[Future[dict[str, Any]]] = {
+                    ex.submit(_astar_task, s, i, method, cost, eta, solver) for i in todo
+                }
+                with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
+                    while futs:
+                        fin, futs = wait(futs, return_when=FIRST_COMPLETED)
+                        for fut in fin:
+                            finish(fut.result())
+                            bar.update(1)
+            except BaseException:
+                ex.shutdown(wait=False, cancel_futures=True)
+                raise
+            ex.shutdown(wait=True)
+    finally:
+        if fh is not None:
+            fh.close()
+
+    results = [done[i] for i in range(n)]
+    if out_p is None or partial is None:
+        return RunResult.new(solver, s.name, s.version, results, env_id=ENV_ID)
+    keep = {r.index: r for r in stored}
+    keep.update({r.index: r for r in new})
+    keep.update({i: done[i] for i in range(n)})
+    full = RunResult.new(solver, s.name, s.version, list(keep.values()), env_id=ENV_ID)
+    out_p.parent.mkdir(parents=True, exist_ok=True)
+    full.save(out_p)
+    with contextlib.suppress(FileNotFoundError):
+        partial.unlink()
+    return _subset(full, s)
+
+
+# --------------------------------------------------------------------------- references
+
+
+def reference_dir(suite: Suite | str, root: str | os.PathLike[str] | None = None) -> Path:
+    """Folder of a suite's stored references: ``<root>/<suite>-v<version>``."""
+    s = _as_suite(suite)
+    return Path(REFERENCES_ROOT if root is None else root) / f"{s.name}-v{s.version}"
+
+
+def reference_path(
+    suite: Suite | str, solver: str = "astar-effort-C1", root: str | os.PathLike[str] | None = None
+) -> Path:
+    """File of a stored reference: ``<root>/<suite>-v<version>/<solver>.json``."""
+    return reference_dir(suite, root) / f"{solver}.json"
+
+
+def load_reference(
+    suite: Suite | str,
+    solver: str = "astar-effort-C1",
+    *,
+    root: str | os.PathLike[str] | None = None,
+) -> RunResult:
+    """A stored A* reference, checked against the suite and this attgym.
+
+    Parameters
+    ----------
+    suite : Suite or str
+        The instances to score; a suite of size ``n`` gets the reference's first ``n``
+        results (a smaller suite is a prefix of the full one).
+    solver : str
+        One of :data:`REFERENCE_SOLVERS` (or another stored name).
+    root : path-like, optional
+        Default :data:`REFERENCES_ROOT`.
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    ReferenceNotFoundError
+        If there is no such file (the message says how to compute it).
+    ResultsMismatchError
+        If it was made by another attgym version, environment version or suite version,
+        lacks instances of the suite, or an instance hash differs.
+    """
+    s = _as_suite(suite)
+    path = reference_path(s, solver, root)
+    if not path.is_file():
+        raise ReferenceNotFoundError(
+            f"no stored reference {solver!r} for suite {s.name}-v{s.version} at {str(path)!r}; "
+            f"compute it with: python -m baselines.run_references --suite {s.name}"
+        )
+    run = RunResult.load(path)
+    want = {
+        "solver": solver,
+        "suite": s.name,
+        "suite_version": s.version,
+        "env_id": ENV_ID,
+        "package_version": _package_version(),
+    }
+    diffs = [f"{k}: stored {getattr(run, k)!r}, needed {v!r}" for k, v in want.items()
+             if getattr(run, k) != v]  # fmt: skip
+    if diffs:
+        raise ResultsMismatchError(
+            f"stored reference {str(path)!r} does not match ({'; '.join(diffs)}); regenerate it "
+            f"with: python -m baselines.run_references --suite {s.name} --fresh"
+        )
+    have = run.by_key()
+    missing = [i for i in range(len(s)) if (s.name, i) not in have]
+    if missing:
+        raise ResultsMismatchError(
+            f"stored reference {str(path)!r} has {len(run)} instances, the suite "
+            f"{s.name}-v{s.version} of size {len(s)} needs indices {missing[:5]}"
+            f"{'...' if len(missing) > 5 else ''} too"
+        )
+    _check_hashes(run.results, s, path)
+    return _subset(run, s)
+
+
+def get_reference(
+    suite: Suite | str,
+    solver: str = "astar-effort-C1",
+    *,
+    root: str | os.PathLike[str] | None = None,
+    compute_to: str | os.PathLike[str] | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> tuple[RunResult, str]:
+    """The stored reference if it fits, else computed (and saved to ``compute_to``).
+
+    Parameters
+    ----------
+    suite : Suite or str
+    solver : str
+        A key of :data:`REFERENCE_SOLVERS`.
+    root : path-like, optional
+        Stored references' root (default :data:`REFERENCES_ROOT`).
+    compute_to : path-like, optional
+        Where a computed reference is written (resumable, :func:`run_astar`).
+    workers : int, optional
+        Processes for a computation.
+    progress : bool
+
+    Returns
+    -------
+    run : RunResult
+    source : str
+        ``"stored <path>"`` or ``"computed (<why>)"``.
+    """
+    s = _as_suite(suite)
+    try:
+        return load_reference(s, solver, root=root), f"stored {reference_path(s, solver, root)}"
+    except (ReferenceNotFoundError, ResultsMismatchError) as exc:
+        why = str(exc)
+    if solver not in REFERENCE_SOLVERS:
+        raise ReferenceNotFoundError(why)
+    method, cost, eta = REFERENCE_SOLVERS[solver]
+    warnings.warn(f"computing the A* reference: {why}", stacklevel=2)
+    run = run_astar(
+        s, method, cost, eta, workers=workers, progress=progress, out=compute_to, resume=True
+    )
+    return run, f"computed ({why})"

@@ -1,0 +1,91 @@
+"""Helpers shared by ``attgym evaluate``, ``report`` and ``benchmark`` (not a command).
+
+Modules of :mod:`attgym.commands` whose name starts with ``_`` are not registered.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from attgym import cli
+from attgym.benchmark.results import InstanceKey, RunResult
+
+__all__ = [
+    "COSTS",
+    "examples_for",
+    "progress_enabled",
+    "restrict",
+    "safe_name",
+    "save_run",
+    "strata_for",
+    "suite_for_runs",
+]
+
+#: Costs that runs are compared on.
+COSTS = ("C0", "C1", "C2")
+
+
+def progress_enabled(quiet: bool) -> bool:
+    """Progress bars only on a terminal and without ``--quiet``."""
+    return not quiet and sys.stderr.isatty()
+
+
+def safe_name(solver: str) -> str:
+    """A file-name form of a solver label (``mlp:ppo/1`` -> ``mlp_ppo_1``)."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", solver).strip("_") or "run"
+
+
+def save_run(run: RunResult, path: Path) -> Path:
+    """Write a run atomically (creating the folder)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return run.save(path)
+
+
+def restrict(run: RunResult, keys: Iterable[InstanceKey]) -> RunResult:
+    """The run's results on ``keys`` only (all must be present)."""
+    want = set(keys)
+    have = run.by_key()
+    missing = sorted(want - set(have))
+    if missing:
+        shown = ", ".join(f"{k[0]}[{k[1]}]" for k in missing[:5])
+        raise cli.CLIError(
+            f"the reference {run.solver!r} has no result for {shown}"
+            + (f" ... ({len(missing)} in all)" if len(missing) > 5 else "")
+        )
+    return dataclasses.replace(run, results=tuple(have[k] for k in sorted(want)))
+
+
+def suite_for_runs(runs: Iterable[RunResult]) -> Any:
+    """The suite (sized to cover the runs' indices) of runs on one named suite, or None."""
+    from attgym.scenarios import SUITES, get_suite
+
+    runs = list(runs)
+    name, version = runs[0].suite, runs[0].suite_version
+    if name not in SUITES or SUITES[name].version != version:
+        return None
+    top = max((r.index for run in runs for r in run.results), default=0)
+    if top >= SUITES[name].max_size:
+        return None
+    return get_suite(name, top + 1)
+
+
+def strata_for(suite: Any) -> dict[InstanceKey, tuple[int, int]] | None:
+    """Bootstrap strata ``(wheels, cones)`` of a suite's instances."""
+    from attgym.benchmark.metrics import wheel_cone_strata
+
+    if suite is None:
+        return None
+    return wheel_cone_strata(suite.name, suite)
+
+
+def examples_for(suite: Any, keys: Iterable[InstanceKey], k: int) -> dict[InstanceKey, Any] | None:
+    """The first ``k`` of ``keys`` with their scenarios, for ``examples.png``."""
+    if suite is None or k <= 0:
+        return None
+    chosen = sorted(keys)[:k]
+    return {key: suite[key[1]] for key in chosen if key[1] < len(suite)}

@@ -1,0 +1,176 @@
+"""``attgym benchmark``: the benchmark's main job, the baseline table of a suite.
+
+Scores, against effort A* with ``--cost`` (the stored reference):
+
+* the shipped reference policy (``attgym/data/policies/reference.npz``), if present;
+* the built-in baselines ``greedy`` and ``random`` (seeded);
+* the other stored A* runs (metric A* and effort A* under the other costs), read from
+  ``attgym/data/references/`` without rerunning A*;
+* any further ``--policy`` given.
+
+Prints the summary table and writes into ``--out`` (default ``./attgym-benchmark``) the
+report (``report.md``, ``report.json``, ``performance_profile.png``,
+``cost_scatter.png``, ``examples.png``) and every run under ``runs/``. ``--limit N``
+takes the first ``N`` instances (a quick check, e.g. in CI).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from attgym import cli
+from attgym.commands import _scoring
+
+if TYPE_CHECKING:
+    from attgym.benchmark.results import RunResult
+
+ORDER = 25
+
+_DESCRIPTION = """\
+Run the benchmark on a suite: the shipped reference policy (if present), the greedy
+and random baselines, and the stored A* runs, each scored against effort A* with
+--cost (SPEC section 8). Prints the summary table and writes the report
+(Markdown + JSON + PNG) and the runs into --out.
+
+examples:
+  attgym benchmark
+  attgym benchmark --suite paper --cost C2
+  attgym benchmark --limit 3 --out /tmp/bench      # a quick check
+  attgym benchmark --policy runs/ppo.npz           # add your policy to the table
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``benchmark`` subcommand."""
+    p = subparsers.add_parser(
+        "benchmark",
+        help="score the reference policy and the baselines on a suite; write the report",
+        description=_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--suite", default="test", help="suite name (default test)")
+    p.add_argument(
+        "--limit", type=int, default=None, metavar="N", help="only the first N instances"
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="attgym-benchmark",
+        help="output folder (default ./attgym-benchmark)",
+    )
+    p.add_argument(
+        "--cost", choices=_scoring.COSTS, default="C1", help="cost compared (default C1)"
+    )
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        metavar="PATH_OR_NAME",
+        help="a further policy to score (repeatable; forms as in 'attgym evaluate')",
+    )
+    p.add_argument(
+        "--no-baselines", action="store_true", help="skip greedy and random (only --policy)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="run and bootstrap seed (default 0)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="processes if A* must be rerun (default all)"
+    )
+    p.add_argument("--examples", type=int, default=3, metavar="K", help="instances drawn")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``attgym benchmark``; returns the exit code."""
+    from attgym.benchmark.report import format_table
+    from attgym.benchmark.runner import (
+        REFERENCE_ETA,
+        REFERENCE_SOLVERS,
+        ReferenceNotFoundError,
+        ResultsMismatchError,
+        load_reference,
+        run_policy,
+    )
+    from attgym.commands.evaluate import stored_or_computed
+    from attgym.commands.report import write
+    from attgym.policies import REFERENCE_POLICY_PATH, PolicyError, load_policy
+    from attgym.scenarios import get_suite
+
+    t0 = time.perf_counter()
+    if args.limit is not None and args.limit < 1:
+        raise cli.CLIError(f"--limit {args.limit} must be >= 1")
+    try:
+        suite = get_suite(args.suite, args.limit)
+    except ValueError as exc:
+        raise cli.CLIError(str(exc)) from None
+    progress = _scoring.progress_enabled(args.quiet)
+    out = Path(args.out)
+
+    ref_name = f"astar-effort-{args.cost}"
+    reference, source = stored_or_computed(suite, ref_name, out, args.workers, progress)
+
+    specs: list[str] = []
+    notes: list[str] = []
+    if REFERENCE_POLICY_PATH.is_file():
+        specs.append("reference")
+    else:
+        notes.append(
+            f"no shipped reference policy at {REFERENCE_POLICY_PATH} (train one with the tools "
+            "in training/ and export it as .npz); scored the baselines only"
+        )
+    if not args.no_baselines:
+        specs += ["greedy", "random"]
+    specs += list(args.policy)
+    if not specs:
+        raise cli.CLIError("nothing to score: pass --policy or drop --no-baselines")
+
+    runs: list[RunResult] = []
+    for spec in specs:
+        try:
+            pol = load_policy(spec, seed=args.seed)
+            runs.append(
+                run_policy(
+                    pol,
+                    suite,
+                    cost=args.cost,
+                    seed=args.seed,
+                    progress=progress,
+                    eta=REFERENCE_ETA,
+                )
+            )
+        except PolicyError as exc:
+            raise cli.CLIError(f"--policy {spec!r}: {exc}") from None
+    for solver in REFERENCE_SOLVERS:
+        if solver == ref_name:
+            continue
+        try:
+            runs.append(load_reference(suite, solver))
+        except (ReferenceNotFoundError, ResultsMismatchError) as exc:
+            notes.append(f"stored {solver} left out: {exc}")
+    names = [r.solver for r in runs]
+    if len(set(names)) != len(names):
+        raise cli.CLIError(f"two runs have the same solver name: {names}")
+
+    for r in runs:
+        _scoring.save_run(r, out / "runs" / f"{_scoring.safe_name(r.solver)}.json")
+    _scoring.save_run(reference, out / "runs" / f"{_scoring.safe_name(reference.solver)}.json")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # matplotlib layout notes
+        files = write(out, runs, reference, args.cost, examples=args.examples, seed=args.seed)
+    doc = json.loads(files["json"].read_text(encoding="utf-8"))
+    print(format_table([r["compare"] for r in doc["runs"]]))
+    print(f"\nsuite {suite.name}-v{suite.version}, {len(suite)} instances; reference: {source}")
+    for n in notes:
+        print(f"note: {n}", file=sys.stderr)
+    print("written:")
+    for p in files.values():
+        print(f"  {p}")
+    print(f"  {out / 'runs'}/ ({len(runs) + 1} run files)")
+    print(f"wall time {time.perf_counter() - t0:.1f} s")
+    return 0

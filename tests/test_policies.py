@@ -1,0 +1,452 @@
+"""Policies: the .npz MLP, the SB3 .zip weights-only path, built-ins, load_policy."""
+
+from __future__ import annotations
+
+import io
+import json
+import pickle
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from attgym.benchmark.runner import load_reference, run_policy
+from attgym.envs import ConstrainedSlewEnv
+from attgym.policies import (
+    AStarPolicy,
+    ExternalModelWarning,
+    GreedyPolicy,
+    MLPPolicy,
+    PolicyError,
+    RandomPolicy,
+    load_policy,
+    load_sb3_zip_weights,
+)
+from attgym.scenarios import get_suite
+
+OBS, NA = 177, 52
+
+
+@pytest.fixture(scope="module")
+def suite3():
+    return get_suite("test", 3)
+
+
+def _tiny_mlp(path: Path, seed: int = 0, hidden=(16, 8), activation="tanh", **extra) -> dict:
+    rng = np.random.default_rng(seed)
+    sizes = [OBS, *hidden, NA]
+    arrays: dict = {}
+    for m in range(len(hidden)):
+        arrays[f"W{m}"] = rng.normal(size=(sizes[m + 1], sizes[m])).astype(np.float32)
+        arrays[f"b{m}"] = rng.normal(size=sizes[m + 1]).astype(np.float32)
+    arrays["Wout"] = rng.normal(size=(NA, sizes[-2])).astype(np.float32)
+    arrays["bout"] = rng.normal(size=NA).astype(np.float32)
+    arrays["activation"] = np.array(activation)
+    arrays["obs_dim"] = np.array(OBS)
+    arrays["n_actions"] = np.array(NA)
+    arrays["env_id"] = np.array("attgym/ConstrainedSlew-v0")
+    arrays["env_kwargs_json"] = np.array(json.dumps({"cost": "C1", "max_cones": 8}))
+    arrays["algo"] = np.array("MaskablePPO")
+    arrays["meta_json"] = np.array(json.dumps({"seed": seed}))
+    arrays.update(extra)
+    np.savez(path, **arrays)
+    return arrays
+
+
+def _forward(arrays: dict, obs: np.ndarray, act=np.tanh) -> np.ndarray:
+    x = obs.astype(np.float64)
+    m = 0
+    while f"W{m}" in arrays:
+        x = act(arrays[f"W{m}"].astype(np.float64) @ x + arrays[f"b{m}"])
+        m += 1
+    return arrays["Wout"].astype(np.float64) @ x + arrays["bout"]
+
+
+# --------------------------------------------------------------------------- npz
+
+
+def test_npz_round_trip_actions_valid_and_masked(tmp_path, suite3):
+    f = tmp_path / "pol.npz"
+    arrays = _tiny_mlp(f)
+    pol = MLPPolicy.from_npz(f)
+    assert (pol.obs_dim, pol.n_actions, pol.activations) == (OBS, NA, ["tanh", "tanh"])
+    assert pol.name == "mlp:pol" and pol.algo == "MaskablePPO" and pol.meta == {"seed": 0}
+    env = ConstrainedSlewEnv(suite=suite3, cost="C1")
+    pol.check_env(env)
+    obs, info = env.reset(options={"index": 0})
+    masked_mattered = False
+    for _ in range(6):
+        mask = info["action_mask"]
+        a = pol.act(obs, mask, env)
+        z = _forward(arrays, obs)
+        np.testing.assert_allclose(pol.logits(obs), z, rtol=1e-4, atol=1e-4)
+        assert mask[a]
+        assert a == int(np.argmax(np.where(mask, pol.logits(obs), -np.inf)))
+        masked_mattered |= not mask[int(np.argmax(z))]
+        obs, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    assert masked_mattered  # the unmasked argmax was a masked action at some step
+    # writing (attgym-mlp-policy, (in, out) layout) and reading again: the same network
+    g = pol.to_npz(tmp_path / "again.npz")
+    with np.load(g, allow_pickle=False) as z:
+        assert str(z["format"]) == "attgym-mlp-policy" and z["W0"].shape == (OBS, 16)
+    pol2 = MLPPolicy.from_npz(g)
+    x = np.random.default_rng(1).uniform(-1, 1, size=OBS)
+    np.testing.assert_array_equal(pol.logits(x), pol2.logits(x))
+
+
+def test_npz_training_layout_equals_torch_layout(tmp_path):
+    """training/export.py's (in, out) file and the (out, in) file give the same outputs."""
+    a = _tiny_mlp(tmp_path / "oi.npz", seed=4)
+    io_arrays = dict(a)
+    for k in ("W0", "W1", "Wout"):
+        io_arrays[k] = np.ascontiguousarray(a[k].T)
+    io_arrays.update(
+        format=np.array("attgym-mlp-policy"), format_version=np.array(1), n_hidden=np.array(2)
+    )
+    np.savez(tmp_path / "io.npz", **io_arrays)
+    p1 = MLPPolicy.from_npz(tmp_path / "oi.npz")
+    p2 = MLPPolicy.from_npz(tmp_path / "io.npz")
+    x = np.random.default_rng(2).uniform(-1, 1, size=(7, OBS)).astype(np.float32)
+    np.testing.assert_array_equal(p1.logits(x), p2.logits(x))
+    assert p2.logits(x).dtype == np.float32
+    # a layout that can not be told apart is refused
+    sq = {
+        "W0": np.zeros((4, 4), np.float32),
+        "b0": np.zeros(4, np.float32),
+        "Wout": np.zeros((4, 4), np.float32),
+        "bout": np.zeros(4, np.float32),
+        "activation": np.array("tanh"),
+        "obs_dim": np.array(4),
+        "n_actions": np.array(4),
+    }
+    np.savez(tmp_path / "sq.npz", **sq)
+    with pytest.raises(PolicyError, match="fit both"):
+        MLPPolicy.from_npz(tmp_path / "sq.npz")
+    io_arrays["format_version"] = np.array(2)
+    np.savez(tmp_path / "v2.npz", **io_arrays)
+    with pytest.raises(PolicyError, match="version 2"):
+        MLPPolicy.from_npz(tmp_path / "v2.npz")
+
+
+def test_training_export_matches(tmp_path, suite3):
+    """A MaskablePPO exported by training/export.py acts as model.predict does."""
+    pytest.importorskip("torch")
+    sb3c = pytest.importorskip("sb3_contrib")
+    export = pytest.importorskip("training.export")
+    env = ConstrainedSlewEnv(suite=suite3, cost="C1")
+    model = sb3c.MaskablePPO("MlpPolicy", env, n_steps=16, batch_size=16, seed=1, device="cpu")
+    f = export.export_npz(model, tmp_path / "policy.npz", env_kwargs={"cost": "C1"})
+    pol = MLPPolicy.from_npz(f)
+    ref = export.NpzPolicy(f)
+    obs, info = env.reset(options={"index": 0})
+    for _ in range(8):
+        m = info["action_mask"]
+        np.testing.assert_array_equal(pol.logits(obs), ref.forward(obs))
+        a = pol.act(obs, m, env)
+        b, _ = model.predict(obs, action_masks=m, deterministic=True)
+        assert a == int(b) == int(ref.predict(obs, m))
+        obs, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+
+
+def test_masked_argmax_never_picks_masked_action(tmp_path):
+    f = tmp_path / "p.npz"
+    arrays = _tiny_mlp(f)
+    arrays["bout"] = np.zeros(NA, dtype=np.float32)
+    arrays["bout"][5] = 1e6  # action 5 dominates the logits
+    np.savez(f, **arrays)
+    pol = MLPPolicy.from_npz(f)
+    x = np.zeros(OBS)
+    mask = np.ones(NA, dtype=bool)
+    assert pol.act(x, mask, None) == 5
+    mask[5] = False
+    a = pol.act(x, mask, None)
+    assert a != 5 and mask[a]
+    with pytest.raises(PolicyError, match="allows no action"):
+        pol.act(x, np.zeros(NA, dtype=bool), None)
+
+
+def test_npz_relu_and_normalisation(tmp_path):
+    f = tmp_path / "relu.npz"
+    mean = np.full(OBS, 0.5)
+    var = np.full(OBS, 4.0)
+    arrays = _tiny_mlp(f, activation="relu", obs_mean=mean, obs_var=var)
+    pol = MLPPolicy.from_npz(f)
+    x = np.random.default_rng(3).uniform(-1, 1, size=OBS)
+    xn = np.clip((x - mean) / np.sqrt(var + 1e-8), -10, 10)
+    np.testing.assert_allclose(
+        pol.logits(x), _forward(arrays, xn, lambda v: np.maximum(v, 0)), rtol=1e-4, atol=1e-4
+    )
+    # without the normalisation the outputs differ
+    assert not np.allclose(pol.logits(x), _forward(arrays, x, lambda v: np.maximum(v, 0)))
+
+
+def test_npz_errors(tmp_path, suite3):
+    # pickled object arrays are refused (allow_pickle=False)
+    f = tmp_path / "obj.npz"
+    _tiny_mlp(f, meta_json=np.array([{"x": 1}], dtype=object))
+    with pytest.raises(PolicyError, match="unpickling"):
+        MLPPolicy.from_npz(f)
+    # a missing array is named
+    g = tmp_path / "missing.npz"
+    arrays = _tiny_mlp(g)
+    del arrays["Wout"]
+    np.savez(g, **arrays)
+    with pytest.raises(PolicyError, match="'Wout'"):
+        MLPPolicy.from_npz(g)
+    # layers that do not chain
+    h = tmp_path / "chain.npz"
+    arrays = _tiny_mlp(h)
+    arrays["W1"] = np.zeros((8, 7), dtype=np.float32)
+    np.savez(h, **arrays)
+    with pytest.raises(PolicyError, match="do not chain"):
+        MLPPolicy.from_npz(h)
+    # unknown activation
+    k = tmp_path / "act.npz"
+    _tiny_mlp(k, activation="gelu")
+    with pytest.raises(PolicyError, match="activation 'gelu'"):
+        MLPPolicy.from_npz(k)
+    # wrong observation size for the environment
+    pol = MLPPolicy([np.zeros((4, 107)), np.zeros((NA, 4))], [np.zeros(4), np.zeros(NA)])
+    env = ConstrainedSlewEnv(suite=suite3)
+    with pytest.raises(PolicyError, match=r"size 107.*gives 177.*max_cones=1"):
+        pol.check_env(env)
+    assert pol.env_kwargs == {"max_cones": 1}  # inferred, so run_policy builds a fitting env
+    bad_actions = MLPPolicy([np.zeros((10, OBS))], [np.zeros(10)])
+    with pytest.raises(PolicyError, match="10 actions"):
+        bad_actions.check_env(env)
+    with pytest.raises(PolicyError, match="does not exist"):
+        MLPPolicy.from_npz(tmp_path / "nope.npz")
+
+
+def test_policy_with_fewer_cones_runs_in_matching_env(tmp_path):
+    # a network for max_cones=4 (obs 137) is evaluated in an environment with max_cones=4
+    rng = np.random.default_rng(0)
+    pol = MLPPolicy([rng.normal(size=(NA, 137))], [np.zeros(NA)], name="small")
+    res = run_policy(pol, get_suite("paper", 1), progress=False)
+    assert len(res) == 1 and res.solver == "small"
+
+
+# --------------------------------------------------------------------------- SB3 zip
+
+
+UNPICKLED: list[str] = []
+
+
+class _Boom:
+    """Unpickling this runs code (which the weights-only path must never do)."""
+
+    def __reduce__(self):
+        return (_explode, ("unpickled",))
+
+
+def _explode(msg):  # pragma: no cover - must never run
+    UNPICKLED.append(msg)
+    return 0
+
+
+def _fake_sb3_zip(path: Path, torch, hidden=(64, 64), seed=0):
+    torch.manual_seed(seed)
+    sizes = [OBS, *hidden]
+    sd = {}
+    for m in range(len(hidden)):
+        lin = torch.nn.Linear(sizes[m], sizes[m + 1])
+        sd[f"mlp_extractor.policy_net.{2 * m}.weight"] = lin.weight.detach().clone()
+        sd[f"mlp_extractor.policy_net.{2 * m}.bias"] = lin.bias.detach().clone()
+        v = torch.nn.Linear(sizes[m], sizes[m + 1])
+        sd[f"mlp_extractor.value_net.{2 * m}.weight"] = v.weight.detach().clone()
+        sd[f"mlp_extractor.value_net.{2 * m}.bias"] = v.bias.detach().clone()
+    head = torch.nn.Linear(sizes[-1], NA)
+    sd["action_net.weight"] = head.weight.detach().clone()
+    sd["action_net.bias"] = head.bias.detach().clone()
+    vh = torch.nn.Linear(sizes[-1], 1)
+    sd["value_net.weight"], sd["value_net.bias"] = vh.weight.detach(), vh.bias.detach()
+    buf = io.BytesIO()
+    torch.save(sd, buf)
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("data", pickle.dumps(_Boom()))
+        zf.writestr("policy.pth", buf.getvalue())
+        zf.writestr("_stable_baselines3_version", "2.3.0")
+    return sd
+
+
+def test_sb3_zip_reads_weights_only(tmp_path, monkeypatch):
+    torch = pytest.importorskip("torch")
+    UNPICKLED.clear()
+    f = tmp_path / "model.zip"
+    sd = _fake_sb3_zip(f, torch)
+    read: list[str] = []
+    orig = zipfile.ZipFile.read
+
+    def spy(self, name, pwd=None):
+        read.append(name if isinstance(name, str) else name.filename)
+        return orig(self, name, pwd)
+
+    monkeypatch.setattr(zipfile.ZipFile, "read", spy)
+    with pytest.warns(ExternalModelWarning, match="only its actor weights"):
+        pol = load_policy(str(f))
+    assert read == ["policy.pth"]  # the pickled 'data' entry is never read
+    assert UNPICKLED == []
+    assert pol.obs_dim == OBS and pol.n_actions == NA and pol.name == "sb3:model"
+    # the numpy forward pass equals torch's (tanh, SB3's default)
+    x = torch.rand(5, OBS) * 2 - 1
+    h = x
+    for m in range(2):
+        lin_w, lin_b = (
+            sd[f"mlp_extractor.policy_net.{2 * m}.weight"],
+            sd[f"mlp_extractor.policy_net.{2 * m}.bias"],
+        )
+        h = torch.tanh(h @ lin_w.T + lin_b)
+    z = (h @ sd["action_net.weight"].T + sd["action_net.bias"]).detach().numpy()
+    np.testing.assert_allclose(pol.logits(x.numpy()), z, rtol=1e-5, atol=1e-5)
+    # relu is an option
+    with pytest.warns(ExternalModelWarning):
+        relu = load_policy(str(f), activation="relu")
+    assert relu.activations == ["relu", "relu"]
+
+
+def test_sb3_zip_refuses_pickled_objects_in_weights(tmp_path):
+    torch = pytest.importorskip("torch")
+    f = tmp_path / "evil.zip"
+    buf = io.BytesIO()
+    torch.save({"action_net.weight": _Boom()}, buf)
+    with zipfile.ZipFile(f, "w") as zf:
+        zf.writestr("policy.pth", buf.getvalue())
+    UNPICKLED.clear()
+    with pytest.warns(ExternalModelWarning), pytest.raises(PolicyError):
+        load_sb3_zip_weights(f)
+    assert UNPICKLED == []  # torch.load(weights_only=True) refused to run the object
+    g = tmp_path / "nopth.zip"
+    with zipfile.ZipFile(g, "w") as zf:
+        zf.writestr("data", b"{}")
+    with pytest.warns(ExternalModelWarning), pytest.raises(PolicyError, match=r"policy\.pth"):
+        load_sb3_zip_weights(g)
+
+
+def test_sb3_zip_matches_maskable_ppo(tmp_path, suite3):
+    """A real MaskablePPO file: the weights-only policy acts like SB3's own predict."""
+    pytest.importorskip("torch")
+    sb3c = pytest.importorskip("sb3_contrib")
+    env = ConstrainedSlewEnv(suite=suite3, cost="C1")
+    model = sb3c.MaskablePPO("MlpPolicy", env, n_steps=16, batch_size=16, seed=0, device="cpu")
+    f = tmp_path / "ppo.zip"
+    model.save(f)
+    with pytest.warns(ExternalModelWarning):
+        safe = load_policy(str(f))
+    with pytest.warns(ExternalModelWarning, match="UNPICKLES"):
+        trusted = load_policy(str(f), trust=True)
+    obs, info = env.reset(options={"index": 1})
+    for _ in range(8):
+        m = info["action_mask"]
+        a = safe.act(obs, m, env)
+        assert a == trusted.act(obs, m, env)
+        obs, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+
+
+# --------------------------------------------------------------------------- built-ins
+
+
+def test_builtins_end_to_end(suite3):
+    ref = load_reference(suite3, "astar-effort-C1")
+    g = run_policy("greedy", suite3, progress=False)
+    assert g.solver == "greedy" and g.seed is None and g.success_rate == 1.0
+    for r in g.results:
+        assert r.success and set(r.costs) == {"C0", "C1", "C2"} and r.steps >= 1
+        assert r.wall_time_s > 0 and r.waypoints is not None
+    r1 = run_policy("random", suite3, seed=7, progress=False)
+    r2 = run_policy(RandomPolicy(), suite3, seed=7, progress=False)
+    assert r1.seed == 7
+    assert [x.to_dict() | {"wall_time_s": 0} for x in r1.results] == [
+        x.to_dict() | {"wall_time_s": 0} for x in r2.results
+    ]
+    for r in r1.results:
+        assert r.success or r.failure in ("truncated", "dead_end")
+    a = run_policy("astar", suite3, progress=False)
+    assert a.solver == "astar-C1"
+    for x, y in zip(a.results, ref.results, strict=True):
+        assert x.success and x.costs == y.costs and x.waypoints == y.waypoints
+        assert x.expansions == y.expansions
+
+
+def test_astar_policy_acts_in_env_along_its_plan(suite3):
+    from attgym.planning import plan
+
+    pol = AStarPolicy("effort", "C1")
+    env = ConstrainedSlewEnv(suite=suite3, cost="C1")
+    obs, info = env.reset(options={"index": 2})
+    pol.reset(env)
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(pol(obs, info["action_mask"], env))
+        done = term or trunc
+    assert info["is_success"]
+    p = plan(suite3[2], method="effort", cost="C1")
+    np.testing.assert_array_equal(info["node_path"], p.node_path)
+
+
+def test_greedy_avoids_revisits(suite3):
+    env = ConstrainedSlewEnv(suite=suite3)
+    obs, info = env.reset(options={"index": 0})
+    pol = GreedyPolicy()
+    pol.reset(env)
+    seen = [env.node]
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(pol.act(obs, info["action_mask"], env))
+        seen.append(env.node)
+        done = term or trunc
+    assert info["is_success"] and len(set(seen)) == len(seen)
+
+
+def test_load_policy_specs(tmp_path, monkeypatch, suite3):
+    import attgym.policies as P
+
+    monkeypatch.setattr(P, "REFERENCE_POLICY_PATH", tmp_path / "none" / "reference.npz")
+    with pytest.raises(PolicyError, match="Train one"):
+        load_policy("reference")
+    _tiny_mlp(tmp_path / "reference.npz")
+    monkeypatch.setattr(P, "REFERENCE_POLICY_PATH", tmp_path / "reference.npz")
+    assert load_policy("reference").name == "reference"
+    with pytest.raises(PolicyError, match="unknown policy 'nonsense'"):
+        load_policy("nonsense")
+    with pytest.raises(PolicyError, match="cannot import module"):
+        load_policy("no_such_module_xyz:act")
+    mod = tmp_path / "my_agent_mod.py"
+    mod.write_text(
+        textwrap.dedent(
+            """
+            import numpy as np
+
+            def first_valid(obs, mask, env):
+                return int(np.flatnonzero(mask)[0])
+            """
+        )
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    pol = load_policy("my_agent_mod:first_valid")
+    assert pol.name == "my_agent_mod:first_valid"
+    res = run_policy(pol, suite3, progress=False)
+    assert len(res) == 3
+    with pytest.raises(PolicyError, match="has no 'missing'"):
+        load_policy("my_agent_mod:missing")
+    assert isinstance(load_policy("astar-metric"), AStarPolicy)
+
+
+def test_no_rl_framework_imported_at_module_level():
+    code = (
+        "import sys, attgym, attgym.policies, attgym.benchmark.runner, attgym.cli\n"
+        "import attgym.commands.evaluate, attgym.commands.benchmark, attgym.commands.report\n"
+        "attgym.cli.build_parser()\n"
+        "bad = [m for m in ('torch', 'stable_baselines3', 'sb3_contrib') if m in sys.modules]\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

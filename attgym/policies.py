@@ -131,7 +131,7 @@ _ENV_ID = "attgym/ConstrainedSlew-v0"
 OBSERVATION_ENV_KWARGS = ("max_cones", "mask_visited")
 
 #: Observation size without cone rows, and entries per cone row (see the environment).
-_OBS_BASE, _CONE_FIELDS = 97, 10
+_OBS_BASE, _CONE_FIELDS = 149, 10  # ConstrainedSlew-v0: 149 + 10 max_cones entries
 
 #: The ``format`` entry of policy files (``training/export.py`` writes them).
 NPZ_FORMAT = "attgym-mlp-policy"

@@ -64,12 +64,12 @@ def test_evaluate_npz_then_report(tmp_path, bench, capsys):
     f = tmp_path / "tiny.npz"
     np.savez(
         f,
-        W0=rng.normal(size=(8, 177)),
+        W0=rng.normal(size=(8, 229)),
         b0=np.zeros(8),
         Wout=rng.normal(size=(52, 8)),
         bout=np.zeros(52),
         activation=np.array("relu"),
-        obs_dim=np.array(177),
+        obs_dim=np.array(229),
         n_actions=np.array(52),
         env_id=np.array("attgym/ConstrainedSlew-v0"),
         env_kwargs_json=np.array("{}"),

@@ -343,7 +343,13 @@ def test_masked_action_noop_is_penalised(paper_like):
     assert r == -0.25 and not term and not trunc
     assert info["invalid_action"] and info["node"] == info0["node"] and info["steps"] == 1
     assert info["cost"] == info0["cost"]
-    np.testing.assert_array_equal(obs[:-3], obs0[:-3])  # only the progress fields move
+    from attgym.envs.constrained_slew import observation_layout
+
+    steps = observation_layout()["progress"].start  # only the step counter moves
+    keep = np.ones(obs.size, dtype=bool)
+    keep[steps] = False
+    np.testing.assert_array_equal(obs[keep], obs0[keep])
+    assert obs[steps] > obs0[steps]
     env.step(bad)
     _, _, term, trunc, info = env.step(bad)
     assert trunc and not term and info["steps"] == 3  # no-op steps count
@@ -428,7 +434,7 @@ def test_unreachable_goal_is_an_error():
 def test_observation_fields(paper_like):
     env = ConstrainedSlewEnv(scenario=paper_like, max_steps=30)
     lay = observation_layout(env.max_cones)
-    assert env.observation_space.shape == (lay["progress"].stop,)
+    assert env.observation_space.shape == (lay["slot_progress"].stop,)
     assert np.all(np.isfinite(env.observation_space.low)) and np.all(
         np.isfinite(env.observation_space.high)
     )
@@ -482,6 +488,17 @@ def test_observation_fields(paper_like):
         assert obs[p + 2] == pytest.approx(
             (info["cost"] - info["cost_direct"]) / info["scale"], abs=1e-5
         )
+        # per action: change of d(., goal) in lattice steps if taken, 0 where masked
+        prog = obs[lay["slot_progress"]]
+        targets = env.unwrapped._inst.targets[node]
+        mask = info["action_mask"]
+        d_now = float(mrp_distance(grid.sigma[node], grid.sigma[i1]))
+        for a in range(52):
+            if mask[a]:
+                d_next = float(mrp_distance(grid.sigma[targets[a]], grid.sigma[i1]))
+                assert prog[a] == pytest.approx((d_next - d_now) * (sc.N - 1), abs=1e-5)
+            else:
+                assert prog[a] == 0.0
         # The state fields: rate and wheel speeds at the node on the intermediate trajectory.
         if info["steps"] > 0:
             nodes = env.node_path

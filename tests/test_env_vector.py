@@ -67,7 +67,7 @@ def test_gymnasium_make_vec(mode):
     vec = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode=mode, **KW)
     try:
         obs, infos = vec.reset(seed=[1, 2])
-        assert obs.shape == (2, 177) and obs.dtype == np.float32
+        assert obs.shape == (2, 229) and obs.dtype == np.float32
         masks = np.stack(vec.call("action_masks"))
         np.testing.assert_array_equal(infos["action_mask"], masks)
         rng = np.random.default_rng(0)

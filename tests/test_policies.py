@@ -28,7 +28,7 @@ from attgym.policies import (
 )
 from attgym.scenarios import get_suite
 
-OBS, NA = 177, 52
+OBS, NA = 229, 52
 
 
 @pytest.fixture(scope="module")
@@ -214,9 +214,9 @@ def test_npz_errors(tmp_path, suite3):
     with pytest.raises(PolicyError, match="activation 'gelu'"):
         MLPPolicy.from_npz(k)
     # wrong observation size for the environment
-    pol = MLPPolicy([np.zeros((4, 107)), np.zeros((NA, 4))], [np.zeros(4), np.zeros(NA)])
+    pol = MLPPolicy([np.zeros((4, 159)), np.zeros((NA, 4))], [np.zeros(4), np.zeros(NA)])
     env = ConstrainedSlewEnv(suite=suite3)
-    with pytest.raises(PolicyError, match=r"size 107.*gives 177.*max_cones=1"):
+    with pytest.raises(PolicyError, match=r"size 159.*gives 229.*max_cones=1"):
         pol.check_env(env)
     assert pol.env_kwargs == {"max_cones": 1}  # inferred, so run_policy builds a fitting env
     bad_actions = MLPPolicy([np.zeros((10, OBS))], [np.zeros(10)])
@@ -227,9 +227,9 @@ def test_npz_errors(tmp_path, suite3):
 
 
 def test_policy_with_fewer_cones_runs_in_matching_env(tmp_path):
-    # a network for max_cones=4 (obs 137) is evaluated in an environment with max_cones=4
+    # a network for max_cones=4 (obs 189) is evaluated in an environment with max_cones=4
     rng = np.random.default_rng(0)
-    pol = MLPPolicy([rng.normal(size=(NA, 137))], [np.zeros(NA)], name="small")
+    pol = MLPPolicy([rng.normal(size=(NA, 189))], [np.zeros(NA)], name="small")
     res = run_policy(pol, get_suite("paper", 1), progress=False)
     assert len(res) == 1 and res.solver == "small"
 

@@ -58,6 +58,9 @@ BoolArray = NDArray[np.bool_]
 #: Reward costs accepted by the ``cost`` argument.
 COSTS = ("C1", "C2", "C0", "metric")
 
+#: Clip of the per-action distance change, in lattice steps.
+SLOT_PROGRESS_BOUND = 4.0
+
 #: Wheel slots of the observation (instances have 3 or 4 wheels; more is an error).
 MAX_WHEELS = 4
 
@@ -184,8 +187,13 @@ class _Layout:
         return slice(a, a + 3)
 
     @property
+    def slot_progress(self) -> slice:
+        a = 97 + CONE_FIELDS * self.max_cones
+        return slice(a, a + N_SLOTS)
+
+    @property
     def size(self) -> int:
-        return 97 + CONE_FIELDS * self.max_cones
+        return 97 + CONE_FIELDS * self.max_cones + N_SLOTS
 
 
 def observation_layout(max_cones: int = 8) -> dict[str, slice]:
@@ -201,7 +209,7 @@ def observation_layout(max_cones: int = 8) -> dict[str, slice]:
     dict of str to slice
         Keys ``sigma_BN``, ``sigma_GB``, ``sigma_BN_goal``, ``omega_BN_B``, ``Omega``,
         ``omega_BN_B_goal``, ``wheel_present``, ``Gs_B``, ``inertia``, ``grid_step``,
-        ``action_mask``, ``cones``, ``progress``; the cone rows are
+        ``action_mask``, ``cones``, ``progress``, ``slot_progress``; the cone rows are
         ``cones.start + 10 r + (0..9)``.
     """
     lay = _Layout(max_cones)
@@ -210,7 +218,7 @@ def observation_layout(max_cones: int = 8) -> dict[str, slice]:
         "omega_BN_B": lay.omega, "Omega": lay.wheel_speed, "omega_BN_B_goal": lay.omega_goal,
         "wheel_present": lay.wheel_present, "Gs_B": lay.spin_axes, "inertia": lay.inertia,
         "grid_step": lay.grid_step, "action_mask": lay.mask, "cones": lay.cones,
-        "progress": lay.progress,
+        "progress": lay.progress, "slot_progress": lay.slot_progress,
     }  # fmt: skip
 
 
@@ -228,6 +236,7 @@ def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     low[p], high[p] = 0.0, 1.0
     low[p + 1], high[p + 1] = 0.0, 2.0
     low[p + 2], high[p + 2] = -COST_BOUND, COST_BOUND
+    low[lay.slot_progress], high[lay.slot_progress] = -SLOT_PROGRESS_BOUND, SLOT_PROGRESS_BOUND
     return low, high
 
 
@@ -277,6 +286,7 @@ class _Instance:
         self.targets = targets
         self.d_goal: FloatArray = mrp_distance(self.sigma, self.sigma_goal)
         self.d_direct = float(self.d_goal[i0])
+        self.inv_step = float(scenario.N - 1)  # 1 / grid_step
         self.N = scenario.N
         self.max_steps_default = 4 * (scenario.N - 1)
 
@@ -406,7 +416,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     Observation Space
     -----------------
-    ``Box(low, high, (97 + 10 max_cones,), float32)``, 177 entries by default; bounds are
+    ``Box(low, high, (149 + 10 max_cones,), float32)``, 229 entries by default; bounds are
     finite and fields without a natural bound are clipped to them. Frames: N inertial,
     B body at the current node, G body at the goal. ``H_ref = lambda_max(I_RW)
     omega_avg`` (N m s) and ``Omega_ref = H_ref / I_ws`` (rad/s) are the hub momentum of a
@@ -432,6 +442,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     174        1     ``steps``            steps taken / step limit                       [0, 1]
     175        1     ``distance``         MRP distance d(current, goal), SPEC 3          [0, 2]
     176        1     ``cost_to_date``     (p(n) - p(start)) / scale = -(return so far)   [-100, 100]
+    177-228    52    ``slot_progress``    per action: (d(target, goal) - d(current,      [-4, 4]
+                                          goal)) / grid_step, 0 where masked
     =========  ====  ===================  =============================================  ===========
 
     ``omega_BN_B`` and ``Omega`` are the state at the current node's time on the
@@ -871,6 +883,12 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         obs[p0] = self._steps / self._limit
         obs[p0 + 1] = min(float(inst.d_goal[self._node]), 2.0)
         obs[p0 + 2] = min(max((self._p - self._p_direct) / self._scale, -COST_BOUND), COST_BOUND)
+        # per action: change of the distance to the goal if taken, in lattice steps
+        row = self._targets_row
+        dg = inst.d_goal
+        prog = (dg[np.maximum(row, 0)] - dg[self._node]) * inst.inv_step
+        np.clip(prog, -SLOT_PROGRESS_BOUND, SLOT_PROGRESS_BOUND, out=prog)
+        obs[lay.slot_progress] = np.where(self._mask, prog, 0.0)
         return obs
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:

@@ -177,15 +177,7 @@ def evaluate_path(
     method = scenario.wheel_method if wheel_method is None else wheel_method
     if method not in ("exact", "rk4"):
         raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {method!r}")
-    traj = Trajectory.fit(
-        wp,
-        scenario.omega_BN_B_start,
-        scenario.omega_BN_B_goal,
-        scenario.omega_avg,
-        scenario.time_law,
-        scenario.fit,
-        scenario.n_ctrl,
-    )
+    traj = Trajectory.for_scenario(scenario, wp)
     sc = scenario.spacecraft
     Om0 = np.array(scenario.Omega_start)
     t_u = traj.uniform_times(S)

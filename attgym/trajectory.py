@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -17,6 +18,9 @@ from attgym.core.mrp import (
     sigma_ddot_to_omega_dot,
     sigma_dot_to_omega,
 )
+
+if TYPE_CHECKING:
+    from attgym.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 
@@ -117,6 +121,15 @@ class Trajectory:
         for a in (wp, stored, t, U, ctrl):
             a.setflags(write=False)
         return cls(wp, stored, t, U, ctrl, p)
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario, waypoints: ArrayLike) -> Trajectory:
+        """:meth:`fit` with a scenario's end rates, ``omega_avg``, time law and fit mode."""
+        s = scenario
+        return cls.fit(
+            waypoints, s.omega_BN_B_start, s.omega_BN_B_goal, s.omega_avg,
+            s.time_law, s.fit, s.n_ctrl,
+        )  # fmt: skip
 
     @property
     def T(self) -> float:

@@ -41,6 +41,7 @@ from attgym.benchmark.results import (
     atomic_write_bytes,
     atomic_write_text,
 )
+from attgym.plotting import _COLORS, _STYLES  # one palette for every figure
 
 __all__ = [
     "REPORT_SCHEMA_VERSION",
@@ -53,17 +54,6 @@ __all__ = [
 #: Version of the layout of ``report.json``.
 REPORT_SCHEMA_VERSION = 1
 
-_COLORS = (
-    "tab:blue",
-    "tab:orange",
-    "tab:green",
-    "tab:purple",
-    "tab:brown",
-    "tab:pink",
-    "tab:olive",
-    "tab:cyan",
-)
-_STYLES = ("-", "--", ":", "-.")
 _REF_COLOR = "k"
 
 
@@ -398,15 +388,7 @@ def _fit_paths(ex: Example) -> dict[str, Any]:
                 from attgym.trajectory import Trajectory
 
                 sc = ex.scenario
-                out[label] = Trajectory.fit(
-                    w,
-                    sc.omega_BN_B_start,
-                    sc.omega_BN_B_goal,
-                    sc.omega_avg,
-                    sc.time_law,
-                    sc.fit,
-                    sc.n_ctrl,
-                )
+                out[label] = Trajectory.for_scenario(sc, w)
                 continue
             except Exception:  # a path that can not be fitted is drawn raw
                 pass

@@ -65,7 +65,7 @@ SLOT_PROGRESS_BOUND = 4.0
 MAX_WHEELS = 4
 
 #: Instances kept by the process-wide set-up cache (about 0.3 MB each for N = 7).
-INSTANCE_CACHE_SIZE = 256
+INSTANCE_CACHE_SIZE = 1024
 
 #: Relative floor of the reward scale (times the reference cost, see the Rewards section).
 SCALE_FLOOR = 0.01

@@ -48,10 +48,7 @@ def render_rgb(
     wp = np.asarray(sigma_nodes, dtype=np.float64)
     if np.linalg.norm(wp[-1] - sigma_goal) > 0.0:
         wp = np.vstack([wp, sigma_goal[None, :]])
-    traj = Trajectory.fit(
-        wp, scenario.omega_BN_B_start, scenario.omega_BN_B_goal, scenario.omega_avg,
-        scenario.time_law, scenario.fit, scenario.n_ctrl,
-    )  # fmt: skip
+    traj = Trajectory.for_scenario(scenario, wp)
     paths: dict[str, Any] = {"trajectory to goal": traj}
     if sigma_nodes.shape[0] > 1:
         paths["visited nodes"] = np.asarray(sigma_nodes, dtype=np.float64)

@@ -339,15 +339,7 @@ def plan(
 
     # -- final evaluation ------------------------------------------------------------------
     waypoints = _ro(grid.sigma[res.node_path])
-    trajectory = Trajectory.fit(
-        waypoints,
-        sc.omega_BN_B_start,
-        sc.omega_BN_B_goal,
-        sc.omega_avg,
-        sc.time_law,
-        sc.fit,
-        sc.n_ctrl,
-    )
+    trajectory = Trajectory.for_scenario(sc, waypoints)
     costs = CostModel(sc).costs(np.ascontiguousarray(waypoints))
     margin = trajectory.worst_margin(sc.constraints)[0]
     t3 = time.perf_counter()

@@ -292,15 +292,7 @@ def _direct_is_blocked(scenario: Scenario) -> bool:
     from attgym.trajectory import Trajectory
 
     wp = np.array([scenario.sigma_BN_start, scenario.sigma_BN_goal])
-    traj = Trajectory.fit(
-        wp,
-        scenario.omega_BN_B_start,
-        scenario.omega_BN_B_goal,
-        scenario.omega_avg,
-        scenario.time_law,
-        scenario.fit,
-        scenario.n_ctrl,
-    )
+    traj = Trajectory.for_scenario(scenario, wp)
     return traj.worst_margin(scenario.constraints, 201)[0] < 0.0
 
 

@@ -164,6 +164,7 @@ class _Layout:
     """Index ranges of the observation vector."""
 
     max_cones: int
+    turns: bool = False
 
     sigma: ClassVar[slice] = slice(0, 3)
     sigma_rel: ClassVar[slice] = slice(3, 6)
@@ -192,33 +193,47 @@ class _Layout:
         return slice(a, a + N_SLOTS)
 
     @property
+    def slot_turn(self) -> slice:
+        a = self.slot_progress.stop
+        return slice(a, a + (N_SLOTS if self.turns else 0))
+
+    @property
+    def slot_goal_turn(self) -> slice:
+        a = self.slot_turn.stop
+        return slice(a, a + (N_SLOTS if self.turns else 0))
+
+    @property
     def size(self) -> int:
-        return 97 + CONE_FIELDS * self.max_cones + N_SLOTS
+        return self.slot_goal_turn.stop
 
 
-def observation_layout(max_cones: int = 8) -> dict[str, slice]:
+def observation_layout(max_cones: int = 8, turn_features: bool = False) -> dict[str, slice]:
     """Name to index range of the observation vector (the Observation Space table).
 
     Parameters
     ----------
     max_cones : int
         The environment's ``max_cones``.
+    turn_features : bool
+        The environment's ``turn_features``.
 
     Returns
     -------
     dict of str to slice
         Keys ``sigma_BN``, ``sigma_GB``, ``sigma_BN_goal``, ``omega_BN_B``, ``Omega``,
         ``omega_BN_B_goal``, ``wheel_present``, ``Gs_B``, ``inertia``, ``grid_step``,
-        ``action_mask``, ``cones``, ``progress``, ``slot_progress``; the cone rows are
+        ``action_mask``, ``cones``, ``progress``, ``slot_progress``, ``slot_turn``,
+        ``slot_goal_turn`` (the last two empty without ``turn_features``); the cone rows are
         ``cones.start + 10 r + (0..9)``.
     """
-    lay = _Layout(max_cones)
+    lay = _Layout(max_cones, bool(turn_features))
     return {
         "sigma_BN": lay.sigma, "sigma_GB": lay.sigma_rel, "sigma_BN_goal": lay.sigma_goal,
         "omega_BN_B": lay.omega, "Omega": lay.wheel_speed, "omega_BN_B_goal": lay.omega_goal,
         "wheel_present": lay.wheel_present, "Gs_B": lay.spin_axes, "inertia": lay.inertia,
         "grid_step": lay.grid_step, "action_mask": lay.mask, "cones": lay.cones,
         "progress": lay.progress, "slot_progress": lay.slot_progress,
+        "slot_turn": lay.slot_turn, "slot_goal_turn": lay.slot_goal_turn,
     }  # fmt: skip
 
 
@@ -356,11 +371,11 @@ class _Instance:
         return max(abs(self.p_direct(cost)), SCALE_FLOOR * ref)
 
 
-_CACHE: OrderedDict[tuple[str, float, int], _Instance] = OrderedDict()
+_CACHE: OrderedDict[tuple[str, float, int, bool], _Instance] = OrderedDict()
 
 
 def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _Instance:
-    key = (key_hash, eta, lay.max_cones)
+    key = (key_hash, eta, lay.max_cones, lay.turns)
     inst = _CACHE.get(key)
     if inst is None:
         inst = _Instance(scenario, key_hash, eta, lay)
@@ -370,6 +385,51 @@ def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _I
     else:
         _CACHE.move_to_end(key)
     return inst
+
+
+def _turns(
+    sigma: FloatArray,
+    node: int,
+    row: NDArray[np.integer[Any]],
+    sigma_goal: FloatArray,
+    state: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Per action: cosines of the turn at the node and of the turn towards the goal.
+
+    ``turn[a]`` is the cosine between the MRP step of link ``a`` and the MRP rate
+    ``sigma' = B(sigma) omega / 4`` (eq. 3) at the current node (0 at rest);
+    ``goal_turn[a]`` the cosine between that step and the step from the link's target to
+    the goal (0 at the goal). Steps across ``|sigma| = 1`` use the shadow set, as the
+    trajectory does (SPEC section 4).
+    """
+    s = sigma[node]
+    tgt = sigma[np.maximum(row, 0)]
+    step = tgt - s
+    cross = np.einsum("ij,ij->i", step, step) > 1.0
+    if cross.any():
+        t2 = np.einsum("ij,ij->i", tgt[cross], tgt[cross])[:, None]
+        tgt = tgt.copy()
+        tgt[cross] = -tgt[cross] / t2
+        step = tgt - s
+    w = state[:3]
+    s2 = float(s @ s)
+    sd = 0.25 * ((1.0 - s2) * w + 2.0 * np.cross(s, w) + 2.0 * s * float(s @ w))
+    g = np.broadcast_to(sigma_goal, tgt.shape)
+    g2 = float(sigma_goal @ sigma_goal)
+    if g2 > 1e-16:  # the goal's other set, where it is nearer the target
+        gs = -sigma_goal / g2
+        use = np.einsum("ij,ij->i", gs - tgt, gs - tgt) < np.einsum("ij,ij->i", g - tgt, g - tgt)
+        g = np.where(use[:, None], gs, g)
+    gd = g - tgt
+    n_step = np.sqrt(np.einsum("ij,ij->i", step, step))
+    n_sd = float(np.sqrt(sd @ sd))
+    n_gd = np.sqrt(np.einsum("ij,ij->i", gd, gd))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        turn = np.where(n_sd * n_step > 1e-12, (step @ sd) / (n_step * n_sd), 0.0)
+        goal_turn = np.where(
+            n_gd * n_step > 1e-12, np.einsum("ij,ij->i", step, gd) / (n_step * n_gd), 0.0
+        )
+    return turn, goal_turn
 
 
 def _check_eta(eta: float, cost: str, where: str) -> None:
@@ -444,6 +504,12 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     176        1     ``cost_to_date``     (p(n) - p(start)) / scale = -(return so far)   [-100, 100]
     177-228    52    ``slot_progress``    per action: (d(target, goal) - d(current,      [-4, 4]
                                           goal)) / grid_step, 0 where masked
+    229-280    52    ``slot_turn``        only with ``turn_features``: per action, cos   [-1, 1]
+                                          of the angle between the link's MRP step and
+                                          the MRP rate at the node (0 at rest, masked)
+    281-332    52    ``slot_goal_turn``   only with ``turn_features``: per action, cos   [-1, 1]
+                                          of the angle between the link's step and the
+                                          step from its target to the goal
     =========  ====  ===================  =============================================  ===========
 
     ``omega_BN_B`` and ``Omega`` are the state at the current node's time on the
@@ -526,6 +592,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     ``invalid_action_penalty``   ``0.1``       reward cost of a no-op step (reward units)
     ``mask_visited``             ``False``     also mask links to visited nodes
     ``max_cones``                ``8``         cone rows of the observation
+    ``turn_features``            ``False``     add the per-action turn cosines (104 entries)
     ``render_mode``              ``None``      None, "rgb_array" or "ansi"
     ===========================  ============  ================================================
 
@@ -584,6 +651,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         invalid_action_penalty: float = 0.1,
         mask_visited: bool = False,
         max_cones: int = 8,
+        turn_features: bool = False,
         render_mode: str | None = None,
     ) -> None:
         if cost not in COSTS:
@@ -622,6 +690,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             or not 1 <= max_cones <= 64
         ):
             raise ValueError(f"max_cones={max_cones!r} must be an integer in [1, 64]")
+        if not isinstance(turn_features, bool | np.bool_):
+            raise ValueError(f"turn_features={turn_features!r} must be a bool")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode={render_mode!r} must be None or one of "
@@ -666,8 +736,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.invalid_action_penalty = float(invalid_action_penalty)
         self.mask_visited = bool(mask_visited)
         self.max_cones = int(max_cones)
+        self.turn_features = bool(turn_features)
         self.render_mode = render_mode
-        self._layout = _Layout(self.max_cones)
+        self._layout = _Layout(self.max_cones, self.turn_features)
         self._p0 = self._layout.progress.start
         low, high = _bounds(self._layout)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -889,6 +960,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         prog = (dg[np.maximum(row, 0)] - dg[self._node]) * inst.inv_step
         np.clip(prog, -SLOT_PROGRESS_BOUND, SLOT_PROGRESS_BOUND, out=prog)
         obs[lay.slot_progress] = np.where(self._mask, prog, 0.0)
+        if lay.turns:
+            turn, goal_turn = _turns(inst.sigma, self._node, row, inst.sigma_goal, self._state)
+            obs[lay.slot_turn] = np.where(self._mask, turn, 0.0)
+            obs[lay.slot_goal_turn] = np.where(self._mask, goal_turn, 0.0)
         return obs
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:

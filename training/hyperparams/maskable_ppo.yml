@@ -1,0 +1,28 @@
+# MaskablePPO (sb3-contrib), the main agent: invalid actions are masked in training and
+# in evaluation (env.action_masks()). rl-zoo3 layout: one block per env id.
+# Tuned for a ~40 min run on 2 CPU cores (see training/README.md, "Reference policy").
+attgym/ConstrainedSlew-v0:
+  n_envs: 8                 # DummyVecEnv: the policy forward is batched over 8 envs
+  n_timesteps: !!float 2.4e6 # ~40 min at ~1000 steps/s (2 busy cores, --vec dummy)
+  policy: 'MlpPolicy'
+  n_steps: 256              # rollout = n_envs * n_steps = 2048 steps (~100 episodes)
+  batch_size: 256
+  n_epochs: 5
+  gamma: 0.995              # episodes are short (5-25 steps) and rewards telescope
+  gae_lambda: 0.95
+  learning_rate: lin_3e-4
+  clip_range: 0.2
+  ent_coef: 0.005
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh)"
+  # Training-only reward shaping (evaluation uses the plain env): distance potential and a
+  # truncation penalty; reached 87% test success at 50k steps against 64% without.
+  env_wrapper:
+    - training.shaping.ProgressShaping: {k: 1.0, truncation_penalty: 1.0, gamma: 0.995}
+  env_kwargs:
+    suite: train
+    suite_size: 1000        # more instances than the default 200: the test gap is large
+    cost: C1
+    mask_visited: true      # no revisits (A*'s paths are simple); see README
+    invalid_action: raise   # masks make a masked action a bug, not a penalty

@@ -1,0 +1,92 @@
+"""Training-time reward shaping for ``attgym/ConstrainedSlew-v0`` (the benchmark env stays exact).
+
+The environment's reward telescopes to ``-(C(final) - C(direct)) / scale``: the planner's
+objective, and nothing else. That objective says nothing about *arriving*: the cost
+``p(n)`` of a partial path already includes the final link to the goal, so an episode
+truncated next to the goal scores about what reaching it would, and a random walk
+rarely reaches the goal at all. :class:`ProgressShaping` adds, for training only,
+
+* potential-based shaping (Ng, Harada & Russell, 1999) with the potential
+  ``Phi(n) = -k d(n, goal) / d(start, goal)`` (``d`` the shadow-aware distance of
+  SPEC section 3): the shaping terms of an episode telescope to
+  ``Phi(final) - Phi(start)``, which is the same constant ``k`` for every episode that
+  reaches the goal, so it does not change which successful path is best;
+* a penalty ``truncation_penalty`` when the episode is truncated before the goal.
+
+Evaluation (``attgym evaluate``) uses the plain environment, so reported returns and
+costs are the benchmark's.
+"""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from attgym.core.mrp import mrp_distance
+
+__all__ = ["ProgressShaping"]
+
+
+class ProgressShaping(gym.Wrapper[Any, Any, Any, Any]):
+    """Add distance-to-goal shaping and a truncation penalty to the reward.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        An ``attgym/ConstrainedSlew-v0`` environment (possibly wrapped).
+    k : float
+        Weight of the potential ``-k d(n, goal) / d(start, goal)``, reward units.
+    truncation_penalty : float
+        Subtracted from the reward of a step that truncates an unfinished episode.
+    gamma : float
+        Discount of the learner; the shaping term is ``gamma Phi(n') - Phi(n)``.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env[Any, Any],
+        k: float = 1.0,
+        truncation_penalty: float = 1.0,
+        gamma: float = 1.0,
+    ) -> None:
+        super().__init__(env)
+        if not (np.isfinite(k) and k >= 0.0):
+            raise ValueError(f"k must be a finite weight >= 0, got {k!r}")
+        if not (np.isfinite(truncation_penalty) and truncation_penalty >= 0.0):
+            raise ValueError(
+                f"truncation_penalty must be finite and >= 0, got {truncation_penalty!r}"
+            )
+        if not 0.0 < gamma <= 1.0:
+            raise ValueError(f"gamma must lie in (0, 1], got {gamma!r}")
+        self.k = float(k)
+        self.truncation_penalty = float(truncation_penalty)
+        self.gamma = float(gamma)
+        self._phi = 0.0
+        self._d0 = 1.0
+
+    def _potential(self) -> float:
+        base = self.env.unwrapped
+        inst = base._inst  # the per-instance constants of ConstrainedSlewEnv
+        d = float(mrp_distance(inst.sigma[base.node], inst.sigma_goal))
+        return -self.k * d / self._d0
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        """Reset and set the potential of the start node."""
+        obs, info = self.env.reset(**kwargs)
+        base = self.env.unwrapped
+        inst = base._inst
+        self._d0 = max(float(mrp_distance(inst.sigma[base.node], inst.sigma_goal)), 1e-9)
+        self._phi = self._potential()
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Step and add ``gamma Phi(n') - Phi(n)`` (and the truncation penalty)."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        phi = 0.0 if terminated else self._potential()
+        shaped = float(reward) + self.gamma * phi - self._phi
+        self._phi = phi
+        if truncated and not terminated:
+            shaped -= self.truncation_penalty
+        return obs, shaped, terminated, truncated, info

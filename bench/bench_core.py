@@ -85,16 +85,21 @@ def main() -> None:
     ):
         for _ in range(20):
             fn()
-        gc.collect()
-        tracemalloc.start()
-        fn()
-        base = tracemalloc.get_traced_memory()[0]
-        for _ in range(n):
+        growth = []
+        for calls in (n, 5 * n):  # bounded: the growth does not scale with the calls
+            gc.collect()
+            tracemalloc.start()
             fn()
-        gc.collect()
-        grown = tracemalloc.get_traced_memory()[0] - base
-        tracemalloc.stop()
-        print(f"memory: {label} x {n}: traced heap grew by {grown / 1024:.1f} KiB")
+            base = tracemalloc.get_traced_memory()[0]
+            for _ in range(calls):
+                fn()
+            gc.collect()
+            growth.append((tracemalloc.get_traced_memory()[0] - base) / 1024)
+            tracemalloc.stop()
+        print(
+            f"memory: {label}: traced heap grew by {growth[0]:.1f} KiB after {n} calls, "
+            f"{growth[1]:.1f} KiB after {5 * n}"
+        )
 
 
 if __name__ == "__main__":

@@ -160,7 +160,10 @@ def test_npz_actions_equal_sb3_masked_actions(runs: dict[str, Path]) -> None:
     np.testing.assert_array_equal(policy.predict(obs, masks), expected)
     # Real observations with their masks, one at a time.
     register_envs()
-    env = gym.make(ENV_ID, suite="test", suite_size=8)
+    kw = {
+        k: policy.env_kwargs[k] for k in ("turn_features", "mask_visited") if k in policy.env_kwargs
+    }
+    env = gym.make(ENV_ID, suite="test", suite_size=8, **kw)
     o, info = env.reset(seed=1)
     for _ in range(50):
         a_sb3, _ = model.predict(o, action_masks=info["action_mask"], deterministic=True)

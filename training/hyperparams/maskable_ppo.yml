@@ -3,7 +3,7 @@
 # Tuned for a ~40 min run on 2 CPU cores (see training/README.md, "Reference policy").
 attgym/ConstrainedSlew-v0:
   n_envs: 8                 # DummyVecEnv: the policy forward is batched over 8 envs
-  n_timesteps: !!float 2.4e6 # ~40 min at ~1000 steps/s (2 busy cores, --vec dummy)
+  n_timesteps: !!float 2e6  # ~35 min at ~1000 steps/s (2 busy cores, --vec dummy)
   policy: 'MlpPolicy'
   n_steps: 256              # rollout = n_envs * n_steps = 2048 steps (~100 episodes)
   batch_size: 256
@@ -12,17 +12,19 @@ attgym/ConstrainedSlew-v0:
   gae_lambda: 0.95
   learning_rate: lin_3e-4
   clip_range: 0.2
-  ent_coef: 0.005
+  ent_coef: 0.01            # the policy turned nearly deterministic early at 0.005
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh)"
   # Training-only reward shaping (evaluation uses the plain env): distance potential and a
-  # truncation penalty; reached 87% test success at 50k steps against 64% without.
+  # truncation penalty. k = 1 learned to arrive by 100k steps but then stayed greedy
+  # (median C1 ratio to A* 1.49 at 1.2M); k = 0.3 leaves more room to the cost.
   env_wrapper:
-    - training.shaping.ProgressShaping: {k: 1.0, truncation_penalty: 1.0, gamma: 0.995}
+    - training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}
   env_kwargs:
     suite: train
-    suite_size: 1000        # more instances than the default 200: the test gap is large
+    suite_size: 3000        # more instances than the default 200: the test gap is large
     cost: C1
     mask_visited: true      # no revisits (A*'s paths are simple); see README
     invalid_action: raise   # masks make a masked action a bug, not a penalty
+    turn_features: true     # per-action turn cosines: the cost signal the policy lacked

@@ -618,3 +618,16 @@ def test_render_modes(paper_like):
     env.reset(seed=0)
     text = env.render()
     assert isinstance(text, str) and "paper-like" in text and "node" in text
+
+
+def test_make_with_module_prefix_in_a_fresh_interpreter():
+    """``gymnasium.make("attgym:attgym/ConstrainedSlew-v0")`` imports attgym itself."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym; e = gym.make('attgym:attgym/ConstrainedSlew-v0');"
+        "o, i = e.reset(seed=0); print(o.shape[0], int(i['action_mask'].sum()) > 0)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["229", "True"]

@@ -631,3 +631,50 @@ def test_make_with_module_prefix_in_a_fresh_interpreter():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["229", "True"]
+
+
+def test_turn_features_match_an_independent_computation():
+    from attgym.core.mrp import mrp_shadow, omega_to_sigma_dot
+    from attgym.envs.constrained_slew import observation_layout
+
+    env = ConstrainedSlewEnv(suite="test", suite_size=6, turn_features=True)
+    lay = observation_layout(env.max_cones, True)
+    assert env.observation_space.shape == (lay["slot_goal_turn"].stop,)
+    rng = np.random.default_rng(3)
+    checked = 0
+    for seed in range(6):
+        obs, info = env.reset(seed=seed)
+        for _ in range(6):
+            inst = env.unwrapped._inst
+            node = info["node"]
+            s = inst.sigma[node]
+            omega = obs[lay["omega_BN_B"]].astype(float) * env.scenario.omega_avg
+            sd = omega_to_sigma_dot(s, omega)
+            g = inst.sigma_goal
+            for a in np.flatnonzero(info["action_mask"]):
+                t = inst.sigma[inst.targets[node, a]]
+                if np.linalg.norm(t - s) > 1.0:
+                    t = mrp_shadow(t)
+                e = t - s
+                cos1 = (
+                    e @ sd / (np.linalg.norm(e) * np.linalg.norm(sd))
+                    if np.linalg.norm(sd) > 1e-9
+                    else 0.0
+                )
+                gs = mrp_shadow(g) if np.linalg.norm(g) > 1e-8 else g
+                h = min(g - t, gs - t, key=np.linalg.norm)
+                cos2 = (
+                    e @ h / (np.linalg.norm(e) * np.linalg.norm(h))
+                    if np.linalg.norm(h) > 1e-9
+                    else 0.0
+                )
+                assert obs[lay["slot_turn"]][a] == pytest.approx(cos1, abs=2e-5)
+                assert obs[lay["slot_goal_turn"]][a] == pytest.approx(cos2, abs=1e-5)
+                checked += 1
+            assert np.all(obs[lay["slot_turn"]][~info["action_mask"]] == 0.0)
+            obs, _, term, trunc, info = env.step(
+                int(rng.choice(np.flatnonzero(info["action_mask"])))
+            )
+            if term or trunc:
+                break
+    assert checked > 100

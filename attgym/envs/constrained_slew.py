@@ -387,6 +387,52 @@ def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _I
     return inst
 
 
+@njit(cache=True)
+def _turns_kernel(
+    sigma: FloatArray,
+    node: int,
+    row: NDArray[np.integer[Any]],
+    sigma_goal: FloatArray,
+    state: FloatArray,
+    turn: FloatArray,
+    goal_turn: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    s0, s1, s2 = sigma[node, 0], sigma[node, 1], sigma[node, 2]
+    ss = s0 * s0 + s1 * s1 + s2 * s2
+    w0, w1, w2 = state[0], state[1], state[2]
+    sw = s0 * w0 + s1 * w1 + s2 * w2
+    # sigma' = B(sigma) omega / 4 (eq. 3)
+    d0 = 0.25 * ((1.0 - ss) * w0 + 2.0 * (s1 * w2 - s2 * w1) + 2.0 * s0 * sw)
+    d1 = 0.25 * ((1.0 - ss) * w1 + 2.0 * (s2 * w0 - s0 * w2) + 2.0 * s1 * sw)
+    d2 = 0.25 * ((1.0 - ss) * w2 + 2.0 * (s0 * w1 - s1 * w0) + 2.0 * s2 * sw)
+    n_sd = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    g0, g1, g2 = sigma_goal[0], sigma_goal[1], sigma_goal[2]
+    gg = g0 * g0 + g1 * g1 + g2 * g2
+    for a in range(row.shape[0]):
+        turn[a] = 0.0
+        goal_turn[a] = 0.0
+        j = row[a]
+        if j < 0:
+            continue
+        t0, t1, t2 = sigma[j, 0], sigma[j, 1], sigma[j, 2]
+        e0, e1, e2 = t0 - s0, t1 - s1, t2 - s2
+        if e0 * e0 + e1 * e1 + e2 * e2 > 1.0:  # across |sigma| = 1: the shadow set
+            tt = t0 * t0 + t1 * t1 + t2 * t2
+            t0, t1, t2 = -t0 / tt, -t1 / tt, -t2 / tt
+            e0, e1, e2 = t0 - s0, t1 - s1, t2 - s2
+        n_e = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if n_e * n_sd > 1e-12:
+            turn[a] = (e0 * d0 + e1 * d1 + e2 * d2) / (n_e * n_sd)
+        h0, h1, h2 = g0 - t0, g1 - t1, g2 - t2
+        if gg > 1e-16:  # the goal's other set, where it is nearer the target
+            k0, k1, k2 = -g0 / gg - t0, -g1 / gg - t1, -g2 / gg - t2
+            if k0 * k0 + k1 * k1 + k2 * k2 < h0 * h0 + h1 * h1 + h2 * h2:
+                h0, h1, h2 = k0, k1, k2
+        n_h = np.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+        if n_e * n_h > 1e-12:
+            goal_turn[a] = (e0 * h0 + e1 * h1 + e2 * h2) / (n_e * n_h)
+
+
 def _turns(
     sigma: FloatArray,
     node: int,
@@ -400,35 +446,11 @@ def _turns(
     ``sigma' = B(sigma) omega / 4`` (eq. 3) at the current node (0 at rest);
     ``goal_turn[a]`` the cosine between that step and the step from the link's target to
     the goal (0 at the goal). Steps across ``|sigma| = 1`` use the shadow set, as the
-    trajectory does (SPEC section 4).
+    trajectory does (SPEC section 4). Masked actions get 0.
     """
-    s = sigma[node]
-    tgt = sigma[np.maximum(row, 0)]
-    step = tgt - s
-    cross = np.einsum("ij,ij->i", step, step) > 1.0
-    if cross.any():
-        t2 = np.einsum("ij,ij->i", tgt[cross], tgt[cross])[:, None]
-        tgt = tgt.copy()
-        tgt[cross] = -tgt[cross] / t2
-        step = tgt - s
-    w = state[:3]
-    s2 = float(s @ s)
-    sd = 0.25 * ((1.0 - s2) * w + 2.0 * np.cross(s, w) + 2.0 * s * float(s @ w))
-    g = np.broadcast_to(sigma_goal, tgt.shape)
-    g2 = float(sigma_goal @ sigma_goal)
-    if g2 > 1e-16:  # the goal's other set, where it is nearer the target
-        gs = -sigma_goal / g2
-        use = np.einsum("ij,ij->i", gs - tgt, gs - tgt) < np.einsum("ij,ij->i", g - tgt, g - tgt)
-        g = np.where(use[:, None], gs, g)
-    gd = g - tgt
-    n_step = np.sqrt(np.einsum("ij,ij->i", step, step))
-    n_sd = float(np.sqrt(sd @ sd))
-    n_gd = np.sqrt(np.einsum("ij,ij->i", gd, gd))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        turn = np.where(n_sd * n_step > 1e-12, (step @ sd) / (n_step * n_sd), 0.0)
-        goal_turn = np.where(
-            n_gd * n_step > 1e-12, np.einsum("ij,ij->i", step, gd) / (n_step * n_gd), 0.0
-        )
+    turn = np.empty(row.shape[0])
+    goal_turn = np.empty(row.shape[0])
+    _turns_kernel(sigma, node, row, sigma_goal, state, turn, goal_turn)
     return turn, goal_turn
 
 

@@ -388,6 +388,26 @@ def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _I
 
 
 @njit(cache=True)
+def _slot_progress(
+    d_goal: FloatArray,
+    row: NDArray[np.integer[Any]],
+    node: int,
+    inv_step: float,
+    mask: BoolArray,
+    obs: NDArray[np.float32],
+    start: int,
+) -> None:  # pragma: no cover - compiled
+    """``obs[start + a]`` = clipped (d(target_a, goal) - d(node, goal)) / step, 0 if masked."""
+    d0 = d_goal[node]
+    for a in range(row.shape[0]):
+        v = 0.0
+        if mask[a]:
+            v = (d_goal[row[a]] - d0) * inv_step
+            v = min(max(v, -SLOT_PROGRESS_BOUND), SLOT_PROGRESS_BOUND)
+        obs[start + a] = v
+
+
+@njit(cache=True)
 def _turns_kernel(
     sigma: FloatArray,
     node: int,
@@ -978,10 +998,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         obs[p0 + 2] = min(max((self._p - self._p_direct) / self._scale, -COST_BOUND), COST_BOUND)
         # per action: change of the distance to the goal if taken, in lattice steps
         row = self._targets_row
-        dg = inst.d_goal
-        prog = (dg[np.maximum(row, 0)] - dg[self._node]) * inst.inv_step
-        np.clip(prog, -SLOT_PROGRESS_BOUND, SLOT_PROGRESS_BOUND, out=prog)
-        obs[lay.slot_progress] = np.where(self._mask, prog, 0.0)
+        _slot_progress(
+            inst.d_goal, row, self._node, inst.inv_step, self._mask, obs, lay.slot_progress.start
+        )
         if lay.turns:
             turn, goal_turn = _turns(inst.sigma, self._node, row, inst.sigma_goal, self._state)
             obs[lay.slot_turn] = np.where(self._mask, turn, 0.0)

@@ -35,6 +35,18 @@ def progress_enabled(quiet: bool) -> bool:
     return not quiet and sys.stderr.isatty()
 
 
+def suite_from_args(name: str, limit: int | None) -> Any:
+    """The suite ``name`` cut to its first ``limit`` instances (``--suite``, ``--limit``)."""
+    from attgym.scenarios import get_suite
+
+    if limit is not None and limit < 1:
+        raise cli.CLIError(f"--limit {limit} must be >= 1")
+    try:
+        return get_suite(name, limit)
+    except ValueError as exc:
+        raise cli.CLIError(str(exc)) from None
+
+
 def safe_name(solver: str) -> str:
     """A file-name form of a solver label (``mlp:ppo/1`` -> ``mlp_ppo_1``)."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", solver).strip("_") or "run"

@@ -100,15 +100,9 @@ def run(args: argparse.Namespace) -> int:
     from attgym.commands.evaluate import stored_or_computed
     from attgym.commands.report import write
     from attgym.policies import REFERENCE_POLICY_PATH, PolicyError, load_policy
-    from attgym.scenarios import get_suite
 
     t0 = time.perf_counter()
-    if args.limit is not None and args.limit < 1:
-        raise cli.CLIError(f"--limit {args.limit} must be >= 1")
-    try:
-        suite = get_suite(args.suite, args.limit)
-    except ValueError as exc:
-        raise cli.CLIError(str(exc)) from None
+    suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
     out = Path(args.out)
 

@@ -166,14 +166,8 @@ def run(args: argparse.Namespace) -> int:
     from attgym.benchmark.report import format_table
     from attgym.benchmark.runner import REFERENCE_ETA, run_policy
     from attgym.policies import PolicyError, load_policy
-    from attgym.scenarios import get_suite
 
-    if args.limit is not None and args.limit < 1:
-        raise cli.CLIError(f"--limit {args.limit} must be >= 1")
-    try:
-        suite = get_suite(args.suite, args.limit)
-    except ValueError as exc:
-        raise cli.CLIError(str(exc)) from None
+    suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
     out = Path(args.out)
     try:

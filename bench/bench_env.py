@@ -87,6 +87,38 @@ def vec(n_envs: int, subproc: bool, steps: int, suite: str, size: int, seed: int
         venv.close()
 
 
+def ipc_floor(n_envs: int, steps: int) -> float:
+    """Steps/s of SubprocVecEnv over a no-op env with attgym's spaces and info.
+
+    This is the inter-process cost alone, whatever the environment computes.
+    """
+    import gymnasium as gym
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    class Noop(gym.Env):  # type: ignore[type-arg]
+        observation_space = spaces.Box(-1.0, 1.0, (229,), np.float32)
+        action_space = spaces.Discrete(52)
+
+        def reset(self, seed=None, options=None):  # type: ignore[no-untyped-def]
+            return np.zeros(229, np.float32), {"action_mask": np.ones(52, bool)}
+
+        def step(self, action):  # type: ignore[no-untyped-def]
+            return np.zeros(229, np.float32), 0.0, False, False, {"action_mask": np.ones(52, bool)}
+
+    venv = SubprocVecEnv([Noop for _ in range(n_envs)], start_method="fork")
+    try:
+        venv.reset()
+        actions = np.zeros(n_envs, dtype=int)
+        rounds = steps // n_envs
+        t = time.perf_counter()
+        for _ in range(rounds):
+            venv.step(actions)
+        return rounds * n_envs / (time.perf_counter() - t)
+    finally:
+        venv.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000)
@@ -119,6 +151,11 @@ def main() -> None:
     print(f"SubprocVecEnv(2), C1:    median {statistics.median(sub_runs):8.0f} steps/s")
     print(f"SubprocVecEnv(2) / DummyVecEnv(1): median ratio {statistics.median(ratios):.2f} "
           f"(runs: {', '.join(f'{x:.2f}' for x in ratios)})")  # fmt: skip
+    floor = statistics.median(ipc_floor(2, args.steps // 2) for _ in range(args.repeats))
+    print(
+        f"SubprocVecEnv(2) over a no-op env (the IPC floor on this machine): median {floor:8.0f} "
+        f"steps/s; 1.6x DummyVecEnv(1) would need {1.6 * statistics.median(one_runs):.0f}"
+    )
 
 
 if __name__ == "__main__":

@@ -19,18 +19,19 @@ import argparse
 import functools
 import platform
 import statistics
+import sys
 import time
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-import numpy as np
+if str(Path(__file__).resolve().parents[1]) not in sys.path:  # the tests' instance generator
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from attgym.constraints import KeepOut, is_compliant
 from attgym.planning import ConstraintViolationWarning, PlanningError, clear_grid_cache, plan
-from attgym.scenario import Scenario
 from attgym.scenarios.paper import paper_case
-from attgym.spacecraft import Spacecraft
+from tests.test_planning import random_instance
 
 
 def median_ms(f: Callable[[], Any], repeats: int) -> tuple[float, Any]:
@@ -41,38 +42,6 @@ def median_ms(f: Callable[[], Any], repeats: int) -> tuple[float, Any]:
         out = f()
         times.append(time.perf_counter() - t0)
     return 1e3 * statistics.median(times), out
-
-
-def random_instance(seed: int, N: int = 5) -> Scenario | None:
-    """One random instance (1-2 keep-out cones, random rates and wheel speeds), or None."""
-    rng = np.random.default_rng(seed)
-    cons = tuple(
-        KeepOut(rng.normal(size=3), rng.normal(size=3), float(rng.uniform(15.0, 30.0)))
-        for _ in range(int(rng.integers(1, 3)))
-    )
-    for _ in range(50):
-        q = rng.normal(size=(2, 4))
-        q /= np.linalg.norm(q, axis=1, keepdims=True)
-        q *= np.sign(q[:, :1])
-        s = q[:, 1:] / (1.0 + q[:, :1])
-        if np.all(is_compliant(cons, s)) and np.linalg.norm(s[0] - s[1]) > 0.5:
-            break
-    else:
-        return None
-    four = bool(rng.integers(0, 2))
-    sc = Spacecraft.four_wheel() if four else Spacecraft.three_wheel()
-    try:
-        return Scenario(
-            spacecraft=sc,
-            constraints=cons,
-            sigma_BN_start=tuple(s[0]),
-            sigma_BN_goal=tuple(s[1]),
-            omega_BN_B_start=tuple(rng.uniform(-0.02, 0.02, 3)),
-            Omega_start=tuple(rng.uniform(-300.0, 300.0, sc.M)),
-            N=N,
-        )
-    except ValueError:
-        return None
 
 
 def main() -> None:

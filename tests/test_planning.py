@@ -46,15 +46,18 @@ def random_instance(seed: int, N: int = 5) -> Scenario | None:
     else:
         return None
     sc = Spacecraft.four_wheel() if rng.integers(0, 2) else Spacecraft.three_wheel()
-    return Scenario(
-        spacecraft=sc,
-        constraints=cons,
-        sigma_BN_start=tuple(s[0]),
-        sigma_BN_goal=tuple(s[1]),
-        omega_BN_B_start=tuple(rng.uniform(-0.02, 0.02, 3)),
-        Omega_start=tuple(rng.uniform(-300.0, 300.0, sc.M)),
-        N=N,
-    )
+    try:
+        return Scenario(
+            spacecraft=sc,
+            constraints=cons,
+            sigma_BN_start=tuple(s[0]),
+            sigma_BN_goal=tuple(s[1]),
+            omega_BN_B_start=tuple(rng.uniform(-0.02, 0.02, 3)),
+            Omega_start=tuple(rng.uniform(-300.0, 300.0, sc.M)),
+            N=N,
+        )
+    except ValueError:
+        return None
 
 
 def instances(n: int, N: int | tuple[int, ...] = 5, first_seed: int = 0) -> list[Scenario]:

@@ -11,6 +11,7 @@ Two paths compute the same numbers:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -263,6 +264,10 @@ class CostModel:
             ]
         )
         self.c0_only = c0_only
+        #: The kernels' scenario arguments, in their order (``par`` is shared, not copied).
+        self._model = (
+            self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp, self._Om0, self.par
+        )  # fmt: skip
         self._out = np.empty(4)
         self._state = np.empty(3 + self.M)
 
@@ -284,14 +289,7 @@ class CostModel:
         """
         kernels.path_costs(
             waypoints,
-            self._w0,
-            self._wq,
-            self._I_B,
-            self._I_RW,
-            self._Gs,
-            self._Gp,
-            self._Om0,
-            self.par,
+            *self._model,
             i_state,
             self._out,
             self._state,
@@ -317,14 +315,43 @@ class CostModel:
             cands,
             goal,
             cand_is_goal,
-            self._w0,
-            self._wq,
-            self._I_B,
-            self._I_RW,
-            self._Gs,
-            self._Gp,
-            self._Om0,
-            self.par,
+            *self._model,
+            out,
+        )
+        return out
+
+    def completions(
+        self,
+        prefix: FloatArray,
+        cands: NDArray[np.integer[Any]],
+        sigma: FloatArray,
+        next_hop: NDArray[np.integer[Any]],
+        goal: int,
+    ) -> FloatArray:
+        """Parts of ``prefix + [cand] + completion(cand)`` for every candidate, shape (C, 4).
+
+        Parameters
+        ----------
+        prefix : ndarray, shape (L, 3), float64, C-contiguous
+            Waypoints from the start to the current node.
+        cands : ndarray, shape (C,), int64
+            Candidate node indices into ``sigma``.
+        sigma : ndarray, shape (K, 3), float64, C-contiguous
+            Grid nodes (MRPs).
+        next_hop : ndarray, shape (K,), int64
+            Next node towards ``goal`` from each node (a shortest-path tree); every
+            candidate must lead to ``goal``.
+        goal : int
+            Goal node index.
+        """
+        out = np.empty((cands.shape[0], 4))
+        kernels.completion_costs(
+            prefix,
+            cands,
+            sigma,
+            next_hop,
+            goal,
+            *self._model,
             out,
         )
         return out

@@ -128,7 +128,7 @@ _ENV_ID = "attgym/ConstrainedSlew-v0"
 
 #: Environment arguments that shape the observation or the mask; a policy carries them
 #: from training to evaluation (:attr:`Policy.env_kwargs`).
-OBSERVATION_ENV_KWARGS = ("max_cones", "mask_visited", "turn_features")
+OBSERVATION_ENV_KWARGS = ("max_cones", "mask_visited", "turn_features", "rollout_features")
 
 #: Observation size without cone rows, and entries per cone row (see the environment).
 _OBS_BASE, _CONE_FIELDS = 149, 10  # ConstrainedSlew-v0: 149 + 10 max_cones entries

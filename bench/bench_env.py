@@ -2,7 +2,9 @@
 
 Prints the median over ``--repeats`` runs of:
 
-* single process, one core: C1 reward and metric reward (``env.action_space.sample()``,
+* single process, one core: C1 reward and metric reward, and C1 with the observation of
+  the shipped reference policy (``turn_features``, ``rollout_features``, ``mask_visited``)
+  (``env.action_space.sample()``,
   which draws a valid action; ``reset()`` inside the timed loop), per wall-clock second
   and per CPU second of the process (the latter is insensitive to other load);
 * SubprocVecEnv with 2 workers against DummyVecEnv with 1 environment, C1 reward, the
@@ -39,9 +41,11 @@ def warm(env: ConstrainedSlewEnv) -> float:
     return time.perf_counter() - t
 
 
-def single(cost: str, steps: int, suite: str, size: int, seed: int) -> tuple[float, float]:
+def single(
+    cost: str, steps: int, suite: str, size: int, seed: int, **features: bool
+) -> tuple[float, float]:
     """Steps per wall-clock second and per CPU second of this process."""
-    env = ConstrainedSlewEnv(suite=suite, suite_size=size, cost=cost)
+    env = ConstrainedSlewEnv(suite=suite, suite_size=size, cost=cost, **features)
     warm(env)
     env.reset(seed=seed)
     env.action_space.seed(seed)
@@ -131,12 +135,16 @@ def main() -> None:
           f"Python {platform.python_version()}, load average {load:.2f}")  # fmt: skip
     env = ConstrainedSlewEnv(suite=args.suite, suite_size=args.size)
     print(f"warm-up ({args.suite}, {args.size} instances, drawn and set up): {warm(env):.1f} s")
-    for cost in ("C1", "metric"):
-        runs = [single(cost, args.steps, args.suite, args.size, r) for r in range(args.repeats)]
+    reference = {"turn_features": True, "rollout_features": True, "mask_visited": True}
+    for cost, kw in (("C1", {}), ("metric", {}), ("C1", reference)):
+        runs = [
+            single(cost, args.steps, args.suite, args.size, r, **kw) for r in range(args.repeats)
+        ]
         wall = [w for w, _ in runs]
         cpu = [c for _, c in runs]
+        what = f"{cost}, turn+rollout features (the reference policy's env)" if kw else cost
         print(
-            f"single process, {cost:6s}: median {statistics.median(wall):8.0f} steps/s wall, "
+            f"single process, {what:6s}: median {statistics.median(wall):8.0f} steps/s wall, "
             f"{statistics.median(cpu):8.0f} steps per CPU-s  "
             f"(wall runs: {', '.join(f'{x:.0f}' for x in wall)})"
         )

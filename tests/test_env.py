@@ -678,3 +678,115 @@ def test_turn_features_match_an_independent_computation():
             if term or trunc:
                 break
     assert checked > 100
+
+
+def _completion(grid: MRPGrid, j: int, i_goal: int) -> list[int]:
+    """A metric shortest path from ``j`` to the goal, by scipy's Dijkstra from ``j``."""
+    return shortest_path(grid, j, i_goal)
+
+
+@pytest.mark.parametrize("cost", ["C1", "C2", "C0"])
+def test_rollout_features_match_an_independent_computation(cost):
+    from attgym.envs.constrained_slew import ROLLOUT_SAMPLES
+    from attgym.scenarios.sampling import endpoint_grid
+
+    kw = {"turn_features": True, "rollout_features": True, "mask_visited": True, "cost": cost}
+    env = ConstrainedSlewEnv(suite="test", suite_size=4, **kw)
+    lay = observation_layout(env.max_cones, True, True)
+    assert env.observation_space.shape == (lay["slot_rollout_rank"].stop,)
+    assert lay["slot_rollout"].start == lay["slot_goal_turn"].stop
+    rng = np.random.default_rng(5)
+    checked = 0
+    for index in range(4):
+        obs, info = env.reset(options={"index": index})
+        sc = env.scenario
+        fast = sc.replace(samples=ROLLOUT_SAMPLES)
+        grid, _, i_goal = endpoint_grid(sc)
+        D = scipy.sparse.csgraph.dijkstra(grid.adjacency(), indices=i_goal)
+        for _ in range(4):
+            node = info["node"]
+            mask = info["action_mask"]
+            targets = grid.slot_targets(node)
+            valid = np.flatnonzero(mask)
+            nearer = valid[D[targets[valid]] < D[node]]
+            rated = nearer if nearer.size else valid
+            rollout, rank = obs[lay["slot_rollout"]], obs[lay["slot_rollout_rank"]]
+            unrated = np.setdiff1d(np.arange(52), rated)
+            assert np.all(rollout[unrated] == 0.0) and np.all(rank[unrated] == 1.0)
+            R = []
+            for a in rated.tolist():
+                j = int(targets[a])
+                comp = _completion(grid, j, i_goal)
+                # ties between shortest paths: the env's completion must be one of them
+                assert sum(mrp_distance(grid.sigma[comp[:-1]], grid.sigma[comp[1:]])) == (
+                    pytest.approx(D[j], abs=1e-12)
+                )
+                env_comp = [j]
+                while env_comp[-1] != i_goal:
+                    env_comp.append(int(env.unwrapped._inst.next_hop[env_comp[-1]]))
+                d_env = mrp_distance(grid.sigma[env_comp[:-1]], grid.sigma[env_comp[1:]])
+                assert float(np.sum(d_env)) == pytest.approx(D[j], abs=1e-9)
+                wp = grid.sigma[list(env.node_path) + env_comp]
+                R.append(evaluate_path(fast, wp).costs[cost])
+            R_ = np.array(R)
+            expect = (R_ - info["cost"]) / info["scale"]
+            np.testing.assert_allclose(rollout[rated], expect, rtol=1e-4, atol=1e-5)
+            spread = R_.max() - R_.min()
+            expect_rank = (R_ - R_.min()) / spread if spread > 0 else np.zeros_like(R_)
+            np.testing.assert_allclose(rank[rated], expect_rank, atol=1e-5)
+            assert rank[rated].min() == 0.0
+            checked += rated.size
+            obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(mask))))
+            if term or trunc:
+                break
+    assert checked > 30
+
+
+def test_rollout_features_metric_cost_is_path_length_plus_graph_distance():
+    from attgym.scenarios.sampling import endpoint_grid
+
+    env = ConstrainedSlewEnv(suite="test", suite_size=2, cost="metric", rollout_features=True)
+    lay = observation_layout(env.max_cones, False, True)
+    obs, info = env.reset(options={"index": 1})
+    grid, _, i_goal = endpoint_grid(env.scenario)
+    D = scipy.sparse.csgraph.dijkstra(grid.adjacency(), indices=i_goal)
+    node = info["node"]
+    targets = grid.slot_targets(node)
+    valid = np.flatnonzero(info["action_mask"])
+    rated = valid[D[targets[valid]] < D[node]]
+    links = mrp_distance(grid.sigma[node], grid.sigma[targets[rated]])
+    expect = (links + D[targets[rated]] - info["cost"]) / info["scale"]
+    np.testing.assert_allclose(obs[lay["slot_rollout"]][rated], expect, rtol=1e-5, atol=1e-6)
+
+
+def test_rollout_features_leave_the_default_observation_alone():
+    base = ConstrainedSlewEnv(suite="test", suite_size=2, turn_features=True)
+    roll = ConstrainedSlewEnv(suite="test", suite_size=2, turn_features=True, rollout_features=True)
+    ob, _ = base.reset(options={"index": 0})
+    orr, _ = roll.reset(options={"index": 0})
+    assert orr.shape[0] == ob.shape[0] + 104
+    np.testing.assert_array_equal(orr[: ob.shape[0]], ob)
+    assert roll.observation_space.contains(orr)
+
+
+def test_greedy_on_rollout_rank_is_near_effort_astar():
+    """The block carries the cost signal: its argmin matches A*'s C1 on most instances."""
+    import json
+
+    from attgym.benchmark.runner import REFERENCES_ROOT
+
+    path = REFERENCES_ROOT / "test-v1" / "astar-effort-C1.json"
+    ref = {r["index"]: r["costs"]["C1"] for r in json.loads(path.read_text())["results"]}
+    env = ConstrainedSlewEnv(suite="test", rollout_features=True, mask_visited=True)
+    lay = observation_layout(env.max_cones, False, True)
+    ratios = []
+    for i in range(20):
+        obs, info = env.reset(options={"index": i})
+        while True:
+            v = np.where(info["action_mask"], obs[lay["slot_rollout_rank"]], np.inf)
+            obs, _, term, trunc, info = env.step(int(np.argmin(v)))
+            if term or trunc:
+                break
+        assert term
+        ratios.append(info["path_costs"]["C1"] / ref[i])
+    assert np.median(ratios) <= 1.05

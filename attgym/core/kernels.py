@@ -838,3 +838,50 @@ def extension_costs(
         path_costs(buf[:n_pts], omega_0, omega_q, I_B, I_RW, Gs, Gp, Omega0, par, 0, res, state)
         for j in range(4):
             out[k, j] = res[j]
+
+
+@njit(cache=True)
+def completion_costs(
+    prefix: np.ndarray,
+    cands: np.ndarray,
+    sigma: np.ndarray,
+    next_hop: np.ndarray,
+    goal: int,
+    omega_0: np.ndarray,
+    omega_q: np.ndarray,
+    I_B: np.ndarray,
+    I_RW: np.ndarray,
+    Gs: np.ndarray,
+    Gp: np.ndarray,
+    Omega0: np.ndarray,
+    par: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover
+    """Costs of ``prefix + [cand] + completion(cand)`` for every candidate node.
+
+    ``cands`` (C,) node indices into ``sigma`` (K, 3); the completion follows
+    ``next_hop`` (K,) from the candidate to node ``goal`` (``next_hop[goal]`` unused;
+    every candidate must lead to the goal). ``out`` has shape (C, 4).
+    """
+    L = prefix.shape[0]
+    K = sigma.shape[0]
+    M = Gs.shape[1]
+    buf = np.empty((L + K, 3))
+    for i in range(L):
+        for c in range(3):
+            buf[i, c] = prefix[i, c]
+    state = np.empty(3 + M)
+    res = np.empty(4)
+    for k in range(cands.shape[0]):
+        n_pts = L
+        j = cands[k]
+        while True:
+            for c in range(3):
+                buf[n_pts, c] = sigma[j, c]
+            n_pts += 1
+            if j == goal or n_pts == L + K:
+                break
+            j = next_hop[j]
+        path_costs(buf[:n_pts], omega_0, omega_q, I_B, I_RW, Gs, Gp, Omega0, par, 0, res, state)
+        for j in range(4):
+            out[k, j] = res[j]

@@ -77,6 +77,11 @@ COST_BOUND = 100.0
 #: Fields per constraint row of the observation.
 CONE_FIELDS = 10
 
+#: Quadrature samples of the trajectories behind the ``rollout_features`` block (the
+#: reward keeps the scenario's own ``samples``). 20 instead of 100 costs a third of the
+#: time and ranks the candidates the same on the ``test`` suite (bench/bench_env.py).
+ROLLOUT_SAMPLES = 20
+
 _SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
     (int(o[0]), int(o[1]), int(o[2])) for o in OFFSETS.tolist()
 )
@@ -165,6 +170,7 @@ class _Layout:
 
     max_cones: int
     turns: bool = False
+    rollout: bool = False
 
     sigma: ClassVar[slice] = slice(0, 3)
     sigma_rel: ClassVar[slice] = slice(3, 6)
@@ -203,11 +209,23 @@ class _Layout:
         return slice(a, a + (N_SLOTS if self.turns else 0))
 
     @property
+    def slot_rollout(self) -> slice:
+        a = self.slot_goal_turn.stop
+        return slice(a, a + (N_SLOTS if self.rollout else 0))
+
+    @property
+    def slot_rollout_rank(self) -> slice:
+        a = self.slot_rollout.stop
+        return slice(a, a + (N_SLOTS if self.rollout else 0))
+
+    @property
     def size(self) -> int:
-        return self.slot_goal_turn.stop
+        return self.slot_rollout_rank.stop
 
 
-def observation_layout(max_cones: int = 8, turn_features: bool = False) -> dict[str, slice]:
+def observation_layout(
+    max_cones: int = 8, turn_features: bool = False, rollout_features: bool = False
+) -> dict[str, slice]:
     """Name to index range of the observation vector (the Observation Space table).
 
     Parameters
@@ -216,6 +234,8 @@ def observation_layout(max_cones: int = 8, turn_features: bool = False) -> dict[
         The environment's ``max_cones``.
     turn_features : bool
         The environment's ``turn_features``.
+    rollout_features : bool
+        The environment's ``rollout_features``.
 
     Returns
     -------
@@ -223,10 +243,11 @@ def observation_layout(max_cones: int = 8, turn_features: bool = False) -> dict[
         Keys ``sigma_BN``, ``sigma_GB``, ``sigma_BN_goal``, ``omega_BN_B``, ``Omega``,
         ``omega_BN_B_goal``, ``wheel_present``, ``Gs_B``, ``inertia``, ``grid_step``,
         ``action_mask``, ``cones``, ``progress``, ``slot_progress``, ``slot_turn``,
-        ``slot_goal_turn`` (the last two empty without ``turn_features``); the cone rows are
+        ``slot_goal_turn`` (these two empty without ``turn_features``), ``slot_rollout``
+        and ``slot_rollout_rank`` (empty without ``rollout_features``); the cone rows are
         ``cones.start + 10 r + (0..9)``.
     """
-    lay = _Layout(max_cones, bool(turn_features))
+    lay = _Layout(max_cones, bool(turn_features), bool(rollout_features))
     return {
         "sigma_BN": lay.sigma, "sigma_GB": lay.sigma_rel, "sigma_BN_goal": lay.sigma_goal,
         "omega_BN_B": lay.omega, "Omega": lay.wheel_speed, "omega_BN_B_goal": lay.omega_goal,
@@ -234,6 +255,7 @@ def observation_layout(max_cones: int = 8, turn_features: bool = False) -> dict[
         "grid_step": lay.grid_step, "action_mask": lay.mask, "cones": lay.cones,
         "progress": lay.progress, "slot_progress": lay.slot_progress,
         "slot_turn": lay.slot_turn, "slot_goal_turn": lay.slot_goal_turn,
+        "slot_rollout": lay.slot_rollout, "slot_rollout_rank": lay.slot_rollout_rank,
     }  # fmt: skip
 
 
@@ -252,6 +274,8 @@ def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     low[p + 1], high[p + 1] = 0.0, 2.0
     low[p + 2], high[p + 2] = -COST_BOUND, COST_BOUND
     low[lay.slot_progress], high[lay.slot_progress] = -SLOT_PROGRESS_BOUND, SLOT_PROGRESS_BOUND
+    low[lay.slot_rollout], high[lay.slot_rollout] = -COST_BOUND, COST_BOUND
+    low[lay.slot_rollout_rank] = 0.0
     return low, high
 
 
@@ -359,6 +383,21 @@ class _Instance:
             dtype=np.intp,
         )
 
+        # rollout_features: the metric shortest-path tree towards the goal (next hop and
+        # graph distance of every node) and a cheaper cost model for the completions.
+        self.next_hop = np.zeros(0, dtype=np.int64)
+        self.d_graph = np.zeros(0)
+        self.rollout_model: CostModel | None = None
+        if lay.rollout:
+            dist, pred = scipy.sparse.csgraph.dijkstra(
+                grid.adjacency(), directed=False, indices=i1, return_predecessors=True
+            )
+            pred[i1] = i1
+            self.next_hop = np.ascontiguousarray(pred, dtype=np.int64)
+            self.d_graph = np.ascontiguousarray(dist, dtype=np.float64)
+            fast = scenario.replace(samples=min(scenario.samples, ROLLOUT_SAMPLES))
+            self.rollout_model = CostModel(fast, eta=eta)
+
     def p_direct(self, cost: str) -> float:
         """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""
         if cost == "metric":
@@ -371,11 +410,11 @@ class _Instance:
         return max(abs(self.p_direct(cost)), SCALE_FLOOR * ref)
 
 
-_CACHE: OrderedDict[tuple[str, float, int, bool], _Instance] = OrderedDict()
+_CACHE: OrderedDict[tuple[str, float, _Layout], _Instance] = OrderedDict()
 
 
 def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _Instance:
-    key = (key_hash, eta, lay.max_cones, lay.turns)
+    key = (key_hash, eta, lay)
     inst = _CACHE.get(key)
     if inst is None:
         inst = _Instance(scenario, key_hash, eta, lay)
@@ -518,7 +557,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     Observation Space
     -----------------
-    ``Box(low, high, (149 + 10 max_cones,), float32)``, 229 entries by default; bounds are
+    ``Box(low, high, (149 + 10 max_cones + 104 (turn_features + rollout_features),),
+    float32)``, 229 entries by default; bounds are
     finite and fields without a natural bound are clipped to them. Frames: N inertial,
     B body at the current node, G body at the goal. ``H_ref = lambda_max(I_RW)
     omega_avg`` (N m s) and ``Omega_ref = H_ref / I_ws`` (rad/s) are the hub momentum of a
@@ -552,7 +592,28 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     281-332    52    ``slot_goal_turn``   only with ``turn_features``: per action, cos   [-1, 1]
                                           of the angle between the link's step and the
                                           step from its target to the goal
+    next 52    52    ``slot_rollout``     only with ``rollout_features``: per action,    [-100, 100]
+                                          (R(a) - p(n)) / scale, 0 where not rated
+    next 52    52    ``slot_rollout_rank``  only with ``rollout_features``: per action,  [0, 1]
+                                          (R(a) - min R) / (max R - min R) over the
+                                          rated actions (0 if all equal), 1 where not
     =========  ====  ===================  =============================================  ===========
+
+    ``R(a)``, the *rollout cost* of action ``a``, is the cost of the trajectory through
+    ``{start, ..., n, target(a)}`` completed by the metric shortest path on the grid from
+    ``target(a)`` to the goal (the graph distance of SPEC 3; the completion may cross
+    visited nodes): the priority the path would have if it went on along the shortest
+    path, a one-step rollout of the metric planner. It is evaluated like ``p`` but with
+    :data:`ROLLOUT_SAMPLES` quadrature samples (``cost="metric"``: the path length plus
+    the link plus the graph distance). The *rated* actions are the valid ones whose
+    target is nearer the goal in graph distance than the current node (all valid actions
+    if none is): a link away from the goal is never the first link of a shortest
+    completion, and skipping them halves the work. The two blocks follow
+    ``slot_goal_turn`` (or ``slot_progress`` without ``turn_features``) and cost one
+    trajectory evaluation per rated action each step (about 0.1 ms a step on the
+    near-shortest paths of a good policy, more on the long prefixes of a random walk:
+    ``bench/bench_env.py``); at the goal no action is rated. Greedy on
+    ``slot_rollout_rank`` matches effort A*'s C1 on the median ``test`` instance.
 
     ``omega_BN_B`` and ``Omega`` are the state at the current node's time on the
     intermediate trajectory ``{start, ..., current, goal}`` (the one that defines the
@@ -635,6 +696,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     ``mask_visited``             ``False``     also mask links to visited nodes
     ``max_cones``                ``8``         cone rows of the observation
     ``turn_features``            ``False``     add the per-action turn cosines (104 entries)
+    ``rollout_features``         ``False``     add the per-action rollout costs (104 entries)
     ``render_mode``              ``None``      None, "rgb_array" or "ansi"
     ===========================  ============  ================================================
 
@@ -650,7 +712,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     Version History
     ---------------
-    * v0: initial release (attgym 0.1).
+    * v0: initial release (attgym 0.1). Optional observation blocks added since, both off
+      by default (the default environment is unchanged): ``turn_features``,
+      ``rollout_features``.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "ansi"], "render_fps": 4}  # noqa: RUF012
@@ -694,6 +758,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         mask_visited: bool = False,
         max_cones: int = 8,
         turn_features: bool = False,
+        rollout_features: bool = False,
         render_mode: str | None = None,
     ) -> None:
         if cost not in COSTS:
@@ -734,6 +799,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             raise ValueError(f"max_cones={max_cones!r} must be an integer in [1, 64]")
         if not isinstance(turn_features, bool | np.bool_):
             raise ValueError(f"turn_features={turn_features!r} must be a bool")
+        if not isinstance(rollout_features, bool | np.bool_):
+            raise ValueError(f"rollout_features={rollout_features!r} must be a bool")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode={render_mode!r} must be None or one of "
@@ -779,8 +846,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.mask_visited = bool(mask_visited)
         self.max_cones = int(max_cones)
         self.turn_features = bool(turn_features)
+        self.rollout_features = bool(rollout_features)
         self.render_mode = render_mode
-        self._layout = _Layout(self.max_cones, self.turn_features)
+        self._layout = _Layout(self.max_cones, self.turn_features, self.rollout_features)
         self._p0 = self._layout.progress.start
         low, high = _bounds(self._layout)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -1005,7 +1073,37 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             turn, goal_turn = _turns(inst.sigma, self._node, row, inst.sigma_goal, self._state)
             obs[lay.slot_turn] = np.where(self._mask, turn, 0.0)
             obs[lay.slot_goal_turn] = np.where(self._mask, goal_turn, 0.0)
+        if lay.rollout:
+            self._observe_rollout(obs)
         return obs
+
+    def _observe_rollout(self, obs: NDArray[np.float32]) -> None:
+        """Fill the ``slot_rollout`` and ``slot_rollout_rank`` blocks (see the table)."""
+        inst = self._inst
+        assert inst is not None
+        lay = self._layout
+        a0, r0 = lay.slot_rollout.start, lay.slot_rollout_rank.start
+        obs[lay.slot_rollout_rank] = 1.0
+        if self._node == inst.i_goal:
+            return
+        valid = np.flatnonzero(self._mask)
+        cands = self._targets_row[valid].astype(np.int64)
+        nearer = inst.d_graph[cands] < inst.d_graph[self._node]
+        if nearer.any():
+            valid, cands = valid[nearer], cands[nearer]
+        if self._metric:
+            links = mrp_distance(inst.sigma[self._node], inst.sigma[cands])
+            c = self._length + links + inst.d_graph[cands]
+        else:
+            model = inst.rollout_model
+            assert model is not None
+            prefix = self._wp[: self._n_path]
+            parts = model.completions(prefix, cands, inst.sigma, inst.next_hop, inst.i_goal)
+            col = self._cost_col
+            c = model.select(parts, self.cost) if col < 0 else parts[:, col]
+        obs[a0 + valid] = np.clip((c - self._p) / self._scale, -COST_BOUND, COST_BOUND)
+        lo, hi = float(c.min()), float(c.max())
+        obs[r0 + valid] = (c - lo) / (hi - lo) if hi > lo else 0.0
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         return {

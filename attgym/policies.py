@@ -34,6 +34,7 @@ spec                       policy
                            ``load`` instead, which unpickles the file (runs its code)
 ``"module:function"``      your own Python callable (or :class:`Policy` instance/class)
 ``"greedy"``, ``"random"``  :class:`GreedyPolicy`, :class:`RandomPolicy`
+``"rollout"``              :class:`RolloutPolicy` (greedy on the rollout cost features)
 ``"astar"``                effort A* with C1 (:class:`AStarPolicy`); ``"astar-C0"``,
                            ``"astar-C1"``, ``"astar-C2"``, ``"astar-metric"`` likewise
 =========================  ==================================================================
@@ -104,6 +105,7 @@ __all__ = [
     "Policy",
     "PolicyError",
     "RandomPolicy",
+    "RolloutPolicy",
     "SB3Policy",
     "load_policy",
     "load_sb3_zip_trusted",
@@ -130,8 +132,8 @@ _ENV_ID = "attgym/ConstrainedSlew-v0"
 #: from training to evaluation (:attr:`Policy.env_kwargs`).
 OBSERVATION_ENV_KWARGS = ("max_cones", "mask_visited", "turn_features", "rollout_features")
 
-#: Observation size without cone rows, and entries per cone row (see the environment).
-_OBS_BASE, _CONE_FIELDS = 149, 10  # ConstrainedSlew-v0: 149 + 10 max_cones entries
+#: Entries per cone row of the observation (see the environment).
+_CONE_FIELDS = 10  # ConstrainedSlew-v0
 
 #: The ``format`` entry of policy files (``training/export.py`` writes them).
 NPZ_FORMAT = "attgym-mlp-policy"
@@ -302,8 +304,15 @@ def _as_int(a: NDArray[Any], name: str, where: str) -> int:
     return int(a.reshape(()).item())
 
 
-def _infer_max_cones(obs_dim: int) -> int | None:
-    n, r = divmod(obs_dim - _OBS_BASE, _CONE_FIELDS)
+def _infer_max_cones(obs_dim: int, env_kwargs: Mapping[str, Any] | None = None) -> int | None:
+    """``max_cones`` that gives ``obs_dim`` with the feature blocks of ``env_kwargs``."""
+    from attgym.envs.constrained_slew import observation_layout
+
+    kw = env_kwargs or {}
+    lay = observation_layout(
+        0, bool(kw.get("turn_features", False)), bool(kw.get("rollout_features", False))
+    )
+    n, r = divmod(obs_dim - lay["slot_rollout_best"].stop, _CONE_FIELDS)
     return n if r == 0 and n >= 0 else None
 
 
@@ -422,7 +431,7 @@ class MLPPolicy(Policy):
         self.training_env_kwargs = dict(training_env_kwargs or {})
         kw = {k: v for k, v in dict(env_kwargs or {}).items() if k in OBSERVATION_ENV_KWARGS}
         if "max_cones" not in kw:
-            mc = _infer_max_cones(self.obs_dim)
+            mc = _infer_max_cones(self.obs_dim, kw)
             if mc is not None and mc != 8:
                 kw["max_cones"] = mc
         self.env_kwargs = kw
@@ -656,7 +665,7 @@ class MLPPolicy(Policy):
             raise PolicyError(f"{self.name}: needs a flat Box observation space, got {shape}")
         if int(shape[0]) != self.obs_dim:
             hint = ""
-            mc = _infer_max_cones(self.obs_dim)
+            mc = _infer_max_cones(self.obs_dim, self.env_kwargs)
             if mc is not None:
                 hint = f" (the network's input fits max_cones={mc})"
             raise PolicyError(
@@ -952,6 +961,39 @@ class GreedyPolicy(Policy):
         return int(pick[int(np.argmin(d))])
 
 
+class RolloutPolicy(Policy):
+    """Take the action of least rollout cost: greedy on the ``rollout_features`` block.
+
+    The environment's ``slot_rollout_rank`` (built with ``rollout_features=True`` and
+    ``mask_visited=True``) rates each link by the cost of the trajectory that follows it
+    and then the metric shortest path to the goal; this picks the least, ties to the
+    lower action index. A one-step rollout of the metric planner without learning: the
+    baseline that shows what a policy trained on that observation adds. Deterministic.
+    """
+
+    name = "rollout"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.env_kwargs = {"rollout_features": True, "mask_visited": True}
+
+    def check_env(self, env: Any) -> None:
+        """Require ``rollout_features``."""
+        if not getattr(env, "rollout_features", False):
+            raise PolicyError("rollout: needs an environment with rollout_features=True")
+
+    def act(self, observation: NDArray[Any], action_mask: BoolArray, env: Any) -> int:
+        """The valid action with the lowest ``slot_rollout_rank``."""
+        from attgym.envs.constrained_slew import observation_layout
+
+        lay = observation_layout(env.max_cones, env.turn_features, True)
+        mask = np.asarray(action_mask, dtype=bool)
+        if not mask.any():
+            raise PolicyError("rollout: the action mask allows no action")
+        rank = np.where(mask, np.asarray(observation)[lay["slot_rollout_rank"]], np.inf)
+        return int(np.argmin(rank))
+
+
 class RandomPolicy(Policy):
     """Uniform over the valid actions; seeded per episode by :meth:`reset`.
 
@@ -1073,6 +1115,7 @@ class CallablePolicy(Policy):
 BUILTIN_POLICIES = (
     "reference",
     "greedy",
+    "rollout",
     "random",
     "astar",
     "astar-C0",
@@ -1152,6 +1195,8 @@ def load_policy(
         return MLPPolicy.from_npz(REFERENCE_POLICY_PATH, name="reference")
     if spec == "greedy":
         return GreedyPolicy()
+    if spec == "rollout":
+        return RolloutPolicy()
     if spec == "random":
         return RandomPolicy(seed)
     if spec in ("astar", "astar-C1"):

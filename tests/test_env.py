@@ -693,7 +693,7 @@ def test_rollout_features_match_an_independent_computation(cost):
     kw = {"turn_features": True, "rollout_features": True, "mask_visited": True, "cost": cost}
     env = ConstrainedSlewEnv(suite="test", suite_size=4, **kw)
     lay = observation_layout(env.max_cones, True, True)
-    assert env.observation_space.shape == (lay["slot_rollout_rank"].stop,)
+    assert env.observation_space.shape == (lay["slot_rollout_best"].stop,)
     assert lay["slot_rollout"].start == lay["slot_goal_turn"].stop
     rng = np.random.default_rng(5)
     checked = 0
@@ -711,8 +711,10 @@ def test_rollout_features_match_an_independent_computation(cost):
             nearer = valid[D[targets[valid]] < D[node]]
             rated = nearer if nearer.size else valid
             rollout, rank = obs[lay["slot_rollout"]], obs[lay["slot_rollout_rank"]]
+            best = obs[lay["slot_rollout_best"]]
             unrated = np.setdiff1d(np.arange(52), rated)
             assert np.all(rollout[unrated] == 0.0) and np.all(rank[unrated] == 1.0)
+            assert np.all(best[unrated] == 0.0)
             R = []
             for a in rated.tolist():
                 j = int(targets[a])
@@ -735,6 +737,7 @@ def test_rollout_features_match_an_independent_computation(cost):
             expect_rank = (R_ - R_.min()) / spread if spread > 0 else np.zeros_like(R_)
             np.testing.assert_allclose(rank[rated], expect_rank, atol=1e-5)
             assert rank[rated].min() == 0.0
+            np.testing.assert_array_equal(best[rated], (R_ == R_.min()).astype(np.float32))
             checked += rated.size
             obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(mask))))
             if term or trunc:
@@ -764,7 +767,7 @@ def test_rollout_features_leave_the_default_observation_alone():
     roll = ConstrainedSlewEnv(suite="test", suite_size=2, turn_features=True, rollout_features=True)
     ob, _ = base.reset(options={"index": 0})
     orr, _ = roll.reset(options={"index": 0})
-    assert orr.shape[0] == ob.shape[0] + 104
+    assert orr.shape[0] == ob.shape[0] + 156
     np.testing.assert_array_equal(orr[: ob.shape[0]], ob)
     assert roll.observation_space.contains(orr)
 

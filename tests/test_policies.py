@@ -450,3 +450,29 @@ def test_no_rl_framework_imported_at_module_level():
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_rollout_policy_is_greedy_on_the_rollout_rank():
+    from attgym.envs import ConstrainedSlewEnv
+    from attgym.envs.constrained_slew import observation_layout
+    from attgym.policies import PolicyError, RolloutPolicy, load_policy
+
+    pol = load_policy("rollout")
+    assert isinstance(pol, RolloutPolicy) and pol.env_kwargs["rollout_features"]
+    with pytest.raises(PolicyError, match="rollout_features"):
+        pol.check_env(ConstrainedSlewEnv(suite="test", suite_size=1))
+    env = ConstrainedSlewEnv(suite="test", suite_size=3, **pol.env_kwargs)
+    pol.check_env(env)
+    lay = observation_layout(env.max_cones, False, True)
+    for i in range(3):
+        obs, info = env.reset(options={"index": i})
+        while True:
+            a = pol.act(obs, info["action_mask"], env)
+            rank = obs[lay["slot_rollout_rank"]]
+            valid = np.flatnonzero(info["action_mask"])
+            assert info["action_mask"][a] and rank[a] == rank[valid].min()
+            assert obs[lay["slot_rollout_best"]][a] == 1.0
+            obs, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+        assert term

@@ -3,7 +3,7 @@
 Scores, against effort A* with ``--cost`` (the stored reference):
 
 * the shipped reference policy (``attgym/data/policies/reference.npz``), if present;
-* the built-in baselines ``greedy`` and ``random`` (seeded);
+* the built-in baselines ``greedy``, ``rollout`` and ``random`` (seeded);
 * the other stored A* runs (metric A* and effort A* under the other costs), read from
   ``attgym/data/references/`` without rerunning A*;
 * any further ``--policy`` given.
@@ -33,8 +33,8 @@ if TYPE_CHECKING:
 ORDER = 25
 
 _DESCRIPTION = """\
-Run the benchmark on a suite: the shipped reference policy (if present), the greedy
-and random baselines, and the stored A* runs, each scored against effort A* with
+Run the benchmark on a suite: the shipped reference policy (if present), the greedy,
+rollout and random baselines, and the stored A* runs, each scored against effort A* with
 --cost (SPEC section 8). Prints the summary table and writes the report
 (Markdown + JSON + PNG) and the runs into --out.
 
@@ -75,7 +75,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="a further policy to score (repeatable; forms as in 'attgym evaluate')",
     )
     p.add_argument(
-        "--no-baselines", action="store_true", help="skip greedy and random (only --policy)"
+        "--no-baselines",
+        action="store_true",
+        help="skip greedy, rollout and random (only --policy)",
     )
     p.add_argument("--seed", type=int, default=0, help="run and bootstrap seed (default 0)")
     p.add_argument(
@@ -119,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
             "in training/ and export it as .npz); scored the baselines only"
         )
     if not args.no_baselines:
-        specs += ["greedy", "random"]
+        specs += ["greedy", "rollout", "random"]
     specs += list(args.policy)
     if not specs:
         raise cli.CLIError("nothing to score: pass --policy or drop --no-baselines")

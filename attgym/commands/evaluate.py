@@ -46,6 +46,8 @@ instance and constraint violations of the continuous curve.
                        own load instead, which UNPICKLES the file (runs its code)
   module:function      your own function f(observation, action_mask, env) -> action
   greedy, random       built-in baselines
+  rollout              greedy on the env's rollout_features (a one-step rollout
+                       of the metric planner, no learning)
   astar, astar-C0, astar-C2, astar-metric
                        the A* planner itself (scores ratio 1 against its own cost)
 

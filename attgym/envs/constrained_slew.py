@@ -219,8 +219,13 @@ class _Layout:
         return slice(a, a + (N_SLOTS if self.rollout else 0))
 
     @property
+    def slot_rollout_best(self) -> slice:
+        a = self.slot_rollout_rank.stop
+        return slice(a, a + (N_SLOTS if self.rollout else 0))
+
+    @property
     def size(self) -> int:
-        return self.slot_rollout_rank.stop
+        return self.slot_rollout_best.stop
 
 
 def observation_layout(
@@ -243,8 +248,9 @@ def observation_layout(
         Keys ``sigma_BN``, ``sigma_GB``, ``sigma_BN_goal``, ``omega_BN_B``, ``Omega``,
         ``omega_BN_B_goal``, ``wheel_present``, ``Gs_B``, ``inertia``, ``grid_step``,
         ``action_mask``, ``cones``, ``progress``, ``slot_progress``, ``slot_turn``,
-        ``slot_goal_turn`` (these two empty without ``turn_features``), ``slot_rollout``
-        and ``slot_rollout_rank`` (empty without ``rollout_features``); the cone rows are
+        ``slot_goal_turn`` (these two empty without ``turn_features``), ``slot_rollout``,
+        ``slot_rollout_rank`` and ``slot_rollout_best`` (empty without
+        ``rollout_features``); the cone rows are
         ``cones.start + 10 r + (0..9)``.
     """
     lay = _Layout(max_cones, bool(turn_features), bool(rollout_features))
@@ -256,6 +262,7 @@ def observation_layout(
         "progress": lay.progress, "slot_progress": lay.slot_progress,
         "slot_turn": lay.slot_turn, "slot_goal_turn": lay.slot_goal_turn,
         "slot_rollout": lay.slot_rollout, "slot_rollout_rank": lay.slot_rollout_rank,
+        "slot_rollout_best": lay.slot_rollout_best,
     }  # fmt: skip
 
 
@@ -557,7 +564,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     Observation Space
     -----------------
-    ``Box(low, high, (149 + 10 max_cones + 104 (turn_features + rollout_features),),
+    ``Box(low, high, (149 + 10 max_cones + 104 turn_features + 156 rollout_features,),
     float32)``, 229 entries by default; bounds are
     finite and fields without a natural bound are clipped to them. Frames: N inertial,
     B body at the current node, G body at the goal. ``H_ref = lambda_max(I_RW)
@@ -597,6 +604,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     next 52    52    ``slot_rollout_rank``  only with ``rollout_features``: per action,  [0, 1]
                                           (R(a) - min R) / (max R - min R) over the
                                           rated actions (0 if all equal), 1 where not
+    next 52    52    ``slot_rollout_best``  only with ``rollout_features``: 1 for the    [0, 1]
+                                          rated action(s) of least R, 0 elsewhere
     =========  ====  ===================  =============================================  ===========
 
     ``R(a)``, the *rollout cost* of action ``a``, is the cost of the trajectory through
@@ -608,7 +617,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     the link plus the graph distance). The *rated* actions are the valid ones whose
     target is nearer the goal in graph distance than the current node (all valid actions
     if none is): a link away from the goal is never the first link of a shortest
-    completion, and skipping them halves the work. The two blocks follow
+    completion, and skipping them halves the work. The three blocks follow
     ``slot_goal_turn`` (or ``slot_progress`` without ``turn_features``) and cost one
     trajectory evaluation per rated action each step (about 0.1 ms a step on the
     near-shortest paths of a good policy, more on the long prefixes of a random walk:
@@ -696,7 +705,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     ``mask_visited``             ``False``     also mask links to visited nodes
     ``max_cones``                ``8``         cone rows of the observation
     ``turn_features``            ``False``     add the per-action turn cosines (104 entries)
-    ``rollout_features``         ``False``     add the per-action rollout costs (104 entries)
+    ``rollout_features``         ``False``     add the per-action rollout costs (156 entries)
     ``render_mode``              ``None``      None, "rgb_array" or "ansi"
     ===========================  ============  ================================================
 
@@ -1083,6 +1092,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         assert inst is not None
         lay = self._layout
         a0, r0 = lay.slot_rollout.start, lay.slot_rollout_rank.start
+        b0 = lay.slot_rollout_best.start
         obs[lay.slot_rollout_rank] = 1.0
         if self._node == inst.i_goal:
             return
@@ -1104,6 +1114,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         obs[a0 + valid] = np.clip((c - self._p) / self._scale, -COST_BOUND, COST_BOUND)
         lo, hi = float(c.min()), float(c.max())
         obs[r0 + valid] = (c - lo) / (hi - lo) if hi > lo else 0.0
+        obs[b0 + valid[c == lo]] = 1.0
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         return {

@@ -51,6 +51,13 @@ space, and continues with ``reset_num_timesteps=False`` towards the same total b
 run: the episodes in flight at the checkpoint are dropped (the environments are reset,
 with a seed derived from the run seed and the checkpoint's step), which SB3 cannot save.
 Resuming the same checkpoint twice with ``--vec dummy`` gives identical runs.
+
+``--init-from PATH`` starts a new MaskablePPO run from the policy weights of a ``.zip``
+written by :mod:`training.pretrain` (behaviour cloning of effort A*): only the policy's
+parameters (``policy.pth``) are read, with ``torch.load(weights_only=True)``, after a check
+of the observation / action spaces and of every tensor's shape; the optimiser, counters
+and schedules are the new run's. The file's path and SHA-256 are recorded in
+``config.json`` and ``run.json``; ``--resume`` of such a run reloads its checkpoint.
 """
 
 from __future__ import annotations
@@ -60,6 +67,7 @@ import base64
 import functools
 import hashlib
 import importlib.util
+import inspect
 import json
 import math
 import os
@@ -70,6 +78,7 @@ import shlex
 import sys
 import time
 import warnings
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -99,11 +108,14 @@ __all__ = [
     "ALGOS",
     "HYPERPARAMS_DIR",
     "EvalSpec",
+    "build_model",
     "evaluate_npz",
     "load_hyperparams",
+    "load_policy_weights",
     "main",
     "parse_args",
     "prepare_hyperparams",
+    "resolve_hyperparams",
 ]
 
 #: Algorithms by CLI name.
@@ -279,6 +291,188 @@ def prepare_hyperparams(raw: Mapping[str, Any]) -> tuple[dict[str, Any], dict[st
         if key in kwargs and isinstance(kwargs[key], float) and kwargs[key].is_integer():
             kwargs[key] = int(kwargs[key])
     return kwargs, settings
+
+
+def resolve_hyperparams(
+    algo: str,
+    env_id: str = ENV_ID,
+    conf_file: str | os.PathLike[str] | None = None,
+    hyperparams: Sequence[str] | None = None,
+    env_kwargs: Sequence[str] | None = None,
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The raw hyperparameter block of a new run, with the command line's overrides applied.
+
+    Parameters
+    ----------
+    algo : str
+        Algorithm name (selects the default file, see :func:`load_hyperparams`).
+    env_id : str
+    conf_file : path-like, optional
+        Another hyperparameter file.
+    hyperparams : sequence of str, optional
+        ``--hyperparams`` items, ``key:value``.
+    env_kwargs : sequence of str, optional
+        ``--env-kwargs`` items, merged into the block's ``env_kwargs``.
+
+    Returns
+    -------
+    raw : dict
+        The block with the overrides (input of :func:`prepare_hyperparams`).
+    overrides : dict
+        The parsed ``--hyperparams``.
+    env_overrides : dict
+        The parsed ``--env-kwargs``.
+    """
+    raw = load_hyperparams(algo, env_id, conf_file)
+    overrides = parse_key_values(hyperparams, "--hyperparams")
+    raw.update(overrides)
+    env_over = parse_key_values(env_kwargs, "--env-kwargs")
+    if env_over:
+        raw["env_kwargs"] = {**dict(raw.get("env_kwargs") or {}), **env_over}
+    return raw, overrides, env_over
+
+
+def build_model(
+    algo: str,
+    env: VecEnv,
+    policy: str,
+    algo_kwargs: Mapping[str, Any],
+    *,
+    seed: int,
+    device: str = "cpu",
+    tensorboard_log: str | None = None,
+    verbose: int = 0,
+) -> BaseAlgorithm:
+    """A new, untrained model, as a new run of :func:`main` builds it.
+
+    Parameters
+    ----------
+    algo : str
+        Key of :data:`ALGOS`.
+    env : VecEnv
+        Training environments (their spaces shape the networks).
+    policy : str
+        Policy name, e.g. ``"MlpPolicy"`` (``settings["policy"]`` of
+        :func:`prepare_hyperparams`).
+    algo_kwargs : mapping
+        The algorithm's keyword arguments (first output of :func:`prepare_hyperparams`).
+    seed : int
+        Seeds torch, numpy, Python's ``random`` and the action space (SB3's ``seed``).
+    device : str
+    tensorboard_log : str, optional
+    verbose : int
+
+    Returns
+    -------
+    BaseAlgorithm
+    """
+    return ALGOS[algo](
+        policy,
+        env,
+        seed=seed,
+        device=device,
+        tensorboard_log=tensorboard_log,
+        verbose=verbose,
+        **dict(algo_kwargs),
+    )
+
+
+# --------------------------------------------------------------------------- initial weights
+
+
+def _saved_data(archive: zipfile.ZipFile) -> dict[str, Any]:
+    """The JSON ``data`` entry of an SB3 zip, read as plain JSON (nothing is unpickled)."""
+    if "data" not in archive.namelist():
+        return {}
+    data = json.loads(archive.read("data").decode("utf-8"))
+    return data if isinstance(data, dict) else {}
+
+
+def _check_saved_spaces(data: Mapping[str, Any], model: BaseAlgorithm, where: str) -> None:
+    """Compare the readable fields of the saved spaces with the model's spaces."""
+    obs = data.get("observation_space") or {}
+    shape = obs.get("_shape")
+    if shape is not None and tuple(shape) != tuple(model.observation_space.shape or ()):
+        raise ValueError(
+            f"{where}: observation space shape {tuple(shape)} differs from this run's "
+            f"{model.observation_space.shape} (other env kwargs, e.g. turn_features, max_cones?)"
+        )
+    act = data.get("action_space") or {}
+    n_run = getattr(model.action_space, "n", None)
+    if act.get("n") is not None and n_run is not None and int(act["n"]) != int(n_run):
+        raise ValueError(f"{where}: {act['n']} actions, this run has {n_run}")
+    kwargs = data.get("policy_kwargs") or {}
+    saved_act = kwargs.get("activation_fn") if isinstance(kwargs, dict) else None
+    if saved_act is None:  # the file used the policy class's default
+        default = inspect.signature(type(model.policy)).parameters.get("activation_fn")
+        saved_act = None if default is None else str(default.default)
+    run_act = str(getattr(model.policy, "activation_fn", None))
+    if saved_act is not None and saved_act != run_act:
+        raise ValueError(f"{where}: activation {saved_act}, this run's policy uses {run_act}")
+
+
+def load_policy_weights(model: BaseAlgorithm, path: str | os.PathLike[str]) -> str:
+    """Copy the policy parameters of a saved SB3 model (``.zip``) into ``model.policy``.
+
+    Only the ``policy.pth`` entry (tensors, read with ``torch.load(weights_only=True)``) and
+    the plain-JSON fields of ``data`` (space shapes, activation) are read: no pickled object
+    of the file is loaded. The optimiser state, counters and schedules stay the model's.
+
+    Parameters
+    ----------
+    model : BaseAlgorithm
+        A freshly built model (:func:`build_model`).
+    path : path-like
+        A model saved by ``model.save``, e.g. ``pretrained.zip`` of :mod:`training.pretrain`.
+
+    Returns
+    -------
+    str
+        SHA-256 of the file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If the file is not an SB3 zip with ``policy.pth``, or its spaces, activation,
+        parameter names or parameter shapes differ from the model's (the message names
+        the first mismatches).
+    """
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{where} does not exist")
+    digest = _sha256(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if "policy.pth" not in archive.namelist():
+                raise ValueError(f"{where} has no policy.pth: not a Stable-Baselines3 model file")
+            data = _saved_data(archive)
+            with archive.open("policy.pth") as f:
+                state = torch.load(f, map_location=model.device, weights_only=True)
+    except zipfile.BadZipFile as e:
+        raise ValueError(f"{where} is not a zip file (a Stable-Baselines3 model?)") from e
+    _check_saved_spaces(data, model, where)
+    own = model.policy.state_dict()
+    missing, extra = sorted(set(own) - set(state)), sorted(set(state) - set(own))
+    if missing or extra:
+        raise ValueError(
+            f"{where}: the policy parameters do not match this run's network "
+            f"(missing {missing[:4]}, unexpected {extra[:4]}); use the same policy_kwargs"
+        )
+    bad = [
+        f"{k}: file {tuple(state[k].shape)}, run {tuple(v.shape)}"
+        for k, v in own.items()
+        if tuple(state[k].shape) != tuple(v.shape)
+    ]
+    if bad:
+        raise ValueError(
+            f"{where}: parameter shapes differ from this run's network ({'; '.join(bad[:4])}); "
+            "use the same policy_kwargs (net_arch) and env kwargs as the pretraining"
+        )
+    model.policy.load_state_dict(state)
+    return digest
 
 
 # --------------------------------------------------------------------------- evaluation set
@@ -666,6 +860,14 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="evaluation instances, each once (default: the suite's size; val 100)",
     )
     p.add_argument("--resume", action="store_true", help="continue the run in --log-dir")
+    p.add_argument(
+        "--init-from",
+        default=None,
+        metavar="PATH",
+        help="new maskable_ppo run only: start from the policy weights of a model .zip "
+        "written by training.pretrain (only its policy parameters are read, without "
+        "unpickling; spaces and network shapes must match)",
+    )
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument(
         "--torch-threads",
@@ -686,17 +888,15 @@ def _fail(msg: str) -> SystemExit:
 def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     algo = args.algo or "maskable_ppo"
     env_id = args.env or ENV_ID
-    raw = load_hyperparams(algo, env_id, args.conf_file)
-    overrides = parse_key_values(args.hyperparams, "--hyperparams")
-    raw.update(overrides)
-    env_over = parse_key_values(args.env_kwargs, "--env-kwargs")
-    if env_over:
-        raw["env_kwargs"] = {**dict(raw.get("env_kwargs") or {}), **env_over}
+    raw, overrides, env_over = resolve_hyperparams(
+        algo, env_id, args.conf_file, args.hyperparams, args.env_kwargs
+    )
     if args.n_envs is not None:
         raw["n_envs"] = args.n_envs
     if args.n_timesteps is not None:
         raw["n_timesteps"] = args.n_timesteps
     _, settings = prepare_hyperparams(raw)  # validates the block
+    init_from = _init_from(args.init_from, algo, settings)
     train_size = int(settings["env_kwargs"].get("suite_size") or SUITES["train"].default_size)
     spec = EvalSpec(args.eval_suite, args.eval_episodes, train_size)
     return {
@@ -706,6 +906,7 @@ def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]
         "hyperparams": raw,
         "conf_file": str(args.conf_file or HYPERPARAMS_DIR / f"{algo}.yml"),
         "overrides": {"hyperparams": overrides, "env_kwargs": env_over},
+        "init_from": init_from,
         "n_envs": settings["n_envs"],
         "total_timesteps": settings["n_timesteps"],
         "env_kwargs": settings["env_kwargs"],
@@ -719,7 +920,29 @@ def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]
     }
 
 
+def _init_from(path: str | None, algo: str, settings: Mapping[str, Any]) -> dict[str, str] | None:
+    """``config.json`` record of ``--init-from``: absolute path and SHA-256 (checked early)."""
+    if path is None:
+        return None
+    if algo != "maskable_ppo":
+        raise _fail(f"--init-from supports --algo maskable_ppo only, not {algo}")
+    if settings["normalize"] is not None:
+        raise _fail(
+            "--init-from with normalize: the pretrained policy was trained on raw "
+            "observations; set normalize: false"
+        )
+    p = Path(path).resolve()
+    if not p.is_file():
+        raise _fail(f"--init-from: {p} does not exist")
+    return {"path": str(p), "sha256": _sha256(p)}
+
+
 def _check_resume_args(args: argparse.Namespace, config: Mapping[str, Any]) -> None:
+    if args.init_from is not None:
+        raise _fail(
+            "--init-from starts a new run and cannot be combined with --resume (the "
+            "checkpoint already holds the run's weights)"
+        )
     for opt, key, value in (
         ("--algo", "algo", args.algo),
         ("--env", "env_id", args.env),
@@ -828,7 +1051,7 @@ class _Session:
                 )
             self.config = _new_config(args, argv)
             self.run_dir.mkdir(parents=True, exist_ok=True)
-            atomic_write_json(cfg_path, self.config)
+            # config.json is written by build(), once the model (and --init-from) is ready.
         cfg = self.config
         self.algo: str = cfg["algo"]
         self.seed: int = cfg["seed"]
@@ -867,11 +1090,10 @@ class _Session:
             else:
                 venv = VecNormalize(venv, **norm)
         self.venv = venv
-        cls = ALGOS[self.algo]
         tb = None if args.no_tensorboard else str(self.run_dir / "tb")
         if resumed:
             assert self.state is not None
-            model = cls.load(
+            model = ALGOS[self.algo].load(
                 self.run_dir / LATEST,
                 env=venv,
                 device=args.device,
@@ -886,16 +1108,31 @@ class _Session:
             venv.seed(_derived_seed(self.seed, model.num_timesteps))
         else:
             venv.seed(self.seed)
-            model = cls(
-                self.settings["policy"],
+            model = build_model(
+                self.algo,
                 venv,
+                self.settings["policy"],
+                self.algo_kwargs,
                 seed=self.seed,
                 device=args.device,
                 tensorboard_log=tb,
                 verbose=args.verbose,
-                **self.algo_kwargs,
             )
+            self._init_weights(model)
+            atomic_write_json(self.run_dir / CONFIG, cfg)
         self.model = model
+
+    def _init_weights(self, model: BaseAlgorithm) -> None:
+        """Load ``--init-from`` (new runs only); its SHA-256 must be the recorded one."""
+        init = self.config.get("init_from")
+        if not init:
+            return
+        try:
+            digest = load_policy_weights(model, init["path"])
+        except (OSError, ValueError) as e:
+            raise _fail(f"--init-from: {e}") from e
+        if digest != init["sha256"]:
+            raise _fail(f"--init-from: {init['path']} changed while the run was starting")
 
     def _eval_callback(self) -> EvalCallback | None:
         freq = self.eval_freq
@@ -1060,6 +1297,7 @@ class _Session:
             "eval": cfg["eval"],
             "eval_env_kwargs": cfg["eval_env_kwargs"],
             "hyperparams": cfg["hyperparams"],
+            "init_from": cfg.get("init_from"),
             "n_envs": cfg["n_envs"],
             "vec": self.args.vec,
             "torch_threads": torch.get_num_threads(),

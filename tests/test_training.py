@@ -160,9 +160,9 @@ def test_npz_actions_equal_sb3_masked_actions(runs: dict[str, Path]) -> None:
     np.testing.assert_array_equal(policy.predict(obs, masks), expected)
     # Real observations with their masks, one at a time.
     register_envs()
-    kw = {
-        k: policy.env_kwargs[k] for k in ("turn_features", "mask_visited") if k in policy.env_kwargs
-    }
+    from attgym.policies import OBSERVATION_ENV_KWARGS
+
+    kw = {k: v for k, v in policy.env_kwargs.items() if k in OBSERVATION_ENV_KWARGS}
     env = gym.make(ENV_ID, suite="test", suite_size=8, **kw)
     o, info = env.reset(seed=1)
     for _ in range(50):

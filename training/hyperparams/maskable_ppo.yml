@@ -1,9 +1,10 @@
 # MaskablePPO (sb3-contrib), the main agent: invalid actions are masked in training and
 # in evaluation (env.action_masks()). rl-zoo3 layout: one block per env id.
-# Tuned for a ~40 min run on 2 CPU cores (see training/README.md, "Reference policy").
+# From scratch these settings learn slowly (see training/README.md, "Reference policy"); the
+# shipped policy is a behaviour-cloned start (training.pretrain) fine-tuned with --init-from.
 attgym/ConstrainedSlew-v0:
   n_envs: 8                 # DummyVecEnv: the policy forward is batched over 8 envs
-  n_timesteps: !!float 2e6  # ~35 min at ~1000 steps/s (2 busy cores, --vec dummy)
+  n_timesteps: !!float 2e6  # ~70 min at ~500 steps/s with rollout_features (--vec dummy)
   policy: 'MlpPolicy'
   n_steps: 256              # rollout = n_envs * n_steps = 2048 steps (~100 episodes)
   batch_size: 256
@@ -27,4 +28,6 @@ attgym/ConstrainedSlew-v0:
     cost: C1
     mask_visited: true      # no revisits (A*'s paths are simple); see README
     invalid_action: raise   # masks make a masked action a bug, not a penalty
-    turn_features: true     # per-action turn cosines: the cost signal the policy lacked
+    turn_features: true     # per-action turn cosines
+    rollout_features: true  # per-action cost of taking the link, then the shortest path:
+                            # the signal that got the shipped policy to A*'s cost

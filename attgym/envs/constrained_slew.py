@@ -78,8 +78,9 @@ COST_BOUND = 100.0
 CONE_FIELDS = 10
 
 #: Quadrature samples of the trajectories behind the ``rollout_features`` block (the
-#: reward keeps the scenario's own ``samples``). 20 instead of 100 costs a third of the
-#: time and ranks the candidates the same on the ``test`` suite (bench/bench_env.py).
+#: reward keeps the scenario's own ``samples``). Measured: a candidate's evaluation takes
+#: about 20 us at 100 samples and 8-10 us at 20-30, and a greedy one-step lookahead on C1
+#: chose paths of the same median cost on ``test`` at 12, 30 and 100 samples.
 ROLLOUT_SAMPLES = 20
 
 _SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(

@@ -36,10 +36,17 @@ _UNIT_TOL = 1e-14
 
 
 def _unit_vector(value: Any, name: str) -> Vector:
-    """Validate a 3-vector (finite, non-zero) and return it normalised as a tuple."""
+    """Validate a 3-vector (finite, non-zero) and return it normalised as a tuple.
+
+    The norm is computed in Python floats from the vector scaled by its largest
+    component, with :func:`math.fsum`: only correctly rounded operations, no BLAS and no
+    SIMD reduction, so the stored direction (and so :attr:`Scenario.hash`) is the same
+    to the last bit on every machine (docs/design.md section 6), and a vector of huge or
+    tiny components (``1e200``, ``1e-300``) is normalised without overflow or underflow.
+    """
     try:
         a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"{name}={value!r} must be a vector of 3 real numbers") from exc
     if a.shape != (3,):
         raise ValueError(
@@ -47,12 +54,17 @@ def _unit_vector(value: Any, name: str) -> Vector:
         )
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name}={value!r} must be finite (no NaN or inf)")
-    n = math.sqrt(float(a @ a))
-    if n == 0.0:
+    x = [float(v) for v in a]
+    big = max(abs(v) for v in x)
+    if big == 0.0:
         raise ValueError(f"{name}={value!r} must be a non-zero vector (it is a direction)")
-    if abs(n - 1.0) > _UNIT_TOL:
-        a = a / n
-    return (float(a[0]), float(a[1]), float(a[2]))
+    n2 = math.fsum(v * v for v in x)
+    if math.isfinite(n2) and n2 > 0.0 and abs(math.sqrt(n2) - 1.0) <= _UNIT_TOL:
+        return (x[0], x[1], x[2])
+    e = math.frexp(big)[1]
+    y = [math.ldexp(v, -e) for v in x]  # scaling by a power of two is exact
+    n = math.sqrt(math.fsum(v * v for v in y))
+    return (y[0] / n, y[1] / n, y[2] / n)
 
 
 def _half_angle(value: Any) -> float:

@@ -24,6 +24,7 @@ from attgym.constraints import Constraint, _attitudes, as_constraints, is_compli
 from attgym.constraints import require_compliant as _require_compliant
 from attgym.core import grid as _g
 from attgym.core.mrp import mrp_distance, mrp_switch
+from attgym.core.ties import tie_round_array
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -314,7 +315,9 @@ class MRPGrid:
         the free nodes whose distance is within ``1e-6`` of the minimum, the one with the
         smallest ``|sigma|`` (SPEC section 3, as Basilisk), then the smallest Euclidean
         ``|sigma_node - sigma_BN|`` (this separates a boundary node from its antipodal
-        twin), then the first in key order.
+        twin), then the first in key order; the two norms are compared by their tie keys
+        (:func:`attgym.core.ties.tie_round_array`), so the choice is the same on every
+        machine.
 
         Parameters
         ----------
@@ -345,8 +348,9 @@ class MRPGrid:
         d = mrp_distance(sig, s)
         tie = d <= d.min() + TIE_TOL
         cand, sig = cand[tie], sig[tie]
-        norm = np.linalg.norm(sig, axis=-1)
-        eucl = np.linalg.norm(sig - s, axis=-1)
+        # compared by tie keys, so that a last-bit difference cannot reorder them
+        norm = tie_round_array(np.sqrt(np.sum(sig * sig, axis=-1)))
+        eucl = tie_round_array(np.sqrt(np.sum((sig - s) ** 2, axis=-1)))
         return int(cand[np.lexsort((cand, eucl, norm))[0]])
 
     def with_endpoints(

@@ -734,10 +734,16 @@ def test_rollout_features_match_an_independent_computation(cost):
             expect = (R_ - info["cost"]) / info["scale"]
             np.testing.assert_allclose(rollout[rated], expect, rtol=1e-4, atol=1e-5)
             spread = R_.max() - R_.min()
-            expect_rank = (R_ - R_.min()) / spread if spread > 0 else np.zeros_like(R_)
+            tied = spread <= 1e-9 * max(abs(R_.min()), spread)
+            expect_rank = np.zeros_like(R_) if tied else (R_ - R_.min()) / spread
             np.testing.assert_allclose(rank[rated], expect_rank, atol=1e-5)
             assert rank[rated].min() == 0.0
-            np.testing.assert_array_equal(best[rated], (R_ == R_.min()).astype(np.float32))
+            # ties within the documented 1e-9 (relative) are all marked; an independent
+            # cost can sit a few ulps off, so test against a band around the rule
+            scale = max(abs(R_.min()), spread)
+            marked = best[rated] == 1.0
+            assert np.all(marked[R_ <= R_.min() + 1e-11 * scale])
+            assert not np.any(marked[R_ > R_.min() + 1e-7 * scale])
             checked += rated.size
             obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(mask))))
             if term or trunc:
@@ -778,7 +784,7 @@ def test_greedy_on_rollout_rank_is_near_effort_astar():
 
     from attgym.benchmark.runner import REFERENCES_ROOT
 
-    path = REFERENCES_ROOT / "test-v1" / "astar-effort-C1.json"
+    path = REFERENCES_ROOT / "test-v2" / "astar-effort-C1.json"
     ref = {r["index"]: r["costs"]["C1"] for r in json.loads(path.read_text())["results"]}
     env = ConstrainedSlewEnv(suite="test", rollout_features=True, mask_visited=True)
     lay = observation_layout(env.max_cones, False, True)

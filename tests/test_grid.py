@@ -424,7 +424,8 @@ def test_nearest_free_is_nearest_by_brute_force() -> None:
         assert float(mrp_distance(g.sigma[i], s)) <= d.min() + 1e-6
         ties = idx[d <= d.min() + 1e-6]
         norms = np.linalg.norm(g.sigma[ties], axis=1)
-        assert np.linalg.norm(g.sigma[i]) == norms.min()
+        # |sigma| is compared by tie keys (31 bits): equal within 1e-9, not bit for bit
+        assert np.linalg.norm(g.sigma[i]) <= norms.min() * (1 + 1e-9)
 
 
 def test_nearest_free_tie_rules() -> None:

@@ -371,10 +371,12 @@ def test_builtins_end_to_end(suite3):
     for r in r1.results:
         assert r.success or r.failure in ("truncated", "dead_end")
     a = run_policy("astar", suite3, progress=False)
-    assert a.solver == "astar-C1"
+    assert a.solver == "astar-effort-C1"
     for x, y in zip(a.results, ref.results, strict=True):
-        assert x.success and x.costs == y.costs and x.waypoints == y.waypoints
-        assert x.expansions == y.expansions
+        # paths and expansions are promised node for node on every machine; costs only
+        # to rounding (the stored reference may come from another CPU)
+        assert x.success and x.waypoints == y.waypoints and x.expansions == y.expansions
+        assert x.costs == pytest.approx(y.costs, rel=1e-12)
 
 
 def test_astar_policy_acts_in_env_along_its_plan(suite3):

@@ -32,6 +32,7 @@ from attgym.constraints import KeepOut
 from attgym.core import kernels
 from attgym.core.grid import N_SLOTS, OFFSETS
 from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
+from attgym.core.ties import tie_round_array, within_rtol_of_min
 from attgym.envs import ENV_ID
 from attgym.evaluation import CostModel
 from attgym.scenario import Scenario
@@ -395,6 +396,7 @@ class _Instance:
         # graph distance of every node) and a cheaper cost model for the completions.
         self.next_hop = np.zeros(0, dtype=np.int64)
         self.d_graph = np.zeros(0)
+        self.d_graph_key = np.zeros(0)  # tie keys of d_graph, for "nearer" (no float ==)
         self.rollout_model: CostModel | None = None
         if lay.rollout:
             dist, pred = scipy.sparse.csgraph.dijkstra(
@@ -403,6 +405,7 @@ class _Instance:
             pred[i1] = i1
             self.next_hop = np.ascontiguousarray(pred, dtype=np.int64)
             self.d_graph = np.ascontiguousarray(dist, dtype=np.float64)
+            self.d_graph_key = tie_round_array(self.d_graph)
             fast = scenario.replace(samples=min(scenario.samples, ROLLOUT_SAMPLES))
             self.rollout_model = CostModel(fast, eta=eta)
 
@@ -604,9 +607,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
                                           (R(a) - p(n)) / scale, 0 where not rated
     next 52    52    ``slot_rollout_rank``  only with ``rollout_features``: per action,  [0, 1]
                                           (R(a) - min R) / (max R - min R) over the
-                                          rated actions (0 if all equal), 1 where not
+                                          rated actions (0 if all tie), 1 where not
     next 52    52    ``slot_rollout_best``  only with ``rollout_features``: 1 for the    [0, 1]
-                                          rated action(s) of least R, 0 elsewhere
+                                          rated action(s) of least R (within 1e-9
+                                          relative: ties are all marked), 0 elsewhere
     =========  ====  ===================  =============================================  ===========
 
     ``R(a)``, the *rollout cost* of action ``a``, is the cost of the trajectory through
@@ -1099,7 +1103,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             return
         valid = np.flatnonzero(self._mask)
         cands = self._targets_row[valid].astype(np.int64)
-        nearer = inst.d_graph[cands] < inst.d_graph[self._node]
+        d_graph = inst.d_graph_key
+        nearer = d_graph[cands] < d_graph[self._node]
         if nearer.any():
             valid, cands = valid[nearer], cands[nearer]
         if self._metric:
@@ -1114,8 +1119,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             c = model.select(parts, self.cost) if col < 0 else parts[:, col]
         obs[a0 + valid] = np.clip((c - self._p) / self._scale, -COST_BOUND, COST_BOUND)
         lo, hi = float(c.min()), float(c.max())
-        obs[r0 + valid] = (c - lo) / (hi - lo) if hi > lo else 0.0
-        obs[b0 + valid[c == lo]] = 1.0
+        best = within_rtol_of_min(c)
+        obs[r0 + valid] = 0.0 if best.all() else (c - lo) / (hi - lo)
+        obs[b0 + valid[best]] = 1.0
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         return {

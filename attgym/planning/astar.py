@@ -32,12 +32,17 @@ Effort A* (Basilisk's ``effortBasedAStar``)
     Not provably optimal (the paper says so, section 5).
 
 Determinism
-    The open set is a binary heap (:mod:`heapq`) of ``(f, h, node)`` tuples for metric A*
-    and ``(p, node)`` for effort A*: ties in ``f`` go to the node nearer the goal
-    (smaller ``h``), then to the smaller node index; ties in ``p`` to the smaller node
-    index. Neighbours are visited in slot order (:attr:`attgym.grid.MRPGrid.slots`).
-    Superseded heap entries are skipped when popped (lazy deletion). The same inputs
-    therefore give the same path, node for node.
+    Priorities are compared by their tie keys (:func:`attgym.core.ties.tie_round`: the
+    float rounded to 31 significant bits, exact arithmetic), so that costs which two CPUs
+    compute a few ulps apart still order alike (docs/design.md section 6.4). The open set
+    is a binary heap (:mod:`heapq`) of ``(key(f), key(h), node)`` entries for metric A*
+    and ``(key(p), node)`` for effort A*: equal keys in ``f`` go to the node nearer the
+    goal (smaller ``key(h)``), then to the smaller node index; equal keys in ``p`` to the
+    smaller node index. A node's backpointer is replaced only when the new key is
+    strictly smaller, so a near-tie keeps the parent found first. Neighbours are visited
+    in slot order (:attr:`attgym.grid.MRPGrid.slots`). Superseded heap entries are skipped
+    when popped (lazy deletion). The same inputs therefore give the same path, node for
+    node, on every machine.
 """
 
 from __future__ import annotations
@@ -52,6 +57,7 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
 from attgym.core.mrp import mrp_distance, mrp_to_quat
+from attgym.core.ties import tie_round, tie_round_array
 from attgym.evaluation import CostModel
 from attgym.grid import MRPGrid
 
@@ -264,20 +270,23 @@ def metric_astar(
     else:
         h_arr = mrp_distance(sig, sig[i_goal])
     h = h_arr.tolist()
+    hk = tie_round_array(h_arr).tolist()
     indptr = grid.indptr.tolist()
     indices = grid.indices
     length = grid.edge_length
     inf = float("inf")
     g = [inf] * len(h)
+    gk = [inf] * len(h)  # tie keys of g
     parent = [-1] * len(h)
-    g[i_start] = 0.0
-    heap: list[tuple[float, float, int]] = [(h[i_start], h[i_start], i_start)]
+    g[i_start] = gk[i_start] = 0.0
+    # entries (key(f), key(h), node, g at push): the last field only identifies the entry
+    heap: list[tuple[float, float, int, float]] = [(hk[i_start], hk[i_start], i_start, 0.0)]
     pop, push = heapq.heappop, heapq.heappush
     expansions = 0
     while heap:
-        f, hn, n = pop(heap)
+        _, _, n, g_push = pop(heap)
         gn = g[n]
-        if f > gn + hn:  # superseded entry
+        if g_push != gn:  # superseded entry
             continue
         if n == i_goal:
             path = np.asarray(_backtrack(parent, n), dtype=np.int64)
@@ -293,10 +302,12 @@ def metric_astar(
         a, b = indptr[n], indptr[n + 1]
         for j, w in zip(indices[a:b].tolist(), length[a:b].tolist(), strict=True):
             gj = gn + w
-            if gj < g[j]:
+            kj = tie_round(gj)
+            if kj < gk[j]:
                 g[j] = gj
+                gk[j] = kj
                 parent[j] = n
-                push(heap, (gj + h[j], h[j], j))
+                push(heap, (tie_round(gj + h[j]), hk[j], j, gj))
     raise UnreachableGoalError(
         f"metric A* exhausted the open set: the goal node {_key(grid, i_goal)} cannot be "
         f"reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax a "
@@ -351,17 +362,19 @@ def effort_astar(
     K = len(grid)
     inf = float("inf")
     prio = [inf] * K
+    prio_k = [inf] * K  # tie keys of prio
     parent = [-1] * K
     closed = np.zeros(K, dtype=bool)
-    prio[i_start] = 0.0
-    heap: list[tuple[float, int]] = [(0.0, i_start)]
+    prio[i_start] = prio_k[i_start] = 0.0
+    # entries (key(p), node, p): the last field only identifies the entry
+    heap: list[tuple[float, int, float]] = [(0.0, i_start, 0.0)]
     pop, push = heapq.heappop, heapq.heappush
     extensions, select = model.extensions, model.select
     expansions = 0
     evaluations = 0
     while heap:
-        p, n = pop(heap)
-        if closed[n] or p > prio[n]:  # superseded entry
+        _, n, p = pop(heap)
+        if closed[n] or p != prio[n]:  # superseded entry
             continue
         if n == i_goal:
             path = np.asarray(_backtrack(parent, n), dtype=np.int64)
@@ -381,11 +394,14 @@ def effort_astar(
             prefix = sig[_backtrack(parent, n)]
             parts = extensions(prefix, sig[nb], goal, nb == i_goal)
             evaluations += nb.size
-            for j, pj in zip(nb.tolist(), select(parts, cost).tolist(), strict=True):
-                if pj < prio[j]:
+            pj_all = select(parts, cost)
+            keys = tie_round_array(pj_all).tolist()
+            for j, pj, kj in zip(nb.tolist(), pj_all.tolist(), keys, strict=True):
+                if kj < prio_k[j]:
                     prio[j] = pj
+                    prio_k[j] = kj
                     parent[j] = n
-                    push(heap, (pj, j))
+                    push(heap, (kj, j, pj))
         if on_expansion is not None:
             on_expansion(expansions)
     raise UnreachableGoalError(

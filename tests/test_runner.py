@@ -20,6 +20,7 @@ from attgym.benchmark.runner import (
     run_astar,
     run_policy,
 )
+from attgym.policies import AStarPolicy
 from attgym.scenarios import get_suite
 
 
@@ -163,7 +164,7 @@ def test_planner_failure_is_a_failed_result(monkeypatch, suite4):
 
 
 def test_stored_references_ship_and_match():
-    for name in ("test", "paper"):
+    for name in ("test", "hard", "val", "paper"):
         s = get_suite(name)
         mf = json.loads((reference_path(s, "x").parent / "manifest.json").read_text())
         assert mf["suite"]["seeds"] == list(s.seeds)
@@ -225,18 +226,34 @@ def test_instance_seed_is_order_free():
     assert runner.instance_seed(0, 5) != runner.instance_seed(0, 6)
 
 
-@pytest.mark.parametrize("solver", list(REFERENCE_SOLVERS))
-def test_stored_references_are_current(solver):
-    """The shipped references equal what this code computes (first 3 test instances).
+#: Instances re-planned from every stored suite (spread over each suite).
+CURRENT_CHECK = {
+    "test": (0, 1, 2, 499, 999),
+    "hard": (0, 150, 299),
+    "val": (0, 299),
+    "paper": (0, 1, 2, 3),
+}
 
-    If this fails after a change to the planner, the costs or the sampler, regenerate:
-    python -m baselines.run_references --fresh
+
+@pytest.mark.parametrize("solver", list(REFERENCE_SOLVERS))
+@pytest.mark.parametrize("suite_name", list(CURRENT_CHECK))
+def test_stored_references_are_current(solver, suite_name):
+    """The shipped references equal what this code computes, node for node.
+
+    Paths and expansions are promised on every machine (docs/design.md section 6.4);
+    costs to rounding. If this fails after a change to the planner, the costs or the
+    sampler, regenerate: python -m baselines.run_references --fresh
     """
-    s = get_suite("test", 3)
-    stored = load_reference(s, solver)
+    s = get_suite(suite_name)
+    stored = load_reference(s, solver).by_key()
     method, cost, eta = REFERENCE_SOLVERS[solver]
-    now = run_astar(s, method, cost, eta, workers=1, progress=False)
-    for a, b in zip(stored.results, now.results, strict=True):
+    idx = CURRENT_CHECK[suite_name]
+    (now,) = runner.run_side_by_side(
+        [AStarPolicy(method, cost, eta)], s, progress=False, eta=eta, indices=idx
+    )
+    assert len(now.results) == len(idx) and now.solver == solver
+    for b in now.results:
+        a = stored[b.key]
         assert a.waypoints == b.waypoints, "regenerate: python -m baselines.run_references --fresh"
         assert a.expansions == b.expansions
         for k in ("C0", "C1", "C2"):

@@ -179,17 +179,34 @@ def test_hashes_are_stable_across_processes():
 
 
 def test_suite_seed_ranges_are_disjoint():
+    names = ("train", "val", "test", "hard")
     ranges = [
         (s.seed_base, s.seed_base + s.max_size) for s in SUITES.values() if s.seed_base is not None
     ]
-    assert len(ranges) == 3
+    assert len(ranges) == len(names)
     for i, (a0, a1) in enumerate(ranges):
         for b0, b1 in ranges[i + 1 :]:
             assert a1 <= b0 or b1 <= a0
-    seeds = [set(get_suite(n).seeds) for n in ("train", "test", "hard")]
-    assert not (seeds[0] & seeds[1]) and not (seeds[0] & seeds[2]) and not (seeds[1] & seeds[2])
-    h = [set(get_suite(n, 3).hashes()) for n in ("train", "test", "hard")]
-    assert not (h[0] & h[1]) and not (h[0] & h[2]) and not (h[1] & h[2])
+    seeds = [set(get_suite(n).seeds) for n in names]
+    h = [set(get_suite(n, 3).hashes()) for n in names]
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            assert not (seeds[i] & seeds[j]) and not (h[i] & h[j]), (names[i], names[j])
+
+
+def test_suite_versions_stay_loadable_and_extend_the_old_ones():
+    v1, v2 = get_suite("test-v1"), get_suite("test")
+    assert (v1.id, len(v1), v2.id, len(v2)) == ("test-v1", 100, "test-v2", 1000)
+    assert get_suite("test", version=1) is v1 and get_suite("test-v2") is v2
+    assert len(get_suite("hard")) >= 300 and len(get_suite("val")) >= 200
+    # v2 grew v1: the same seeds and instances, only the names differ
+    assert v2.seeds[:100] == v1.seeds
+    assert v2.hash_of(7) == v1.hash_of(7) and v2[7].replace(name="x") == v1[7].replace(name="x")
+    assert pickle.loads(pickle.dumps(get_suite("hard-v1", 4))) is get_suite("hard-v1", 4)
+    with pytest.raises(ValueError, match="no version 9"):
+        get_suite("test", version=9)
+    with pytest.raises(ValueError, match="unknown suite"):
+        get_suite("test-v")
 
 
 def test_suite_object():
@@ -207,7 +224,7 @@ def test_suite_object():
     )
     json.dumps(m)
     assert pickle.loads(pickle.dumps(s)) is s
-    assert [len(get_suite(n)) for n in ("train", "test", "hard")] == [200, 100, 100]
+    assert [len(get_suite(n)) for n in ("train", "val", "test", "hard")] == [200, 300, 1000, 300]
     with pytest.raises(IndexError, match="out of range"):
         s[5]
     with pytest.raises(TypeError):

@@ -356,11 +356,15 @@ def test_env_wrapper_is_outside_the_monitor() -> None:
 
 
 def test_eval_spec() -> None:
+    # "val" is the validation suite (its own seeds), never train or test instances
     spec = T.EvalSpec("val", 50, train_size=200)
-    assert spec.indices == list(range(200, 250)) and spec.suite_size == 250
+    assert spec.indices == list(range(50)) and spec.suite_size == 50
+    assert spec.suite_name == "val-v1"
     kw = spec.env_kwargs({"suite": "train", "suite_size": 200, "cost": "C1", "index": 3})
-    assert kw == {"suite": "train", "suite_size": 250, "cost": "C1"}
-    assert T.EvalSpec("test", None, 200).indices == list(range(100))
+    assert kw == {"suite": "val-v1", "suite_size": 50, "cost": "C1"}
+    assert T.EvalSpec("val", None, 200).indices == list(range(100))
+    assert T.EvalSpec("test", None, 200).indices == list(range(1000))
+    assert T.EvalSpec("test-v1", None, 200).indices == list(range(100))
     with pytest.raises(ValueError, match="unknown eval suite"):
         T.EvalSpec("nope", None, 200)
 

@@ -99,7 +99,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from torch.distributions import Distribution
 
 from attgym.envs import ENV_ID, register_envs
-from attgym.scenarios.suites import SUITES
+from attgym.scenarios.suites import SUITES, suite_spec
 from training.envs import make_env, parse_wrappers
 from training.export import NpzPolicy, export_npz, package_versions
 from training.fileio import AtomicGroup, atomic_path, atomic_write_json
@@ -481,10 +481,10 @@ def load_policy_weights(model: BaseAlgorithm, path: str | os.PathLike[str]) -> s
 class EvalSpec:
     """Which instances an evaluation covers: each once, deterministic policy.
 
-    ``suite`` is ``"test"``, ``"hard"``, ``"paper"`` or ``"train"`` (the first
-    ``n_episodes`` instances), or ``"val"``: the ``n_episodes`` train-distribution instances
-    right after the training suite (``train`` indices ``train_size ..``), disjoint from
-    the training instances and from ``test``.
+    ``suite`` is a suite name or id (:func:`attgym.scenarios.suites.get_suite`): the first
+    ``n_episodes`` instances. ``"val"`` is the validation suite, drawn from the training
+    distribution on seeds disjoint from ``train`` and ``test``: select models on it,
+    never on ``test``.
 
     Parameters
     ----------
@@ -492,20 +492,18 @@ class EvalSpec:
     n_episodes : int or None
         Instances; default the suite's default size (100 for ``val``).
     train_size : int
-        Training suite size (for ``val``).
+        Training suite size (kept for the record; the suites' seeds are disjoint).
     """
 
     def __init__(self, suite: str, n_episodes: int | None, train_size: int) -> None:
-        if suite == "val":
-            n = 100 if n_episodes is None else int(n_episodes)
-            self.suite_name, self.suite_size = "train", train_size + n
-            self.indices = list(range(train_size, train_size + n))
-        elif suite in SUITES:
-            n = SUITES[suite].default_size if n_episodes is None else int(n_episodes)
-            self.suite_name, self.suite_size = suite, n
-            self.indices = list(range(n))
-        else:
-            raise ValueError(f"unknown eval suite {suite!r}: use 'val' or one of {sorted(SUITES)}")
+        try:
+            spec = suite_spec(suite)
+        except ValueError as exc:
+            raise ValueError(f"unknown eval suite {suite!r}: {exc}") from None
+        default = 100 if spec.name == "val" else spec.default_size
+        n = default if n_episodes is None else int(n_episodes)
+        self.suite_name, self.suite_size = f"{spec.name}-v{spec.version}", n
+        self.indices = list(range(n))
         if n < 1:
             raise ValueError("the evaluation needs at least one episode")
         self.name = suite

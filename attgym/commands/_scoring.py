@@ -47,6 +47,34 @@ def suite_from_args(name: str, limit: int | None) -> Any:
         raise cli.CLIError(str(exc)) from None
 
 
+def check_against_stored(run: RunResult, suite: Any) -> list[str]:
+    """Notes on how a fresh A* run differs from the stored reference of the same solver.
+
+    Paths are promised node for node on every machine (docs/design.md section 6.4), so
+    any instance whose fresh waypoints differ from the stored ones is named.
+    """
+    from attgym.benchmark.runner import ReferenceNotFoundError, ResultsMismatchError, load_reference
+
+    try:
+        stored = load_reference(suite, run.solver)
+    except (ReferenceNotFoundError, ResultsMismatchError) as exc:
+        return [f"{run.solver}: {exc}; the table uses this run's own paths"]
+    have = stored.by_key()
+    differ = [
+        r.key
+        for r in run.results
+        if r.key in have
+        and (r.success, r.waypoints) != (have[r.key].success, have[r.key].waypoints)
+    ]
+    if not differ:
+        return []
+    shown = ", ".join(f"{s}[{i}]" for s, i in differ[:5])
+    return [
+        f"{run.solver}: the path differs from the stored reference on {len(differ)} "
+        f"instance(s) ({shown}{' ...' if len(differ) > 5 else ''})"
+    ]
+
+
 def safe_name(solver: str) -> str:
     """A file-name form of a solver label (``mlp:ppo/1`` -> ``mlp_ppo_1``)."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", solver).strip("_") or "run"
@@ -74,16 +102,16 @@ def restrict(run: RunResult, keys: Iterable[InstanceKey]) -> RunResult:
 
 def suite_for_runs(runs: Iterable[RunResult]) -> Any:
     """The suite (sized to cover the runs' indices) of runs on one named suite, or None."""
-    from attgym.scenarios import SUITES, get_suite
+    from attgym.scenarios.suites import SUITE_VERSIONS, get_suite
 
     runs = list(runs)
     name, version = runs[0].suite, runs[0].suite_version
-    if name not in SUITES or SUITES[name].version != version:
+    if f"{name}-v{version}" not in SUITE_VERSIONS:
         return None
     top = max((r.index for run in runs for r in run.results), default=0)
-    if top >= SUITES[name].max_size:
+    if top >= SUITE_VERSIONS[f"{name}-v{version}"].max_size:
         return None
-    return get_suite(name, top + 1)
+    return get_suite(name, top + 1, version=version)
 
 
 def strata_for(suite: Any) -> dict[InstanceKey, tuple[int, int]] | None:

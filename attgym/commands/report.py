@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -83,8 +84,13 @@ def write(
     examples: int = 3,
     strata: bool = True,
     seed: int = 0,
+    timing_references: Sequence[RunResult] = (),
 ) -> dict[str, Path]:
-    """Write the report of ``runs`` against ``reference`` (restricted to the runs' instances)."""
+    """Write the report of ``runs`` against ``reference`` (restricted to the runs' instances).
+
+    ``timing_references`` are runs of the reference solver timed beside the runs (see
+    :func:`attgym.benchmark.report.write_report`).
+    """
     from attgym.benchmark.report import write_report
 
     keys = sorted({r.key for run in runs for r in run.results})
@@ -99,6 +105,7 @@ def write(
             _scoring.strata_for(suite) if strata else None,
             _scoring.examples_for(suite, keys, examples),
             seed=seed,
+            timing_references=timing_references,
         )
     except ValueError as exc:
         raise cli.CLIError(str(exc)) from None
@@ -112,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         ResultsMismatchError,
         load_reference,
     )
-    from attgym.scenarios import SUITES, get_suite
+    from attgym.scenarios.suites import SUITE_VERSIONS, get_suite
 
     if args.examples < 0:
         raise cli.CLIError(f"--examples {args.examples} must be >= 0")
@@ -124,14 +131,22 @@ def run(args: argparse.Namespace) -> int:
         reference = _load(args.reference, "--reference")
     else:
         name, version = runs[0].suite, runs[0].suite_version
-        if name not in SUITES or SUITES[name].version != version:
+        if f"{name}-v{version}" not in SUITE_VERSIONS:
             raise cli.CLIError(
                 f"no stored reference for suite {name}-v{version}; pass --reference REF.json"
             )
         try:
-            reference = load_reference(get_suite(name), f"astar-effort-{args.cost}")
+            reference = load_reference(
+                get_suite(name, version=version), f"astar-effort-{args.cost}"
+            )
         except (ReferenceNotFoundError, ResultsMismatchError) as exc:
             raise cli.CLIError(f"{exc}; or pass --reference REF.json") from None
+    # runs of the reference's own solver that were timed beside the others (the
+    # '-timed-' files of attgym evaluate) give the speed-ups; they are not scored
+    timing = [r for r in runs if r.solver == reference.solver and r.timing is not None]
+    runs = [r for r in runs if not any(r is t for t in timing)]
+    if not runs:
+        raise cli.CLIError("--runs holds only A* timing runs: give the policies' run files too")
     files = write(
         Path(args.out),
         runs,
@@ -140,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
         examples=args.examples,
         strata=not args.no_strata,
         seed=args.seed,
+        timing_references=timing,
     )
     doc = json.loads(files["json"].read_text(encoding="utf-8"))
     print(format_table([r["compare"] for r in doc["runs"]]))

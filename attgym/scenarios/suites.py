@@ -9,10 +9,17 @@ ever a training instance:
 Suite     Version  Seeds                           Default size  Distribution
 ========  =======  ==============================  ============  ==========================
 train     1        10_000_000 + i, i < 1_000_000   200           :data:`TRAIN_KWARGS`
-test      1        20_000_000 + i, i < 1_000_000   100           as ``train``
-hard      1        30_000_000 + i, i < 1_000_000   100           :data:`HARD_KWARGS` (OOD)
+val       1        40_000_000 + i, i < 1_000_000   300           as ``train`` (model selection)
+test      2        20_000_000 + i, i < 1_000_000   1000          as ``train``
+hard      2        30_000_000 + i, i < 1_000_000   300           :data:`HARD_KWARGS` (OOD)
 paper     1        none (cases "a".."d")           4             :func:`paper_case`
 ========  =======  ==============================  ============  ==========================
+
+Earlier versions stay loadable by id (``get_suite("test-v1")`` or ``version=1``):
+``test`` v1 and ``hard`` v1 are the first 100 instances of the same seeds (v2 grew
+them so that the suites separate solvers: a 95% interval of a median cost ratio over
+100 instances is several percent wide). ``val`` is for model selection and ``test``
+only for the final score: never select a model on ``test``.
 
 ``train`` and ``test`` are the same distribution on disjoint seeds (generalisation to
 new instances); ``hard`` is out of distribution: more and wider cones, a denser grid,
@@ -39,7 +46,16 @@ from typing import Any
 from attgym.scenario import Scenario
 from attgym.scenarios.sampling import sample
 
-__all__ = ["HARD_KWARGS", "SUITES", "TRAIN_KWARGS", "Suite", "SuiteSpec", "get_suite"]
+__all__ = [
+    "HARD_KWARGS",
+    "SUITES",
+    "SUITE_VERSIONS",
+    "TRAIN_KWARGS",
+    "Suite",
+    "SuiteSpec",
+    "get_suite",
+    "suite_spec",
+]
 
 #: Sampler arguments of ``train`` and ``test`` (the training distribution).
 TRAIN_KWARGS: Mapping[str, Any] = MappingProxyType(
@@ -111,27 +127,48 @@ class SuiteSpec:
     description: str = ""
 
 
-#: The suites by name.
-SUITES: Mapping[str, SuiteSpec] = MappingProxyType(
-    {
-        "train": SuiteSpec(
+def _specs() -> tuple[SuiteSpec, ...]:
+    return (
+        SuiteSpec(
             "train", 1, 10_000_000, 200, SEED_RANGE, TRAIN_KWARGS,
             "training instances: 1-4 cones, N 5-7, 3 or 4 wheels",
         ),
-        "test": SuiteSpec(
+        SuiteSpec(
+            "val", 1, 40_000_000, 300, SEED_RANGE, TRAIN_KWARGS,
+            "validation instances of the training distribution, for model selection",
+        ),
+        SuiteSpec(
             "test", 1, 20_000_000, 100, SEED_RANGE, TRAIN_KWARGS,
+            "held-out instances of the training distribution (the first 100 of test v2)",
+        ),
+        SuiteSpec(
+            "test", 2, 20_000_000, 1000, SEED_RANGE, TRAIN_KWARGS,
             "held-out instances of the training distribution",
         ),
-        "hard": SuiteSpec(
+        SuiteSpec(
             "hard", 1, 30_000_000, 100, SEED_RANGE, HARD_KWARGS,
+            "out of distribution (the first 100 of hard v2)",
+        ),
+        SuiteSpec(
+            "hard", 2, 30_000_000, 300, SEED_RANGE, HARD_KWARGS,
             "out of distribution: 3-6 cones, N 8-9, light tilted hub, always active",
         ),
-        "paper": SuiteSpec(
+        SuiteSpec(
             "paper", 1, None, len(PAPER_CASES), len(PAPER_CASES), {},
             "the paper's cases (a)-(d) (Calaon & Schaub, IAC-22, Table 1)",
         ),
-    }
-)  # fmt: skip
+    )  # fmt: skip
+
+
+#: Every suite version by id, ``"<name>-v<version>"``.
+SUITE_VERSIONS: Mapping[str, SuiteSpec] = MappingProxyType(
+    {f"{sp.name}-v{sp.version}": sp for sp in _specs()}
+)
+
+#: The current (latest) version of each suite, by name.
+SUITES: Mapping[str, SuiteSpec] = MappingProxyType(
+    {sp.name: sp for sp in sorted(SUITE_VERSIONS.values(), key=lambda sp: sp.version)}
+)
 
 
 class Suite:
@@ -241,28 +278,77 @@ class Suite:
         }
 
     def __reduce__(self) -> tuple[Any, ...]:
-        # A named suite pickles by name and size (unpickling returns the process's shared
+        # A named suite pickles by id and size (unpickling returns the process's shared
         # suite, instances drawn again on access); a custom one by its spec.
-        if SUITES.get(self.name) is self.spec:
-            return (get_suite, (self.name, len(self)))
+        if SUITE_VERSIONS.get(self.id) is self.spec:
+            return (get_suite, (self.id, len(self)))
         return (Suite, (self.spec, len(self)))
 
 
 @functools.cache
-def _suite(name: str, size: int) -> Suite:
-    return Suite(SUITES[name], size)
+def _suite(suite_id: str, size: int) -> Suite:
+    return Suite(SUITE_VERSIONS[suite_id], size)
 
 
-def get_suite(name: str, size: int | None = None) -> Suite:
+def suite_spec(name: str, version: int | None = None) -> SuiteSpec:
+    """The definition of a suite by name (latest version) or id ``"<name>-v<version>"``.
+
+    Parameters
+    ----------
+    name : str
+        ``"train"``, ``"val"``, ``"test"``, ``"hard"``, ``"paper"``, or an id such as
+        ``"test-v1"``.
+    version : int, optional
+        The version; default the one in ``name``'s id, else the latest.
+
+    Returns
+    -------
+    SuiteSpec
+
+    Raises
+    ------
+    ValueError
+        On an unknown name or version, listing the known ones.
+    """
+    if not isinstance(name, str):
+        raise ValueError(f"suite name {name!r} must be a string")
+    if name in SUITE_VERSIONS and version is None:
+        return SUITE_VERSIONS[name]
+    base = name
+    if name not in SUITES and "-v" in name:
+        head, _, v = name.rpartition("-v")
+        if head in SUITES and v.isdigit() and version is None:
+            base, version = head, int(v)
+    if base not in SUITES:
+        raise ValueError(
+            f"unknown suite {name!r}; the suites are {sorted(SUITES)} "
+            f"(versions: {sorted(SUITE_VERSIONS)})"
+        )
+    if version is None:
+        return SUITES[base]
+    spec = SUITE_VERSIONS.get(f"{base}-v{version}")
+    if spec is None or isinstance(version, bool):
+        raise ValueError(
+            f"suite {base!r} has no version {version!r}; the versions are "
+            f"{sorted(k for k in SUITE_VERSIONS if SUITE_VERSIONS[k].name == base)}"
+        )
+    return spec
+
+
+def get_suite(name: str, size: int | None = None, version: int | None = None) -> Suite:
     """The suite ``name`` with ``size`` instances (shared within the process).
 
     Parameters
     ----------
-    name : {"train", "test", "hard", "paper"}
+    name : str
+        ``"train"``, ``"val"``, ``"test"``, ``"hard"`` or ``"paper"`` (the latest
+        version), or a suite id such as ``"test-v1"``.
     size : int, optional
-        Number of instances; default the suite's default size (train 200, test 100,
-        hard 100, paper 4). A suite of size ``n`` is the first ``n`` instances of every
-        larger one.
+        Number of instances; default the suite's default size (train 200, val 300, test
+        1000, hard 300, paper 4; test v1 and hard v1: 100). A suite of size ``n`` is the
+        first ``n`` instances of every larger one.
+    version : int, optional
+        The suite version (default: the one in the id, else the latest).
 
     Returns
     -------
@@ -271,11 +357,9 @@ def get_suite(name: str, size: int | None = None) -> Suite:
     Raises
     ------
     ValueError
-        On an unknown name or a size outside ``1..max_size``.
+        On an unknown name or version, or a size outside ``1..max_size``.
     """
-    if not isinstance(name, str) or name not in SUITES:
-        raise ValueError(f"unknown suite {name!r}; the suites are {sorted(SUITES)}")
-    spec = SUITES[name]
+    spec = suite_spec(name, version)
     if size is None:
         size = spec.default_size
     if (
@@ -284,6 +368,6 @@ def get_suite(name: str, size: int | None = None) -> Suite:
         or not 1 <= size <= spec.max_size
     ):
         raise ValueError(
-            f"size={size!r} of suite {name!r} must be an integer in [1, {spec.max_size}]"
+            f"size={size!r} of suite {spec.name!r} must be an integer in [1, {spec.max_size}]"
         )
-    return _suite(name, int(size))
+    return _suite(f"{spec.name}-v{spec.version}", int(size))

@@ -35,8 +35,10 @@ spec                       policy
 ``"module:function"``      your own Python callable (or :class:`Policy` instance/class)
 ``"greedy"``, ``"random"``  :class:`GreedyPolicy`, :class:`RandomPolicy`
 ``"rollout"``              :class:`RolloutPolicy` (greedy on the rollout cost features)
-``"astar"``                effort A* with C1 (:class:`AStarPolicy`); ``"astar-C0"``,
-                           ``"astar-C1"``, ``"astar-C2"``, ``"astar-metric"`` likewise
+``"astar"``                effort A* with C1 (:class:`AStarPolicy`, solver name
+                           ``"astar-effort-C1"``, that of the stored reference);
+                           ``"astar-effort-C0"``, ``"astar-effort-C2"``, ``"astar-metric"``
+                           likewise (``"astar-C0"`` ... ``"astar-C2"`` are aliases)
 =========================  ==================================================================
 
 The ``.npz`` policy format
@@ -1053,7 +1055,8 @@ class AStarPolicy(PlannerPolicy):
         self.cost = cost
         self.eta = eta
         self.max_expansions = max_expansions
-        self.name = "astar-metric" if method == "metric" else f"astar-{cost}"
+        # the names of the stored references (attgym.benchmark.runner.REFERENCE_SOLVERS)
+        self.name = "astar-metric" if method == "metric" else f"astar-effort-{cost}"
 
     def solve(self, scenario: Any) -> PlannerSolution:
         """Run the planner (its constraint-violation warnings are silenced)."""
@@ -1118,6 +1121,9 @@ BUILTIN_POLICIES = (
     "rollout",
     "random",
     "astar",
+    "astar-effort-C0",
+    "astar-effort-C1",
+    "astar-effort-C2",
     "astar-C0",
     "astar-C1",
     "astar-C2",
@@ -1199,9 +1205,9 @@ def load_policy(
         return RolloutPolicy()
     if spec == "random":
         return RandomPolicy(seed)
-    if spec in ("astar", "astar-C1"):
+    if spec in ("astar", "astar-C1", "astar-effort-C1"):
         return AStarPolicy("effort", "C1")
-    if spec in ("astar-C0", "astar-C2"):
+    if spec in ("astar-C0", "astar-C2", "astar-effort-C0", "astar-effort-C2"):
         return AStarPolicy("effort", spec[-2:])
     if spec == "astar-metric":
         return AStarPolicy("metric", "C0")

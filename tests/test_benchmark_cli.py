@@ -41,6 +41,15 @@ def test_benchmark_limit_3_writes_the_report(bench, capsys):
     assert (out / "runs" / "greedy.json").is_file()
     md = (out / "report.md").read_text()
     assert "| greedy |" in md and "astar-effort-C1" in md
+    # every speed-up divides two timings of this run: A* was timed beside the policies
+    timed = json.loads((out / "runs" / "astar-effort-C1-timed.json").read_text())
+    session = timed["timing"]["session"]
+    assert {r["timing"]["session"] for r in doc["runs"]} == {session}
+    assert doc["reference"].get("timing") is None  # the stored reference: costs only
+    for r in doc["runs"]:
+        assert r["compare"]["wall_time_s"]["speedup_median"] is not None
+        assert r["compare"]["wall_time_s"]["timing"]["session"] == session
+    assert "## Timing" in md and "ABBA" in md
 
 
 def test_evaluate_the_reference_itself_scores_ratio_one(tmp_path, capsys):
@@ -49,13 +58,16 @@ def test_evaluate_the_reference_itself_scores_ratio_one(tmp_path, capsys):
     )
     assert rc == 0
     text = capsys.readouterr().out
-    assert "astar-C1" in text and "stored" in text
-    cmp = json.loads((tmp_path / "astar-C1-test-v1-compare.json").read_text())
+    assert "astar-effort-C1" in text and "stored" in text
+    cmp = json.loads((tmp_path / "astar-effort-C1-test-v2-compare.json").read_text())
     assert cmp["success_rate"]["value"] == 1.0
     assert cmp["ratio"]["median"]["value"] == 1.0 and cmp["ratio"]["mean"]["value"] == 1.0
     assert cmp["beats"]["value"] == 0.0 and cmp["ties"]["value"] == 1.0
-    run = json.loads((tmp_path / "astar-C1-test-v1.json").read_text())
+    run = json.loads((tmp_path / "astar-effort-C1-test-v2.json").read_text())
     assert len(run["results"]) == 3
+    # A* is its own timing reference: a speed-up of exactly 1, no second A* run
+    assert cmp["wall_time_s"]["speedup_median"] == 1.0
+    assert not (tmp_path / "astar-effort-C1-timed-test-v2.json").exists()
     assert not (tmp_path / "reference").exists()  # the stored reference was used
 
 
@@ -79,17 +91,23 @@ def test_evaluate_npz_then_report(tmp_path, bench, capsys):
     ev = tmp_path / "ev"
     rc = main(["evaluate", "--policy", str(f), "--limit", "3", "--out", str(ev), "--quiet"])
     assert rc == 0
-    run_file = ev / "mlp_tiny-test-v1.json"
-    assert run_file.is_file()
+    run_file = ev / "mlp_tiny-test-v2.json"
+    timed_file = ev / "astar-effort-C1-timed-test-v2.json"
+    assert run_file.is_file() and timed_file.is_file()
     rep = tmp_path / "rep"
     _, bout = bench
-    rc = main(
-        ["report", "--runs", str(run_file), str(bout / "runs" / "greedy.json"), "--out", str(rep)]
-    )
+    runs = [str(run_file), str(timed_file), str(bout / "runs" / "greedy.json")]
+    rc = main(["report", "--runs", *runs, "--out", str(rep)])
     assert rc == 0
     for f in ("report.md", "report.json", *PNGS):
         assert (rep / f).is_file()
     assert "mlp:tiny" in capsys.readouterr().out
+    doc = json.loads((rep / "report.json").read_text())
+    by = {r["solver"]: r["compare"]["wall_time_s"] for r in doc["runs"]}
+    # the npz policy was timed beside its A* run (the timing file is not scored); greedy
+    # comes from the benchmark's session, whose A* run was not given: no speed-up
+    assert set(by) == {"mlp:tiny", "greedy"}
+    assert by["mlp:tiny"]["speedup_median"] is not None and by["greedy"]["speedup_median"] is None
 
 
 def test_evaluate_computes_a_missing_reference(tmp_path, monkeypatch, capsys):
@@ -98,7 +116,7 @@ def test_evaluate_computes_a_missing_reference(tmp_path, monkeypatch, capsys):
     assert rc == 0
     cap = capsys.readouterr()
     assert "no stored reference" in cap.err and "computed now" in cap.out
-    assert (tmp_path / "reference" / "astar-effort-C1-test-v1.json").is_file()
+    assert (tmp_path / "reference" / "astar-effort-C1-test-v2.json").is_file()
 
 
 def test_cli_errors(tmp_path, capsys):

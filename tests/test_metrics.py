@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -429,8 +430,20 @@ def test_compare_reports_times_violations_and_strata():
         ],
     )
     assert strata[("test", 5)] == (4, 2)
+    # the stored reference's times are never divided by the policy's ...
     c = compare(pol, ref, "C1", strata, n_boot=300, seed=1)
+    assert c["wall_time_s"]["speedup_median"] is None
+    assert c["wall_time_s"]["reference"]["median"] is None
+    # ... nor a timing reference from another session ...
+    session = {"session": "s1", "protocol": "test"}
+    timed_ref = dataclasses.replace(ref, timing=session)
+    with pytest.raises(ValueError, match="same session"):
+        compare(pol, ref, "C1", strata, n_boot=10, timing_reference=timed_ref)
+    # ... only one timed beside the policy
+    pol = dataclasses.replace(pol, timing=session)
+    c = compare(pol, ref, "C1", strata, n_boot=300, seed=1, timing_reference=timed_ref)
     assert c["wall_time_s"]["speedup_median"] == pytest.approx(25.0)
+    assert c["wall_time_s"]["timing"] == session
     assert c["wall_time_s"]["policy"]["median"] == pytest.approx(
         np.median([r.wall_time_s for r in ref.results]) / 25.0
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -39,7 +40,15 @@ def runs() -> tuple[RunResult, RunResult, RunResult]:
         margins={4: -1.5},
     )
     greedy = policy_run(ref, "greedy", factor=1.3, failed=[1, 2, 3, 4], speedup=500.0)
+    # the policies and a run of the reference solver timed side by side in one session
+    session = {"session": "abc123", "protocol": "interleaved (test)"}
+    ppo, greedy = (dataclasses.replace(r, timing=session) for r in (ppo, greedy))
     return ref, ppo, greedy
+
+
+def timed(ref: RunResult, like: RunResult) -> RunResult:
+    """The reference run as if timed in ``like``'s session."""
+    return dataclasses.replace(ref, timing=like.timing)
 
 
 def scenario_example() -> Example:
@@ -63,7 +72,16 @@ def report(tmp_path_factory, runs) -> tuple[dict[str, Path], list[Any]]:
         return [*examples_from_runs(rs, reference, {("test", 0): None}), scenario_example()]
 
     out = tmp_path_factory.mktemp("rep") / "nested" / "dir"
-    files = write_report(out, [ppo, greedy], ref, cost="C1", examples=pick, n_boot=200, seed=3)
+    files = write_report(
+        out,
+        [ppo, greedy],
+        ref,
+        cost="C1",
+        examples=pick,
+        n_boot=200,
+        seed=3,
+        timing_references=[timed(ref, ppo)],
+    )
     return files, calls
 
 
@@ -98,7 +116,7 @@ def test_markdown_has_the_table_rows_and_provenance(report, runs):
     for col in ("success", "mean ratio [95% CI]", "median ratio [95% CI]", "IQM ratio [95% CI]",
                 "beats A*", "median planning time", "speed-up vs A*", "violations"):  # fmt: skip
         assert col in header
-    c_ppo = compare(ppo, ref, "C1", n_boot=200, seed=3)
+    c_ppo = compare(ppo, ref, "C1", n_boot=200, seed=3, timing_reference=timed(ref, ppo))
     cells = _cells(next(r for r in rows if r.startswith("| maskable_ppo:reference |")))
     assert cells[1] == "93.3% (28/30)"
     for j, name in ((2, "mean"), (3, "median"), (4, "iqm")):
@@ -118,6 +136,18 @@ def test_markdown_has_the_table_rows_and_provenance(report, runs):
     assert "How to read this" in md
     for name in ("performance_profile.png", "cost_scatter.png", "examples.png"):
         assert f"]({name})" in md
+    assert "## Timing" in md and "Session `abc123`" in md and "interleaved (test)" in md
+
+
+def test_report_without_a_timing_session_shows_no_speedup(tmp_path, runs):
+    ref, ppo, greedy = runs
+    files = write_report(tmp_path, [ppo, greedy], ref, n_boot=20)
+    md = files["markdown"].read_text()
+    rows = [_cells(r) for r in md.splitlines() if r.startswith("| ")]
+    ppo_row = next(r for r in rows if r[0] == "maskable_ppo:reference")
+    ref_row = next(r for r in rows if r[0] == f"{REF} (reference)")
+    assert ppo_row[7] == "n/a" and ref_row[6] == "n/a" and ref_row[7] == "n/a"
+    assert "Not timed beside A*" in md and "never a fresh time by a stored one" in md
 
 
 def test_report_json_holds_the_numbers(tmp_path, runs):
@@ -153,7 +183,11 @@ def test_examples_from_runs_uses_the_stored_waypoints(runs):
 
 def test_format_table(runs):
     ref, ppo, greedy = runs
-    cs = [compare(ppo, ref, "C1", n_boot=100), compare(greedy, ref, "C1", n_boot=100)]
+    t = timed(ref, ppo)
+    cs = [
+        compare(ppo, ref, "C1", n_boot=100, timing_reference=t),
+        compare(greedy, ref, "C1", n_boot=100, timing_reference=t),
+    ]
     lines = format_table(cs).splitlines()
     assert lines[0] == f"C1 cost ratio vs {REF} on test-v1"
     assert lines[1].startswith("solver") and "IQM ratio [95% CI]" in lines[1]

@@ -571,6 +571,7 @@ def compare(
     n_boot: int = 2000,
     alpha: float = 0.05,
     seed: int = 0,
+    timing_reference: RunResult | None = None,
 ) -> dict[str, Any]:
     """Everything a report needs about one policy against the reference.
 
@@ -585,6 +586,11 @@ def compare(
         :class:`InstanceResult`. Default: one stratum.
     n_boot, alpha, seed
         Bootstrap settings (:func:`stratified_bootstrap_ci`).
+    timing_reference : RunResult, optional
+        The reference solver timed side by side with the policy in the same session
+        (:func:`attgym.benchmark.runner.run_side_by_side`); the speed-up divides its
+        times by the policy's. Without it (or from another session) no speed-up is
+        computed: the timing protocol never divides a fresh time by a stored one.
 
     Returns
     -------
@@ -600,8 +606,10 @@ def compare(
         - ``ratio``: ``{"mean", "median", "iqm"}`` each ``{"value", "ci"}`` over the
           solved instances, plus ``min``, ``max``;
         - ``wall_time_s``: ``{"policy", "reference"}`` statistics (median, mean, p90,
-          max, total) over the scored instances, and ``speedup_median`` (median over
-          instances of ``t_reference / t_policy``) with its ``ci``;
+          max, total) over the scored instances (``reference`` from
+          ``timing_reference``, all None without it), ``speedup_median`` (median over
+          instances of ``t_reference / t_policy``) with its ``ci`` (None without a
+          timing reference), and ``timing`` (the session and protocol, or None);
         - ``violations``: policy and reference counts of solved instances whose
           continuous curve violates a constraint (``min_margin_deg <= 0``);
         - ``strata``: per stratum ``n``, ``success_rate``, ``median_ratio``;
@@ -638,10 +646,27 @@ def compare(
     ties = (np.abs(r - 1.0) <= TIE_RTOL).astype(float)
 
     t_pol = np.array([p.wall_time_s for p in pc.policy], dtype=float)
-    t_ref = np.array([q.wall_time_s for q in pc.reference], dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        speed = np.where(t_pol > 0, t_ref / np.where(t_pol > 0, t_pol, 1.0), np.inf)
-    speed = np.where((t_pol == 0) & (t_ref == 0), 1.0, speed)
+    timed = timing_reference is not None
+    if timing_reference is not None:
+        if not policy.timed_with(timing_reference):
+            raise ValueError(
+                f"{policy.solver} and the timing reference {timing_reference.solver} were not "
+                "timed in the same session: a speed-up needs both timings from one run "
+                "(attgym.benchmark.runner.run_side_by_side)"
+            )
+        by_key = timing_reference.by_key()
+        missing = [k for k in pc.keys if k not in by_key]
+        if missing:
+            raise ValueError(
+                f"the timing reference {timing_reference.solver} lacks {_fmt_keys(missing)}"
+            )
+        t_ref = np.array([by_key[k].wall_time_s for k in pc.keys], dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            speed = np.where(t_pol > 0, t_ref / np.where(t_pol > 0, t_pol, 1.0), np.inf)
+        speed = np.where((t_pol == 0) & (t_ref == 0), 1.0, speed)
+    else:
+        t_ref = np.zeros(0)
+        speed = np.zeros(0)
 
     per_stratum: dict[str, dict[str, Any]] = {}
     if labels is not None:
@@ -694,8 +719,9 @@ def compare(
         "wall_time_s": {
             "policy": _time_stats(t_pol),
             "reference": _time_stats(t_ref),
-            "speedup_median": _f(np.median(speed)) if n else None,
-            "speedup_ci": ci(speed, labels, "median"),
+            "speedup_median": _f(np.median(speed)) if n and timed else None,
+            "speedup_ci": ci(speed, labels, "median") if timed else [None, None],
+            "timing": None if timing_reference is None else timing_reference.timing,
         },
         "violations": {
             "policy": _margin_stats(pc.policy),
@@ -713,7 +739,7 @@ def compare(
                 "policy_cost": _f(pc.policy_cost[i]),
                 "reference_cost": _f(pc.reference_cost[i]),
                 "policy_wall_time_s": p.wall_time_s,
-                "reference_wall_time_s": q.wall_time_s,
+                "reference_wall_time_s": float(t_ref[i]) if timed else None,
                 "policy_min_margin_deg": p.min_margin_deg,
                 "failure": p.failure,
             }

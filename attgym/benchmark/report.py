@@ -169,10 +169,19 @@ def _table_rows(results: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[l
     return header, rows
 
 
-def _reference_row(reference: RunResult, cost: str) -> list[str]:
+def _timing_for(run: RunResult, timing_references: Sequence[RunResult]) -> RunResult | None:
+    """The timing reference that shares ``run``'s timing session, if any."""
+    return next((t for t in timing_references if run.timed_with(t)), None)
+
+
+def _reference_row(
+    reference: RunResult, cost: str, timing_reference: RunResult | None = None
+) -> list[str]:
     n = len(reference.results)
     ok = [r for r in reference.results if r.success]
-    t = np.array([r.wall_time_s for r in reference.results], dtype=float)
+    # planning time only from a run timed in this session, never the stored times
+    timed = () if timing_reference is None else timing_reference.results
+    t = np.array([r.wall_time_s for r in timed], dtype=float)
     bad = sum(1 for r in ok if r.min_margin_deg is not None and r.min_margin_deg <= 0.0)
     return [
         f"{reference.solver} (reference)",
@@ -182,7 +191,7 @@ def _reference_row(reference: RunResult, cost: str) -> list[str]:
         "1",
         "-",
         _duration(float(np.median(t)) if t.size else None),
-        "1x",
+        "1x" if t.size else "n/a",
         str(bad),
     ]
 
@@ -487,13 +496,6 @@ def _machine_line(m: Mapping[str, Any]) -> str:
     )
 
 
-_MACHINE_KEYS = ("cpu", "cpu_count", "system", "machine", "python", "numpy")
-
-
-def _same_machine(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
-    return all(a.get(k) == b.get(k) for k in _MACHINE_KEYS)
-
-
 def _reads(c: Mapping[str, Any]) -> str:
     s = c["success_rate"]["value"]
     med = c["ratio"]["median"]
@@ -530,12 +532,13 @@ def _markdown(
     cost: str,
     files: Mapping[str, Path],
     n_strata: int | None,
+    timing_references: Sequence[RunResult] = (),
 ) -> str:
     c0 = compares[0]
     b = c0["bootstrap"]
     conf = _conf(c0)
     header, rows = _table_rows(compares)
-    rows.append(_reference_row(reference, cost))
+    rows.append(_reference_row(reference, cost, _timing_for(runs[0], timing_references)))
     n_inst = c0["n_instances"]
     lines = [
         f"# attgym benchmark: {reference.suite}-v{reference.suite_version}, cost {cost}",
@@ -562,7 +565,8 @@ def _markdown(
         "NeurIPS 2021). *Beats A** counts ratios below 1 - 1e-9 "
         "among all scored instances (failures never beat). *Planning time* is the wall time "
         "per instance of policy inference and of the A* search; *speed-up* is the median "
-        "over instances of t(A*) / t(solver). *Violations* counts solved instances whose "
+        "over instances of t(A*) / t(solver), both timed in this run (see Timing below; "
+        "n/a where a run was not timed beside A*). *Violations* counts solved instances whose "
         "continuous trajectory (the fitted spline, sampled densely) leaves a keep-in cone "
         "or enters a keep-out cone, even where all waypoints comply.",
         "",
@@ -576,13 +580,31 @@ def _markdown(
             f"ratios compare {cost}.",
             "",
         ]
-    for run in runs:
-        if not _same_machine(run.machine, reference.machine):
-            lines += [
-                f"> Note: `{_md_escape(run.solver)}` and the reference were timed on different "
-                "machines; its speed-up compares machines as well as solvers.",
-                "",
-            ]
+    lines += ["## Timing", ""]
+    for t in timing_references:
+        if t.timing is None:
+            continue
+        timed = [r.solver for r in runs if r.timed_with(t)]
+        lines += [
+            f"Session `{t.timing['session'][:12]}` timed "
+            f"{', '.join(f'`{_md_escape(x)}`' for x in timed) or 'no run'} beside "
+            f"`{_md_escape(t.solver)}` on {_md_escape(_machine_line(t.machine))}. "
+            f"Protocol: {t.timing.get('protocol', '?')}.",
+            "",
+        ]
+    untimed = [r.solver for r in runs if _timing_for(r, timing_references) is None]
+    if untimed:
+        lines += [
+            f"Not timed beside A*, so no speed-up: "
+            f"{', '.join(f'`{_md_escape(x)}`' for x in untimed)} (a speed-up divides two "
+            "timings from one run on one machine, never a fresh time by a stored one; "
+            "`attgym benchmark` and `attgym evaluate` time side by side).",
+            "",
+        ]
+    lines += [
+        "The stored reference supplies the costs and paths; its stored times are not used.",
+        "",
+    ]
     if any(c["strata"] for c in compares):
         lines += [
             "## By stratum",
@@ -643,6 +665,7 @@ def write_report(
     n_boot: int = 2000,
     alpha: float = 0.05,
     seed: int = 0,
+    timing_references: Sequence[RunResult] = (),
 ) -> dict[str, Path]:
     """Score runs against the reference and write the report files.
 
@@ -666,6 +689,11 @@ def write_report(
         :class:`Example` objects. No file without it.
     n_boot, alpha, seed
         Bootstrap settings.
+    timing_references : sequence of RunResult
+        Runs of the reference solver timed side by side with the scored runs
+        (:func:`attgym.benchmark.runner.run_side_by_side`): a run's speed-up divides the
+        times of the one that shares its timing session; a run with none shows n/a
+        (a stored reference's times are never divided by fresh ones).
 
     Returns
     -------
@@ -692,7 +720,17 @@ def write_report(
         raise ValueError(f"a run has the reference's solver name {reference.solver!r}")
 
     compares = [
-        compare(r, reference, cost, strata, n_boot=n_boot, alpha=alpha, seed=seed) for r in runs
+        compare(
+            r,
+            reference,
+            cost,
+            strata,
+            n_boot=n_boot,
+            alpha=alpha,
+            seed=seed,
+            timing_reference=_timing_for(r, timing_references),
+        )
+        for r in runs
     ]
     ratios = {
         c["solver"]: np.array(
@@ -730,6 +768,7 @@ def write_report(
         "suite": reference.suite,
         "suite_version": reference.suite_version,
         "reference": prov(reference),
+        "timing_references": [prov(t) for t in timing_references],
         "runs": [{**prov(run), "compare": c} for run, c in zip(runs, compares, strict=True)],
         "performance_profile": {
             "taus": [float(t) for t in taus],
@@ -741,7 +780,8 @@ def write_report(
         out / "report.json", json.dumps(_jsonable(doc), indent=1, allow_nan=False) + "\n"
     )
     files["markdown"] = atomic_write_text(
-        out / "report.md", _markdown(compares, runs, reference, cost, files, n_strata)
+        out / "report.md",
+        _markdown(compares, runs, reference, cost, files, n_strata, timing_references),
     )
     return files
 

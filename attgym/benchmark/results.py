@@ -31,6 +31,7 @@ import numpy as np
 __all__ = [
     "COST_NAMES",
     "RESULTS_SCHEMA_VERSION",
+    "TIMING_PROTOCOL",
     "InstanceResult",
     "RunResult",
     "atomic_write_bytes",
@@ -40,6 +41,15 @@ __all__ = [
 
 #: Version of the JSON layout written by :meth:`RunResult.to_json`.
 RESULTS_SCHEMA_VERSION = 1
+
+#: How :func:`attgym.benchmark.runner.run_side_by_side` times solvers (recorded in
+#: :attr:`RunResult.timing` and in every report that prints a speed-up).
+TIMING_PROTOCOL = (
+    "all solvers timed in one process on one machine, instance by instance, in an "
+    "alternating order (ABBA: forward on even instances, reversed on odd ones) so that "
+    "load drifts favour none; speed-ups are per-instance ratios within that session, "
+    "summarised by their median"
+)
 
 #: The cost names of SPEC section 5.
 COST_NAMES = ("C0", "C1", "C2")
@@ -381,6 +391,12 @@ class RunResult:
         ISO 8601 creation time (UTC).
     results : tuple of InstanceResult
         One per instance, unique ``index``; stored sorted by index.
+    timing : dict or None
+        The timing session the run's wall times belong to (:data:`TIMING_PROTOCOL`):
+        ``{"session": id, "protocol": text, "solvers": [...]}``. Two runs' times are
+        divided (a speed-up) only when they share a session: timed in the same run on
+        the same machine, interleaved (docs/design.md section 8). ``None``: the times
+        stand alone (e.g. a stored reference's), never divided by another run's.
 
     Notes
     -----
@@ -397,6 +413,7 @@ class RunResult:
     machine: dict[str, Any]
     created: str
     results: tuple[InstanceResult, ...]
+    timing: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         _check_str("solver", self.solver)
@@ -429,6 +446,22 @@ class RunResult:
                 raise ValueError(f"{self.solver}: two results for {self.suite}[{r.index}]")
             seen.add(r.index)
         object.__setattr__(self, "results", tuple(sorted(res, key=lambda r: r.index)))
+        if self.timing is not None:
+            if not isinstance(self.timing, Mapping) or not isinstance(
+                self.timing.get("session"), str
+            ):
+                raise TypeError(
+                    f"timing must be a dict with a 'session' string, got {self.timing!r}"
+                )
+            object.__setattr__(self, "timing", dict(self.timing))
+
+    def timed_with(self, other: RunResult) -> bool:
+        """Whether this run's wall times and ``other``'s come from one timing session."""
+        return (
+            self.timing is not None
+            and other.timing is not None
+            and self.timing["session"] == other.timing["session"]
+        )
 
     @classmethod
     def new(
@@ -439,6 +472,7 @@ class RunResult:
         results: Sequence[InstanceResult],
         env_id: str = "attgym/ConstrainedSlew-v0",
         seed: int | None = None,
+        timing: Mapping[str, Any] | None = None,
     ) -> RunResult:
         """A run made now on this machine (fills version, machine and creation time)."""
         return cls(
@@ -451,6 +485,7 @@ class RunResult:
             machine=machine_info(),
             created=datetime.now(UTC).isoformat(timespec="seconds"),
             results=tuple(results),
+            timing=None if timing is None else dict(timing),
         )
 
     def __len__(self) -> int:
@@ -468,8 +503,8 @@ class RunResult:
         return sum(r.success for r in self.results) / len(self.results)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able dict, with the layout version under ``"schema"``."""
-        return {
+        """JSON-able dict, with the layout version under ``"schema"`` (``timing`` if set)."""
+        d = {
             "schema": RESULTS_SCHEMA_VERSION,
             "solver": self.solver,
             "suite": self.suite,
@@ -481,6 +516,9 @@ class RunResult:
             "created": self.created,
             "results": [r.to_dict() for r in self.results],
         }
+        if self.timing is not None:
+            d["timing"] = dict(self.timing)
+        return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RunResult:

@@ -45,7 +45,7 @@ import json
 import os
 import time
 import warnings
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import IO, Any
@@ -71,6 +71,7 @@ __all__ = [
     "reference_path",
     "run_astar",
     "run_policy",
+    "run_side_by_side",
 ]
 
 #: The environment (its id carries its version).
@@ -278,6 +279,141 @@ def _warm_policy_run(pol: Any, env: Any, suite: Suite, i: int) -> None:
                 break
 
 
+def _as_policy(policy: Any, seed: int) -> Any:
+    from attgym.policies import CallablePolicy, Policy, load_policy
+
+    if isinstance(policy, Policy):
+        return policy
+    if isinstance(policy, str):
+        return load_policy(policy, seed=seed)
+    if callable(policy):
+        return CallablePolicy(policy, name=getattr(policy, "__name__", "callable"))
+    raise TypeError(f"policy must be a Policy, a spec string or a callable, got {policy!r}")
+
+
+def run_side_by_side(
+    policies: Sequence[Any],
+    suite: Suite | str,
+    *,
+    cost: str = "C1",
+    seed: int = 0,
+    progress: bool = True,
+    eta: float | None = REFERENCE_ETA,
+    env_kwargs: Mapping[str, Any] | None = None,
+    store_waypoints: bool = True,
+    indices: Iterable[int] | None = None,
+) -> list[RunResult]:
+    """Run several solvers on every instance of a suite, timed side by side.
+
+    The timing protocol (:data:`~attgym.benchmark.results.TIMING_PROTOCOL`,
+    docs/design.md section 8): one process, one machine, instance by instance; on each
+    instance every solver runs once, in the given order on even positions and in the
+    reverse order on odd ones (ABBA), so that a drift of the machine's load favours
+    none. The runs share one :attr:`~attgym.benchmark.results.RunResult.timing`
+    session, so their per-instance times may be divided into speed-ups; a run from
+    another session (a stored reference) never is.
+
+    Each instance ``i`` is one episode per solver: ``env.reset(seed=instance_seed(seed,
+    i), options={"index": i})``, ``policy.reset(env, instance_seed(seed, i))``, then
+    ``policy.act`` and ``env.step`` until the episode terminates or is truncated. A
+    :class:`~attgym.policies.PlannerPolicy` (A*) plans the instance instead
+    (:meth:`~attgym.policies.PlannerPolicy.solve`).
+
+    Parameters
+    ----------
+    policies : sequence of Policy, str or callable
+        :class:`~attgym.policies.Policy` objects, :func:`~attgym.policies.load_policy`
+        specs (e.g. ``"greedy"``, ``"astar-effort-C1"``), or functions
+        ``f(observation, action_mask, env) -> action``; distinct names.
+    suite : Suite or str
+    cost : {"C1", "C2", "C0", "metric"}
+        The environment's reward cost (what the policies see in their observation); all
+        three costs of each final path are recorded either way.
+    seed : int
+        Run seed; instance ``i`` gets :func:`instance_seed` ``(seed, i)``.
+    progress : bool
+        A tqdm bar on stderr.
+    eta : float or None
+        C2's regeneration efficiency for the environment and the recorded C2 (default
+        0, that of the stored references); None: each scenario's own.
+    env_kwargs : mapping, optional
+        Further environment arguments (override each policy's
+        :attr:`~attgym.policies.Policy.env_kwargs`).
+    store_waypoints : bool
+        Record each solved path's waypoints (for the report's example figures).
+    indices : iterable of int, optional
+        Run only these instances (default all).
+
+    Returns
+    -------
+    list of RunResult
+        One per policy, in order: solver ``policy.name``; ``seed`` recorded for
+        non-deterministic policies; the shared ``timing`` session. Failures are results
+        with ``success=False`` and a ``failure`` reason: ``"truncated"`` (step limit),
+        ``"dead_end"`` (truncated after a dead end) or ``"error: <exception>"`` (the
+        policy raised, e.g. a masked action).
+
+    Raises
+    ------
+    PolicyError
+        If a policy does not fit the environment's spaces.
+    ValueError
+        Without policies, or with two of the same name.
+    """
+    import uuid
+
+    from attgym.benchmark.results import TIMING_PROTOCOL
+    from attgym.envs.constrained_slew import ConstrainedSlewEnv
+
+    pols = [_as_policy(p, seed) for p in policies]
+    if not pols:
+        raise ValueError("run_side_by_side needs at least one policy")
+    names = [p.name for p in pols]
+    if len(set(names)) != len(names):
+        raise ValueError(f"the policies' names must be distinct, got {names}")
+    s = _as_suite(suite)
+    envs = []
+    for pol in pols:
+        kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
+        env = ConstrainedSlewEnv(suite=s, cost=cost, eta=eta, **kw)  # type: ignore[arg-type]
+        pol.check_env(env)
+        training_cost = getattr(pol, "training_env_kwargs", {}).get("cost")
+        if training_cost is not None and training_cost != cost:
+            warnings.warn(
+                f"{pol.name} was trained with cost={training_cost!r} and is run with "
+                f"cost={cost!r}; its observation's cost_to_date field follows the run's cost",
+                stacklevel=2,
+            )
+        envs.append(env)
+    idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
+    if idx:
+        for pol, env in zip(pols, envs, strict=True):
+            _warm_policy_run(pol, env, s, idx[0])
+    from tqdm.auto import tqdm
+
+    results: list[list[InstanceResult]] = [[] for _ in pols]
+    forward = list(range(len(pols)))
+    desc = names[0] if len(names) == 1 else f"{len(names)} solvers"
+    with tqdm(total=len(idx), desc=desc, unit="inst", disable=not progress) as bar:
+        for n, i in enumerate(idx):
+            for k in forward if n % 2 == 0 else forward[::-1]:
+                results[k].append(_episode(pols[k], envs[k], s, i, seed, eta, store_waypoints))
+            bar.update(1)
+    timing = {"session": uuid.uuid4().hex, "protocol": TIMING_PROTOCOL, "solvers": names}
+    return [
+        RunResult.new(
+            pol.name,
+            s.name,
+            s.version,
+            res,
+            env_id=ENV_ID,
+            seed=None if pol.deterministic else int(seed),
+            timing=timing,
+        )
+        for pol, res in zip(pols, results, strict=True)
+    ]
+
+
 def run_policy(
     policy: Any,
     suite: Suite | str,
@@ -290,91 +426,33 @@ def run_policy(
     store_waypoints: bool = True,
     indices: Iterable[int] | None = None,
 ) -> RunResult:
-    """Run a policy on every instance of a suite.
+    """Run one policy on every instance of a suite (:func:`run_side_by_side` of one).
 
-    Each instance ``i`` is one episode: ``env.reset(seed=instance_seed(seed, i),
-    options={"index": i})``, ``policy.reset(env, instance_seed(seed, i))``, then
-    ``policy.act`` and ``env.step`` until the episode terminates or is truncated. A
-    :class:`~attgym.policies.PlannerPolicy` plans the instance instead
-    (:meth:`~attgym.policies.PlannerPolicy.solve`).
-
-    Parameters
-    ----------
-    policy : Policy, str or callable
-        A :class:`~attgym.policies.Policy`, a :func:`~attgym.policies.load_policy`
-        spec, or a function ``f(observation, action_mask, env) -> action``.
-    suite : Suite or str
-    cost : {"C1", "C2", "C0", "metric"}
-        The environment's reward cost (what the policy sees in its observation); all
-        three costs of the final path are recorded either way.
-    seed : int
-        Run seed; instance ``i`` gets :func:`instance_seed` ``(seed, i)``.
-    progress : bool
-        A tqdm bar on stderr.
-    eta : float or None
-        C2's regeneration efficiency for the environment and the recorded C2 (default
-        0, that of the stored references); None: each scenario's own.
-    env_kwargs : mapping, optional
-        Further environment arguments (override the policy's
-        :attr:`~attgym.policies.Policy.env_kwargs`).
-    store_waypoints : bool
-        Record each solved path's waypoints (for the report's example figures).
-    indices : iterable of int, optional
-        Run only these instances (default all).
+    Parameters and failures as in :func:`run_side_by_side`; ``policy`` is one
+    :class:`~attgym.policies.Policy`, spec string or callable.
 
     Returns
     -------
     RunResult
-        Solver ``policy.name``; ``seed`` recorded for non-deterministic policies.
-        Failures are results with ``success=False`` and a ``failure`` reason:
-        ``"truncated"`` (step limit), ``"dead_end"`` (truncated after a dead end) or
-        ``"error: <exception>"`` (the policy raised, e.g. a masked action).
+        Its times form a timing session of their own: to compare them with A*'s, run
+        both with :func:`run_side_by_side`.
 
     Raises
     ------
     PolicyError
         If the policy does not fit the environment's spaces.
     """
-    from attgym.envs.constrained_slew import ConstrainedSlewEnv
-    from attgym.policies import CallablePolicy, Policy, load_policy
-
-    if isinstance(policy, Policy):
-        pol = policy
-    elif isinstance(policy, str):
-        pol = load_policy(policy, seed=seed)
-    elif callable(policy):
-        pol = CallablePolicy(policy, name=getattr(policy, "__name__", "callable"))
-    else:
-        raise TypeError(f"policy must be a Policy, a spec string or a callable, got {policy!r}")
-    s = _as_suite(suite)
-    kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
-    env = ConstrainedSlewEnv(suite=s, cost=cost, eta=eta, **kw)  # type: ignore[arg-type]
-    pol.check_env(env)
-    training_cost = getattr(pol, "training_env_kwargs", {}).get("cost")
-    if training_cost is not None and training_cost != cost:
-        warnings.warn(
-            f"{pol.name} was trained with cost={training_cost!r} and is run with cost={cost!r}; "
-            "its observation's cost_to_date field follows the run's cost",
-            stacklevel=2,
-        )
-    idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
-    if idx:
-        _warm_policy_run(pol, env, s, idx[0])
-    from tqdm.auto import tqdm
-
-    results = []
-    with tqdm(total=len(idx), desc=pol.name, unit="inst", disable=not progress) as bar:
-        for i in idx:
-            results.append(_episode(pol, env, s, i, seed, eta, store_waypoints))
-            bar.update(1)
-    return RunResult.new(
-        pol.name,
-        s.name,
-        s.version,
-        results,
-        env_id=ENV_ID,
-        seed=None if pol.deterministic else int(seed),
-    )
+    return run_side_by_side(
+        [policy],
+        suite,
+        cost=cost,
+        seed=seed,
+        progress=progress,
+        eta=eta,
+        env_kwargs=env_kwargs,
+        store_waypoints=store_waypoints,
+        indices=indices,
+    )[0]
 
 
 # --------------------------------------------------------------------------- A*

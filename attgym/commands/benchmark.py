@@ -4,9 +4,14 @@ Scores, against effort A* with ``--cost`` (the stored reference):
 
 * the shipped reference policy (``attgym/data/policies/reference.npz``), if present;
 * the built-in baselines ``greedy``, ``rollout`` and ``random`` (seeded);
-* the other stored A* runs (metric A* and effort A* under the other costs), read from
-  ``attgym/data/references/`` without rerunning A*;
+* metric A* and effort A* under every cost;
 * any further ``--policy`` given.
+
+Costs and paths of the A* reference come from the stored runs in
+``attgym/data/references/``. Times never do: every solver, A* included, is timed in
+this run, side by side and interleaved (:func:`attgym.benchmark.runner.run_side_by_side`),
+and every speed-up divides two of those timings (docs/design.md section 8). The fresh A*
+paths are checked against the stored ones (a note names any instance that differs).
 
 Prints the summary table and writes into ``--out`` (default ``./attgym-benchmark``) the
 report (``report.md``, ``report.json``, ``performance_profile.png``,
@@ -80,9 +85,6 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="skip greedy, rollout and random (only --policy)",
     )
     p.add_argument("--seed", type=int, default=0, help="run and bootstrap seed (default 0)")
-    p.add_argument(
-        "--workers", type=int, default=None, help="processes if A* must be rerun (default all)"
-    )
     p.add_argument("--examples", type=int, default=3, metavar="K", help="instances drawn")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
@@ -97,11 +99,11 @@ def run(args: argparse.Namespace) -> int:
         ReferenceNotFoundError,
         ResultsMismatchError,
         load_reference,
-        run_policy,
+        reference_path,
+        run_side_by_side,
     )
-    from attgym.commands.evaluate import stored_or_computed
     from attgym.commands.report import write
-    from attgym.policies import REFERENCE_POLICY_PATH, PolicyError, load_policy
+    from attgym.policies import REFERENCE_POLICY_PATH, AStarPolicy, PolicyError, load_policy
 
     t0 = time.perf_counter()
     suite = _scoring.suite_from_args(args.suite, args.limit)
@@ -109,7 +111,6 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
 
     ref_name = f"astar-effort-{args.cost}"
-    reference, source = stored_or_computed(suite, ref_name, out, args.workers, progress)
 
     specs: list[str] = []
     notes: list[str] = []
@@ -126,29 +127,34 @@ def run(args: argparse.Namespace) -> int:
     if not specs:
         raise cli.CLIError("nothing to score: pass --policy or drop --no-baselines")
 
-    runs: list[RunResult] = []
-    for spec in specs:
-        try:
-            pol = load_policy(spec, seed=args.seed)
-            runs.append(
-                run_policy(
-                    pol,
-                    suite,
-                    cost=args.cost,
-                    seed=args.seed,
-                    progress=progress,
-                    eta=REFERENCE_ETA,
-                )
-            )
-        except PolicyError as exc:
-            raise cli.CLIError(f"--policy {spec!r}: {exc}") from None
-    for solver in REFERENCE_SOLVERS:
-        if solver == ref_name:
-            continue
-        try:
-            runs.append(load_reference(suite, solver))
-        except (ReferenceNotFoundError, ResultsMismatchError) as exc:
-            notes.append(f"stored {solver} left out: {exc}")
+    try:
+        pols = [load_policy(spec, seed=args.seed) for spec in specs]
+    except PolicyError as exc:
+        raise cli.CLIError(f"--policy: {exc}") from None
+    timed_astar = [AStarPolicy(*setting) for setting in REFERENCE_SOLVERS.values()]
+    try:
+        fresh = run_side_by_side(
+            [*pols, *timed_astar],
+            suite,
+            cost=args.cost,
+            seed=args.seed,
+            progress=progress,
+            eta=REFERENCE_ETA,
+        )
+    except PolicyError as exc:
+        raise cli.CLIError(f"--policy: {exc}") from None
+    runs: list[RunResult] = fresh[: len(pols)]
+    timing_reference = next(r for r in fresh[len(pols) :] if r.solver == ref_name)
+    for run in fresh[len(pols) :]:
+        notes += _scoring.check_against_stored(run, suite)
+        if run is not timing_reference:
+            runs.append(run)
+    try:
+        reference = load_reference(suite, ref_name)
+        source = f"stored {reference_path(suite, ref_name)} (times from this run)"
+    except (ReferenceNotFoundError, ResultsMismatchError):
+        reference = timing_reference
+        source = "computed in this run (no stored reference fits)"
     names = [r.solver for r in runs]
     if len(set(names)) != len(names):
         raise cli.CLIError(f"two runs have the same solver name: {names}")
@@ -156,9 +162,22 @@ def run(args: argparse.Namespace) -> int:
     for r in runs:
         _scoring.save_run(r, out / "runs" / f"{_scoring.safe_name(r.solver)}.json")
     _scoring.save_run(reference, out / "runs" / f"{_scoring.safe_name(reference.solver)}.json")
+    if timing_reference is not reference:
+        _scoring.save_run(
+            timing_reference,
+            out / "runs" / f"{_scoring.safe_name(timing_reference.solver)}-timed.json",
+        )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # matplotlib layout notes
-        files = write(out, runs, reference, args.cost, examples=args.examples, seed=args.seed)
+        files = write(
+            out,
+            runs,
+            reference,
+            args.cost,
+            examples=args.examples,
+            seed=args.seed,
+            timing_references=[timing_reference],
+        )
     doc = json.loads(files["json"].read_text(encoding="utf-8"))
     print(format_table([r["compare"] for r in doc["runs"]]))
     print(f"\nsuite {suite.name}-v{suite.version}, {len(suite)} instances; reference: {source}")

@@ -1,13 +1,17 @@
 """``attgym evaluate``: score one policy on a suite against the stored A* reference.
 
-Runs the policy on every instance of the suite
-(:func:`attgym.benchmark.runner.run_policy`), scores it against effort A* with the
-same cost (:func:`attgym.benchmark.metrics.compare`: success rate, cost ratios with
-95 % stratified-bootstrap intervals, share of instances where it beats A*, planning
-time, constraint violations), prints the summary table and writes into ``--out``:
+Runs the policy on every instance of the suite, timed side by side with effort A*
+(:func:`attgym.benchmark.runner.run_side_by_side`: one process, interleaved instance by
+instance), scores it against the stored effort A* reference with the same cost
+(:func:`attgym.benchmark.metrics.compare`: success rate, cost ratios with 95 %
+stratified-bootstrap intervals, share of instances where it beats A*, planning time and
+the speed-up over A* from this run's timings, constraint violations), prints the summary
+table and writes into ``--out``:
 
 * ``<solver>-<suite>-v<version>.json`` - the policy's
   :class:`~attgym.benchmark.RunResult` (feed it to ``attgym report``);
+* ``astar-effort-<cost>-timed-<suite>-v<version>.json`` - the A* run timed beside it
+  (give it to ``attgym report --timing`` for the speed-up); not with ``--no-timing``;
 * ``<solver>-<suite>-v<version>-compare.json`` - every number of the comparison.
 
 The reference is the stored one (``attgym/data/references/<suite>-v<version>/``) when it
@@ -21,7 +25,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from attgym import cli
 from attgym.commands import _scoring
@@ -48,8 +52,11 @@ instance and constraint violations of the continuous curve.
   greedy, random       built-in baselines
   rollout              greedy on the env's rollout_features (a one-step rollout
                        of the metric planner, no learning)
-  astar, astar-C0, astar-C2, astar-metric
+  astar, astar-effort-C0, astar-effort-C2, astar-metric
                        the A* planner itself (scores ratio 1 against its own cost)
+
+The speed-up over A* divides timings taken in this run: A* is run beside the policy,
+interleaved instance by instance (--no-timing skips it; then no speed-up is shown).
 
 examples:
   attgym evaluate --policy reference --suite test
@@ -94,6 +101,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--seed", type=int, default=0, help="run seed (random policies; default 0)")
     p.add_argument(
         "--workers", type=int, default=None, help="processes if A* must be rerun (default all)"
+    )
+    p.add_argument(
+        "--no-timing",
+        action="store_true",
+        help="do not run A* beside the policy (faster; then no speed-up is reported)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
@@ -166,8 +178,8 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``attgym evaluate``; returns the exit code."""
     from attgym.benchmark.metrics import compare
     from attgym.benchmark.report import format_table
-    from attgym.benchmark.runner import REFERENCE_ETA, run_policy
-    from attgym.policies import PolicyError, load_policy
+    from attgym.benchmark.runner import REFERENCE_ETA, run_side_by_side
+    from attgym.policies import AStarPolicy, PolicyError, load_policy
 
     suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
@@ -177,19 +189,33 @@ def run(args: argparse.Namespace) -> int:
     except PolicyError as exc:
         raise cli.CLIError(str(exc)) from None
     ref, source = load_reference_arg(args.reference, suite, args.cost, out, args.workers, progress)
+    solvers: list[Any] = [policy]
+    timer = AStarPolicy("effort", args.cost, REFERENCE_ETA)
+    if not args.no_timing and policy.name != timer.name:  # A* itself is its own timing
+        solvers.append(timer)
     try:
-        result = run_policy(
-            policy, suite, cost=args.cost, seed=args.seed, progress=progress, eta=REFERENCE_ETA
+        runs = run_side_by_side(
+            solvers, suite, cost=args.cost, seed=args.seed, progress=progress, eta=REFERENCE_ETA
         )
-    except PolicyError as exc:
+    except (PolicyError, ValueError) as exc:
         raise cli.CLIError(str(exc)) from None
+    result = runs[0]
+    timed = None if args.no_timing else runs[-1]
     strata = _scoring.strata_for(suite)
-    cmp = compare(result, ref, args.cost, strata, seed=args.seed)
+    cmp = compare(result, ref, args.cost, strata, seed=args.seed, timing_reference=timed)
     stem = f"{_scoring.safe_name(result.solver)}-{suite.name}-v{suite.version}"
     run_file = _scoring.save_run(result, out / f"{stem}.json")
+    written = [run_file]
+    if timed is not None and timed is not result:
+        written.append(
+            _scoring.save_run(
+                timed, out / f"{timed.solver}-timed-{suite.name}-v{suite.version}.json"
+            )
+        )
     cmp_file = cli.atomic_write_text(
         out / f"{stem}-compare.json", json.dumps(cmp, indent=1, allow_nan=False) + "\n"
     )
+    written.append(cmp_file)
     print(format_table(cmp))
     failures = [r for r in result.results if not r.success]
     if failures:
@@ -200,6 +226,6 @@ def run(args: argparse.Namespace) -> int:
         print("failures: " + ", ".join(f"{k} {v}" for k, v in sorted(reasons.items())))
     print(f"\nreference: {source}")
     print("written:")
-    print(f"  {run_file}")
-    print(f"  {cmp_file}")
+    for f in written:
+        print(f"  {f}")
     return 0

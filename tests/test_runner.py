@@ -228,7 +228,7 @@ def test_instance_seed_is_order_free():
 
 #: Instances re-planned from every stored suite (spread over each suite).
 CURRENT_CHECK = {
-    "test": (0, 1, 2, 499, 999),
+    "test": (0, 1, 2, 999, 1999),
     "hard": (0, 150, 299),
     "val": (0, 299),
     "paper": (0, 1, 2, 3),

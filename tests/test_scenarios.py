@@ -196,7 +196,7 @@ def test_suite_seed_ranges_are_disjoint():
 
 def test_suite_versions_stay_loadable_and_extend_the_old_ones():
     v1, v2 = get_suite("test-v1"), get_suite("test")
-    assert (v1.id, len(v1), v2.id, len(v2)) == ("test-v1", 100, "test-v2", 1000)
+    assert (v1.id, len(v1), v2.id, len(v2)) == ("test-v1", 100, "test-v2", 2000)
     assert get_suite("test", version=1) is v1 and get_suite("test-v2") is v2
     assert len(get_suite("hard")) >= 300 and len(get_suite("val")) >= 200
     # v2 grew v1: the same seeds and instances, only the names differ
@@ -224,7 +224,7 @@ def test_suite_object():
     )
     json.dumps(m)
     assert pickle.loads(pickle.dumps(s)) is s
-    assert [len(get_suite(n)) for n in ("train", "val", "test", "hard")] == [200, 300, 1000, 300]
+    assert [len(get_suite(n)) for n in ("train", "val", "test", "hard")] == [200, 300, 2000, 300]
     with pytest.raises(IndexError, match="out of range"):
         s[5]
     with pytest.raises(TypeError):

@@ -363,7 +363,7 @@ def test_eval_spec() -> None:
     kw = spec.env_kwargs({"suite": "train", "suite_size": 200, "cost": "C1", "index": 3})
     assert kw == {"suite": "val-v1", "suite_size": 50, "cost": "C1"}
     assert T.EvalSpec("val", None, 200).indices == list(range(100))
-    assert T.EvalSpec("test", None, 200).indices == list(range(1000))
+    assert T.EvalSpec("test", None, 200).indices == list(range(2000))
     assert T.EvalSpec("test-v1", None, 200).indices == list(range(100))
     with pytest.raises(ValueError, match="unknown eval suite"):
         T.EvalSpec("nope", None, 200)

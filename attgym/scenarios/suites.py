@@ -10,7 +10,7 @@ Suite     Version  Seeds                           Default size  Distribution
 ========  =======  ==============================  ============  ==========================
 train     1        10_000_000 + i, i < 1_000_000   200           :data:`TRAIN_KWARGS`
 val       1        40_000_000 + i, i < 1_000_000   300           as ``train`` (model selection)
-test      2        20_000_000 + i, i < 1_000_000   1000          as ``train``
+test      2        20_000_000 + i, i < 1_000_000   2000          as ``train``
 hard      2        30_000_000 + i, i < 1_000_000   300           :data:`HARD_KWARGS` (OOD)
 paper     1        none (cases "a".."d")           4             :func:`paper_case`
 ========  =======  ==============================  ============  ==========================
@@ -142,7 +142,7 @@ def _specs() -> tuple[SuiteSpec, ...]:
             "held-out instances of the training distribution (the first 100 of test v2)",
         ),
         SuiteSpec(
-            "test", 2, 20_000_000, 1000, SEED_RANGE, TRAIN_KWARGS,
+            "test", 2, 20_000_000, 2000, SEED_RANGE, TRAIN_KWARGS,
             "held-out instances of the training distribution",
         ),
         SuiteSpec(
@@ -345,7 +345,7 @@ def get_suite(name: str, size: int | None = None, version: int | None = None) ->
         version), or a suite id such as ``"test-v1"``.
     size : int, optional
         Number of instances; default the suite's default size (train 200, val 300, test
-        1000, hard 300, paper 4; test v1 and hard v1: 100). A suite of size ``n`` is the
+        2000, hard 300, paper 4; test v1 and hard v1: 100). A suite of size ``n`` is the
         first ``n`` instances of every larger one.
     version : int, optional
         The suite version (default: the one in the id, else the latest).

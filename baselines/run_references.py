@@ -39,6 +39,7 @@ from attgym.benchmark.runner import (
     run_astar,
 )
 from attgym.scenarios import SUITES, get_suite
+from attgym.scenarios.suites import SUITE_VERSIONS
 
 #: Layout version of ``manifest.json``.
 MANIFEST_SCHEMA = 1
@@ -130,7 +131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--suite",
         action="append",
-        choices=sorted(SUITES),
+        choices=sorted(SUITES) + sorted(SUITE_VERSIONS),
         help="suite to compute (repeatable; default: test and paper)",
     )
     ap.add_argument("--size", type=int, default=None, help="instances (default: the suite's)")

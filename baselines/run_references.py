@@ -15,6 +15,8 @@ Usage::
 
     python -m baselines.run_references --suite test --workers 2
     python -m baselines.run_references --suite test --suite paper --fresh
+    python -m baselines.run_references --suite test --ray           # a local Ray
+    python -m baselines.run_references --suite test --ray auto      # this machine's cluster
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from attgym.benchmark import distributed
 from attgym.benchmark.results import RunResult, atomic_write_text
 from attgym.benchmark.runner import (
     ENV_ID,
@@ -84,6 +87,7 @@ def run_suite(
     root: Path = REFERENCES_ROOT,
     fresh: bool = False,
     progress: bool = True,
+    ray: distributed.RayOptions | None = None,
 ) -> dict[str, tuple[RunResult, float, bool]]:
     """Compute (or reuse) one suite's references; solver -> (run, seconds, reused)."""
     s = get_suite(suite_name, size)
@@ -104,6 +108,7 @@ def run_suite(
             progress=progress,
             out=f,
             resume=not fresh,
+            ray=ray,
         )
         out[name] = (run, time.perf_counter() - t0, reused)
     # the manifest covers every stored solver of the suite
@@ -147,6 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f"output root (default {REFERENCES_ROOT})",
     )
     ap.add_argument("--fresh", action="store_true", help="discard stored and partial results")
+    distributed.add_ray_arguments(ap)
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     args = ap.parse_args(argv)
     solvers = [x.strip() for x in args.solvers.split(",") if x.strip()]
@@ -155,6 +161,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error(f"unknown solver(s) {bad}; choose from {list(REFERENCE_SOLVERS)}")
     if args.workers is not None and args.workers < 1:
         ap.error(f"--workers {args.workers} must be >= 1")
+    try:
+        ray = distributed.options_from_args(args, args.workers)
+        if ray is not None:
+            distributed.ensure_connected(ray)  # one session for every suite and solver
+    except ValueError as exc:
+        ap.error(str(exc))
+    except (distributed.RayUnavailableError, distributed.RayConnectError) as exc:
+        print(f"run_references: {exc}", file=sys.stderr)
+        return 2
     suites = args.suite or ["test", "paper"]
     t_all = time.perf_counter()
     for name in suites:
@@ -167,6 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 root=args.root,
                 fresh=args.fresh,
                 progress=not args.quiet,
+                ray=ray,
             )
         except ResultsMismatchError as exc:
             print(f"run_references: {exc}", file=sys.stderr)

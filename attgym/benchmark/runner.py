@@ -48,12 +48,15 @@ import warnings
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
 from attgym.benchmark.results import InstanceResult, RunResult, _package_version
 from attgym.scenarios.suites import Suite, get_suite
+
+if TYPE_CHECKING:
+    from attgym.benchmark.distributed import RayOptions
 
 __all__ = [
     "ENV_ID",
@@ -289,6 +292,7 @@ def run_policy(
     env_kwargs: Mapping[str, Any] | None = None,
     store_waypoints: bool = True,
     indices: Iterable[int] | None = None,
+    ray: RayOptions | None = None,
 ) -> RunResult:
     """Run a policy on every instance of a suite.
 
@@ -321,6 +325,9 @@ def run_policy(
         Record each solved path's waypoints (for the report's example figures).
     indices : iterable of int, optional
         Run only these instances (default all).
+    ray : RayOptions, optional
+        Run the episodes as Ray tasks (:mod:`attgym.benchmark.distributed`); the same
+        results.
 
     Returns
     -------
@@ -364,9 +371,18 @@ def run_policy(
 
     results = []
     with tqdm(total=len(idx), desc=pol.name, unit="inst", disable=not progress) as bar:
-        for i in idx:
-            results.append(_episode(pol, env, s, i, seed, eta, store_waypoints))
-            bar.update(1)
+        if ray is not None:
+            from attgym.benchmark.distributed import run_policy_tasks
+
+            args = (pol, s, idx, cost, seed, eta, kw, store_waypoints)
+            with contextlib.closing(run_policy_tasks(ray, *args)) as remote:
+                for r in remote:
+                    results.append(r)
+                    bar.update(1)
+        else:
+            for i in idx:
+                results.append(_episode(pol, env, s, i, seed, eta, store_waypoints))
+                bar.update(1)
     return RunResult.new(
         pol.name,
         s.name,
@@ -545,6 +561,7 @@ def run_astar(
     out: str | os.PathLike[str] | None = None,
     resume: bool = True,
     on_result: Callable[[InstanceResult], None] | None = None,
+    ray: RayOptions | None = None,
 ) -> RunResult:
     """Run A* on every instance of a suite (the reference of SPEC section 8).
 
@@ -568,6 +585,10 @@ def run_astar(
         both first (``--fresh``).
     on_result : callable, optional
         Called with each newly finished :class:`InstanceResult`, after it is saved.
+    ray : RayOptions, optional
+        Run the instances as Ray tasks (:mod:`attgym.benchmark.distributed`) instead of
+        local processes (``workers`` is then ignored); the same partial file, progress
+        bar and results.
 
     Returns
     -------
@@ -644,7 +665,16 @@ def run_astar(
     n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
     n_workers = max(1, min(n_workers, len(todo)))
     try:
-        if n_workers == 1:
+        if ray is not None and todo:
+            from attgym.benchmark.distributed import run_astar_tasks
+
+            args = (s, todo, method, cost, eta, solver)
+            with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
+                with contextlib.closing(run_astar_tasks(ray, *args)) as remote:
+                    for d in remote:
+                        finish(d)
+                        bar.update(1)
+        elif n_workers == 1:
             if todo:
                 _warm_astar(s, method, cost, eta)
             with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from attgym import cli
+from attgym.benchmark import distributed
 from attgym.commands import _scoring
 
 if TYPE_CHECKING:
@@ -55,6 +56,7 @@ examples:
   attgym evaluate --policy reference --suite test
   attgym evaluate --policy runs/ppo.npz --suite hard --cost C2 --out results/
   attgym evaluate --policy my_agents:act --suite test --limit 20
+  attgym evaluate --policy reference --suite train --limit 5000 --ray auto
 """
 
 
@@ -95,6 +97,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument(
         "--workers", type=int, default=None, help="processes if A* must be rerun (default all)"
     )
+    distributed.add_ray_arguments(p, "episodes (and an A* rerun)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -106,6 +109,7 @@ def load_reference_arg(
     out: Path,
     workers: int | None,
     progress: bool,
+    ray: distributed.RayOptions | None = None,
 ) -> tuple[RunResult, str]:
     """The reference run: ``--reference`` or the stored one (computed if it does not fit)."""
     from attgym.benchmark.results import RunResult
@@ -126,11 +130,16 @@ def load_reference_arg(
             )
         return _scoring.restrict(ref, keys), f"file {p}"
     solver = f"astar-effort-{cost}"
-    return stored_or_computed(suite, solver, out, workers, progress)
+    return stored_or_computed(suite, solver, out, workers, progress, ray)
 
 
 def stored_or_computed(
-    suite: Suite, solver: str, out: Path, workers: int | None, progress: bool
+    suite: Suite,
+    solver: str,
+    out: Path,
+    workers: int | None,
+    progress: bool,
+    ray: distributed.RayOptions | None = None,
 ) -> tuple[RunResult, str]:
     """The stored reference ``solver`` of ``suite``; if it does not fit, A* is run.
 
@@ -155,7 +164,7 @@ def stored_or_computed(
     print(f"attgym: {why}\nattgym: running {solver} now (into {compute_to})", file=sys.stderr)
     try:
         ref = run_astar(
-            suite, method, cost, eta, workers=workers, progress=progress, out=compute_to
+            suite, method, cost, eta, workers=workers, progress=progress, out=compute_to, ray=ray
         )
     except ResultsMismatchError as exc:
         raise cli.CLIError(str(exc)) from None
@@ -176,10 +185,24 @@ def run(args: argparse.Namespace) -> int:
         policy = load_policy(args.policy, trust=args.trust, activation=args.activation)
     except PolicyError as exc:
         raise cli.CLIError(str(exc)) from None
-    ref, source = load_reference_arg(args.reference, suite, args.cost, out, args.workers, progress)
+    try:
+        ray = distributed.options_from_args(args, args.workers)
+        if ray is not None:
+            distributed.ensure_connected(ray)
+    except (ValueError, distributed.RayUnavailableError, distributed.RayConnectError) as exc:
+        raise cli.CLIError(str(exc)) from None
+    ref, source = load_reference_arg(
+        args.reference, suite, args.cost, out, args.workers, progress, ray
+    )
     try:
         result = run_policy(
-            policy, suite, cost=args.cost, seed=args.seed, progress=progress, eta=REFERENCE_ETA
+            policy,
+            suite,
+            cost=args.cost,
+            seed=args.seed,
+            progress=progress,
+            eta=REFERENCE_ETA,
+            ray=ray,
         )
     except PolicyError as exc:
         raise cli.CLIError(str(exc)) from None

@@ -205,3 +205,64 @@ def test_ray_not_installed_says_what_to_install(monkeypatch, capsys):
     assert "pip install 'attgym[ray]'" in capsys.readouterr().err
     with pytest.raises(ValueError, match="batch_size"):
         distributed.RayOptions(batch_size=0)
+
+
+TINY_TRAIN = [
+    "-n", "256", "--n-envs", "2", "--vec", "dummy",
+    "--hyperparams", "n_steps:128", "batch_size:64", "n_epochs:2",
+    "policy_kwargs:dict(net_arch=[32, 32])",
+    "--env-kwargs", "suite_size:16", "--eval-episodes", "4",
+    "--save-freq", "0", "--eval-freq", "0", "--no-progress", "-v", "0",
+]  # fmt: skip
+
+
+@pytest.mark.training
+def test_tune_sweep_of_two_trials_selects_on_val_and_resumes(cluster, tmp_path):
+    pytest.importorskip("sb3_contrib")
+    from training import sweep
+
+    out = tmp_path / "sweep"
+    argv = ["--out", str(out), "--seeds", "0", "1", "--", *TINY_TRAIN]
+    assert sweep.main(argv) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    trials = doc["trials"]
+    assert doc["selection_suite"] == "val" and len(trials) == 2
+    assert sorted(t["seed"] for t in trials) == [0, 1]
+    scores = {t["name"]: t["val_mean_return"] for t in trials}
+    assert doc["best"] == max(scores, key=lambda k: scores[k])
+    md = (out / "summary.md").read_text()
+    for t in trials:
+        run = json.loads((Path(t["run_dir"]) / "run.json").read_text())
+        assert run["eval"]["suite"] == "val" and run["seed"] == t["seed"]
+        assert run["final_eval"]["mean_return"] == t["val_mean_return"]
+        assert (Path(t["run_dir"]) / "tb").is_dir()
+        assert t["name"] in md and f"{t['val_mean_return']:.4f}" in md
+    # a rerun restores the Tune experiment; finished trials are not trained again
+    stamp = {t["name"]: (Path(t["run_dir"]) / "run.json").stat().st_mtime_ns for t in trials}
+    assert sweep.main(argv) == 0
+    again = json.loads((out / "summary.json").read_text())
+    assert again["best"] == doc["best"]
+    for t in trials:
+        assert (Path(t["run_dir"]) / "run.json").stat().st_mtime_ns == stamp[t["name"]]
+    # other settings in the same --out are refused; an unfinished run resumes
+    assert sweep.main(["--out", str(out), "--seeds", "0", "--", *TINY_TRAIN]) == 2
+    settings = json.loads((out / "sweep.json").read_text())
+    half = tmp_path / "half"
+    half.mkdir()
+    (half / "state.json").write_text("{}")
+    args = sweep.trial_argv(settings, {"seed": 0, "hp": {}}, half)
+    assert args[:3] == ["--log-dir", str(half), "--resume"] and "--hyperparams" not in args
+
+
+def test_sweep_arguments_are_checked():
+    sweep = pytest.importorskip("training.sweep")
+    assert sweep.parse_grid([["lr:1e-4", "3e-4"]]) == {"lr": ["1e-4", "3e-4"]}
+    assert sweep.parse_random(["ent_coef:loguniform(1e-4, 0.1)"]) == {
+        "ent_coef": ("loguniform", 1e-4, 0.1)
+    }
+    for bad in (["x:normal(0, 1)"], ["x:uniform(2, 1)"], ["x:loguniform(0, 1)"], ["nokey"]):
+        with pytest.raises(ValueError):
+            sweep.parse_random(bad)
+    with pytest.raises(ValueError, match="distinct"):
+        sweep.parse_grid([["lr:1", "1"]])
+    assert sweep.trial_name(0, {"a": 0.1}) == sweep.trial_name(0, {"a": "0.1"})

@@ -72,10 +72,10 @@ __all__ = [
 RAY_INSTALL_HINT = "pip install 'attgym[ray]'"
 
 #: Default upper bound on the instances of one task (a lost task loses at most this).
-MAX_BATCH = 16
+MAX_BATCH = 8
 
 #: Tasks per cluster CPU aimed at by the default batch size (load balance at the tail).
-TASKS_PER_CPU = 8
+TASKS_PER_CPU = 32
 
 
 class RayUnavailableError(ImportError):

@@ -61,8 +61,24 @@ def _strip(results) -> list[dict]:
     return [r.to_dict() | {"wall_time_s": None} for r in results]
 
 
+def _is_descendant(pid: int, ancestor: int) -> bool:
+    while pid > 1:
+        if pid == ancestor:
+            return True
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            return False
+        pid = int(stat.rsplit(")", 1)[1].split()[1])  # field 4: the parent's pid
+    return False
+
+
 def _ray_task_pids(name: str) -> list[int]:
-    """Workers now running a task of function ``name`` (Ray sets their process title)."""
+    """Workers of this test's Ray (descendants of this process) running task ``name``.
+
+    Ray sets a worker's process title to ``ray::<function>`` while it runs a task; other
+    Ray instances on the machine are never touched.
+    """
     pids = []
     for p in Path("/proc").iterdir():
         if not p.name.isdigit():
@@ -71,7 +87,7 @@ def _ray_task_pids(name: str) -> list[int]:
             cmd = (p / "cmdline").read_bytes()
         except OSError:
             continue
-        if cmd.startswith(f"ray::{name}".encode()):
+        if cmd.startswith(f"ray::{name}".encode()) and _is_descendant(int(p.name), os.getpid()):
             pids.append(int(p.name))
     return pids
 
@@ -101,8 +117,7 @@ def test_a_killed_worker_loses_nothing(cluster, suite, local, tmp_path):
     def kill_one_worker(r: InstanceResult) -> None:
         deadline = time.monotonic() + 5.0
         while not killed and time.monotonic() < deadline:
-            pids = _ray_task_pids("attgym.benchmark.distributed._astar_batch")
-            pids += _ray_task_pids("_astar_batch")
+            pids = _ray_task_pids("_astar_batch")
             if pids:
                 os.kill(pids[0], signal.SIGKILL)
                 killed.append(pids[0])

@@ -48,12 +48,15 @@ import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
 from attgym.benchmark.results import InstanceResult, RunResult, _package_version
 from attgym.scenarios.suites import Suite, get_suite
+
+if TYPE_CHECKING:
+    from attgym.benchmark.distributed import RayOptions
 
 __all__ = [
     "ENV_ID",
@@ -425,11 +428,17 @@ def run_policy(
     env_kwargs: Mapping[str, Any] | None = None,
     store_waypoints: bool = True,
     indices: Iterable[int] | None = None,
+    ray: RayOptions | None = None,
 ) -> RunResult:
     """Run one policy on every instance of a suite (:func:`run_side_by_side` of one).
 
     Parameters and failures as in :func:`run_side_by_side`; ``policy`` is one
     :class:`~attgym.policies.Policy`, spec string or callable.
+
+    ray : RayOptions, optional
+        Run the episodes as Ray tasks (:mod:`attgym.benchmark.distributed`): the same
+        results, instance for instance; their times come from many workers, so the
+        run has no timing session (no speed-up is ever computed from it).
 
     Returns
     -------
@@ -442,17 +451,43 @@ def run_policy(
     PolicyError
         If the policy does not fit the environment's spaces.
     """
-    return run_side_by_side(
-        [policy],
-        suite,
-        cost=cost,
-        seed=seed,
-        progress=progress,
-        eta=eta,
-        env_kwargs=env_kwargs,
-        store_waypoints=store_waypoints,
-        indices=indices,
-    )[0]
+    if ray is None:
+        return run_side_by_side(
+            [policy],
+            suite,
+            cost=cost,
+            seed=seed,
+            progress=progress,
+            eta=eta,
+            env_kwargs=env_kwargs,
+            store_waypoints=store_waypoints,
+            indices=indices,
+        )[0]
+    from attgym.benchmark.distributed import run_policy_tasks
+    from attgym.envs.constrained_slew import ConstrainedSlewEnv
+
+    pol = _as_policy(policy, seed)
+    s = _as_suite(suite)
+    kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
+    pol.check_env(ConstrainedSlewEnv(suite=s, cost=cost, eta=eta, **kw))  # type: ignore[arg-type]
+    idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
+    from tqdm.auto import tqdm
+
+    results = []
+    with tqdm(total=len(idx), desc=pol.name, unit="inst", disable=not progress) as bar:
+        args = (pol, s, idx, cost, seed, eta, kw, store_waypoints)
+        with contextlib.closing(run_policy_tasks(ray, *args)) as remote:
+            for r in remote:
+                results.append(r)
+                bar.update(1)
+    return RunResult.new(
+        pol.name,
+        s.name,
+        s.version,
+        results,
+        env_id=ENV_ID,
+        seed=None if pol.deterministic else int(seed),
+    )
 
 
 # --------------------------------------------------------------------------- A*
@@ -623,6 +658,7 @@ def run_astar(
     out: str | os.PathLike[str] | None = None,
     resume: bool = True,
     on_result: Callable[[InstanceResult], None] | None = None,
+    ray: RayOptions | None = None,
 ) -> RunResult:
     """Run A* on every instance of a suite (the reference of SPEC section 8).
 
@@ -646,6 +682,10 @@ def run_astar(
         both first (``--fresh``).
     on_result : callable, optional
         Called with each newly finished :class:`InstanceResult`, after it is saved.
+    ray : RayOptions, optional
+        Run the instances as Ray tasks (:mod:`attgym.benchmark.distributed`) instead of
+        local processes (``workers`` is then ignored); the same partial file, progress
+        bar and results.
 
     Returns
     -------
@@ -722,7 +762,16 @@ def run_astar(
     n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
     n_workers = max(1, min(n_workers, len(todo)))
     try:
-        if n_workers == 1:
+        if ray is not None and todo:
+            from attgym.benchmark.distributed import run_astar_tasks
+
+            args = (s, todo, method, cost, eta, solver)
+            with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
+                with contextlib.closing(run_astar_tasks(ray, *args)) as remote:
+                    for d in remote:
+                        finish(d)
+                        bar.update(1)
+        elif n_workers == 1:
             if todo:
                 _warm_astar(s, method, cost, eta)
             with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from attgym import cli
+from attgym.benchmark import distributed
 from attgym.commands import _scoring
 
 if TYPE_CHECKING:
@@ -62,6 +63,7 @@ examples:
   attgym evaluate --policy reference --suite test
   attgym evaluate --policy runs/ppo.npz --suite hard --cost C2 --out results/
   attgym evaluate --policy my_agents:act --suite test --limit 20
+  attgym evaluate --policy reference --suite train --limit 5000 --ray auto
 """
 
 
@@ -107,6 +109,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         action="store_true",
         help="do not run A* beside the policy (faster; then no speed-up is reported)",
     )
+    distributed.add_ray_arguments(p, "episodes (and an A* rerun); no speed-up is timed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -118,6 +121,7 @@ def load_reference_arg(
     out: Path,
     workers: int | None,
     progress: bool,
+    ray: distributed.RayOptions | None = None,
 ) -> tuple[RunResult, str]:
     """The reference run: ``--reference`` or the stored one (computed if it does not fit)."""
     from attgym.benchmark.results import RunResult
@@ -138,11 +142,16 @@ def load_reference_arg(
             )
         return _scoring.restrict(ref, keys), f"file {p}"
     solver = f"astar-effort-{cost}"
-    return stored_or_computed(suite, solver, out, workers, progress)
+    return stored_or_computed(suite, solver, out, workers, progress, ray)
 
 
 def stored_or_computed(
-    suite: Suite, solver: str, out: Path, workers: int | None, progress: bool
+    suite: Suite,
+    solver: str,
+    out: Path,
+    workers: int | None,
+    progress: bool,
+    ray: distributed.RayOptions | None = None,
 ) -> tuple[RunResult, str]:
     """The stored reference ``solver`` of ``suite``; if it does not fit, A* is run.
 
@@ -167,7 +176,7 @@ def stored_or_computed(
     print(f"attgym: {why}\nattgym: running {solver} now (into {compute_to})", file=sys.stderr)
     try:
         ref = run_astar(
-            suite, method, cost, eta, workers=workers, progress=progress, out=compute_to
+            suite, method, cost, eta, workers=workers, progress=progress, out=compute_to, ray=ray
         )
     except ResultsMismatchError as exc:
         raise cli.CLIError(str(exc)) from None
@@ -178,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``attgym evaluate``; returns the exit code."""
     from attgym.benchmark.metrics import compare
     from attgym.benchmark.report import format_table
-    from attgym.benchmark.runner import REFERENCE_ETA, run_side_by_side
+    from attgym.benchmark.runner import REFERENCE_ETA, run_policy, run_side_by_side
     from attgym.policies import AStarPolicy, PolicyError, load_policy
 
     suite = _scoring.suite_from_args(args.suite, args.limit)
@@ -188,19 +197,44 @@ def run(args: argparse.Namespace) -> int:
         policy = load_policy(args.policy, trust=args.trust, activation=args.activation)
     except PolicyError as exc:
         raise cli.CLIError(str(exc)) from None
-    ref, source = load_reference_arg(args.reference, suite, args.cost, out, args.workers, progress)
-    solvers: list[Any] = [policy]
-    timer = AStarPolicy("effort", args.cost, REFERENCE_ETA)
-    if not args.no_timing and policy.name != timer.name:  # A* itself is its own timing
-        solvers.append(timer)
     try:
-        runs = run_side_by_side(
-            solvers, suite, cost=args.cost, seed=args.seed, progress=progress, eta=REFERENCE_ETA
-        )
+        ray = distributed.options_from_args(args, args.workers)
+        if ray is not None:
+            distributed.ensure_connected(ray)
+    except (ValueError, distributed.RayUnavailableError, distributed.RayConnectError) as exc:
+        raise cli.CLIError(str(exc)) from None
+    ref, source = load_reference_arg(
+        args.reference, suite, args.cost, out, args.workers, progress, ray
+    )
+    timed: RunResult | None = None
+    try:
+        if ray is not None:  # many workers: no timing session, no speed-up
+            result = run_policy(
+                policy,
+                suite,
+                cost=args.cost,
+                seed=args.seed,
+                progress=progress,
+                eta=REFERENCE_ETA,
+                ray=ray,
+            )
+        else:
+            solvers: list[Any] = [policy]
+            timer = AStarPolicy("effort", args.cost, REFERENCE_ETA)
+            if not args.no_timing and policy.name != timer.name:  # A* is its own timing
+                solvers.append(timer)
+            runs = run_side_by_side(
+                solvers,
+                suite,
+                cost=args.cost,
+                seed=args.seed,
+                progress=progress,
+                eta=REFERENCE_ETA,
+            )
+            result = runs[0]
+            timed = None if args.no_timing else runs[-1]
     except (PolicyError, ValueError) as exc:
         raise cli.CLIError(str(exc)) from None
-    result = runs[0]
-    timed = None if args.no_timing else runs[-1]
     strata = _scoring.strata_for(suite)
     cmp = compare(result, ref, args.cost, strata, seed=args.seed, timing_reference=timed)
     stem = f"{_scoring.safe_name(result.solver)}-{suite.name}-v{suite.version}"

@@ -23,24 +23,32 @@ field                 rule
 ``name``              free label
 ``spacecraft``        a preset name, ``"three_wheel"`` or ``"four_wheel"``, or a table
                       ``{I_B: 3x3 kg m^2, Gs_B: 3xM unit spin axes as columns,
-                      I_ws: kg m^2, I_wt: kg m^2}``
+                      I_ws: kg m^2, I_wt: kg m^2}``; principal moments of I_B in
+                      1e-5..1e9 kg m^2, I_ws and I_wt in 1e-9..1e3 kg m^2
 ``constraints``       list of tables ``{type = "keep_out", boresight_B = [3],
                       direction_N = [3], half_angle_deg}`` or ``{type = "keep_in",
-                      boresights_B = [[3], ...], direction_N = [3], half_angle_deg}``
-``sigma_BN_start``    start attitude, MRP, 3 numbers; must satisfy the constraints
-``omega_BN_B_start``  start body rate in B, rad/s, 3 numbers
-``sigma_BN_goal``     goal attitude, MRP, 3 numbers; must satisfy the constraints
-``omega_BN_B_goal``   goal body rate in B, rad/s, 3 numbers
-``Omega_start``       initial wheel speeds, rad/s, one per wheel (default zeros)
+                      boresights_B = [[3], ...], direction_N = [3], half_angle_deg}``;
+                      half_angle_deg in the open interval (0, 180)
+``sigma_BN_start``    start attitude, MRP, 3 finite numbers; must satisfy the constraints
+``omega_BN_B_start``  start body rate in B, rad/s, 3 numbers, norm <= 1
+``sigma_BN_goal``     goal attitude, MRP, 3 finite numbers; must satisfy the constraints
+                      and differ from the start (also as the other MRP set)
+``omega_BN_B_goal``   goal body rate in B, rad/s, 3 numbers, norm <= 1
+``Omega_start``       initial wheel speeds, rad/s, one per wheel, each in -1000..1000
+                      (default zeros)
 ``N``                 grid nodes per semi-axis, integer 2..20 (default 7)
-``omega_avg``         mean rate of the time law, rad/s, > 0 (default 0.03)
+``omega_avg``         mean rate of the time law, rad/s, 1e-4..1 (default 0.03)
 ``fit``               ``"interp"`` or ``"lsq"``
-``n_ctrl``            least-squares control points, integer >= 5 (omit for q + 2)
+``n_ctrl``            least-squares control points, integer 5..200 (omit for q + 2)
 ``time_law``          ``"chord"`` or ``"rate"``
 ``samples``           cost samples, integer 10..10000 (default 100)
 ``wheel_method``      ``"exact"`` or ``"rk4"``
 ``eta``               regeneration efficiency of C2, 0..1 (default 0)
 ====================  =============================================================
+
+Every number must be finite and inside its range (docs/limits.md); a file that breaks a
+rule, is not valid JSON/TOML, nests too deeply or holds an integer of more than 4300
+digits is refused with one line naming the field and the rule (exit 2).
 
 Example (TOML)::
 
@@ -61,7 +69,6 @@ Example (TOML)::
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib
 import json
 import math
@@ -69,15 +76,16 @@ import numbers
 import os
 import pkgutil
 import sys
-import tempfile
 import tomllib
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
+from attgym import io as _io
 from attgym.constraints import constraint_from_dict
+from attgym.limits import short_repr
 from attgym.scenario import Scenario
 from attgym.spacecraft import Spacecraft
 
@@ -91,6 +99,7 @@ __all__ = [
     "format_table",
     "load_scenario_file",
     "main",
+    "output_folder",
     "parse_scenario_dict",
     "trajectory_csv_text",
 ]
@@ -119,7 +128,12 @@ _CHOICES = {
 
 
 def _is_real(x: Any) -> bool:
-    return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(float(x))
+    if not isinstance(x, numbers.Real) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:  # an integer too large for a float
+        return False
 
 
 def _is_int(x: Any) -> bool:
@@ -197,26 +211,31 @@ def parse_scenario_dict(d: Any) -> Scenario:
         if k in d:
             v = d[k]
             if not (isinstance(v, list) and len(v) == 3 and all(_is_real(x) for x in v)):
-                raise CLIError(f"field {k!r}: must be a list of 3 finite numbers, got {v!r}")
+                raise CLIError(
+                    f"field {k!r}: must be a list of 3 finite numbers, got {short_repr(v)}"
+                )
     if "Omega_start" in d and d["Omega_start"] is not None:
         v = d["Omega_start"]
         if not (isinstance(v, list) and all(_is_real(x) for x in v)):
             raise CLIError(
-                f"field 'Omega_start': must be a list of finite numbers (rad/s), got {v!r}"
+                "field 'Omega_start': must be a list of finite numbers (rad/s), got "
+                + short_repr(v)
             )
     for k in _INTS:
         if k in d and not _is_int(d[k]):
-            raise CLIError(f"field {k!r}: must be an integer, got {d[k]!r}")
+            raise CLIError(f"field {k!r}: must be an integer, got {short_repr(d[k])}")
     if "n_ctrl" in d and d["n_ctrl"] is not None and not _is_int(d["n_ctrl"]):
-        raise CLIError(f"field 'n_ctrl': must be an integer >= 5 or omitted, got {d['n_ctrl']!r}")
+        raise CLIError(
+            f"field 'n_ctrl': must be an integer 5..200 or omitted, got {short_repr(d['n_ctrl'])}"
+        )
     for k in _REALS:
         if k in d and not _is_real(d[k]):
-            raise CLIError(f"field {k!r}: must be a finite number, got {d[k]!r}")
+            raise CLIError(f"field {k!r}: must be a finite number, got {short_repr(d[k])}")
     for k, allowed in _CHOICES.items():
         if k in d and d[k] not in allowed:
-            raise CLIError(f"field {k!r}: must be one of {list(allowed)}, got {d[k]!r}")
+            raise CLIError(f"field {k!r}: must be one of {list(allowed)}, got {short_repr(d[k])}")
     if "name" in d and not isinstance(d["name"], str):
-        raise CLIError(f"field 'name': must be a string, got {d['name']!r}")
+        raise CLIError(f"field 'name': must be a string, got {short_repr(d['name'])}")
     try:
         return Scenario.from_dict(out)
     except (ValueError, TypeError, KeyError) as exc:
@@ -258,12 +277,19 @@ def load_scenario_file(path: str | os.PathLike[str]) -> Scenario:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise CLIError(f"scenario file {str(p)!r}: cannot read it: {exc}") from None
+    kind = "JSON" if suffix == ".json" else "TOML"
     try:
         data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CLIError(f"scenario file {str(p)!r}: invalid JSON: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CLIError(f"scenario file {str(p)!r}: invalid TOML: {exc}") from None
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise CLIError(f"scenario file {str(p)!r}: invalid {kind}: {exc}") from None
+    except RecursionError:
+        raise CLIError(
+            f"scenario file {str(p)!r}: invalid {kind}: nested too deeply (a scenario is a "
+            "flat table of fields)"
+        ) from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        msg = str(exc).split("; use sys.set_int_max_str_digits", 1)[0]
+        raise CLIError(f"scenario file {str(p)!r}: invalid {kind}: {msg}") from None
     try:
         sc = parse_scenario_dict(data)
     except CLIError as exc:
@@ -274,44 +300,23 @@ def load_scenario_file(path: str | os.PathLike[str]) -> Scenario:
 
 
 # -- atomic output --------------------------------------------------------------------------
-@contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[Any]]:
-    r"""Open a temporary file next to ``path``; on success it replaces ``path`` (os.replace).
+# One implementation for all of attgym (attgym.io): the umask is honoured, files are synced.
+atomic_open = _io.atomic_open
+atomic_write_text = _io.atomic_write_text
 
-    Parameters
-    ----------
-    path : path-like
-        Destination; its folder is created if missing.
-    mode : {"w", "wb"}
-        Text (UTF-8, ``\n`` line ends) or binary.
 
-    Yields
+def output_folder(path: str | os.PathLike[str], what: str = "--out") -> Path:
+    """Check an output folder before the work starts (:func:`attgym.io.check_output_folder`).
+
+    Raises
     ------
-    file object
-        On an exception the temporary file is removed and ``path`` is left as it was.
+    CLIError
+        If ``path`` is an existing file, can not be created or is not writable.
     """
-    dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
     try:
-        if "b" in mode:
-            f: IO[Any] = os.fdopen(fd, mode)
-        else:
-            f = os.fdopen(fd, mode, encoding="utf-8", newline="\n")
-        with f:
-            yield f
-        os.replace(tmp, dest)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write text atomically (:func:`atomic_open`); returns the path."""
-    with atomic_open(path, "w") as f:
-        f.write(text)
-    return Path(path)
+        return _io.check_output_folder(path, what)
+    except _io.OutputFolderError as exc:
+        raise CLIError(str(exc)) from None
 
 
 def atomic_savefig(fig: Any, path: str | os.PathLike[str], dpi: float = 120.0) -> Path:
@@ -479,8 +484,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PlanningError as exc:
         print(f"{prog}: planning failed: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # a RunInterrupted says where the resume starts
+        print(f"{prog}: interrupted" + (f": {exc}" if str(exc) else ""), file=sys.stderr)
         return 130
 
 

@@ -10,6 +10,9 @@ are removed on any error.
 
 :class:`AtomicGroup` commits several files together: all are written first and only then
 moved into place, so a failure while writing leaves every destination as it was.
+
+The implementation is attgym's own (:mod:`attgym.io`), shared with the CLI and the
+benchmark: files get the permissions a plain ``open`` gives (the umask is honoured).
 """
 
 from __future__ import annotations
@@ -17,138 +20,13 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["AtomicGroup", "atomic_path", "atomic_write_json", "is_temp_name"]
+from attgym.io import TEMP_MARK, AtomicGroup, is_temp_name
 
-#: Marker in the names of temporary files (see :func:`is_temp_name`).
-TEMP_MARK = ".tmp"
-
-
-def _umask_mode() -> int:
-    """File mode ``0o666`` minus the process umask (what ``open`` would give)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def _fsync_path(path: Path) -> None:
-    """Flush a written file to disk."""
-    with open(path, "rb") as f:
-        os.fsync(f.fileno())
-
-
-def _fsync_dir(path: Path) -> None:
-    """Flush a directory entry (best effort: not every platform allows it)."""
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def is_temp_name(name: str) -> bool:
-    """Whether ``name`` is a temporary file of this module (``.<name>.<random>.tmp<suffix>``).
-
-    Parameters
-    ----------
-    name : str
-        A file name (no directory).
-
-    Returns
-    -------
-    bool
-    """
-    return name.startswith(".") and TEMP_MARK in name
-
-
-def _temp_for(path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.", suffix=f"{TEMP_MARK}{path.suffix}"
-    )
-    os.close(fd)
-    os.chmod(tmp, _umask_mode())
-    return Path(tmp)
-
-
-class AtomicGroup:
-    """Write several files and move them into place together.
-
-    Use as a context manager: :meth:`stage` returns a temporary path for each
-    destination; when the ``with`` block ends without an error, every staged file is
-    synced and then moved over its destination in staging order; on an error every
-    temporary file is removed and no destination changes.
-
-    Examples
-    --------
-    >>> import pathlib, tempfile
-    >>> d = pathlib.Path(tempfile.mkdtemp())
-    >>> with AtomicGroup() as g:
-    ...     g.stage(d / "a.txt").write_text("a")
-    ...     g.stage(d / "b.txt").write_text("b")
-    1
-    1
-    >>> sorted(p.name for p in d.iterdir())
-    ['a.txt', 'b.txt']
-    """
-
-    def __init__(self) -> None:
-        self._staged: list[tuple[Path, Path]] = []
-
-    def stage(self, path: str | os.PathLike[str]) -> Path:
-        """Temporary path to write the future content of ``path`` to.
-
-        Parameters
-        ----------
-        path : path-like
-            Destination; its directory is created if needed.
-
-        Returns
-        -------
-        pathlib.Path
-            An empty file in the destination's directory, with the destination's suffix.
-        """
-        dest = Path(path)
-        tmp = _temp_for(dest)
-        self._staged.append((tmp, dest))
-        return tmp
-
-    def commit(self) -> None:
-        """Sync every staged file, then move each over its destination (staging order)."""
-        for tmp, _ in self._staged:
-            _fsync_path(tmp)
-        dirs: set[Path] = set()
-        for tmp, dest in self._staged:
-            os.replace(tmp, dest)
-            dirs.add(dest.parent)
-        for d in dirs:
-            _fsync_dir(d)
-        self._staged.clear()
-
-    def abort(self) -> None:
-        """Remove every staged temporary file."""
-        for tmp, _ in self._staged:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
-        self._staged.clear()
-
-    def __enter__(self) -> AtomicGroup:
-        return self
-
-    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
-        if exc_type is None:
-            try:
-                self.commit()
-            except BaseException:
-                self.abort()
-                raise
-        else:
-            self.abort()
+__all__ = ["TEMP_MARK", "AtomicGroup", "atomic_path", "atomic_write_json", "is_temp_name"]
 
 
 @contextlib.contextmanager

@@ -13,13 +13,11 @@ the same instances.
 
 from __future__ import annotations
 
-import contextlib
 import importlib.metadata
 import json
 import math
 import os
 import platform
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -27,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from attgym.io import atomic_write_bytes, atomic_write_text
 
 __all__ = [
     "COST_NAMES",
@@ -48,64 +48,6 @@ InstanceKey = tuple[str, int]
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _umask() -> int:
-    """The process umask, read without changing it where the OS allows."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)  # elsewhere: read it by setting it, and set it back at once
-    os.umask(mask)
-    return mask
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically.
-
-    The bytes go to a temporary file in the same directory, which is flushed, synced and
-    then moved over ``path`` with :func:`os.replace`; on any error the temporary file is
-    removed and ``path`` is left as it was. The file gets the permissions of the file it
-    replaces, or those of a newly created file (``0o666`` less the umask).
-
-    Parameters
-    ----------
-    path : path-like
-        Destination; its directory must exist.
-    data : bytes
-
-    Returns
-    -------
-    Path
-        ``path`` as a :class:`~pathlib.Path`.
-    """
-    path = Path(path)
-    try:
-        mode = os.stat(path).st_mode & 0o7777  # keep an existing file's permissions
-    except FileNotFoundError:
-        mode = 0o666 & ~_umask()  # as open() would create it
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, mode)  # mkstemp creates 0600
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically; see :func:`atomic_write_bytes`."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def _version_of(dist: str) -> str | None:

@@ -1,0 +1,465 @@
+"""Atomic file writes and output folders, shared by the CLI, the benchmark and training.
+
+Every file attgym writes goes first to a temporary file in the destination's folder,
+which is flushed and synced and then moved over the destination with :func:`os.replace`
+(atomic on POSIX and Windows within one file system): a reader, or a run resumed after a
+crash, sees the old file or the new one, never a partial one. On any error the temporary
+file is removed and the destination is left as it was.
+
+Permissions are those a plain ``open(path, "w")`` would give: the mode of the file that
+is replaced, or ``0o666`` less the process umask for a new file (``tempfile.mkstemp``
+alone would leave ``0o600``).
+
+Temporary names are ``.<name>.<random>.tmp<suffix>`` (the destination's suffix kept, so
+that writers which append a suffix, like Stable-Baselines3's ``save``, leave the name
+alone); :func:`is_temp_name` recognises them.
+
+* :func:`atomic_write_bytes`, :func:`atomic_write_text`, :func:`atomic_open` - one file;
+* :class:`AtomicGroup` - several files moved into place together, after all were written;
+* :class:`OutputFolder` - the output folder of one command run (``attgym plan --out``):
+  checked before the work starts, refused when it holds files of another run unless
+  ``overwrite``, and replaced as a whole set.
+
+This module imports nothing from attgym (no import cycles).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = [
+    "TEMP_MARK",
+    "AtomicGroup",
+    "OutputFolder",
+    "OutputFolderError",
+    "atomic_open",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_output_folder",
+    "is_temp_name",
+    "new_file_mode",
+]
+
+#: Marker in the names of temporary files (see :func:`is_temp_name`).
+TEMP_MARK = ".tmp"
+
+
+def _umask() -> int:
+    """The process umask, read without changing it where the OS allows (thread-safe)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: read it by setting it, and set it back at once
+    os.umask(mask)
+    return mask
+
+
+def new_file_mode(path: str | os.PathLike[str]) -> int:
+    """Permission bits a write to ``path`` should give the file.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    int
+        The mode of the existing file at ``path``, or ``0o666`` less the umask (what
+        ``open`` gives a new file).
+    """
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except (FileNotFoundError, NotADirectoryError):
+        return 0o666 & ~_umask()
+
+
+def is_temp_name(name: str) -> bool:
+    """Whether ``name`` is a temporary file of this module (``.<name>.<random>.tmp<suffix>``).
+
+    Parameters
+    ----------
+    name : str
+        A file name (no directory).
+
+    Returns
+    -------
+    bool
+    """
+    return name.startswith(".") and TEMP_MARK in name
+
+
+def _temp_for(dest: Path) -> tuple[int, Path]:
+    """Create the temporary file of ``dest`` (folder created); returns (fd, path)."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    mode = new_file_mode(dest)
+    fd, tmp = tempfile.mkstemp(
+        dir=dest.parent, prefix=f".{dest.name}.", suffix=f"{TEMP_MARK}{dest.suffix}"
+    )
+    try:
+        os.chmod(tmp, mode)  # mkstemp creates 0o600
+    except BaseException:
+        os.close(fd)
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return fd, Path(tmp)
+
+
+def _fsync_dir(path: Path) -> None:
+    """Flush a directory entry (best effort: not every platform allows it)."""
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[Any]]:
+    r"""Open a temporary file next to ``path``; on success it replaces ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination; its folder is created if missing.
+    mode : {"w", "wb"}
+        Text (UTF-8, ``\n`` line ends) or binary.
+
+    Yields
+    ------
+    file object
+        Flushed and synced, then moved over ``path`` (:func:`os.replace`) when the
+        ``with`` block ends without an error; on an error the temporary file is removed
+        and ``path`` is left as it was.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode={mode!r} must be 'w' or 'wb'")
+    dest = Path(path)
+    fd, tmp = _temp_for(dest)
+    try:
+        if mode == "wb":
+            f: IO[Any] = os.fdopen(fd, "wb")
+        else:
+            f = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
+        with f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, dest)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_open`); returns the path.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination; its folder is created if missing.
+    data : bytes
+
+    Returns
+    -------
+    Path
+    """
+    with atomic_open(path, "wb") as f:
+        f.write(data)
+    return Path(path)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; see :func:`atomic_write_bytes`."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+class AtomicGroup:
+    """Write several files and move them into place together.
+
+    Use as a context manager: :meth:`stage` returns a temporary path for each
+    destination; when the ``with`` block ends without an error, every staged file is
+    synced and then moved over its destination in staging order; on an error every
+    temporary file is removed and no destination changes.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with AtomicGroup() as g:
+    ...     g.stage(d / "a.txt").write_text("a")
+    ...     g.stage(d / "b.txt").write_text("b")
+    1
+    1
+    >>> sorted(p.name for p in d.iterdir())
+    ['a.txt', 'b.txt']
+    """
+
+    def __init__(self) -> None:
+        self._staged: list[tuple[Path, Path]] = []
+
+    def stage(self, path: str | os.PathLike[str]) -> Path:
+        """Temporary path to write the future content of ``path`` to.
+
+        Parameters
+        ----------
+        path : path-like
+            Destination; its folder is created if needed.
+
+        Returns
+        -------
+        pathlib.Path
+            An empty file in the destination's folder, with the destination's suffix and
+            the permissions :func:`new_file_mode` gives.
+        """
+        dest = Path(path)
+        fd, tmp = _temp_for(dest)
+        os.close(fd)
+        self._staged.append((tmp, dest))
+        return tmp
+
+    def commit(self) -> list[Path]:
+        """Sync every staged file, then move each over its destination (staging order).
+
+        Returns
+        -------
+        list of Path
+            The destinations.
+        """
+        for tmp, _ in self._staged:
+            with open(tmp, "rb") as f:
+                os.fsync(f.fileno())
+        dirs: set[Path] = set()
+        done = []
+        for tmp, dest in self._staged:
+            os.replace(tmp, dest)
+            dirs.add(dest.parent)
+            done.append(dest)
+        for d in dirs:
+            _fsync_dir(d)
+        self._staged.clear()
+        return done
+
+    def abort(self) -> None:
+        """Remove every staged temporary file."""
+        for tmp, _ in self._staged:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+        self._staged.clear()
+
+    def __enter__(self) -> AtomicGroup:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is None:
+            try:
+                self.commit()
+            except BaseException:
+                self.abort()
+                raise
+        else:
+            self.abort()
+
+
+# --------------------------------------------------------------------------- output folders
+
+
+class OutputFolderError(ValueError):
+    """An output folder that can not be used (a file, unwritable, or another run's)."""
+
+
+def check_output_folder(path: str | os.PathLike[str], what: str = "--out") -> Path:
+    """Check, before any work, that ``path`` can be an output folder; create it.
+
+    Parameters
+    ----------
+    path : path-like
+    what : str
+        How the folder is named in messages (the option).
+
+    Returns
+    -------
+    Path
+        The folder (it exists afterwards).
+
+    Raises
+    ------
+    OutputFolderError
+        If ``path`` is an existing file (or lies under one), can not be created, or is
+        not writable.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputFolderError(f"{what} {str(p)!r} is an existing file, not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputFolderError(
+            f"{what} {str(p)!r}: cannot create the folder ({exc.strerror or exc})"
+        ) from None
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise OutputFolderError(f"{what} {str(p)!r}: the folder is not writable")
+    try:  # access() can be wrong (root, ACLs, read-only mounts): really create a file
+        fd, probe = tempfile.mkstemp(dir=p, prefix=".attgym-probe.", suffix=TEMP_MARK)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputFolderError(
+            f"{what} {str(p)!r}: cannot write into the folder ({exc.strerror or exc})"
+        ) from None
+    return p
+
+
+class OutputFolder:
+    """The output folder of one run, which the run owns and replaces as a whole.
+
+    Opening checks the folder (:func:`check_output_folder`) and claims it: an exclusive
+    lock on the folder (``flock``, held until :meth:`close`) refuses a second run writing
+    into it at the same time, and a folder that already holds files is refused unless
+    ``overwrite`` (a foreign folder, or the output of an earlier run). Files are written
+    with :meth:`stage` and appear together at :meth:`commit`, which also removes the
+    files of the earlier run that this run did not write again (listed in its
+    :data:`MANIFEST`), so the folder never mixes two runs' outputs. Files that no run of
+    this tool wrote are never deleted.
+
+    Parameters
+    ----------
+    path : path-like
+    tool : str
+        The command, for messages and the manifest (``"attgym plan"``).
+    overwrite : bool
+        Accept a non-empty folder (``--overwrite``).
+    what : str
+        The option naming the folder, for messages.
+
+    Raises
+    ------
+    OutputFolderError
+        If the folder can not be used (see above).
+    """
+
+    #: The manifest of the files of the last run, written into the folder by :meth:`commit`.
+    MANIFEST = ".attgym-output.json"
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        tool: str,
+        overwrite: bool = False,
+        what: str = "--out",
+    ) -> None:
+        self.path = check_output_folder(path, what)
+        self.tool = tool
+        self._group = AtomicGroup()
+        self._names: list[str] = []
+        self._lock_fd: int | None = None
+        self._lock()
+        try:
+            self._previous = self._read_manifest()
+            present = sorted(
+                q.name
+                for q in self.path.iterdir()
+                if q.name != self.MANIFEST and not is_temp_name(q.name)
+            )
+            if present and not overwrite:
+                owner = (
+                    f"the output of an earlier {self._previous_tool} run"
+                    if self._previous is not None
+                    else "files of another program or run"
+                )
+                shown = ", ".join(present[:3]) + (" ..." if len(present) > 3 else "")
+                raise OutputFolderError(
+                    f"{what} {str(self.path)!r} is not empty: it holds {owner} ({shown}); "
+                    "choose another folder or pass --overwrite to replace that output"
+                )
+        except BaseException:
+            self.close()
+            raise
+
+    def _lock(self) -> None:
+        """Take an exclusive lock on the folder itself (released by :meth:`close`)."""
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            return
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise OutputFolderError(
+                f"{str(self.path)!r}: another {self.tool} run is writing into this folder now"
+            ) from None
+        self._lock_fd = fd
+
+    def _read_manifest(self) -> dict[str, Any] | None:
+        self._previous_tool = "attgym"
+        try:
+            doc = json.loads((self.path / self.MANIFEST).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        if not isinstance(doc, dict) or not isinstance(doc.get("files"), list):
+            return None
+        self._previous_tool = str(doc.get("tool", "attgym"))
+        return doc
+
+    def stage(self, name: str) -> Path:
+        """Temporary path for the file ``name`` of this run (moved into place at commit).
+
+        Parameters
+        ----------
+        name : str
+            A plain file name (no folder part).
+
+        Returns
+        -------
+        Path
+        """
+        if Path(name).name != name or name in (self.MANIFEST, "", ".", ".."):
+            raise ValueError(f"output file name {name!r} must be a plain file name")
+        self._names.append(name)
+        return self._group.stage(self.path / name)
+
+    def commit(self) -> list[Path]:
+        """Move every staged file into place, drop the earlier run's others, write the manifest.
+
+        Returns
+        -------
+        list of Path
+            The files of this run, in staging order.
+        """
+        files = self._group.commit()
+        keep = set(self._names)
+        if self._previous is not None:
+            for name in self._previous["files"]:
+                if isinstance(name, str) and Path(name).name == name and name not in keep:
+                    with contextlib.suppress(FileNotFoundError, IsADirectoryError):
+                        (self.path / name).unlink()
+        doc = {"tool": self.tool, "files": list(self._names)}
+        atomic_write_text(self.path / self.MANIFEST, json.dumps(doc, indent=1) + "\n")
+        return files
+
+    def close(self) -> None:
+        """Remove uncommitted temporary files and release the lock."""
+        self._group.abort()
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def __enter__(self) -> OutputFolder:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        self.close()

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from attgym.core import cones
 from attgym.core.mrp import mrp_to_dcm
+from attgym.limits import short_repr
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -47,17 +48,19 @@ def _unit_vector(value: Any, name: str) -> Vector:
     try:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as exc:
-        raise ValueError(f"{name}={value!r} must be a vector of 3 real numbers") from exc
+        raise ValueError(f"{name}={short_repr(value)} must be a vector of 3 real numbers") from exc
     if a.shape != (3,):
         raise ValueError(
-            f"{name}={value!r} must be a vector of 3 real numbers, got shape {a.shape}"
+            f"{name}={short_repr(value)} must be a vector of 3 real numbers, got shape {a.shape}"
         )
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}={value!r} must be finite (no NaN or inf)")
+        raise ValueError(f"{name}={short_repr(value)} must be finite (no NaN or inf)")
     x = [float(v) for v in a]
     big = max(abs(v) for v in x)
     if big == 0.0:
-        raise ValueError(f"{name}={value!r} must be a non-zero vector (it is a direction)")
+        raise ValueError(
+            f"{name}={short_repr(value)} must be a non-zero vector (it is a direction)"
+        )
     n2 = math.fsum(v * v for v in x)
     if math.isfinite(n2) and n2 > 0.0 and abs(math.sqrt(n2) - 1.0) <= _UNIT_TOL:
         return (x[0], x[1], x[2])
@@ -70,12 +73,17 @@ def _unit_vector(value: Any, name: str) -> Vector:
 def _half_angle(value: Any) -> float:
     """Validate a cone half-angle in degrees: finite, in (0, 180)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"half_angle_deg={value!r} must be a real number of degrees")
-    x = float(value)
+        raise ValueError(f"half_angle_deg={short_repr(value)} must be a real number of degrees")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer too large for a float
+        x = math.inf
     if not math.isfinite(x):
-        raise ValueError(f"half_angle_deg={value!r} must be finite")
+        raise ValueError(f"half_angle_deg={short_repr(value)} must be finite")
     if not 0.0 < x < 180.0:
-        raise ValueError(f"half_angle_deg={value!r} must lie in the open interval (0, 180) deg")
+        raise ValueError(
+            f"half_angle_deg={short_repr(value)} must lie in the open interval (0, 180) deg"
+        )
     return x
 
 

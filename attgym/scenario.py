@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
+import numbers
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
 
@@ -11,6 +13,22 @@ import numpy as np
 
 from attgym.constraints import KeepIn, KeepOut, constraint_from_dict, require_compliant
 from attgym.core.mrp import mrp_switch
+from attgym.limits import (
+    N_CTRL_MAX,
+    N_CTRL_MIN,
+    N_MAX,
+    N_MIN,
+    OMEGA_AVG_MAX,
+    OMEGA_AVG_MIN,
+    OMEGA_BODY_MAX,
+    OMEGA_WHEEL_MAX,
+    SAMPLES_MAX,
+    SAMPLES_MIN,
+    integer_in,
+    real_array,
+    real_in,
+    short_repr,
+)
 from attgym.spacecraft import Spacecraft
 
 #: Version of the JSON schema written by :meth:`Scenario.to_dict`.
@@ -21,17 +39,38 @@ Constraint = KeepOut | KeepIn
 
 
 def _vec3(name: str, v: Any) -> Vec3:
-    a = np.asarray(v, dtype=np.float64) + 0.0  # + 0.0 turns -0.0 into 0.0 (stable hashes)
-    if a.shape != (3,):
-        raise ValueError(f"{name} must be a 3-vector, got shape {a.shape}: {v!r}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    a = real_array(name, v, (3,))  # + 0.0 inside: -0.0 becomes 0.0 (stable hashes)
     return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _short_set(v: np.ndarray) -> np.ndarray:
+    """The short MRP set of ``v``, without overflow for any finite ``v``."""
+    m = float(np.max(np.abs(v)))
+    if m <= 1e150:
+        return mrp_switch(v)
+    y = v / m  # |y| in [1, sqrt(3)]: the shadow set -v / |v|^2 without squaring m
+    return -y / (float(y @ y) * m)
+
+
+def _rate3(name: str, v: Any) -> Vec3:
+    """A body rate in rad/s, norm at most :data:`~attgym.limits.OMEGA_BODY_MAX`."""
+    w = _vec3(name, v)
+    norm = math.hypot(*w)
+    if norm > OMEGA_BODY_MAX:
+        raise ValueError(
+            f"{name} must have a norm of at most {OMEGA_BODY_MAX:g} rad/s, got {list(w)} "
+            f"(norm {norm:.6g} rad/s)"
+        )
+    return w
 
 
 @dataclass(frozen=True)
 class Scenario:
     """One constrained slew: spacecraft, constraints, boundary states and settings.
+
+    Every number is checked against a physical range when the scenario is built
+    (:mod:`attgym.limits`, docs/limits.md); a value outside it, of the wrong type or not
+    finite raises, naming the field and the rule.
 
     Parameters
     ----------
@@ -40,20 +79,21 @@ class Scenario:
     constraints : tuple of KeepOut / KeepIn
         Attitude constraints; the start and the goal must satisfy all of them.
     sigma_BN_start, sigma_BN_goal : 3-tuple
-        Start and goal attitude (MRP of B w.r.t. N); stored as the short set
-        ``|sigma| <= 1`` (the same attitude).
+        Start and goal attitude (MRP of B w.r.t. N), any finite values; stored as the
+        short set ``|sigma| <= 1`` (the same attitude).
     omega_BN_B_start, omega_BN_B_goal : 3-tuple
-        Body rates at start and goal, in B, rad/s.
+        Body rates at start and goal, in B, rad/s; norm at most 1 rad/s.
     Omega_start : tuple, length M
-        Initial wheel speeds relative to the body, rad/s; default all zero.
+        Initial wheel speeds relative to the body, rad/s, each in [-1000, 1000]; default
+        all zero.
     N : int
         Grid nodes per semi-axis, 2..20 (SPEC section 3). Default 7 (the paper's).
     omega_avg : float
-        Mean body rate of the trajectory time law, rad/s (> 0). Default 0.03.
+        Mean body rate of the trajectory time law, rad/s, in [1e-4, 1]. Default 0.03.
     fit : {"interp", "lsq"}
         B-spline interpolation through all waypoints or least squares (SPEC section 4).
     n_ctrl : int or None
-        Control points of the least-squares fit (default q + 2, the authors').
+        Control points of the least-squares fit, 5..200 (default q + 2, the authors').
     time_law : {"chord", "rate"}
         Waypoint time law (SPEC section 4).
     samples : int
@@ -65,6 +105,15 @@ class Scenario:
         Regeneration efficiency of C2 (eq. 29), 0..1.
     name : str
         Free label, not part of the identity hash.
+
+    Raises
+    ------
+    TypeError
+        If ``spacecraft``, a constraint or ``name`` is not of its type.
+    ValueError
+        On a number of the wrong type (a string or bool for a number, a non-integer
+        count), outside its range, not finite, of the wrong shape, or a start or goal
+        attitude that violates a constraint.
     """
 
     spacecraft: Spacecraft = field(default_factory=Spacecraft.three_wheel)
@@ -97,62 +146,58 @@ class Scenario:
         set_(self, "constraints", cons)
         for nm in ("sigma_BN_start", "sigma_BN_goal"):
             v = np.array(_vec3(nm, getattr(self, nm)))
-            set_(self, nm, tuple(float(x) + 0.0 for x in mrp_switch(v)))
+            set_(self, nm, tuple(float(x) + 0.0 for x in _short_set(v)))
         for nm in ("omega_BN_B_start", "omega_BN_B_goal"):
-            set_(self, nm, _vec3(nm, getattr(self, nm)))
+            set_(self, nm, _rate3(nm, getattr(self, nm)))
         M = self.spacecraft.M
         Om = (
-            np.zeros(M)
-            if self.Omega_start is None
-            else np.asarray(self.Omega_start, dtype=np.float64)
+            np.zeros(M) if self.Omega_start is None else real_array("Omega_start", self.Omega_start)
         )
         if Om.shape != (M,):
             raise ValueError(
                 f"Omega_start must have one speed per wheel (M={M}), got shape {Om.shape}"
             )
-        if not np.all(np.isfinite(Om)):
-            raise ValueError(f"Omega_start must be finite, got {Om.tolist()}")
+        if np.any(np.abs(Om) > OMEGA_WHEEL_MAX):
+            raise ValueError(
+                f"Omega_start (wheel speeds) must lie in [-{OMEGA_WHEEL_MAX:g}, "
+                f"{OMEGA_WHEEL_MAX:g}] rad/s, got {Om.tolist()}"
+            )
         set_(self, "Omega_start", tuple(float(x) + 0.0 for x in Om))
-        if (
-            isinstance(self.N, bool)
-            or not isinstance(self.N, int | np.integer)
-            or not 2 <= int(self.N) <= 20
-        ):
-            raise ValueError(
-                f"N (grid nodes per semi-axis) must be an integer in [2, 20], got {self.N!r}"
-            )
-        set_(self, "N", int(self.N))
-        oa = float(self.omega_avg)
-        if not np.isfinite(oa) or oa <= 0.0:
-            raise ValueError(
-                f"omega_avg must be a positive finite rate in rad/s, got {self.omega_avg!r}"
-            )
-        set_(self, "omega_avg", oa)
+        set_(self, "N", integer_in("N (grid nodes per semi-axis)", self.N, N_MIN, N_MAX))
+        set_(
+            self,
+            "omega_avg",
+            real_in(
+                "omega_avg",
+                self.omega_avg,
+                OMEGA_AVG_MIN,
+                OMEGA_AVG_MAX,
+                "rad/s",
+                kind="a positive finite rate",
+            ),
+        )
         if self.fit not in ("interp", "lsq"):
             raise ValueError(f"fit must be 'interp' or 'lsq', got {self.fit!r}")
         if self.time_law not in ("chord", "rate"):
             raise ValueError(f"time_law must be 'chord' or 'rate', got {self.time_law!r}")
         if self.wheel_method not in ("exact", "rk4"):
             raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {self.wheel_method!r}")
-        if self.n_ctrl is not None and (
-            not isinstance(self.n_ctrl, int | np.integer) or self.n_ctrl < 5
-        ):
-            raise ValueError(
-                f"n_ctrl must be None or an integer >= 5 (degree 4 needs 5), got {self.n_ctrl!r}"
-            )
         if self.n_ctrl is not None:
-            set_(self, "n_ctrl", int(self.n_ctrl))
-        if (
-            isinstance(self.samples, bool)
-            or not isinstance(self.samples, int | np.integer)
-            or not 10 <= self.samples <= 10000
-        ):
-            raise ValueError(f"samples must be an integer in [10, 10000], got {self.samples!r}")
-        set_(self, "samples", int(self.samples))
-        eta = float(self.eta)
-        if not np.isfinite(eta) or not 0.0 <= eta <= 1.0:
-            raise ValueError(f"eta (regeneration efficiency) must lie in [0, 1], got {self.eta!r}")
-        set_(self, "eta", eta)
+            nc = self.n_ctrl
+            if (
+                isinstance(nc, bool | np.bool_)
+                or not isinstance(nc, numbers.Integral)
+                or not N_CTRL_MIN <= int(nc) <= N_CTRL_MAX
+            ):
+                raise ValueError(
+                    f"n_ctrl must be None or an integer >= {N_CTRL_MIN} (degree 4 needs 5) and "
+                    f"<= {N_CTRL_MAX}, got {short_repr(nc)}"
+                )
+            set_(self, "n_ctrl", int(nc))
+        set_(self, "samples", integer_in("samples", self.samples, SAMPLES_MIN, SAMPLES_MAX))
+        set_(self, "eta", real_in("eta (regeneration efficiency)", self.eta, 0.0, 1.0))
+        if not isinstance(self.name, str):
+            raise TypeError(f"name must be a str, got {type(self.name).__name__}")
         require_compliant(cons, np.array(self.sigma_BN_start), what="start attitude")
         require_compliant(cons, np.array(self.sigma_BN_goal), what="goal attitude")
 

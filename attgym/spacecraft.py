@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from attgym.core.dynamics import min_norm_map, rw_inertia
+from attgym.limits import I_B_EIG_MAX, I_B_EIG_MIN, I_W_MAX, I_W_MIN, real_array, real_in
 
 FloatArray = NDArray[np.float64]
 
@@ -20,11 +21,6 @@ PAPER_I_WS = 0.16
 PAPER_I_WT = 0.16
 
 
-def _finite(name: str, a: FloatArray) -> None:
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a.tolist()}")
-
-
 @dataclass(frozen=True)
 class Spacecraft:
     """Rigid hub with M >= 3 reaction wheels (SPEC section 5).
@@ -32,13 +28,21 @@ class Spacecraft:
     Parameters
     ----------
     I_B : array_like, shape (3, 3)
-        Hub inertia about the centre of mass in B, kg m^2; symmetric positive definite.
+        Hub inertia about the centre of mass in B, kg m^2; symmetric positive definite,
+        principal moments in [1e-5, 1e9] kg m^2.
     Gs_B : array_like, shape (3, M)
         Unit spin axes of the wheels in B, as columns; rank 3.
     I_ws : float
-        Wheel inertia about its spin axis, kg m^2 (the same for all wheels).
+        Wheel inertia about its spin axis, kg m^2 (the same for all wheels), in
+        [1e-9, 1e3].
     I_wt : float
-        Wheel inertia about a transverse axis, kg m^2.
+        Wheel inertia about a transverse axis, kg m^2, in [1e-9, 1e3].
+
+    Raises
+    ------
+    ValueError
+        On entries that are not real numbers, a wrong shape, a non-finite entry or a value
+        outside its range (:mod:`attgym.limits`, docs/limits.md).
 
     Notes
     -----
@@ -52,20 +56,25 @@ class Spacecraft:
     I_wt: float = PAPER_I_WT
 
     def __post_init__(self) -> None:
-        I_B = np.asarray(self.I_B, dtype=np.float64)
-        if I_B.shape != (3, 3):
-            raise ValueError(f"I_B must have shape (3, 3), got {I_B.shape}")
-        _finite("I_B", I_B)
+        I_B = real_array("I_B", self.I_B, (3, 3))
+        if np.abs(I_B).max() > 3.0 * I_B_EIG_MAX:  # larger entries: an eigenvalue is too
+            raise ValueError(
+                f"I_B entries must be at most {I_B_EIG_MAX:g} kg m^2 in size (principal "
+                f"moments in [{I_B_EIG_MIN:g}, {I_B_EIG_MAX:g}] kg m^2), got {I_B.tolist()}"
+            )
         if not np.allclose(I_B, I_B.T, rtol=1e-12, atol=1e-12 * np.abs(I_B).max()):
             raise ValueError(f"I_B must be symmetric, got {I_B.tolist()}")
-        if np.linalg.eigvalsh(I_B).min() <= 0.0:
+        eig = np.linalg.eigvalsh(I_B)
+        if eig.min() <= 0.0:
+            raise ValueError(f"I_B must be positive definite, got eigenvalues {eig.tolist()}")
+        if eig.min() < I_B_EIG_MIN or eig.max() > I_B_EIG_MAX:
             raise ValueError(
-                f"I_B must be positive definite, got eigenvalues {np.linalg.eigvalsh(I_B).tolist()}"
+                f"I_B's principal moments must lie in [{I_B_EIG_MIN:g}, {I_B_EIG_MAX:g}] "
+                f"kg m^2, got eigenvalues {eig.tolist()}"
             )
-        Gs = np.asarray(self.Gs_B, dtype=np.float64)
+        Gs = real_array("Gs_B", self.Gs_B)
         if Gs.ndim != 2 or Gs.shape[0] != 3 or Gs.shape[1] < 3:
             raise ValueError(f"Gs_B must have shape (3, M) with M >= 3, got {Gs.shape}")
-        _finite("Gs_B", Gs)
         norms = np.linalg.norm(Gs, axis=0)
         if np.any(np.abs(norms - 1.0) > 1e-9):
             raise ValueError(
@@ -79,9 +88,14 @@ class Spacecraft:
                 f"the axes {Gs.T.tolist()} have rank {rank}"
             )
         for name in ("I_ws", "I_wt"):
-            v = float(getattr(self, name))
-            if not np.isfinite(v) or v <= 0.0:
-                raise ValueError(f"{name} must be a positive finite inertia in kg m^2, got {v}")
+            real_in(
+                name,
+                getattr(self, name),
+                I_W_MIN,
+                I_W_MAX,
+                "kg m^2",
+                kind="a positive finite wheel inertia",
+            )
         object.__setattr__(self, "I_B", tuple(tuple(float(x) for x in r) for r in I_B))
         object.__setattr__(self, "Gs_B", tuple(tuple(float(x) for x in r) for r in Gs))
         object.__setattr__(self, "I_ws", float(self.I_ws))
@@ -169,9 +183,9 @@ class Spacecraft:
             )
         return cls(
             I_B=_tup33(d["I_B"]),
-            Gs_B=tuple(tuple(float(x) for x in r) for r in d["Gs_B"]),
-            I_ws=float(d["I_ws"]),
-            I_wt=float(d["I_wt"]),
+            Gs_B=tuple(tuple(float(x) for x in r) for r in real_array("Gs_B", d["Gs_B"])),
+            I_ws=d["I_ws"],
+            I_wt=d["I_wt"],
         )
 
     def __getstate__(self) -> dict[str, Any]:
@@ -183,9 +197,7 @@ class Spacecraft:
 
 
 def _tup33(a: ArrayLike) -> tuple[tuple[float, float, float], ...]:
-    arr = np.asarray(a, dtype=np.float64)
-    if arr.shape != (3, 3):
-        raise ValueError(f"I_B must have shape (3, 3), got {arr.shape}")
+    arr = real_array("I_B", a, (3, 3))
     return tuple((float(r[0]), float(r[1]), float(r[2])) for r in arr)
 
 

@@ -231,7 +231,8 @@ def test_wrong_types_raise_type_error(kw: dict[str, Any], exc: type[Exception]) 
         {"eta": 0.0},
         {"eta": 1.0},
         {"eta": 1},
-        {"omega_avg": 1e-9},
+        {"omega_avg": 1e-4},
+        {"omega_avg": 1.0},
     ],
 )
 def test_boundary_values_are_accepted(kw: dict[str, Any]) -> None:

@@ -10,6 +10,8 @@ Two paths compute the same numbers:
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +27,58 @@ from attgym.trajectory import Trajectory
 FloatArray = NDArray[np.float64]
 
 COST_NAMES = ("C0", "C1", "C2")
+
+#: Most uniform samples of an evaluation's time series (``samples``; 100 000 rows of
+#: ``3 + 3 + 3 + 3 * M`` columns are about 50 MB of CSV).
+MAX_SERIES_SAMPLES = 100_000
+
+#: Fewest constraint-check samples per waypoint interval (``check_samples``): the
+#: boresight turns by at most a few degrees between two samples, so no cone is skipped.
+MIN_CHECK_SAMPLES_PER_SEGMENT = 20
+
+#: Default constraint-check samples (more on paths of over 100 waypoint intervals).
+DEFAULT_CHECK_SAMPLES = 2001
+
+
+class NonFiniteResultError(ValueError):
+    """A cost, energy or time series came out NaN or infinite (never reported as a result)."""
+
+
+def check_samples_for(n_waypoints: int, check_samples: int | None = None) -> int:
+    """The constraint-check samples of a path, validated (``check_samples`` rule).
+
+    Parameters
+    ----------
+    n_waypoints : int
+        Waypoints of the path, ``k >= 2``.
+    check_samples : int, optional
+        Requested samples; default ``max(DEFAULT_CHECK_SAMPLES, minimum)``.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    TypeError
+        If ``check_samples`` is not an integer.
+    ValueError
+        If it is below the minimum ``MIN_CHECK_SAMPLES_PER_SEGMENT * (k - 1) + 1``, which
+        samples every interval between two waypoints densely enough that a violation
+        between them is not missed.
+    """
+    minimum = MIN_CHECK_SAMPLES_PER_SEGMENT * (int(n_waypoints) - 1) + 1
+    if check_samples is None:
+        return max(DEFAULT_CHECK_SAMPLES, minimum)
+    if isinstance(check_samples, bool) or not isinstance(check_samples, numbers.Integral):
+        raise TypeError(f"check_samples must be an integer, got {check_samples!r}")
+    if check_samples < minimum:
+        raise ValueError(
+            f"check_samples={check_samples} is too few for a path of {n_waypoints} waypoints: "
+            f"at least {MIN_CHECK_SAMPLES_PER_SEGMENT} per waypoint interval, i.e. "
+            f"{minimum}, so that no violation between waypoints is missed"
+        )
+    return int(check_samples)
 
 
 @dataclass(frozen=True)
@@ -124,6 +178,9 @@ def _series(
     return s, w, wd, Om, u_s, u_s * Om
 
 
+_SERIES = ("t", "sigma", "omega", "omega_dot", "Omega", "u_s", "W")
+
+
 def _check_endpoints(scenario: Scenario, wp: FloatArray) -> None:
     if wp.ndim != 2 or wp.shape[1] != 3:
         raise ValueError(f"waypoints must have shape (k, 3), got {wp.shape}")
@@ -148,7 +205,7 @@ def evaluate_path(
     waypoints: ArrayLike,
     samples: int | None = None,
     wheel_method: str | None = None,
-    check_samples: int = 2001,
+    check_samples: int | None = None,
 ) -> Evaluation:
     """Fit the trajectory through ``waypoints`` and evaluate it (SPEC section 9).
 
@@ -160,21 +217,35 @@ def evaluate_path(
         The path, from the start attitude to the goal attitude (``k >= 2``).
     samples : int, optional
         Cost evaluations; default ``scenario.samples``. Also the number of uniform
-        samples of the returned time series.
+        samples of the returned time series, 10 .. :data:`MAX_SERIES_SAMPLES`.
     wheel_method : {"exact", "rk4"}, optional
         Default ``scenario.wheel_method``.
-    check_samples : int
-        Dense samples of the constraint check of the continuous curve.
+    check_samples : int, optional
+        Dense uniform samples of the constraint check of the continuous curve; at least
+        :data:`MIN_CHECK_SAMPLES_PER_SEGMENT` per waypoint interval (plus one). Default
+        2001, or that minimum on longer paths (:func:`check_samples_for`).
 
     Returns
     -------
     Evaluation
+
+    Raises
+    ------
+    ValueError
+        On waypoints that do not run from start to goal, ``samples`` or
+        ``check_samples`` out of range, an unknown ``wheel_method``;
+        :class:`NonFiniteResultError` if a cost or series is not finite.
     """
     wp = np.asarray(waypoints, dtype=np.float64)
     _check_endpoints(scenario, wp)
+    if samples is not None and (
+        isinstance(samples, bool) or not isinstance(samples, numbers.Integral)
+    ):
+        raise TypeError(f"samples must be an integer, got {samples!r}")
     S = scenario.samples if samples is None else int(samples)
-    if S < 10:
-        raise ValueError(f"samples must be >= 10, got {S}")
+    if not 10 <= S <= MAX_SERIES_SAMPLES:
+        raise ValueError(f"samples must be an integer in [10, {MAX_SERIES_SAMPLES}], got {S}")
+    n_check = check_samples_for(wp.shape[0], check_samples)
     method = scenario.wheel_method if wheel_method is None else wheel_method
     if method not in ("exact", "rk4"):
         raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {method!r}")
@@ -200,12 +271,21 @@ def evaluate_path(
         E_plus = float(np.trapezoid(np.sum(np.maximum(W, 0.0), axis=1), t_u))
         W_net = float(np.trapezoid(np.sum(W, axis=1), t_u))
     K = dyn.kinetic_energy(w[[0, -1]], Om[[0, -1]], sc.I_RW, sc.Gs_B_array, sc.I_ws)
-    margin = traj.worst_margin(scenario.constraints, check_samples)[0]
+    margin = traj.worst_margin(scenario.constraints, n_check)[0]
     arrays = [t_u, mrp_switch(s), w, wd, Om, u_s, W]
+    C2 = dyn.c2_from_parts(E_plus, W_net, scenario.eta)
+    scalars = {"C0": C0, "C1": C1, "C2": C2, "E_plus": E_plus, "W_net": W_net, "T": traj.T}
+    bad = [k for k, v in scalars.items() if not math.isfinite(v)]
+    bad += [n for n, a in zip(_SERIES, arrays, strict=True) if not np.all(np.isfinite(a))]
+    if bad or math.isnan(margin):
+        raise NonFiniteResultError(
+            f"the evaluation of this path is not finite ({', '.join(bad) or 'margin'}); the "
+            "scenario's numbers are outside what the float arithmetic can represent"
+        )
     for a in arrays:
         a.setflags(write=False)
     return Evaluation(
-        costs={"C0": C0, "C1": C1, "C2": dyn.c2_from_parts(E_plus, W_net, scenario.eta)},
+        costs={"C0": C0, "C1": C1, "C2": C2},
         E_plus=E_plus,
         W_net=W_net,
         K0=float(K[0]),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -124,11 +125,18 @@ class Trajectory:
 
     @classmethod
     def for_scenario(cls, scenario: Scenario, waypoints: ArrayLike) -> Trajectory:
-        """:meth:`fit` with a scenario's end rates, ``omega_avg``, time law and fit mode."""
+        """:meth:`fit` with a scenario's end rates, ``omega_avg``, time law and fit mode.
+
+        The scenario's ``n_ctrl`` is a most: a path of ``k`` waypoints gets at most
+        ``k + 1`` (``q + 2``) control points, as in the compiled evaluator (and paths of
+        fewer than 4 waypoints are interpolated).
+        """
         s = scenario
+        k = np.shape(waypoints)[0] if np.ndim(waypoints) == 2 else 0
+        n_ctrl = None if s.n_ctrl is None or k < 4 else min(s.n_ctrl, k + 1)  # k < 4: interp
         return cls.fit(
             waypoints, s.omega_BN_B_start, s.omega_BN_B_goal, s.omega_avg,
-            s.time_law, s.fit, s.n_ctrl,
+            s.time_law, s.fit, n_ctrl,
         )  # fmt: skip
 
     @property
@@ -200,9 +208,13 @@ class Trajectory:
         which : int
             Index of the constraint attaining it (-1 without constraints).
         """
+        if isinstance(samples, bool) or not isinstance(samples, numbers.Integral):
+            raise TypeError(f"samples must be an integer, got {samples!r}")
+        if samples < 2:
+            raise ValueError(f"samples={samples} must be >= 2 (the curve's two ends at least)")
         if len(constraints) == 0:
             return float("inf"), 0.0, -1
-        tt = self.uniform_times(samples)
+        tt = self.uniform_times(int(samples))
         m = margins_deg(constraints, self.sigma(tt))  # (S, n)
         flat = int(np.argmin(m))
         i, j = np.unravel_index(flat, m.shape)

@@ -224,7 +224,7 @@ def fit(
     uk = t / T
     p = 4 if q + 2 >= 4 else q + 2
     if lsq == 1 and q >= 3:
-        nc = q + 2 if n_ctrl <= 0 else n_ctrl
+        nc = q + 2 if n_ctrl <= 0 else min(n_ctrl, q + 2)  # at most q + 2 (a short path)
         n = nc - 1
         U = np.zeros(nc + p + 1)
         for i in range(n + 1, nc + p + 1):

@@ -27,7 +27,14 @@ from numpy.typing import NDArray
 
 from attgym.constraints import Constraint
 from attgym.core.mrp import mrp_distance
-from attgym.evaluation import COST_NAMES, CostModel, Evaluation, evaluate_path
+from attgym.evaluation import (
+    COST_NAMES,
+    CostModel,
+    Evaluation,
+    NonFiniteResultError,
+    check_samples_for,
+    evaluate_path,
+)
 from attgym.grid import MRPGrid
 from attgym.planning.astar import (
     HEURISTICS,
@@ -256,6 +263,9 @@ def plan(
         If the search hits ``max_expansions`` (no path is returned).
     UnreachableGoalError
         If the constraints wall the goal off from the start on this grid.
+    NonFiniteResultError
+        If a cost of the final trajectory is not finite (a ``ValueError``; never reported
+        as a result).
 
     Warns
     -----
@@ -341,8 +351,15 @@ def plan(
     waypoints = _ro(grid.sigma[res.node_path])
     trajectory = Trajectory.for_scenario(sc, waypoints)
     costs = CostModel(sc).costs(np.ascontiguousarray(waypoints))
-    margin = trajectory.worst_margin(sc.constraints)[0]
+    margin = trajectory.worst_margin(sc.constraints, check_samples_for(len(waypoints)))[0]
     t3 = time.perf_counter()
+    bad = [k for k, v in costs.items() if not math.isfinite(v)]
+    if bad or not math.isfinite(trajectory.T) or math.isnan(margin):
+        raise NonFiniteResultError(
+            f"the planned trajectory's {', '.join(bad) or 'duration or margin'} is not finite "
+            f"({costs}); the scenario's numbers are outside what the float arithmetic can "
+            "represent"
+        )
     path = res.node_path
     length = float(np.sum(mrp_distance(waypoints[:-1], waypoints[1:])))
     if not margin > 0.0:

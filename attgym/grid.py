@@ -35,6 +35,10 @@ N_MIN, N_MAX = 2, 20
 #: Distances within this of the minimum are ties in :meth:`MRPGrid.nearest_free` (SPEC section 3).
 TIE_TOL = 1e-6
 
+#: Start and goal closer than this (shadow-aware distance ``d``) are the same attitude:
+#: :meth:`MRPGrid.with_endpoints` refuses them, whichever MRP set each is given in.
+SAME_ATTITUDE_TOL = 1e-9
+
 _ARRAYS = ("keys", "sigma", "free", "boundary", "indptr", "indices", "slots", "edge_length")
 
 
@@ -377,13 +381,20 @@ class MRPGrid:
         Raises
         ------
         ValueError
-            If an attitude is not finite, violates a constraint, if no node is free, or if
-            start and goal map to the same grid node.
+            If an attitude is not finite, violates a constraint, if no node is free, if
+            start and goal are the same attitude (``d < SAME_ATTITUDE_TOL``, in either MRP
+            set), or if they map to the same grid node.
         """
         s0 = mrp_switch(_one_attitude(sigma_start, "sigma_start"))
         s1 = mrp_switch(_one_attitude(sigma_goal, "sigma_goal"))
         _require_compliant(self.constraints, s0, "start attitude")
         _require_compliant(self.constraints, s1, "goal attitude")
+        d01 = float(mrp_distance(s0, s1))
+        if d01 < SAME_ATTITUDE_TOL:
+            raise ValueError(
+                f"start sigma_BN={s0.tolist()} and goal sigma_BN={s1.tolist()} are the same "
+                f"attitude (shadow-aware distance d = {d01:.3g}); there is nothing to plan"
+            )
         i0 = self._nearest_free(s0)
         i1 = self._nearest_free(s1)
         if i0 == i1:

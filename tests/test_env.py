@@ -353,6 +353,7 @@ def test_masked_action_noop_is_penalised(paper_like):
     env.step(bad)
     _, _, term, trunc, info = env.step(bad)
     assert trunc and not term and info["steps"] == 3  # no-op steps count
+    env.reset(seed=0)  # stepping on after the end needs a reset (test_input_limits.py)
     with pytest.raises(ValueError, match="not in the action space"):
         env.step(99)
 

@@ -24,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 import scipy.sparse.csgraph
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from gymnasium.spaces.space import MaskNDArray
 from numba import njit
 from numpy.typing import NDArray
@@ -555,7 +556,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     the 26 lattice offsets of :data:`attgym.core.grid.OFFSETS`. Every link of the
     current node is one action and every other action is masked: the mask is
     ``info["action_mask"]`` (bool, (52,)), :meth:`action_masks` (sb3-contrib
-    ``MaskablePPO``) and observation entries 42-93. A masked action raises
+    ``MaskablePPO``) and observation entries 42-93. An action is a Python or NumPy
+    integer (a 0-d integer array too); anything else (a float, a bool, a string) raises
+    ``TypeError``. A masked action raises
     :class:`InvalidActionError` (``invalid_action="raise"``), or is a no-op costing
     ``invalid_action_penalty`` (``invalid_action="noop"``: the agent stays, the step
     counts towards truncation, ``info["invalid_action"]`` is True). An action outside
@@ -688,6 +691,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     occur. With ``mask_visited=True`` the actions to visited nodes are masked too; at a
     node whose links all lead to visited nodes they are unmasked again (backtracking is
     allowed) and ``info["dead_end"]`` is True: a dead end never ends the episode.
+    After the end (or before the first ``reset``), ``step`` raises
+    :class:`gymnasium.error.ResetNeeded` (Gymnasium's convention): call ``reset`` first.
+    The vector environments and Stable-Baselines3 reset automatically and never do this.
 
     Arguments
     ---------
@@ -872,6 +878,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._source: tuple[str, int] | str = ""
         self._wp = np.empty((0, 3))
         self._nodes = np.empty(0, dtype=np.int64)
+        self._ended: bool = True  # until the first reset
+        self._started: bool = False
         if self._fixed is not None:
             self._fixed_hash = self._fixed.hash
             self._set_instance(self._fixed, self._fixed_hash, -1, "fixed")
@@ -936,6 +944,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._choose(options)
         inst = self._inst
         assert inst is not None
+        self._ended = False
+        self._started = True
         self._node = inst.i_start
         self._nodes[0] = inst.i_start
         self._n_path = 1
@@ -958,7 +968,14 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self, action: SupportsInt
     ) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
         """Move along the link ``action`` of the current node (see Action Space)."""
-        a = int(action)
+        if self._ended:
+            raise ResetNeeded(
+                "the episode has ended (terminated or truncated): call env.reset() before "
+                "env.step()"
+                if self._started
+                else "call env.reset() before the first env.step()"
+            )
+        a = _action_index(action)
         target = int(self._targets_row[a]) if 0 <= a < N_SLOTS else -1
         if target < 0 or not self._mask[a]:
             if type(action) is SampledAction:  # drawn at another node: same-ranked valid one
@@ -1007,6 +1024,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         dead_end = self._update_mask(target)
         info = self._info(dead_end, False, at_goal)
         if at_goal or truncated:
+            self._ended = True
             self._finish(info, at_goal)
         return self._observe(), reward, at_goal, truncated, info
 
@@ -1034,6 +1052,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         truncated = self._steps >= self._limit
         info = self._info(self._dead_end, True, False)
         if truncated:
+            self._ended = True
             self._finish(info, False)
         return self._observe(), -self.invalid_action_penalty, False, truncated, info
 
@@ -1230,6 +1249,20 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self.action_space._live_mask = self._mask.view(np.int8)
+
+
+def _action_index(action: Any) -> int:
+    """An action as an int: Python and NumPy integers (and 0-d integer arrays) only."""
+    if type(action) is int or type(action) is SampledAction:
+        return action
+    if isinstance(action, int | np.integer) and not isinstance(action, bool | np.bool_):
+        return int(action)
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        return int(action)
+    raise TypeError(
+        f"action must be an integer (Python or NumPy int) of Discrete({N_SLOTS}), got "
+        f"{type(action).__name__} {action!r}"
+    )
 
 
 def _slot_description(a: int) -> str:

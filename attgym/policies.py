@@ -139,8 +139,33 @@ _CONE_FIELDS = 10  # ConstrainedSlew-v0
 NPZ_FORMAT = "attgym-mlp-policy"
 NPZ_FORMAT_VERSION = 1
 
+#: Oldest torch whose ``torch.load(weights_only=True)`` cannot be made to run code
+#: (CVE-2025-32434 was fixed in 2.6.0); the ``train`` extra requires it.
+MIN_SAFE_TORCH = (2, 6)
+
 #: Largest ``policy.pth`` read from an SB3 zip (a zip bomb guard), bytes.
 _MAX_PTH_BYTES = 1 << 30
+
+#: Largest total of the (uncompressed) arrays of a policy ``.npz``, bytes: the same
+#: guard, checked on the zip's directory before anything is decompressed.
+_MAX_NPZ_BYTES = 1 << 30
+
+
+def torch_is_safe(version: str) -> bool:
+    """Whether a torch version string is at least :data:`MIN_SAFE_TORCH`.
+
+    Parameters
+    ----------
+    version : str
+        ``torch.__version__``, e.g. ``"2.13.0+cpu"``.
+
+    Returns
+    -------
+    bool
+        False also for a version that can not be read.
+    """
+    m = re.match(r"(\d+)\.(\d+)", version)
+    return m is not None and (int(m.group(1)), int(m.group(2))) >= MIN_SAFE_TORCH
 
 
 class PolicyError(ValueError):
@@ -489,6 +514,16 @@ class MLPPolicy(Policy):
         if not p.is_file():
             raise PolicyError(f"{where} does not exist")
         try:
+            with zipfile.ZipFile(p) as zf:
+                total = sum(info.file_size for info in zf.infolist())
+        except (OSError, zipfile.BadZipFile, EOFError) as exc:
+            raise PolicyError(f"{where}: not a readable .npz file: {exc}") from None
+        if total > _MAX_NPZ_BYTES:
+            raise PolicyError(
+                f"{where}: its arrays hold {total} bytes uncompressed, more than the "
+                f"{_MAX_NPZ_BYTES} bytes (1 GiB) a policy may have; not loaded"
+            )
+        try:
             with np.load(p, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
         except ValueError as exc:
@@ -819,6 +854,13 @@ def load_sb3_zip_weights(path: str | os.PathLike[str], activation: str = "tanh")
             f"{where}: reading SB3 weights needs torch (pip install 'attgym[train]'); or "
             "export the policy to a weights-only .npz with the training tools"
         ) from None
+    if not torch_is_safe(torch.__version__):
+        raise PolicyError(
+            f"{where}: torch {torch.__version__} is installed, but torch.load(weights_only=True) "
+            f"can be bypassed before torch {'.'.join(map(str, MIN_SAFE_TORCH))} "
+            "(CVE-2025-32434), so the weights are not read; upgrade torch "
+            "(pip install 'attgym[train]')"
+        )
     warnings.warn(
         f"{where} comes from outside attgym; only its actor weights (policy.pth, read with "
         f"torch.load(weights_only=True)) are loaded, assuming activation={activation!r} and "
@@ -904,8 +946,19 @@ def load_sb3_zip_trusted(path: str | os.PathLike[str]) -> SB3Policy:
         from sb3_contrib import MaskablePPO
     except ImportError:
         raise PolicyError("trust=True needs sb3-contrib (pip install 'attgym[train]')") from None
-    model = MaskablePPO.load(str(p), device="cpu")
+    try:
+        model = MaskablePPO.load(str(p), device="cpu")
+    except Exception as exc:  # a malformed file: SB3 / zipfile / pickle errors
+        raise PolicyError(
+            f"SB3 model {str(p)!r}: MaskablePPO.load failed ({type(exc).__name__}: "
+            f"{_first_line(exc)}); not a model saved by sb3-contrib"
+        ) from None
     return SB3Policy(model, name=f"sb3:{p.stem}")
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else "(no message)"
 
 
 # --------------------------------------------------------------------------- built-ins
@@ -1103,12 +1156,14 @@ class CallablePolicy(Policy):
             r(env, seed)
 
     def act(self, observation: NDArray[Any], action_mask: BoolArray, env: Any) -> int:
-        """``int(fn(observation, action_mask, env))``."""
+        """``fn(observation, action_mask, env)``, which must be one integer action."""
         a = self.fn(observation, action_mask, env)
-        try:
-            return int(np.asarray(a).reshape(()))
-        except (TypeError, ValueError):
-            raise PolicyError(f"{self.name}: returned {a!r}, not one integer action") from None
+        arr = np.asarray(a) if isinstance(a, np.ndarray | np.generic | int) else None
+        if arr is None or arr.size != 1 or arr.dtype.kind not in "iu":
+            raise PolicyError(
+                f"{self.name}: returned {a!r}, not one integer action (Python or NumPy int)"
+            )
+        return int(arr.reshape(()))
 
 
 #: Names accepted by :func:`load_policy` besides paths and ``module:function``.
@@ -1134,6 +1189,16 @@ def _from_callable_spec(spec: str) -> Policy:
     except ImportError as exc:
         raise PolicyError(
             f"policy {spec!r}: cannot import module {mod_name!r}: {exc} (is it on PYTHONPATH?)"
+        ) from None
+    except SyntaxError as exc:
+        raise PolicyError(
+            f"policy {spec!r}: module {mod_name!r} has a syntax error: {exc.msg} "
+            f"({exc.filename}, line {exc.lineno})"
+        ) from None
+    except (Exception, SystemExit) as exc:  # the module's own code failed at import
+        raise PolicyError(
+            f"policy {spec!r}: importing module {mod_name!r} raised {type(exc).__name__}: "
+            f"{_first_line(exc)}"
         ) from None
     obj: Any = mod
     for part in attr.split("."):

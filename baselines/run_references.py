@@ -9,7 +9,11 @@ machine, and per instance its hash, costs, search time, expansions and waypoints
 
 Existing results are reused: a solver whose file matches this attgym, environment and
 suite version is not rerun, and an interrupted run resumes from its
-``.partial.jsonl`` file. ``--fresh`` discards both and recomputes.
+``.partial.jsonl`` file. ``--fresh`` discards both and recomputes. A partial file with
+a damaged line (a kill mid-write, bytes that are not UTF-8) keeps its valid lines before
+it; the rest is dropped with a warning naming the line, and computed again. Ctrl-C stops
+the run (exit 130) and says how many instances are saved for the resume; the worker
+processes exit with the run, also when it is killed.
 
 Usage::
 
@@ -35,6 +39,7 @@ from attgym.benchmark.runner import (
     REFERENCE_SOLVERS,
     REFERENCES_ROOT,
     ResultsMismatchError,
+    RunInterrupted,
     reference_dir,
     run_astar,
 )
@@ -171,6 +176,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ResultsMismatchError as exc:
             print(f"run_references: {exc}", file=sys.stderr)
             return 2
+        except KeyboardInterrupt as exc:
+            detail = (
+                str(exc)
+                if isinstance(exc, RunInterrupted)
+                else "the finished instances are saved; run the same command again to resume"
+            )
+            print(f"run_references: interrupted: {detail}", file=sys.stderr)
+            return 130
         folder = reference_dir(get_suite(name, args.size), args.root)
         print(f"{folder}:")
         for solver, (run, secs, reused) in done.items():

@@ -61,12 +61,15 @@ __all__ = [
     "REFERENCES_ROOT",
     "REFERENCE_ETA",
     "REFERENCE_SOLVERS",
+    "PartialFileRepairedWarning",
     "ReferenceNotFoundError",
     "ResultsMismatchError",
+    "RunInterrupted",
     "astar_solver_name",
     "get_reference",
     "instance_seed",
     "load_reference",
+    "policy_env",
     "reference_dir",
     "reference_path",
     "run_astar",
@@ -119,6 +122,12 @@ def _as_suite(suite: Suite | str) -> Suite:
 def _margin(x: float) -> float | None:
     x = float(x)
     return x if np.isfinite(x) else None
+
+
+#: What a policy may raise that is recorded as its failure on the instance: any error,
+#: and ``SystemExit`` (a policy calling ``sys.exit`` must not end the tool silently).
+#: ``KeyboardInterrupt`` still stops the run.
+_POLICY_FAILURES = (Exception, SystemExit)
 
 
 def _error_text(exc: BaseException) -> str:
@@ -192,7 +201,7 @@ def _episode(
     if isinstance(pol, PlannerPolicy):
         try:
             sol = pol.solve(sc)
-        except Exception as exc:
+        except _POLICY_FAILURES as exc:
             return InstanceResult(**base, success=False, failure=_error_text(exc))
         waypoints = np.asarray(sol.waypoints)
         wall = float(sol.search_time_s)
@@ -222,7 +231,7 @@ def _episode(
                     if not success:
                         failure = "dead_end" if dead else "truncated"
                     break
-        except Exception as exc:
+        except _POLICY_FAILURES as exc:  # the policy's failure, recorded on the instance
             failure = _error_text(exc)
         steps = len(env.node_path) - 1
         if not success:
@@ -276,6 +285,49 @@ def _warm_policy_run(pol: Any, env: Any, suite: Suite, i: int) -> None:
             _, _, term, trunc, info = env.step(a)
             if term or trunc:
                 break
+
+
+def policy_env(
+    pol: Any,
+    suite: Suite | str,
+    *,
+    cost: str = "C1",
+    eta: float | None = REFERENCE_ETA,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> Any:
+    """The environment a policy runs in, checked against the policy.
+
+    Parameters
+    ----------
+    pol : Policy
+    suite : Suite or str
+    cost, eta, env_kwargs
+        As in :func:`run_policy`; ``env_kwargs`` override the policy's
+        :attr:`~attgym.policies.Policy.env_kwargs`.
+
+    Returns
+    -------
+    ConstrainedSlewEnv
+
+    Raises
+    ------
+    PolicyError
+        If the policy's environment arguments are not valid (e.g. ``max_cones`` out of
+        range in an ``.npz``'s ``env_kwargs_json``), or the policy does not fit the
+        environment's spaces.
+    """
+    from attgym.envs.constrained_slew import ConstrainedSlewEnv
+    from attgym.policies import PolicyError
+
+    kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
+    try:
+        env = ConstrainedSlewEnv(suite=_as_suite(suite), cost=cost, eta=eta, **kw)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise PolicyError(
+            f"{pol.name}: cannot build its environment with the arguments {kw}: {exc}"
+        ) from None
+    pol.check_env(env)
+    return env
 
 
 def run_policy(
@@ -335,7 +387,6 @@ def run_policy(
     PolicyError
         If the policy does not fit the environment's spaces.
     """
-    from attgym.envs.constrained_slew import ConstrainedSlewEnv
     from attgym.policies import CallablePolicy, Policy, load_policy
 
     if isinstance(policy, Policy):
@@ -347,9 +398,7 @@ def run_policy(
     else:
         raise TypeError(f"policy must be a Policy, a spec string or a callable, got {policy!r}")
     s = _as_suite(suite)
-    kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
-    env = ConstrainedSlewEnv(suite=s, cost=cost, eta=eta, **kw)  # type: ignore[arg-type]
-    pol.check_env(env)
+    env = policy_env(pol, s, cost=cost, eta=eta, env_kwargs=env_kwargs)
     training_cost = getattr(pol, "training_env_kwargs", {}).get("cost")
     if training_cost is not None and training_cost != cost:
         warnings.warn(
@@ -420,6 +469,64 @@ def _astar_task(
     ).to_dict()
 
 
+class RunInterrupted(KeyboardInterrupt):
+    """:func:`run_astar` was interrupted; its finished instances are saved for a resume.
+
+    Attributes
+    ----------
+    partial : Path
+        The partial-results file holding them.
+    done, total : int
+        Instances finished (saved) and in the run.
+    """
+
+    def __init__(self, partial: Path, done: int, total: int) -> None:
+        self.partial, self.done, self.total = Path(partial), int(done), int(total)
+        super().__init__(
+            f"{done} of {total} instances are saved in {str(partial)!r}; run the same "
+            "command again to resume from there"
+        )
+
+
+#: Seconds between a pool worker's checks that the process that started it is alive.
+PARENT_POLL_S = 0.25
+
+
+def _init_astar_worker(suite: Suite, method: str, cost: str, eta: float) -> None:
+    """Pool initializer: leave Ctrl-C to the parent, exit with it, warm the kernels.
+
+    A worker ignores SIGINT (the parent stops the pool and says how to resume) and
+    watches its parent from a daemon thread: when the parent is gone (killed with
+    SIGKILL, it could not stop the pool) the worker exits at once instead of waiting
+    for work that never comes.
+    """
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="attgym-watch-parent", daemon=True).start()
+    _warm_astar(suite, method, cost, eta)
+
+
+def _stop_pool(ex: ProcessPoolExecutor) -> None:
+    """Cancel the pending tasks and end the workers now (an interruption or an error)."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:  # running tasks would otherwise finish first
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.join(timeout=5.0)
+
+
 def _warm_astar(suite: Suite, method: str, cost: str, eta: float) -> None:
     """Plan instance 0 once, untimed, so compiled kernels are loaded before timing.
 
@@ -488,15 +595,23 @@ def _check_hashes(results: Iterable[InstanceResult], suite: Suite, path: Path) -
 
 
 def _read_partial(path: Path, header: Mapping[str, Any]) -> tuple[dict[int, InstanceResult], int]:
-    """Results in a partial file, and the byte length of its complete lines."""
+    """Results in a partial file, and the byte length of the valid lines to keep.
+
+    The file is read up to its first line that is not a valid result (a torn last line
+    after a kill, bytes that are not UTF-8, garbage): that line and the ones after it
+    are dropped, with a :class:`PartialFileRepairedWarning` saying which, and their
+    instances are computed again. A file without this solver's header line is refused.
+    """
     data = path.read_bytes()
-    good = data.rfind(b"\n") + 1  # a torn last line (no newline) is dropped
-    lines = data[:good].decode("utf-8").splitlines()
-    if not lines:
+    complete = data.rfind(b"\n") + 1
+    raw_lines = data[:complete].split(b"\n")[:-1]
+    if not raw_lines:
+        if data:
+            _warn_dropped(path, 1, 1, "an incomplete header line", 0)
         return {}, 0
     try:
-        head = json.loads(lines[0])
-    except json.JSONDecodeError:
+        head = json.loads(raw_lines[0].decode("utf-8"))
+    except ValueError:  # JSONDecodeError, UnicodeDecodeError
         head = None
     if not isinstance(head, dict) or "attgym_partial" not in head:
         raise ResultsMismatchError(
@@ -505,20 +620,47 @@ def _read_partial(path: Path, header: Mapping[str, Any]) -> tuple[dict[int, Inst
         )
     _check_header(head, header, path)
     out: dict[int, InstanceResult] = {}
-    for n, line in enumerate(lines[1:], start=2):
+    good = len(raw_lines[0]) + 1
+    for n, raw in enumerate(raw_lines[1:], start=2):
         try:
-            r = InstanceResult.from_dict(json.loads(line))
-        except (json.JSONDecodeError, TypeError, ValueError) as exc:
-            raise ResultsMismatchError(
-                f"{str(path)!r}, line {n}: not a result ({exc}); " + _fresh_hint(path)
-            ) from None
+            d = json.loads(raw.decode("utf-8"))
+            if not isinstance(d, dict):
+                raise TypeError(f"a JSON {type(d).__name__}, not an object")
+            r = InstanceResult.from_dict(d)
+        except (ValueError, TypeError, KeyError) as exc:
+            reason = (
+                "not UTF-8 text"
+                if isinstance(exc, UnicodeDecodeError)
+                else f"not a result: {type(exc).__name__}: {str(exc)[:120]}"
+            )
+            _warn_dropped(
+                path, n, len(raw_lines) - n + 1 + (complete < len(data)), reason, len(out)
+            )
+            return out, good
         if r.solver != header["solver"]:
             raise ResultsMismatchError(
                 f"{str(path)!r}, line {n}: result of solver {r.solver!r}, not "
                 f"{header['solver']!r}; " + _fresh_hint(path)
             )
         out[r.index] = r
+        good += len(raw) + 1
+    if complete < len(data):  # the usual end of a killed run: one incomplete last line
+        _warn_dropped(path, len(raw_lines) + 1, 1, "incomplete (no line end)", len(out))
     return out, good
+
+
+class PartialFileRepairedWarning(UserWarning):
+    """Lines of a partial-results file were dropped (their instances are rerun)."""
+
+
+def _warn_dropped(path: Path, line: int, count: int, reason: str, kept: int) -> None:
+    warnings.warn(
+        f"{str(path)!r}: kept the {kept} valid result(s) before line {line}; dropped "
+        f"{count} line(s) from line {line} on (line {line}: {reason}); those instances "
+        "are computed again",
+        PartialFileRepairedWarning,
+        stacklevel=3,
+    )
 
 
 def _append(fh: IO[str], r: InstanceResult) -> None:
@@ -643,6 +785,7 @@ def run_astar(
 
     n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
     n_workers = max(1, min(n_workers, len(todo)))
+    n_before = n - len(todo)
     try:
         if n_workers == 1:
             if todo:
@@ -654,7 +797,7 @@ def run_astar(
         elif todo:
             ex = ProcessPoolExecutor(
                 max_workers=n_workers,
-                initializer=_warm_astar,
+                initializer=_init_astar_worker,
                 initargs=(s, method, cost, eta),
             )
             try:
@@ -668,9 +811,13 @@ def run_astar(
                             finish(fut.result())
                             bar.update(1)
             except BaseException:
-                ex.shutdown(wait=False, cancel_futures=True)
+                _stop_pool(ex)
                 raise
             ex.shutdown(wait=True)
+    except KeyboardInterrupt:
+        if partial is None:
+            raise
+        raise RunInterrupted(partial, n_before + len(new), n) from None
     finally:
         if fh is not None:
             fh.close()

@@ -21,7 +21,6 @@ import json
 import sys
 import time
 import warnings
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from attgym import cli
@@ -106,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
-    out = Path(args.out)
+    out = cli.output_folder(args.out)
 
     ref_name = f"astar-effort-{args.cost}"
     reference, source = stored_or_computed(suite, ref_name, out, args.workers, progress)

@@ -166,14 +166,15 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``attgym evaluate``; returns the exit code."""
     from attgym.benchmark.metrics import compare
     from attgym.benchmark.report import format_table
-    from attgym.benchmark.runner import REFERENCE_ETA, run_policy
+    from attgym.benchmark.runner import REFERENCE_ETA, policy_env, run_policy
     from attgym.policies import PolicyError, load_policy
 
     suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
-    out = Path(args.out)
+    out = cli.output_folder(args.out)  # before the work, not after the whole run
     try:
         policy = load_policy(args.policy, trust=args.trust, activation=args.activation)
+        policy_env(policy, suite, cost=args.cost, eta=REFERENCE_ETA)  # its arguments fit
     except PolicyError as exc:
         raise cli.CLIError(str(exc)) from None
     ref, source = load_reference_arg(args.reference, suite, args.cost, out, args.workers, progress)

@@ -10,7 +10,13 @@ Writes into ``--out`` (default ``./<file stem>-plan``), with ``<prefix>`` =
 * ``<prefix>_boresight.png``, ``<prefix>_wheels.png``, ``<prefix>_grid.png`` - unless
   ``--no-plots``.
 
-Every file is written to a temporary file and moved into place (``os.replace``).
+The run owns its folder (:class:`attgym.io.OutputFolder`): it is checked before the
+planning starts (an existing file, an unwritable place and a folder another run is
+writing into are refused), a folder that already holds files is refused unless
+``--overwrite``, and the files appear together once all are written; with
+``--overwrite`` the files of the earlier ``attgym plan`` run that this run does not
+write again are removed, so one folder never mixes two runs. Every number written is
+finite (strict JSON).
 """
 
 from __future__ import annotations
@@ -21,7 +27,8 @@ import sys
 from pathlib import Path
 
 from attgym import cli
-from attgym.evaluation import evaluate_path
+from attgym.evaluation import MAX_SERIES_SAMPLES, evaluate_path
+from attgym.io import OutputFolder, OutputFolderError
 
 ORDER = 10
 
@@ -73,7 +80,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="regeneration efficiency 0..1 of C2 (default: the scenario's eta)",
     )
     p.add_argument(
-        "--out", metavar="DIR", default=None, help="output folder (default ./<stem>-plan)"
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output folder (default ./<stem>-plan); must be new or empty unless --overwrite",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the output already in --out (the files of an earlier plan run go)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument(
@@ -88,7 +103,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         type=int,
         default=501,
         metavar="S",
-        help="uniform time samples of the CSV (default 501)",
+        help=f"uniform time samples of the CSV, 10..{MAX_SERIES_SAMPLES} (default 501)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -96,48 +111,62 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``attgym plan``; returns the exit code."""
-    from attgym.planning import plan
-
     method: str = args.method or ("effort" if args.cost else "metric")
     if method == "metric" and args.cost is not None:
         raise cli.CLIError("--cost applies to --method effort only (metric A* minimises distance)")
     cost: str = args.cost or "C0"
     if args.eta is not None and not 0.0 <= args.eta <= 1.0:
         raise cli.CLIError(f"--eta {args.eta} is outside [0, 1] (the regeneration efficiency)")
-    if args.csv_samples < 10:
-        raise cli.CLIError(f"--csv-samples {args.csv_samples} must be >= 10")
+    if not 10 <= args.csv_samples <= MAX_SERIES_SAMPLES:
+        raise cli.CLIError(
+            f"--csv-samples {args.csv_samples} must lie in [10, {MAX_SERIES_SAMPLES}]"
+        )
     if args.max_expansions is not None and args.max_expansions < 1:
         raise cli.CLIError(f"--max-expansions {args.max_expansions} must be >= 1")
     path = Path(args.scenario_file)
     scenario = cli.load_scenario_file(path)
+    out = Path(args.out) if args.out else Path(f"{path.stem}-plan")
+    try:  # before the work: a bad destination fails now, not after the planning
+        folder = OutputFolder(out, "attgym plan", overwrite=args.overwrite)
+    except OutputFolderError as exc:
+        raise cli.CLIError(str(exc)) from None
+    with folder:
+        return _plan_into(args, method, cost, path, scenario, folder)
+
+
+def _plan_into(
+    args: argparse.Namespace,
+    method: str,
+    cost: str,
+    path: Path,
+    scenario: object,
+    folder: OutputFolder,
+) -> int:
+    from attgym.planning import plan
+
     progress = not args.quiet and sys.stderr.isatty()
+    prefix = f"{path.stem}_{'metric' if method == 'metric' else 'effort-' + cost}"
     try:
         p = plan(
-            scenario,
+            scenario,  # type: ignore[arg-type]
             method=method,
             cost=cost,
             eta=args.eta,
             max_expansions=args.max_expansions,
             progress=progress,
         )
-    except ValueError as exc:
+        series = evaluate_path(p.scenario, p.waypoints, samples=args.csv_samples)
+        csv_text = cli.trajectory_csv_text(series)
+        json_text = json.dumps(p.to_dict(), indent=2, allow_nan=False) + "\n"
+    except ValueError as exc:  # bad options, a non-finite result (never written)
         raise cli.CLIError(str(exc)) from None
-
-    out = Path(args.out) if args.out else Path(f"{path.stem}-plan")
-    prefix = f"{path.stem}_{'metric' if method == 'metric' else 'effort-' + cost}"
-    written = []
-    series = evaluate_path(p.scenario, p.waypoints, samples=args.csv_samples)
-    written.append(
-        cli.atomic_write_text(out / f"{prefix}_trajectory.csv", cli.trajectory_csv_text(series))
-    )
-    doc = p.to_dict()
-    written.append(
-        cli.atomic_write_text(out / f"{prefix}_plan.json", json.dumps(doc, indent=2) + "\n")
-    )
+    folder.stage(f"{prefix}_trajectory.csv").write_text(csv_text, encoding="utf-8")
+    folder.stage(f"{prefix}_plan.json").write_text(json_text, encoding="utf-8")
     if not args.no_plots:
-        written.extend(_figures(p, out, prefix, series))
+        _figures(p, folder, prefix, series)
+    written = folder.commit()
 
-    print(summary(p, scenario.name or path.stem))
+    print(summary(p, p.scenario.name or path.stem))
     print("\nwritten:")
     for f in written:
         print(f"  {f}")
@@ -172,7 +201,7 @@ def summary(p: object, name: str) -> str:
     return cli.format_table(rows)
 
 
-def _figures(p: object, out: Path, prefix: str, series: object) -> list[Path]:
+def _figures(p: object, folder: OutputFolder, prefix: str, series: object) -> None:
     from attgym import plotting
     from attgym.grid import MRPGrid
     from attgym.planning import Plan
@@ -180,13 +209,13 @@ def _figures(p: object, out: Path, prefix: str, series: object) -> list[Path]:
     assert isinstance(p, Plan)
     label = "metric A*" if p.method == "metric" else f"{p.cost}-optimal"
     sc = p.scenario
-    files = []
-    fig = plotting.plot_boresight_sphere(
-        {label: p}, sc.constraints, title=f"{sc.name}: boresight in N"
-    )
-    files.append(cli.atomic_savefig(fig, out / f"{prefix}_boresight.png"))
-    fig = plotting.plot_wheels(series, title=f"{sc.name}: {label}")
-    files.append(cli.atomic_savefig(fig, out / f"{prefix}_wheels.png"))
-    fig = plotting.plot_grid_paths(MRPGrid(sc.N, sc.constraints), {label: p})
-    files.append(cli.atomic_savefig(fig, out / f"{prefix}_grid.png"))
-    return files
+    figures = {
+        "boresight": plotting.plot_boresight_sphere(
+            {label: p}, sc.constraints, title=f"{sc.name}: boresight in N"
+        ),
+        "wheels": plotting.plot_wheels(series, title=f"{sc.name}: {label}"),
+        "grid": plotting.plot_grid_paths(MRPGrid(sc.N, sc.constraints), {label: p}),
+    }
+    for kind, fig in figures.items():
+        with open(folder.stage(f"{prefix}_{kind}.png"), "wb") as f:
+            fig.savefig(f, format="png", dpi=120.0)

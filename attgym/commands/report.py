@@ -116,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.examples < 0:
         raise cli.CLIError(f"--examples {args.examples} must be >= 0")
+    out = cli.output_folder(args.out)
     runs = [_load(p, "--runs file") for p in args.runs]
     suites = {(r.suite, r.suite_version) for r in runs}
     if len(suites) > 1:
@@ -133,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         except (ReferenceNotFoundError, ResultsMismatchError) as exc:
             raise cli.CLIError(f"{exc}; or pass --reference REF.json") from None
     files = write(
-        Path(args.out),
+        out,
         runs,
         reference,
         args.cost,

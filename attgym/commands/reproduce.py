@@ -90,7 +90,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def run(args: argparse.Namespace) -> int:
     """Execute ``attgym reproduce``; returns the exit code."""
     result = reproduce(
-        Path(args.out),
+        cli.output_folder(args.out),
         quick=args.quick,
         plots=not args.no_plots,
         progress=not args.quiet and sys.stderr.isatty(),
@@ -194,7 +194,8 @@ def reproduce(
     files = [
         cli.atomic_write_text(out / "table1.md", md),
         cli.atomic_write_text(
-            out / "table1.json", json.dumps(doc, indent=2, default=_json_default) + "\n"
+            out / "table1.json",
+            json.dumps(doc, indent=2, default=_json_default, allow_nan=False) + "\n",
         ),
     ]
     if plots:

@@ -66,8 +66,10 @@ def test_plan_toml_metric_no_plots(tmp_path: Path, capsys: pytest.CaptureFixture
     out = tmp_path / "o"
     assert cli.main(["plan", str(f), "--out", str(out), "--no-plots"]) == 0
     assert "metric A*" in capsys.readouterr().out
-    names = sorted(p.name for p in out.iterdir())
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     assert names == ["demo_metric_plan.json", "demo_metric_trajectory.csv"]
+    manifest = json.loads((out / ".attgym-output.json").read_text())  # the run's own set
+    assert sorted(manifest["files"]) == names
     doc = json.loads((out / "demo_metric_plan.json").read_text())
     assert doc["scenario"]["name"] == "toml-demo" and doc["scenario"]["N"] == 5
     header = (out / "demo_metric_trajectory.csv").read_text().splitlines()[0].split(",")

@@ -123,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.examples < 0:
         raise cli.CLIError(f"--examples {args.examples} must be >= 0")
+    out = cli.output_folder(args.out)
     runs = [_load(p, "--runs file") for p in args.runs]
     suites = {(r.suite, r.suite_version) for r in runs}
     if len(suites) > 1:
@@ -148,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
     if not runs:
         raise cli.CLIError("--runs holds only A* timing runs: give the policies' run files too")
     files = write(
-        Path(args.out),
+        out,
         runs,
         reference,
         args.cost,

@@ -57,10 +57,17 @@ class Scenario:
     time_law : {"chord", "rate"}
         Waypoint time law (SPEC section 4).
     samples : int
-        Evaluations per cost integral (default 100, the paper's), 10..10000.
+        Points at which the trajectory and the wheels are evaluated for the cost
+        integrals (default 100, the paper's), 10..10000. Method "exact": the nodes of a
+        composite Gauss-Legendre rule, exactly ``max(samples, 3 * panels)`` of them
+        (panels: the knot spans, split into equal parts when a span would get more than
+        48 nodes); the costs are integrated from them without further evaluations
+        (:func:`attgym.evaluation.panel_integrals`). Method "rk4": uniform samples, the
+        RK4 steps between them and the trapezoid rule.
     wheel_method : {"exact", "rk4"}
-        Wheel speeds by momentum conservation with knot-span Gauss-Legendre quadrature
-        (default), or the paper's RK4 with the trapezoid rule.
+        Wheel speeds by momentum conservation with composite Gauss-Legendre quadrature
+        that resolves the kinks of ``max(W, 0)`` (default; docs/design.md section 5), or
+        the paper's RK4 with the trapezoid rule.
     eta : float
         Regeneration efficiency of C2 (eq. 29), 0..1.
     name : str

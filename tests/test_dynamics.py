@@ -2,14 +2,27 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from scipy.integrate import simpson, solve_ivp
+from scipy.optimize import brentq
 
 from attgym.core import dynamics as dyn
-from attgym.evaluation import CostModel, evaluate_path, quadrature_nodes
+from attgym.core import kernels
+from attgym.evaluation import (
+    COST_NAMES,
+    CostModel,
+    evaluate_path,
+    panel_integrals,
+    quadrature_nodes,
+    quadrature_panels,
+)
+from attgym.grid import MRPGrid
 from attgym.scenario import Scenario
 from attgym.spacecraft import Spacecraft
+from attgym.trajectory import Trajectory
 from tests.paths import crossing, origin_flip, walk
 
 RNG = np.random.default_rng(11)
@@ -114,29 +127,140 @@ def test_c2_identity_and_eta_ranking() -> None:
         assert rank[0] == rank[1] == rank[2]
 
 
-def test_c2_equals_eq29_integrand() -> None:
-    s = scenario_for(PATH10, SPACECRAFT["4w"], eta=0.4)
-    ev = evaluate_path(s, PATH10)
-    tq, wq = quadrature_nodes(ev.trajectory.knots, s.samples, ev.trajectory.T)
-    _, _, _, w, wd = ev.trajectory.states(tq)
+def _dense_parts(s: Scenario, wp: np.ndarray, n_piece: int = 2001) -> np.ndarray:
+    """``[C0, C1, E_plus, W_net]`` independent of the quadrature under test: Simpson's
+    rule on ``n_piece`` points between consecutive knots and sign changes of the motor
+    powers (located by ``brentq`` on the powers themselves), so that every piece is smooth.
+    """
     craft = s.spacecraft
-    s0, _, _, w0, _ = ev.trajectory.states(np.zeros(1))
-    Om = dyn.wheel_speeds_exact(
-        ev.trajectory.sigma(tq),
-        w,
-        s0[0],
-        w0[0],
-        np.array(s.Omega_start),
-        craft.I_RW,
-        craft.Gs_B_array,
-        craft.Gs_pinv,
-        craft.I_ws,
+    traj = Trajectory.for_scenario(s, wp)
+    s0, _, _, w0, _ = traj.states(np.zeros(1))
+    args = (craft.I_RW, craft.Gs_B_array, craft.Gs_pinv, craft.I_ws)
+
+    def series(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        sg, _, _, w, wd = traj.states(t)
+        Om = dyn.wheel_speeds_exact(sg, w, s0[0], w0[0], np.array(s.Omega_start), *args)
+        u = dyn.wheel_torques(w, wd, Om, *args)
+        L0 = dyn.euler_torque(craft.I_B_array, w, wd)
+        return np.linalg.norm(L0, axis=1), np.linalg.norm(u @ craft.Gs_B_array.T, axis=1), u * Om
+
+    ts = np.linspace(0.0, traj.T, 4000)
+    W = series(ts)[2]
+    cuts = set((np.unique(traj.knots) * traj.T).tolist())
+    for i in range(W.shape[1]):
+        for j in np.nonzero((W[:-1, i] > 0) != (W[1:, i] > 0))[0]:
+            cuts.add(brentq(lambda t, i=i: series(np.array([t]))[2][0, i], ts[j], ts[j + 1]))
+    out = np.zeros(4)
+    for a, b in itertools.pairwise(sorted(cuts)):
+        t = np.linspace(a, b, n_piece)
+        f0, f1, Wt = series(t)
+        out += [simpson(y, x=t) for y in (f0, f1, np.maximum(Wt, 0.0).sum(1), Wt.sum(1))]
+    return out
+
+
+def _grid_paths(n_paths: int, seed: int) -> list[np.ndarray]:
+    """Random self-avoiding walks on the N = 7 grid graph (3..12 waypoints, some across
+    ``|sigma| = 1``): the kind of path the planners and the environment evaluate."""
+    grid = MRPGrid(7)
+    rng = np.random.default_rng(seed)
+    paths: list[np.ndarray] = []
+    while len(paths) < n_paths:
+        n = int(rng.integers(3, 13))
+        path = [int(rng.integers(len(grid)))]
+        while len(path) < n:
+            nxt = [j for j in grid.neighbors(path[-1]).tolist() if j not in path]
+            if not nxt:
+                break
+            path.append(int(rng.choice(nxt)))
+        if len(path) == n:
+            paths.append(grid.sigma[path])
+    return paths
+
+
+def _random_scenario(wp: np.ndarray, k: int, rng: np.random.Generator) -> Scenario:
+    craft = SPACECRAFT["3w"] if k % 2 else SPACECRAFT["4w"]
+    rest = k % 3 == 0
+    return Scenario(
+        spacecraft=craft,
+        sigma_BN_start=tuple(wp[0]),
+        sigma_BN_goal=tuple(wp[-1]),
+        omega_BN_B_start=(0.0, 0.0, 0.0) if rest else tuple(rng.uniform(-0.02, 0.02, 3)),
+        omega_BN_B_goal=(0.0, 0.0, 0.0) if rest else tuple(rng.uniform(-0.02, 0.02, 3)),
+        Omega_start=tuple(np.zeros(craft.M) if rest else rng.uniform(-300, 300, craft.M)),
+        eta=float(rng.uniform(0.0, 1.0)),
     )
-    u = dyn.wheel_torques(w, wd, Om, craft.I_RW, craft.Gs_B_array, craft.Gs_pinv, craft.I_ws)
-    W = u * Om
-    eta = 0.4
-    c2 = wq @ np.sum((1 + eta) / 2 * W + (1 - eta) / 2 * np.abs(W), axis=1)
-    assert ev.costs["C2"] == pytest.approx(c2, rel=1e-12)
+
+
+def test_costs_match_dense_reference_on_random_grid_paths() -> None:
+    """Issue 9.4: at the default settings C0, C1 and C2 are within 1e-4 of a dense
+    independent integral (the old knot-span rule missed C2 by up to 0.7% here, and C0,
+    C1 by up to 0.15%: max(W, 0) has kinks and |L| near-kinks). Compiled kernel too."""
+    rng = np.random.default_rng(2)
+    worst = np.zeros(3)
+    for k, wp in enumerate(_grid_paths(16, seed=7)):
+        s = _random_scenario(wp, k, rng)
+        ref = _dense_parts(s, wp)
+        ref_c2 = dyn.c2_from_parts(ref[2], ref[3], s.eta)
+        ev = evaluate_path(s, wp)
+        got = np.array([ev.costs["C0"], ev.costs["C1"], ev.costs["C2"]])
+        err = np.abs(got - [ref[0], ref[1], ref_c2]) / np.array([ref[0], ref[1], ref[2]])
+        worst = np.maximum(worst, err)
+        assert abs(ev.E_plus - ref[2]) <= 1e-4 * ref[2]
+        kc = CostModel(s).costs(np.ascontiguousarray(wp))
+        for c in COST_NAMES:
+            assert kc[c] == pytest.approx(ev.costs[c], rel=1e-12, abs=1e-12 * ref[2])
+    assert np.all(worst <= 1e-4), worst
+
+
+def test_issue9_reproduction_c2_converges_with_samples() -> None:
+    """The issue's case: C2 was 21474.748 at samples 100, 1000 and 10000 (one knot span,
+    capped at 48 nodes) against 21490.218 from a dense integral."""
+    s = Scenario(sigma_BN_goal=(0, 0, 0.41421356), N=5)
+    wp = np.array([[0, 0, 0], [0.1, 0.05, 0.2], [0, 0, 0.41421356]])
+    ref = _dense_parts(s, wp)
+    assert ref[2] == pytest.approx(21490.218, rel=1e-7)
+    c2 = {n: evaluate_path(s, wp, samples=n).costs["C2"] for n in (100, 1000, 10000)}
+    for n in c2:
+        assert c2[n] == pytest.approx(ref[2], rel=1e-6), n
+    assert c2[100] != c2[1000]  # samples changes the rule on a one-span path
+
+
+@pytest.mark.parametrize(
+    ("n_wp", "samples"), [(3, 10), (3, 100), (3, 1000), (10, 100), (10, 10), (13, 777)]
+)
+def test_samples_is_the_number_of_quadrature_nodes(n_wp: int, samples: int) -> None:
+    wp = PATH10 if n_wp <= 10 else walk(np.random.default_rng(4), n_wp)
+    wp = wp[:n_wp]
+    traj = Trajectory.for_scenario(scenario_for(wp, SPACECRAFT["3w"]), wp)
+    ua, ub, order = quadrature_panels(traj.knots, samples)
+    t, w = quadrature_nodes(traj.knots, samples, traj.T)
+    assert t.size == w.size == order.sum() == max(samples, 3 * order.size)
+    assert order.min() >= 3 and order.max() <= 48 and order.max() - order.min() <= 1
+    # panels tile [0, 1] and never straddle a knot
+    np.testing.assert_allclose(ua[1:], ub[:-1], rtol=0, atol=1e-15)
+    assert ua[0] == 0.0 and ub[-1] == pytest.approx(1.0, abs=1e-15)
+    knots = np.unique(traj.knots)
+    assert np.all(np.isin(knots, np.concatenate([ua, ub[-1:]])))
+    assert w.sum() == pytest.approx(traj.T, rel=1e-13)
+    assert np.all(np.diff(t) > 0)
+
+
+def test_panel_rule_integrates_kinks_exactly() -> None:
+    """max(p, 0) of a polynomial power is integrated exactly, W_net is the Gauss sum and
+    the norms of polynomial torques converge to their integrals."""
+    g = 9
+    xi = 2.0 * kernels.GL_X[g, :g] - 1.0
+    c = np.array([0.1, -0.3, 0.5, 0.2, -0.4, 0.05, 0.0, 0.1, -0.02])  # degree 8: g nodes
+    W = np.polynomial.legendre.legval(xi, c)[:, None]
+    L0 = np.stack([xi, xi**2 - 0.3, np.full(g, 0.01)], axis=1)
+    _, _, E_plus, W_net = panel_integrals(L0, L0, W, 2.0)
+    xx = np.linspace(-1.0, 1.0, 400001)
+    pv = np.polynomial.legendre.legval(xx, c)
+    assert E_plus == pytest.approx(simpson(np.maximum(pv, 0.0), x=xx), rel=1e-9)
+    assert W_net == pytest.approx(2.0 * c[0], rel=1e-13)
+    c0 = panel_integrals(L0, L0, W, 2.0)[0]
+    exact = simpson(np.sqrt(xx**2 + (xx**2 - 0.3) ** 2 + 1e-4), x=xx)
+    assert c0 == pytest.approx(exact, rel=1e-4)
 
 
 def test_c1_without_momentum_is_inertial_torque() -> None:
@@ -188,12 +312,22 @@ CONFIGS = [
     for law in ("chord", "rate")
     for name in ("walk", "crossing", "origin_flip")
 ]
+#: Other samples (``name@samples``): 3 nodes per panel, panels split at 48 nodes (one
+#: span of 3 waypoints), uneven node counts.
+SAMPLING_CONFIGS = [
+    (sc, "exact", "interp", "chord", name)
+    for sc in ("3w", "4w")
+    for name in ("walk@10", "walk@777", "short@10", "short@1000", "short@5000", "crossing@250")
+]
 
 
-@pytest.mark.parametrize(("sc", "method", "fit", "law", "name"), CONFIGS)
+@pytest.mark.parametrize(("sc", "method", "fit", "law", "name"), CONFIGS + SAMPLING_CONFIGS)
 def test_cost_model_equals_reference(sc: str, method: str, fit: str, law: str, name: str) -> None:
-    wp = {"walk": PATH10, "crossing": crossing(True), "origin_flip": origin_flip()}[name]
-    s = scenario_for(wp, SPACECRAFT[sc], wheel_method=method, fit=fit, time_law=law, eta=0.25)
+    name, _, n = name.partition("@")
+    paths = {"walk": PATH10, "short": PATH10[:3], "crossing": crossing(True)}
+    wp = paths[name] if name in paths else origin_flip()
+    kw = {"samples": int(n)} if n else {}
+    s = scenario_for(wp, SPACECRAFT[sc], wheel_method=method, fit=fit, time_law=law, eta=0.25, **kw)
     ev = evaluate_path(s, wp)
     cm = CostModel(s)
     got = cm.costs(np.ascontiguousarray(wp))

@@ -32,6 +32,18 @@ def path10() -> np.ndarray:
     return np.array(pts)
 
 
+def scenario_for(craft: Spacecraft, wp: np.ndarray, method: str = "exact") -> Scenario:
+    """The benchmark's scenario for a path: spinning hub, wheels at -100..100 rad/s."""
+    return Scenario(
+        spacecraft=craft,
+        sigma_BN_start=tuple(wp[0]),
+        sigma_BN_goal=tuple(wp[-1]),
+        omega_BN_B_start=(0.0, 0.0, 0.03),
+        Omega_start=tuple(np.linspace(-100, 100, craft.M)),
+        wheel_method=method,  # type: ignore[arg-type]
+    )
+
+
 def per_call_us(fn, n: int, repeats: int) -> float:
     """Median over ``repeats`` of the mean time per call of ``n`` calls, us."""
     fn()
@@ -58,14 +70,7 @@ def main() -> None:
     print(f"{'wheels':>6} {'method':>6} {'what':<28} {'us/call':>9}")
     for craft in (Spacecraft.three_wheel(), Spacecraft.four_wheel()):
         for method in ("rk4", "exact"):
-            s = Scenario(
-                spacecraft=craft,
-                sigma_BN_start=tuple(wp[0]),
-                sigma_BN_goal=tuple(wp[-1]),
-                omega_BN_B_start=(0.0, 0.0, 0.03),
-                Omega_start=tuple(np.linspace(-100, 100, craft.M)),
-                wheel_method=method,
-            )
+            s = scenario_for(craft, wp, method)
             cm = CostModel(s)
             full = per_call_us(lambda cm=cm: cm.parts(wp), args.n, args.repeats)
             print(f"{craft.M:>6} {method:>6} {'fit + C0, C1, C2 (compiled)':<28} {full:9.1f}")

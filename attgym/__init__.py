@@ -17,6 +17,7 @@ from attgym.evaluation import CostModel, Evaluation, evaluate_path
 from attgym.grid import MRPGrid
 from attgym.planning import (
     ExpansionLimitError,
+    InfeasibleTrajectoryError,
     Plan,
     PlanningError,
     UnreachableGoalError,
@@ -35,6 +36,7 @@ __all__ = [
     "CostModel",
     "Evaluation",
     "ExpansionLimitError",
+    "InfeasibleTrajectoryError",
     "KeepIn",
     "KeepOut",
     "MRPGrid",

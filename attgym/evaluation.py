@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from attgym.core import dynamics as dyn
 from attgym.core import kernels
 from attgym.core.mrp import mrp_distance, mrp_switch
+from attgym.feasibility import reported_margin_deg
 from attgym.scenario import Scenario
 from attgym.trajectory import Trajectory
 
@@ -55,7 +56,9 @@ class Evaluation:
         Motor powers (eq. 25), W.
     trajectory : Trajectory
     min_margin_deg : float
-        Worst constraint margin of the continuous curve, deg.
+        Worst constraint margin of the continuous curve, deg, certified: positive
+        exactly when the whole curve keeps every constraint
+        (:func:`attgym.feasibility.reported_margin_deg`; ``inf`` without constraints).
     """
 
     costs: dict[str, float]
@@ -164,7 +167,8 @@ def evaluate_path(
     wheel_method : {"exact", "rk4"}, optional
         Default ``scenario.wheel_method``.
     check_samples : int
-        Dense samples of the constraint check of the continuous curve.
+        Unused; kept for compatibility. The continuous curve's margin is certified
+        (:func:`attgym.feasibility.reported_margin_deg`, docs/design.md section 5.7).
 
     Returns
     -------
@@ -200,7 +204,7 @@ def evaluate_path(
         E_plus = float(np.trapezoid(np.sum(np.maximum(W, 0.0), axis=1), t_u))
         W_net = float(np.trapezoid(np.sum(W, axis=1), t_u))
     K = dyn.kinetic_energy(w[[0, -1]], Om[[0, -1]], sc.I_RW, sc.Gs_B_array, sc.I_ws)
-    margin = traj.worst_margin(scenario.constraints, check_samples)[0]
+    margin = reported_margin_deg(traj.knots, traj.ctrl, traj.degree, traj.T, scenario.constraints)
     arrays = [t_u, mrp_switch(s), w, wd, Om, u_s, W]
     for a in arrays:
         a.setflags(write=False)

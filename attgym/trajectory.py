@@ -18,6 +18,7 @@ from attgym.core.mrp import (
     sigma_ddot_to_omega_dot,
     sigma_dot_to_omega,
 )
+from attgym.feasibility import DEFAULT_TOL_DEG, MarginCheck, certified_margin
 
 if TYPE_CHECKING:
     from attgym.scenario import Scenario
@@ -207,3 +208,25 @@ class Trajectory:
         flat = int(np.argmin(m))
         i, j = np.unravel_index(flat, m.shape)
         return float(m[i, j]), float(tt[i]), int(j)
+
+    def certified_margin(
+        self, constraints: Sequence[Constraint], tol_deg: float = DEFAULT_TOL_DEG
+    ) -> MarginCheck:
+        """Worst constraint margin of the continuous curve, certified to ``tol_deg``.
+
+        Unlike :meth:`worst_margin`, which samples, this bounds the margin between its
+        samples by the body rate (docs/design.md section 5.7,
+        :mod:`attgym.core.feasibility`): no point of the curve has a margin below
+        ``lower_deg``, and ``margin_deg`` is reached.
+
+        Parameters
+        ----------
+        constraints : sequence of KeepOut / KeepIn
+        tol_deg : float
+            Tolerance, deg (default :data:`attgym.feasibility.DEFAULT_TOL_DEG`).
+
+        Returns
+        -------
+        attgym.feasibility.MarginCheck
+        """
+        return certified_margin(self.knots, self.ctrl, self.degree, self.T, constraints, tol_deg)

@@ -80,12 +80,12 @@ def bsk() -> Any:
 
 
 def _plan() -> Callable[..., Any]:
-    """``attgym.plan`` (exported at the top level, or from :mod:`attgym.planning`)."""
+    """``attgym.plan`` with the paper's waypoint rule, as Basilisk checks (docs/design.md 6.5)."""
     mod = importlib.import_module("attgym")
     fn = getattr(mod, "plan", None)
     if fn is None:
         fn = importlib.import_module("attgym.planning").plan
-    return fn
+    return functools.partial(fn, feasibility="waypoints")
 
 
 def _planning() -> Any:
@@ -456,7 +456,7 @@ def test_unreachable_goal_raises_instead_of_partial_path() -> None:
     pl = _planning()
     for method in ("metric", "effort"):
         with pytest.raises(pl.UnreachableGoalError, match="cannot be reached"):
-            pl.plan(scenario_from_problem(p), method=method)
+            _plan()(scenario_from_problem(p), method=method)
 
 
 #: A random N = 7 instance (rest to rest, one keep-out boresight) on which Basilisk's
@@ -487,8 +487,8 @@ def test_expansion_cap_raises_instead_of_partial_path() -> None:
     pl = _planning()
     sc = scenario_from_problem(CAPPED)
     with pytest.raises(pl.ExpansionLimitError, match="max_expansions=100"):
-        pl.plan(sc, method="effort", cost="C0", max_expansions=100)
-    ours = pl.plan(sc, method="effort", cost="C0")
+        _plan()(sc, method="effort", cost="C0", max_expansions=100)
+    ours = _plan()(sc, method="effort", cost="C0")
     assert ours.expansions > 100
     np.testing.assert_array_equal(ours.waypoints[-1], CAPPED.sigma_BN_goal)
     # Basilisk's partial "cost" is that of a trajectory that does not end at the goal
@@ -735,7 +735,7 @@ def test_continuous_curve_is_checked() -> None:
     assert evaluate_path(sc, res.path).min_margin_deg < -1.0
     pl = _planning()
     with pytest.warns(pl.ConstraintViolationWarning, match="violates a constraint"):
-        ours = pl.plan(sc, method="metric")
+        ours = _plan()(sc, method="metric")
     assert not ours.compliant
 
 

@@ -91,7 +91,7 @@ def assert_linked_path(grid: MRPGrid, path: np.ndarray) -> None:
 # -- metric A* -----------------------------------------------------------------------------------
 def test_metric_astar_matches_dijkstra_on_random_instances() -> None:
     for sc in instances(10, N=(5, 6, 7)):
-        p = plan(sc)
+        p = plan(sc, feasibility="waypoints")  # the graph optimum: the paper's rule
         grid, i0, i1 = endpoint_grid(sc)
         best = scipy.sparse.csgraph.dijkstra(grid.adjacency(), indices=i0)[i1]
         length = float(np.sum(mrp_distance(p.waypoints[:-1], p.waypoints[1:])))

@@ -53,6 +53,7 @@ from typing import IO, Any
 import numpy as np
 
 from attgym.benchmark.results import InstanceResult, RunResult, _package_version
+from attgym.feasibility import check_feasibility
 from attgym.scenarios.suites import Suite, get_suite
 
 __all__ = [
@@ -61,6 +62,7 @@ __all__ = [
     "REFERENCES_ROOT",
     "REFERENCE_ETA",
     "REFERENCE_SOLVERS",
+    "WAYPOINT_SOLVERS",
     "ReferenceNotFoundError",
     "ResultsMismatchError",
     "astar_solver_name",
@@ -72,6 +74,7 @@ __all__ = [
     "run_astar",
     "run_policy",
     "run_side_by_side",
+    "solver_setting",
 ]
 
 #: The environment (its id carries its version).
@@ -89,13 +92,38 @@ REFERENCES_ROOT = Path(__file__).resolve().parents[1] / "data" / "references"
 #: Regeneration efficiency of the stored references' C2.
 REFERENCE_ETA = 0.0
 
-#: The stored reference solvers: name -> (method, cost, eta).
+#: The stored reference solvers: name -> (method, cost, eta). They plan with
+#: ``feasibility="continuous"``: every success is a feasible trajectory (docs/design.md
+#: section 6.5). ``astar-effort-C1`` is the reference of every score.
 REFERENCE_SOLVERS: Mapping[str, tuple[str, str, float]] = {
     "astar-metric": ("metric", "C0", REFERENCE_ETA),
     "astar-effort-C0": ("effort", "C0", REFERENCE_ETA),
     "astar-effort-C1": ("effort", "C1", REFERENCE_ETA),
     "astar-effort-C2": ("effort", "C2", REFERENCE_ETA),
 }
+
+#: Stored runs of the paper's waypoint-only rule (``feasibility="waypoints"``), for the
+#: cost of feasibility (README) and to reproduce the paper: name -> (method, cost, eta).
+WAYPOINT_SOLVERS: Mapping[str, tuple[str, str, float]] = {
+    "astar-effort-C1-waypoints": ("effort", "C1", REFERENCE_ETA),
+}
+
+
+def solver_setting(name: str) -> tuple[str, str, float, str]:
+    """``(method, cost, eta, feasibility)`` of a stored A* solver name.
+
+    Raises
+    ------
+    KeyError
+        For a name in neither :data:`REFERENCE_SOLVERS` nor :data:`WAYPOINT_SOLVERS`.
+    """
+    if name in REFERENCE_SOLVERS:
+        return (*REFERENCE_SOLVERS[name], "continuous")
+    if name in WAYPOINT_SOLVERS:
+        return (*WAYPOINT_SOLVERS[name], "waypoints")
+    raise KeyError(
+        f"{name!r} is not a stored A* solver; choose from {[*REFERENCE_SOLVERS, *WAYPOINT_SOLVERS]}"
+    )
 
 
 class ResultsMismatchError(ValueError):
@@ -143,7 +171,9 @@ def instance_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0])
 
 
-def astar_solver_name(method: str, cost: str = "C1", eta: float = REFERENCE_ETA) -> str:
+def astar_solver_name(
+    method: str, cost: str = "C1", eta: float = REFERENCE_ETA, feasibility: str = "continuous"
+) -> str:
     """Label of an A* run: ``astar-metric``, ``astar-effort-C1``, ``astar-effort-C2[-eta0.5]``.
 
     Parameters
@@ -152,6 +182,8 @@ def astar_solver_name(method: str, cost: str = "C1", eta: float = REFERENCE_ETA)
     cost : {"C0", "C1", "C2"}
     eta : float
         Part of the label only when it matters (C2 with ``eta != 0``).
+    feasibility : {"continuous", "waypoints"}
+        ``"waypoints"`` (the paper's rule) appends ``-waypoints``.
 
     Returns
     -------
@@ -167,6 +199,8 @@ def astar_solver_name(method: str, cost: str = "C1", eta: float = REFERENCE_ETA)
         raise ValueError(f"method={method!r} is not 'metric' or 'effort'")
     if eta != REFERENCE_ETA:
         name += f"-eta{eta:g}"
+    if check_feasibility(feasibility) == "waypoints":
+        name += "-waypoints"
     return name
 
 
@@ -459,7 +493,13 @@ def run_policy(
 
 
 def _astar_task(
-    suite: Suite, index: int, method: str, cost: str, eta: float, solver: str
+    suite: Suite,
+    index: int,
+    method: str,
+    cost: str,
+    eta: float,
+    solver: str,
+    feasibility: str = "continuous",
 ) -> dict[str, Any]:
     """Plan one instance (a worker task; deterministic). Failures become results."""
     from attgym.evaluation import evaluate_path
@@ -476,7 +516,7 @@ def _astar_task(
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ConstraintViolationWarning)
-            p = plan(sc, method=method, cost=cost, eta=eta)
+            p = plan(sc, method=method, cost=cost, eta=eta, feasibility=feasibility)
     except Exception as exc:
         return InstanceResult(**base, success=False, failure=_error_text(exc)).to_dict()
     try:
@@ -498,7 +538,9 @@ def _astar_task(
     ).to_dict()
 
 
-def _warm_astar(suite: Suite, method: str, cost: str, eta: float) -> None:
+def _warm_astar(
+    suite: Suite, method: str, cost: str, eta: float, feasibility: str = "continuous"
+) -> None:
     """Plan instance 0 once, untimed, so compiled kernels are loaded before timing.
 
     The first call of the compiled hot path in a process loads (or compiles) it, which
@@ -509,10 +551,12 @@ def _warm_astar(suite: Suite, method: str, cost: str, eta: float) -> None:
 
     with contextlib.suppress(Exception), warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        plan(suite[0], method=method, cost=cost, eta=eta)
+        plan(suite[0], method=method, cost=cost, eta=eta, feasibility=feasibility)
 
 
-def _header(suite: Suite, solver: str, method: str, cost: str, eta: float) -> dict[str, Any]:
+def _header(
+    suite: Suite, solver: str, method: str, cost: str, eta: float, feasibility: str
+) -> dict[str, Any]:
     return {
         "attgym_partial": _PARTIAL_SCHEMA,
         "solver": solver,
@@ -523,6 +567,7 @@ def _header(suite: Suite, solver: str, method: str, cost: str, eta: float) -> di
         "method": method,
         "cost": cost if method == "effort" else None,
         "eta": float(eta),
+        "feasibility": feasibility,
     }
 
 
@@ -623,6 +668,7 @@ def run_astar(
     out: str | os.PathLike[str] | None = None,
     resume: bool = True,
     on_result: Callable[[InstanceResult], None] | None = None,
+    feasibility: str = "continuous",
 ) -> RunResult:
     """Run A* on every instance of a suite (the reference of SPEC section 8).
 
@@ -646,6 +692,9 @@ def run_astar(
         both first (``--fresh``).
     on_result : callable, optional
         Called with each newly finished :class:`InstanceResult`, after it is saved.
+    feasibility : {"continuous", "waypoints"}
+        The planners' rule (docs/design.md section 6.5); ``"waypoints"`` is the paper's.
+        An instance where no feasible trajectory is found is a failure.
 
     Returns
     -------
@@ -661,13 +710,13 @@ def run_astar(
         version, suite version or solver setting.
     """
     s = _as_suite(suite)
-    solver = astar_solver_name(method, cost, eta)
+    solver = astar_solver_name(method, cost, eta, feasibility)
     if method == "effort" and cost == "C2" and eta >= 1.0:
         raise ValueError("cost='C2' with eta=1 gives effort A* no signal (SPEC section 5)")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
         raise ValueError(f"workers={workers!r} must be a positive integer or None")
     n = len(s)
-    header = _header(s, solver, method, cost, eta)
+    header = _header(s, solver, method, cost, eta, feasibility)
     done: dict[int, InstanceResult] = {}
     stored: list[InstanceResult] = []
     out_p = None if out is None else Path(out)
@@ -724,20 +773,21 @@ def run_astar(
     try:
         if n_workers == 1:
             if todo:
-                _warm_astar(s, method, cost, eta)
+                _warm_astar(s, method, cost, eta, feasibility)
             with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
                 for i in todo:
-                    finish(_astar_task(s, i, method, cost, eta, solver))
+                    finish(_astar_task(s, i, method, cost, eta, solver, feasibility))
                     bar.update(1)
         elif todo:
             ex = ProcessPoolExecutor(
                 max_workers=n_workers,
                 initializer=_warm_astar,
-                initargs=(s, method, cost, eta),
+                initargs=(s, method, cost, eta, feasibility),
             )
             try:
                 futs: set[Future[dict[str, Any]]] = {
-                    ex.submit(_astar_task, s, i, method, cost, eta, solver) for i in todo
+                    ex.submit(_astar_task, s, i, method, cost, eta, solver, feasibility)
+                    for i in todo
                 }
                 with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
                     while futs:
@@ -882,11 +932,12 @@ def get_reference(
         return load_reference(s, solver, root=root), f"stored {reference_path(s, solver, root)}"
     except (ReferenceNotFoundError, ResultsMismatchError) as exc:
         why = str(exc)
-    if solver not in REFERENCE_SOLVERS:
+    if solver not in REFERENCE_SOLVERS and solver not in WAYPOINT_SOLVERS:
         raise ReferenceNotFoundError(why)
-    method, cost, eta = REFERENCE_SOLVERS[solver]
+    method, cost, eta, feas = solver_setting(solver)
     warnings.warn(f"computing the A* reference: {why}", stacklevel=2)
     run = run_astar(
-        s, method, cost, eta, workers=workers, progress=progress, out=compute_to, resume=True
-    )
+        s, method, cost, eta, workers=workers, progress=progress, out=compute_to, resume=True,
+        feasibility=feas,
+    )  # fmt: skip
     return run, f"computed ({why})"

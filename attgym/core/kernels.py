@@ -752,6 +752,24 @@ def _end_rate(s: np.ndarray, w: np.ndarray, sd: np.ndarray) -> None:  # pragma: 
 
 
 @njit(cache=True)
+def fit_path(
+    raw: np.ndarray, omega_0: np.ndarray, omega_q: np.ndarray, par: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:  # pragma: no cover
+    """Store, time and fit one waypoint path: ``(knots, ctrl, p, t)`` (``t`` the tags, s)."""
+    n_pts = raw.shape[0]
+    stored = np.empty((n_pts, 3))
+    store_waypoints(raw, stored)
+    t = np.empty(n_pts)
+    waypoint_times(stored, par[0], int(par[1]), t)
+    sd0 = np.empty(3)
+    sdq = np.empty(3)
+    _end_rate(stored[0], omega_0, sd0)
+    _end_rate(stored[n_pts - 1], omega_q, sdq)
+    U, ctrl, p = fit(stored, t, sd0, sdq, int(par[2]), int(par[3]))
+    return U, ctrl, p, t
+
+
+@njit(cache=True)
 def path_costs(
     raw: np.ndarray,
     omega_0: np.ndarray,
@@ -771,17 +789,8 @@ def path_costs(
     ``raw`` (q+1, 3) waypoints as on the grid; ``omega_0``/``omega_q`` end rates in B;
     ``i_state`` the waypoint whose time the ``state`` output refers to.
     """
-    n_pts = raw.shape[0]
-    stored = np.empty((n_pts, 3))
-    store_waypoints(raw, stored)
-    t = np.empty(n_pts)
-    waypoint_times(stored, par[0], int(par[1]), t)
-    sd0 = np.empty(3)
-    sdq = np.empty(3)
-    _end_rate(stored[0], omega_0, sd0)
-    _end_rate(stored[n_pts - 1], omega_q, sdq)
-    U, ctrl, p = fit(stored, t, sd0, sdq, int(par[2]), int(par[3]))
-    T = t[n_pts - 1]
+    U, ctrl, p, t = fit_path(raw, omega_0, omega_q, par)
+    T = t[raw.shape[0] - 1]
     trajectory_costs(
         U,
         ctrl,

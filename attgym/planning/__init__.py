@@ -5,6 +5,7 @@ Public entry point: :func:`plan`, also exported as ``attgym.plan``.
 
 from attgym.planning.astar import (
     ExpansionLimitError,
+    InfeasibleTrajectoryError,
     PlanningError,
     SearchResult,
     UnreachableGoalError,
@@ -25,6 +26,7 @@ __all__ = [
     "DEFAULT_MAX_EXPANSIONS_EFFORT",
     "ConstraintViolationWarning",
     "ExpansionLimitError",
+    "InfeasibleTrajectoryError",
     "Plan",
     "PlanningError",
     "SearchResult",

@@ -48,6 +48,7 @@ Determinism
 from __future__ import annotations
 
 import heapq
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -59,6 +60,7 @@ from scipy.sparse.csgraph import connected_components
 from attgym.core.mrp import mrp_distance, mrp_to_quat
 from attgym.core.ties import tie_round, tie_round_array
 from attgym.evaluation import CostModel
+from attgym.feasibility import CurveChecker
 from attgym.grid import MRPGrid
 
 FloatArray = NDArray[np.float64]
@@ -102,6 +104,87 @@ class UnreachableGoalError(PlanningError):
         super().__init__(message)
         self.i_start = i_start
         self.i_goal = i_goal
+
+
+class InfeasibleTrajectoryError(PlanningError):
+    """No path was found whose continuous curve keeps every constraint with the margin.
+
+    Raised by the searches with ``feasibility="continuous"`` (docs/design.md section
+    6.5) when the open set runs empty or the expansion cap is hit before a goal
+    candidate with a certified curve reaches the top of the open set. No path is
+    returned: a violating path is never reported as a success.
+
+    Attributes
+    ----------
+    expansions : int
+        Expansions made.
+    max_expansions : int
+        The cap.
+    margin_deg : float
+        The margin the curve had to keep, deg.
+    best_margin_deg : float
+        The largest certified worst margin of any rejected goal candidate, deg
+        (``-inf`` if no goal candidate was seen).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        expansions: int,
+        max_expansions: int,
+        margin_deg: float,
+        best_margin_deg: float,
+    ) -> None:
+        PlanningError.__init__(self, message)
+        self.expansions = expansions
+        self.max_expansions = max_expansions
+        self.margin_deg = margin_deg
+        self.best_margin_deg = best_margin_deg
+
+
+class InfeasibleAtLimitError(InfeasibleTrajectoryError, ExpansionLimitError):
+    """No feasible trajectory within the expansion cap (a raised cap may still find one).
+
+    Both an :class:`InfeasibleTrajectoryError` and an :class:`ExpansionLimitError`.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        expansions: int,
+        max_expansions: int,
+        margin_deg: float,
+        best_margin_deg: float,
+    ) -> None:
+        InfeasibleTrajectoryError.__init__(
+            self, message, expansions, max_expansions, margin_deg, best_margin_deg
+        )
+
+
+def _infeasible_error(
+    kind: str, grid: MRPGrid, expansions: int, cap: int, checker: CurveChecker, best: float
+) -> InfeasibleTrajectoryError:
+    why = (
+        f"hit max_expansions={cap}"
+        if expansions >= cap
+        else f"exhausted the open set after {expansions} expansions"
+    )
+    seen = (
+        "no goal candidate was reached"
+        if best == -math.inf
+        else f"the best rejected trajectory has a worst margin of {math.degrees(best):.3g} deg"
+    )
+    cls = InfeasibleAtLimitError if expansions >= cap else InfeasibleTrajectoryError
+    return cls(
+        f"{kind} {why} without finding a trajectory whose continuous curve keeps "
+        f"margin_deg={checker.margin_deg:g} from every constraint on this grid (N={grid.N}); "
+        f"{seen}; no path is returned. Raise max_expansions, refine the grid (larger N), "
+        "lower margin_deg, or plan with feasibility='waypoints' (the paper's rule)",
+        expansions,
+        cap,
+        checker.margin_deg,
+        -math.inf if best == -math.inf else math.degrees(best),
+    )
 
 
 @dataclass(frozen=True)
@@ -237,6 +320,7 @@ def metric_astar(
     i_goal: int,
     max_expansions: int,
     heuristic: str = "angle",
+    checker: CurveChecker | None = None,
 ) -> SearchResult:
     """Shortest path of the grid graph by A* on the distance ``d`` (SPEC section 6).
 
@@ -251,6 +335,11 @@ def metric_astar(
     heuristic : {"angle", "distance"}
         ``"angle"``: :func:`angle_heuristic`, consistent, so the result is a shortest path.
         ``"distance"``: ``d(n, goal)`` as Basilisk (not admissible, see module docstring).
+    checker : CurveChecker, optional
+        With a checker (``feasibility="continuous"``), the goal is relaxed from a node
+        only when the whole curve through the path to it and the goal is certified
+        (docs/design.md section 6.5). When the unchecked shortest path is feasible the
+        result is that path, node for node.
 
     Returns
     -------
@@ -260,9 +349,11 @@ def metric_astar(
     Raises
     ------
     ExpansionLimitError
-        If the cap is hit.
+        If the cap is hit (without a checker).
     UnreachableGoalError
-        If the open set runs empty.
+        If the open set runs empty (without a checker).
+    InfeasibleTrajectoryError
+        With a checker, instead of either.
     """
     sig = grid.sigma
     if heuristic == "angle":
@@ -283,6 +374,7 @@ def metric_astar(
     heap: list[tuple[float, float, int, float]] = [(hk[i_start], hk[i_start], i_start, 0.0)]
     pop, push = heapq.heappop, heapq.heappush
     expansions = 0
+    best = -math.inf  # best decision margin of a rejected goal candidate, rad
     while heap:
         _, _, n, g_push = pop(heap)
         gn = g[n]
@@ -292,6 +384,10 @@ def metric_astar(
             path = np.asarray(_backtrack(parent, n), dtype=np.int64)
             return SearchResult(path, expansions, 0, gn)
         if expansions >= max_expansions:
+            if checker is not None:
+                raise _infeasible_error(
+                    "metric A*", grid, expansions, max_expansions, checker, best
+                )
             raise _limit_error(
                 "metric A*",
                 expansions,
@@ -304,10 +400,17 @@ def metric_astar(
             gj = gn + w
             kj = tie_round(gj)
             if kj < gk[j]:
+                if checker is not None and j == i_goal:
+                    mg = checker.path_margin(sig[[*_backtrack(parent, n), j]])
+                    if not mg > checker.mu:
+                        best = max(best, mg)
+                        continue
                 g[j] = gj
                 gk[j] = kj
                 parent[j] = n
                 push(heap, (tie_round(gj + h[j]), hk[j], j, gj))
+    if checker is not None:
+        raise _infeasible_error("metric A*", grid, expansions, max_expansions, checker, best)
     raise UnreachableGoalError(
         f"metric A* exhausted the open set: the goal node {_key(grid, i_goal)} cannot be "
         f"reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax a "
@@ -325,6 +428,8 @@ def effort_astar(
     cost: str,
     max_expansions: int,
     on_expansion: Callable[[int], object] | None = None,
+    checker: CurveChecker | None = None,
+    prune: bool = False,
 ) -> SearchResult:
     """Effort-based A* (paper section 4, Basilisk's ``effortBasedAStar``; SPEC section 6).
 
@@ -342,6 +447,14 @@ def effort_astar(
         Cap on expansions.
     on_expansion : callable, optional
         Called with the number of expansions after each (progress bars).
+    checker : CurveChecker, optional
+        With a checker (``feasibility="continuous"``), a goal candidate is kept only when
+        its whole curve is certified to keep the margin (docs/design.md section 6.5), so
+        the goal's priority is that of the best feasible trajectory found so far. When
+        the unchecked search's path is feasible, the result is that path, node for node.
+    prune : bool
+        With a checker, also drop every candidate whose curve violates the margin up to
+        the candidate's own waypoint.
 
     Returns
     -------
@@ -351,9 +464,12 @@ def effort_astar(
     Raises
     ------
     ExpansionLimitError
-        If the cap is hit.
+        If the cap is hit (without a checker).
     UnreachableGoalError
-        If the open set runs empty (cannot happen after :func:`check_reachable`).
+        If the open set runs empty (without a checker; cannot happen after
+        :func:`check_reachable`).
+    InfeasibleTrajectoryError
+        With a checker, instead of either.
     """
     sig = grid.sigma
     goal = np.ascontiguousarray(sig[i_goal])
@@ -372,6 +488,7 @@ def effort_astar(
     extensions, select = model.extensions, model.select
     expansions = 0
     evaluations = 0
+    best = -math.inf  # best decision margin of a rejected goal candidate, rad
     while heap:
         _, n, p = pop(heap)
         if closed[n] or p != prio[n]:  # superseded entry
@@ -380,6 +497,10 @@ def effort_astar(
             path = np.asarray(_backtrack(parent, n), dtype=np.int64)
             return SearchResult(path, expansions, evaluations, p)
         if expansions >= max_expansions:
+            if checker is not None:
+                raise _infeasible_error(
+                    f"effort A* ({cost})", grid, expansions, max_expansions, checker, best
+                )
             raise _limit_error(
                 f"effort A* ({cost})",
                 expansions,
@@ -395,6 +516,17 @@ def effort_astar(
             parts = extensions(prefix, sig[nb], goal, nb == i_goal)
             evaluations += nb.size
             pj_all = select(parts, cost)
+            if checker is not None:
+                is_goal = nb == i_goal
+                check = np.ones(nb.size, dtype=bool) if prune else is_goal
+                if check.any():
+                    mg = checker.extension_margins(prefix, sig[nb], goal, is_goal, check)
+                    ok = mg > checker.mu
+                    rejected_goal = is_goal & ~ok
+                    if rejected_goal.any():
+                        best = max(best, float(np.max(mg[rejected_goal])))
+                    if not ok.all():
+                        nb, pj_all = nb[ok], pj_all[ok]
             keys = tie_round_array(pj_all).tolist()
             for j, pj, kj in zip(nb.tolist(), pj_all.tolist(), keys, strict=True):
                 if kj < prio_k[j]:
@@ -404,6 +536,10 @@ def effort_astar(
                     push(heap, (kj, j, pj))
         if on_expansion is not None:
             on_expansion(expansions)
+    if checker is not None:
+        raise _infeasible_error(
+            f"effort A* ({cost})", grid, expansions, max_expansions, checker, best
+        )
     raise UnreachableGoalError(
         f"effort A* ({cost}) exhausted the open set: the goal node {_key(grid, i_goal)} "
         f"cannot be reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax "

@@ -25,12 +25,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from attgym.constraints import Constraint
+from attgym.constraints import Constraint, require_compliant
 from attgym.core.mrp import mrp_distance
 from attgym.evaluation import COST_NAMES, CostModel, Evaluation, evaluate_path
+from attgym.feasibility import (
+    DEFAULT_TOL_DEG,
+    CurveChecker,
+    MarginCheck,
+    check_feasibility,
+    check_margin_deg,
+    inflated,
+    keeps_margin,
+    reported_margin_deg,
+)
 from attgym.grid import MRPGrid
 from attgym.planning.astar import (
     HEURISTICS,
+    InfeasibleTrajectoryError,
     check_reachable,
     component_labels,
     effort_astar,
@@ -108,9 +119,12 @@ class Plan:
     wall_time_s : float
         Wall time of the call: grid (built or cached), search and final evaluation, s.
     min_margin_deg : float
-        Worst constraint margin of the continuous curve, deg (``inf`` without constraints).
+        Worst constraint margin of the continuous curve, deg (``inf`` without
+        constraints), certified (docs/design.md section 5.7): positive exactly when the
+        whole curve keeps every constraint, within ``margin_check.tol_deg`` of the true
+        worst margin (:func:`attgym.feasibility.reported_margin_deg`).
     compliant : bool
-        Whether the continuous curve satisfies every constraint (``min_margin_deg > 0``).
+        Whether the continuous curve certainly satisfies every constraint (margin 0).
     trajectory : Trajectory
         The fitted B-spline reference (SPEC section 4).
     evaluation : Evaluation
@@ -131,6 +145,15 @@ class Plan:
         ``{"grid_s", "search_s", "evaluation_s"}``, s.
     scenario : Scenario
         The scenario with the options of the call applied.
+    feasibility : {"continuous", "waypoints"}
+        The rule the search applied (docs/design.md section 6.5).
+    margin_deg : float
+        The margin the plan had to keep, deg.
+    feasible : bool
+        Whether the whole continuous curve certainly keeps ``margin_deg`` from every
+        constraint (always True for ``feasibility="continuous"``).
+    margin_check : MarginCheck
+        The certified bracket of the worst margin.
     """
 
     waypoints: FloatArray
@@ -150,6 +173,10 @@ class Plan:
     path_length: float
     timings: dict[str, float]
     scenario: Scenario = field(repr=False)
+    feasibility: str = "continuous"
+    margin_deg: float = 0.0
+    feasible: bool = True
+    margin_check: MarginCheck | None = field(default=None, repr=False)
 
     @cached_property
     def evaluation(self) -> Evaluation:
@@ -168,9 +195,10 @@ class Plan:
         -------
         dict
             ``method, cost, eta, costs, energy {E_plus, W_net, K0, KT} (J), duration_s,
-            min_margin_deg, compliant, expansions, evaluations, wall_time_s, timings,
-            search_cost, path_length, waypoints, node_path, node_keys, scenario_hash,
-            scenario`` (the :meth:`Scenario.to_dict` form).
+            min_margin_deg, compliant, feasibility, margin_deg, feasible, expansions,
+            evaluations, wall_time_s, timings, search_cost, path_length, waypoints,
+            node_path, node_keys, scenario_hash, scenario`` (the :meth:`Scenario.to_dict`
+            form).
         """
         ev = self.evaluation
         return {
@@ -182,6 +210,9 @@ class Plan:
             "duration_s": self.duration_s,
             "min_margin_deg": _finite_or_none(self.min_margin_deg),
             "compliant": self.compliant,
+            "feasibility": self.feasibility,
+            "margin_deg": self.margin_deg,
+            "feasible": self.feasible,
             "expansions": self.expansions,
             "evaluations": self.evaluations,
             "wall_time_s": self.wall_time_s,
@@ -213,6 +244,9 @@ def plan(
     max_expansions: int | None = None,
     progress: bool = False,
     heuristic: str = "angle",
+    feasibility: str = "continuous",
+    margin_deg: float = 0.0,
+    _prune: bool | None = None,
 ) -> Plan:
     """Plan a constraint-compliant slew on the MRP grid (SPEC sections 6 and 9).
 
@@ -242,6 +276,15 @@ def plan(
         Metric A*'s heuristic: ``"angle"`` (consistent: the optimum of the graph) or
         ``"distance"`` (Basilisk's ``d(n, goal)``, not admissible;
         :mod:`attgym.planning.astar`).
+    feasibility : {"continuous", "waypoints"}
+        ``"continuous"`` (the default): only a trajectory whose whole continuous curve is
+        certified to keep ``margin_deg`` from every constraint is returned
+        (docs/design.md sections 5.7 and 6.5). ``"waypoints"``: the paper's rule, only
+        the waypoints are checked (to reproduce the paper; the curve may violate).
+    margin_deg : float
+        Margin, deg (finite, >= 0), that the waypoints (and, with ``"continuous"``, the
+        whole curve) keep from every cone: keep-out cones are widened and keep-in cones
+        narrowed by it on the grid.
 
     Returns
     -------
@@ -250,17 +293,23 @@ def plan(
     Raises
     ------
     ValueError
-        On an unknown option, an option outside its range, ``cost="C2"`` with ``eta=1``
-        for effort A*, or start and goal on the same grid node.
+        On an unknown option, an option outside its range (a negative or non-finite
+        ``margin_deg`` included), ``cost="C2"`` with ``eta=1`` for effort A*, start and
+        goal on the same grid node, or a ``margin_deg`` that the start or the goal
+        attitude does not keep (naming the constraint).
     ExpansionLimitError
-        If the search hits ``max_expansions`` (no path is returned).
+        If the search hits ``max_expansions`` (no path is returned; ``"waypoints"``).
     UnreachableGoalError
         If the constraints wall the goal off from the start on this grid.
+    InfeasibleTrajectoryError
+        With ``"continuous"``, if no trajectory keeping the margin was found within
+        ``max_expansions`` (no path is returned).
 
     Warns
     -----
     ConstraintViolationWarning
-        If the continuous curve violates a constraint between compliant waypoints.
+        With ``"waypoints"``, if the continuous curve violates a constraint between
+        compliant waypoints.
 
     Examples
     --------
@@ -274,6 +323,8 @@ def plan(
     method = _check_choice("method", method, METHODS)
     cost = _check_choice("cost", cost, COST_NAMES)
     heuristic = _check_choice("heuristic", heuristic, HEURISTICS)
+    feasibility = check_feasibility(feasibility)
+    margin = check_margin_deg(margin_deg)
     if max_expansions is not None and (
         isinstance(max_expansions, bool)
         or not isinstance(max_expansions, numbers.Integral)
@@ -297,8 +348,23 @@ def plan(
         )
 
     # -- grid, reachability, search --------------------------------------------------------
+    grid_constraints = inflated(sc.constraints, margin)
+    if margin > 0.0:
+        for what, s_BN in (("start", sc.sigma_start), ("goal", sc.sigma_goal)):
+            try:
+                require_compliant(grid_constraints, s_BN, f"{what} attitude")
+            except ValueError as exc:
+                raise ValueError(
+                    f"margin_deg={margin:g} is not kept by the {what} attitude: {exc} "
+                    "(the cones here are widened, keep-in cones narrowed, by margin_deg); "
+                    "lower margin_deg"
+                ) from None
+    checker = None
+    model = CostModel(sc)
+    if feasibility == "continuous" and sc.constraints:
+        checker = CurveChecker(model._w0, model._wq, model.par, sc.constraints, margin)
     t0 = time.perf_counter()
-    base, labels = _base_grid(sc.N, sc.constraints)
+    base, labels = _base_grid(sc.N, grid_constraints)
     grid, i_start, i_goal = base.with_endpoints(sc.sigma_start, sc.sigma_goal)
     check_reachable(grid, i_start, i_goal, labels)
     t1 = time.perf_counter()
@@ -308,27 +374,21 @@ def plan(
             if max_expansions is None
             else int(max_expansions)
         )
-        res = metric_astar(grid, i_start, i_goal, cap, heuristic)
+        res = metric_astar(grid, i_start, i_goal, cap, heuristic, checker)
         evaluations = 1
         cost_label = "distance"
     else:
         cap = DEFAULT_MAX_EXPANSIONS_EFFORT if max_expansions is None else int(max_expansions)
         use_c0_only = cost == "C0" and _HAS_C0_ONLY
-        model = CostModel(sc, c0_only=True) if use_c0_only else CostModel(sc)
+        search_model = CostModel(sc, c0_only=True) if use_c0_only else model
         bar = None
         if progress:
             from tqdm.auto import tqdm
 
             bar = tqdm(total=cap, desc=f"effort A* {cost}", unit="exp", leave=False)
         try:
-            res = effort_astar(
-                grid,
-                i_start,
-                i_goal,
-                model,
-                cost,
-                cap,
-                None if bar is None else (lambda _n: bar.update(1)),
+            res = _effort_search(
+                grid, i_start, i_goal, search_model, cost, cap, bar, checker, _prune
             )
         finally:
             if bar is not None:
@@ -340,17 +400,22 @@ def plan(
     # -- final evaluation ------------------------------------------------------------------
     waypoints = _ro(grid.sigma[res.node_path])
     trajectory = Trajectory.for_scenario(sc, waypoints)
-    costs = CostModel(sc).costs(np.ascontiguousarray(waypoints))
-    margin = trajectory.worst_margin(sc.constraints)[0]
+    costs = model.costs(np.ascontiguousarray(waypoints))
+    check = trajectory.certified_margin(sc.constraints, DEFAULT_TOL_DEG)
+    compliant = _keeps(check, trajectory, sc, 0.0)
+    reported = reported_margin_deg(
+        trajectory.knots, trajectory.ctrl, trajectory.degree, trajectory.T, sc.constraints
+    )
+    feasible = True if checker is not None else _keeps(check, trajectory, sc, margin)
     t3 = time.perf_counter()
     path = res.node_path
     length = float(np.sum(mrp_distance(waypoints[:-1], waypoints[1:])))
-    if not margin > 0.0:
+    if not compliant:
         warnings.warn(
             f"the planned trajectory violates a constraint between its waypoints: worst "
-            f"margin {margin:.3g} deg; the waypoints are compliant, the spline overshoots "
-            "between them. Another N or method gives another path; inspect "
-            "Plan.evaluation for where",
+            f"margin {check.margin_deg:.3g} deg; the waypoints are compliant, the spline "
+            "overshoots between them (feasibility='waypoints', the paper's rule). Plan "
+            "with feasibility='continuous' for a feasible trajectory",
             ConstraintViolationWarning,
             stacklevel=2,
         )
@@ -362,8 +427,8 @@ def plan(
         expansions=res.expansions,
         evaluations=evaluations,
         wall_time_s=t3 - t0,
-        min_margin_deg=margin,
-        compliant=bool(margin > 0.0),
+        min_margin_deg=reported,
+        compliant=compliant,
         trajectory=trajectory,
         method=method,
         cost=cost_label,
@@ -372,4 +437,39 @@ def plan(
         path_length=length,
         timings={"grid_s": t1 - t0, "search_s": t2 - t1, "evaluation_s": t3 - t2},
         scenario=sc,
+        feasibility=feasibility,
+        margin_deg=margin,
+        feasible=feasible,
+        margin_check=check,
     )
+
+
+def _keeps(check: MarginCheck, trajectory: Trajectory, sc: Scenario, margin: float) -> bool:
+    """Certified decision on the final curve, from its bracket or, if it straddles, anew."""
+    known = check.certain(margin)
+    if known is not None:
+        return known
+    return keeps_margin(
+        trajectory.knots, trajectory.ctrl, trajectory.degree, sc.constraints, margin
+    )
+
+
+def _effort_search(
+    grid: MRPGrid,
+    i_start: int,
+    i_goal: int,
+    model: CostModel,
+    cost: str,
+    cap: int,
+    bar: Any,
+    checker: CurveChecker | None,
+    prune: bool | None,
+) -> Any:
+    """Effort A*, with the feasibility strategy of docs/design.md section 6.5."""
+    tick = None if bar is None else (lambda _n: bar.update(1))
+    if checker is None or prune is not None:
+        return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, bool(prune))
+    try:
+        return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, False)
+    except InfeasibleTrajectoryError:
+        return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, True)

@@ -1037,6 +1037,9 @@ class AStarPolicy(PlannerPolicy):
         C2's regeneration efficiency; default the scenario's.
     max_expansions : int, optional
         The planner's cap (default the planner's).
+    feasibility : {"continuous", "waypoints"}
+        The planner's rule (docs/design.md section 6.5); ``"waypoints"`` (the paper's)
+        appends ``-waypoints`` to the name.
     """
 
     def __init__(
@@ -1045,6 +1048,7 @@ class AStarPolicy(PlannerPolicy):
         cost: str = "C1",
         eta: float | None = None,
         max_expansions: int | None = None,
+        feasibility: str = "continuous",
     ) -> None:
         super().__init__()
         if method not in ("effort", "metric"):
@@ -1057,6 +1061,11 @@ class AStarPolicy(PlannerPolicy):
         self.max_expansions = max_expansions
         # the names of the stored references (attgym.benchmark.runner.REFERENCE_SOLVERS)
         self.name = "astar-metric" if method == "metric" else f"astar-effort-{cost}"
+        if feasibility not in ("continuous", "waypoints"):
+            raise PolicyError(f"feasibility={feasibility!r} is not 'continuous' or 'waypoints'")
+        self.feasibility = feasibility
+        if feasibility == "waypoints":
+            self.name += "-waypoints"
 
     def solve(self, scenario: Any) -> PlannerSolution:
         """Run the planner (its constraint-violation warnings are silenced)."""
@@ -1070,6 +1079,7 @@ class AStarPolicy(PlannerPolicy):
                 cost=self.cost,
                 eta=self.eta,
                 max_expansions=self.max_expansions,
+                feasibility=self.feasibility,
             )
         return PlannerSolution(
             waypoints=np.asarray(p.waypoints),

@@ -2,7 +2,10 @@
 
 For each suite, four solvers (:data:`attgym.benchmark.runner.REFERENCE_SOLVERS`):
 ``astar-metric``, ``astar-effort-C0``, ``astar-effort-C1`` and ``astar-effort-C2``
-(eta = 0). Each is written to ``<root>/<suite>-v<version>/<solver>.json`` (a
+(eta = 0), all with ``feasibility="continuous"`` (every success is a feasible trajectory,
+docs/design.md section 6.5), and the paper's waypoint-only ``astar-effort-C1-waypoints``
+(:data:`~attgym.benchmark.runner.WAYPOINT_SOLVERS`, for the cost of feasibility). Each
+is written to ``<root>/<suite>-v<version>/<solver>.json`` (a
 :class:`attgym.benchmark.RunResult`: attgym version, environment id, suite version,
 machine, and per instance its hash, costs, search time, expansions and waypoints), and
 ``manifest.json`` beside them records the suite's seeds and instance hashes.
@@ -34,11 +37,16 @@ from attgym.benchmark.runner import (
     REFERENCE_ETA,
     REFERENCE_SOLVERS,
     REFERENCES_ROOT,
+    WAYPOINT_SOLVERS,
     ResultsMismatchError,
     reference_dir,
     run_astar,
+    solver_setting,
 )
 from attgym.scenarios import SUITES, get_suite
+
+#: Every stored solver, references first.
+ALL_SOLVERS = (*REFERENCE_SOLVERS, *WAYPOINT_SOLVERS)
 
 #: Layout version of ``manifest.json``.
 MANIFEST_SCHEMA = 1
@@ -57,14 +65,17 @@ def manifest(suite_name: str, size: int | None, runs: dict[str, RunResult]) -> d
         "eta": REFERENCE_ETA,
         "solvers": {
             name: {
-                "method": REFERENCE_SOLVERS[name][0],
-                "cost": REFERENCE_SOLVERS[name][1]
-                if REFERENCE_SOLVERS[name][0] == "effort"
-                else None,
-                "eta": REFERENCE_SOLVERS[name][2],
+                "method": solver_setting(name)[0],
+                "cost": solver_setting(name)[1] if solver_setting(name)[0] == "effort" else None,
+                "eta": solver_setting(name)[2],
+                "feasibility": solver_setting(name)[3],
                 "file": f"{name}.json",
                 "instances": len(run),
                 "solved": sum(r.success for r in run.results),
+                "feasible_solved": sum(
+                    r.success and (r.min_margin_deg is None or r.min_margin_deg > 0.0)
+                    for r in run.results
+                ),
                 "search_time_total_s": sum(r.wall_time_s for r in run.results),
                 "created": run.created,
                 "machine": run.machine,
@@ -91,7 +102,7 @@ def run_suite(
     folder.mkdir(parents=True, exist_ok=True)
     out: dict[str, tuple[RunResult, float, bool]] = {}
     for name in solvers:
-        method, cost, eta = REFERENCE_SOLVERS[name]
+        method, cost, eta, feasibility = solver_setting(name)
         f = folder / f"{name}.json"
         reused = f.is_file() and not Path(str(f) + PARTIAL_SUFFIX).exists() and not fresh
         t0 = time.perf_counter()
@@ -104,12 +115,13 @@ def run_suite(
             progress=progress,
             out=f,
             resume=not fresh,
+            feasibility=feasibility,
         )
         out[name] = (run, time.perf_counter() - t0, reused)
     # the manifest covers every stored solver of the suite
     stored = {
         name: RunResult.load(folder / f"{name}.json")
-        for name in REFERENCE_SOLVERS
+        for name in ALL_SOLVERS
         if (folder / f"{name}.json").is_file()
     }
     doc = manifest(suite_name, size, stored)
@@ -136,8 +148,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--size", type=int, default=None, help="instances (default: the suite's)")
     ap.add_argument(
         "--solvers",
-        default=",".join(REFERENCE_SOLVERS),
-        help=f"comma-separated subset of {','.join(REFERENCE_SOLVERS)} (default all)",
+        default=",".join(ALL_SOLVERS),
+        help=f"comma-separated subset of {','.join(ALL_SOLVERS)} (default all)",
     )
     ap.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     ap.add_argument(
@@ -150,9 +162,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     args = ap.parse_args(argv)
     solvers = [x.strip() for x in args.solvers.split(",") if x.strip()]
-    bad = [x for x in solvers if x not in REFERENCE_SOLVERS]
+    bad = [x for x in solvers if x not in ALL_SOLVERS]
     if bad:
-        ap.error(f"unknown solver(s) {bad}; choose from {list(REFERENCE_SOLVERS)}")
+        ap.error(f"unknown solver(s) {bad}; choose from {list(ALL_SOLVERS)}")
     if args.workers is not None and args.workers < 1:
         ap.error(f"--workers {args.workers} must be >= 1")
     suites = args.suite or ["test", "paper"]

@@ -67,9 +67,11 @@ class PairedCosts:
     cost : str
         ``"C0"``, ``"C1"`` or ``"C2"``.
     keys : tuple of (str, int)
-        ``(suite, index)`` of the scored instances (reference succeeded), sorted.
+        ``(suite, index)`` of the scored instances (the reference found a feasible
+        trajectory: :func:`feasible_success`), sorted.
     policy_cost : ndarray, shape (n,)
-        Policy cost; NaN where the policy failed.
+        Policy cost; NaN where the policy failed (no feasible success: not at the goal,
+        or a violating curve).
     reference_cost : ndarray, shape (n,)
         Reference cost (finite).
     ratios : ndarray, shape (n,)
@@ -81,9 +83,10 @@ class PairedCosts:
     n_instances : int
         Instances in both runs.
     excluded_keys : tuple of (str, int)
-        Instances the reference failed (left out of the ratios).
+        Instances without a feasible reference (left out of the ratios and of every
+        solver's success rate, and counted; docs/design.md section 8.1).
     policy_only_keys : tuple of (str, int)
-        Of those, the instances the policy solved.
+        Of those, the instances the policy solved feasibly.
     """
 
     cost: str
@@ -101,6 +104,19 @@ class PairedCosts:
     def n_reference_failed(self) -> int:
         """Instances left out because the reference failed."""
         return len(self.excluded_keys)
+
+
+def feasible_success(result: InstanceResult) -> bool:
+    """Whether a result is a *feasible* success (the score's success).
+
+    The goal reached, and the continuous curve certified to keep every constraint
+    (``min_margin_deg > 0``, or no constraints).
+
+    This is what "success" means in every score (docs/design.md section 8.4); a result
+    that reaches the goal through a violating curve is a failure with its violation
+    depth reported (``compare(...)["violations"]``).
+    """
+    return bool(result.success) and (result.min_margin_deg is None or result.min_margin_deg > 0.0)
 
 
 def _fmt_keys(keys: Iterable[InstanceKey], limit: int = 5) -> str:
@@ -170,14 +186,14 @@ def paired_costs(policy: RunResult, reference: RunResult, cost: str) -> PairedCo
                     f"{run.solver!r} solved {k[0]}[{k[1]}] but recorded no {cost} "
                     f"(costs {sorted(res.costs)})"
                 )
-        if not r.success:
+        if not feasible_success(r):
             excluded.append(k)
-            if p.success:
+            if feasible_success(p):
                 policy_only.append(k)
             continue
         keys.append(k)
         rc.append(r.costs[cost])
-        pc.append(p.costs[cost] if p.success else math.nan)
+        pc.append(p.costs[cost] if feasible_success(p) else math.nan)
     p_arr = np.asarray(pc, dtype=float)
     r_arr = np.asarray(rc, dtype=float)
     ratios = np.full(p_arr.shape, np.inf)
@@ -601,7 +617,8 @@ def compare(
         - ``n_instances`` (in both runs), ``n_reference_failed`` (left out),
           ``n_policy_only`` (solved by the policy where the reference failed), ``n_scored``
           (reference solved), ``n_solved`` (of those, solved by the policy);
-        - ``success_rate``, ``compliant_success_rate`` (solved without a violation),
+        - ``success_rate`` (feasible success, :func:`feasible_success`),
+          ``compliant_success_rate`` (the same number, kept for old readers),
           ``beats``, ``ties``: ``{"value", "ci"}`` over the scored instances;
         - ``ratio``: ``{"mean", "median", "iqm"}`` each ``{"value", "ci"}`` over the
           solved instances, plus ``min``, ``max``;
@@ -610,8 +627,10 @@ def compare(
           ``timing_reference``, all None without it), ``speedup_median`` (median over
           instances of ``t_reference / t_policy``) with its ``ci`` (None without a
           timing reference), and ``timing`` (the session and protocol, or None);
-        - ``violations``: policy and reference counts of solved instances whose
-          continuous curve violates a constraint (``min_margin_deg <= 0``);
+        - ``violations``: policy and reference counts of instances where the goal was
+          reached through a continuous curve that violates a constraint
+          (``min_margin_deg <= 0``; these are failures), their share of the goal
+          reached, and the worst margin (the depth);
         - ``strata``: per stratum ``n``, ``success_rate``, ``median_ratio``;
         - ``bootstrap``: ``n_boot``, ``alpha``, ``seed``, ``n_strata``;
         - ``instances``: per scored instance ``suite``, ``index``, ``ratio`` (``None``

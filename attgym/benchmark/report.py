@@ -33,7 +33,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from attgym.benchmark.metrics import Strata, compare, performance_profile
+from attgym.benchmark.metrics import Strata, compare, feasible_success, performance_profile
 from attgym.benchmark.results import (
     COST_NAMES,
     InstanceKey,
@@ -146,7 +146,7 @@ def _table_rows(results: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[l
         "beats A*",
         "median planning time",
         "speed-up vs A*",
-        "violations",
+        "violations (worst margin)",
     ]
     rows = []
     for c in results:
@@ -162,11 +162,21 @@ def _table_rows(results: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[l
                 _pct(c["beats"]["value"]),
                 _duration(c["wall_time_s"]["policy"]["median"]),
                 _speedup(c["wall_time_s"]["speedup_median"]),
-                f"{v['count']}"
-                + (f" ({_pct(v['share_of_solved'])})" if v["share_of_solved"] else ""),
+                _violations(v),
             ]
         )
     return header, rows
+
+
+def _violations(v: Mapping[str, Any]) -> str:
+    """``count (share) worst margin`` of a violations block."""
+    text = str(v["count"])
+    if v["share_of_solved"]:
+        text += f" ({_pct(v['share_of_solved'])})"
+    w = v.get("worst_margin_deg")
+    if w is not None and v["count"]:
+        text += f", {w:.3g} deg"
+    return text
 
 
 def _timing_for(run: RunResult, timing_references: Sequence[RunResult]) -> RunResult | None:
@@ -178,11 +188,12 @@ def _reference_row(
     reference: RunResult, cost: str, timing_reference: RunResult | None = None
 ) -> list[str]:
     n = len(reference.results)
-    ok = [r for r in reference.results if r.success]
+    ok = [r for r in reference.results if feasible_success(r)]
     # planning time only from a run timed in this session, never the stored times
     timed = () if timing_reference is None else timing_reference.results
     t = np.array([r.wall_time_s for r in timed], dtype=float)
-    bad = sum(1 for r in ok if r.min_margin_deg is not None and r.min_margin_deg <= 0.0)
+    reached = [r for r in reference.results if r.success]
+    bad = sum(1 for r in reached if r.min_margin_deg is not None and r.min_margin_deg <= 0.0)
     return [
         f"{reference.solver} (reference)",
         f"{_pct(len(ok) / n if n else None)} ({len(ok)}/{n})",
@@ -520,7 +531,9 @@ def _reads(c: Mapping[str, Any]) -> str:
     viol = c["violations"]["policy"]["count"]
     if viol:
         parts.append(
-            f"; {viol} of its solved trajectories violate a constraint along the continuous curve"
+            f"; {viol} of its trajectories reach the goal through a continuous curve that "
+            f"violates a constraint (worst margin "
+            f"{c['violations']['policy']['worst_margin_deg']:.3g} deg): failures"
         )
     return "".join(parts) + "."
 
@@ -552,8 +565,11 @@ def _markdown(
         "",
         "## How to read this",
         "",
-        f"*Success* is the share of the instances the reference solved that the solver also "
-        f"solved (its interval is a bootstrap {conf}). The *ratio* columns compare the "
+        f"*Success* is feasible success: the share of the instances the reference solved "
+        "that the solver also solved with a trajectory whose whole continuous curve keeps "
+        "every constraint (certified, docs/design.md section 5.7); instances where the "
+        "reference found no feasible trajectory are left out for every solver and counted "
+        f"above (its interval is a bootstrap {conf}). The *ratio* columns compare the "
         f"{cost} of the solver's trajectory with the reference's on the same instance, over "
         "the instances the solver solved, so read them together with the success rate: a "
         "solver that gives up on hard instances can show good ratios. A ratio of 1 ties "
@@ -566,9 +582,11 @@ def _markdown(
         "among all scored instances (failures never beat). *Planning time* is the wall time "
         "per instance of policy inference and of the A* search; *speed-up* is the median "
         "over instances of t(A*) / t(solver), both timed in this run (see Timing below; "
-        "n/a where a run was not timed beside A*). *Violations* counts solved instances whose "
-        "continuous trajectory (the fitted spline, sampled densely) leaves a keep-in cone "
-        "or enters a keep-out cone, even where all waypoints comply.",
+        "n/a where a run was not timed beside A*). *Violations* counts instances where the "
+        "solver reached the goal but the continuous trajectory (the fitted spline, checked "
+        "with a certified bound to 1e-3 deg) leaves a keep-in cone or enters a keep-out "
+        "cone, even where all waypoints comply; they count as failures, and the worst "
+        "margin is their depth.",
         "",
     ]
     lines += ["- " + _reads(c) for c in compares]

@@ -253,7 +253,11 @@ def _episode(
                 wall += time.perf_counter() - t0
                 dead = dead or bool(info.get("dead_end", False))
                 if terminated or truncated:
-                    success = bool(terminated and info.get("is_success", False))
+                    # reached the goal (v1's is_success also needs feasibility; scores
+                    # judge feasibility from the recorded margin, docs/design.md 8.4)
+                    success = bool(
+                        terminated and info.get("reached_goal", info.get("is_success", False))
+                    )
                     if not success:
                         failure = "dead_end" if dead else "truncated"
                     break

@@ -22,24 +22,45 @@ from typing import TYPE_CHECKING, Any
 import gymnasium
 
 if TYPE_CHECKING:
-    from attgym.envs.constrained_slew import ConstrainedSlewEnv, InvalidActionError
+    from attgym.envs.constrained_slew import (
+        ConstrainedSlewEnv,
+        ConstrainedSlewEnvV1,
+        InvalidActionError,
+    )
 
-__all__ = ["ENTRY_POINT", "ENV_ID", "ConstrainedSlewEnv", "InvalidActionError", "register_envs"]
+__all__ = [
+    "ENTRY_POINT",
+    "ENTRY_POINT_V1",
+    "ENV_ID",
+    "ENV_ID_V1",
+    "ConstrainedSlewEnv",
+    "ConstrainedSlewEnvV1",
+    "InvalidActionError",
+    "register_envs",
+]
 
-#: The environment id.
+#: The environment id of the stored references' episodes (v0: the paper's environment).
 ENV_ID = "attgym/ConstrainedSlew-v0"
 
 #: Its entry point.
 ENTRY_POINT = "attgym.envs.constrained_slew:ConstrainedSlewEnv"
 
-_LAZY = {"ConstrainedSlewEnv", "InvalidActionError"}
+#: The feasible environment (docs/design.md section 7.7): success needs a feasible
+#: trajectory, and ``info["constraint_cost"]`` is the constraint signal.
+ENV_ID_V1 = "attgym/ConstrainedSlew-v1"
+
+#: Its entry point.
+ENTRY_POINT_V1 = "attgym.envs.constrained_slew:ConstrainedSlewEnvV1"
+
+_LAZY = {"ConstrainedSlewEnv", "ConstrainedSlewEnvV1", "InvalidActionError"}
 
 
 def register_envs() -> None:
-    """Register ``attgym/ConstrainedSlew-v0`` with Gymnasium (idempotent, cheap)."""
-    if ENV_ID in gymnasium.registry:
-        return
-    gymnasium.register(id=ENV_ID, entry_point=ENTRY_POINT, max_episode_steps=None)
+    """Register ``attgym/ConstrainedSlew-v0`` and ``-v1`` with Gymnasium (idempotent)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point=ENTRY_POINT, max_episode_steps=None)
+    if ENV_ID_V1 not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID_V1, entry_point=ENTRY_POINT_V1, max_episode_steps=None)
 
 
 def __getattr__(name: str) -> Any:

@@ -45,6 +45,7 @@ __all__ = [
     "INSTANCE_CACHE_SIZE",
     "MAX_WHEELS",
     "ConstrainedSlewEnv",
+    "ConstrainedSlewEnvV1",
     "InvalidActionError",
     "SampledAction",
     "SlotSpace",
@@ -1241,3 +1242,165 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 def _slot_description(a: int) -> str:
     """Target of action ``a`` in words: ``key + (dx, dy, dz)`` or ``-key + (dx, dy, dz)``."""
     return ("key + " if a < 26 else "-key + ") + str(_SLOT_OFFSETS[a % 26])
+
+
+#: What a violation does in ``attgym/ConstrainedSlew-v1`` (argument ``violation``).
+VIOLATIONS = ("fail", "penalty")
+
+
+class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
+    """``attgym/ConstrainedSlew-v1``: v0 with feasible success and a constraint signal.
+
+    Description
+    -----------
+    The episode of :class:`ConstrainedSlewEnv` (v0): the same actions, observations,
+    rewards and step limit. What changes is what success means and what the agent is
+    told about constraints (docs/design.md sections 5.7 and 7.7).
+
+    Action Space
+    ------------
+    As v0: ``Discrete(52)``, the link slots of the current node, masked.
+
+    Observation Space
+    -----------------
+    As v0 (229 entries by default).
+
+    Rewards
+    -------
+    As v0, plus, with ``violation="penalty"``, ``-violation_penalty * constraint_cost``
+    on the last step of an episode.
+
+    Constraint signal (Safety-Gymnasium convention: a cost beside the reward)
+    ``info["constraint_cost"]`` (float, >= 0, degrees) on every step and reset. It is 0
+    until the episode ends; on its last step it is the violation depth of the final
+    trajectory, ``max(0, -m)`` with ``m`` its certified worst margin in degrees
+    (:func:`attgym.feasibility.reported_margin_deg`; for a truncated episode the
+    trajectory ``{start, ..., n_T, goal}``, as the truncated return uses). So an
+    episode's sum of ``constraint_cost`` is exactly the final trajectory's violation
+    measure, and an episode with sum 0 is feasible: a constrained-RL method bounds its
+    expected sum (Lagrangian PPO, CPO). The signal is sparse because a dense difference
+    of the intermediate trajectories' depths would be negative whenever a later waypoint
+    repairs the curve, and Safety-Gymnasium's costs are non-negative.
+    ``info["cost"]`` is still v0's path cost ``p(n)``, not this signal.
+
+    Starting State
+    --------------
+    As v0.
+
+    Episode End
+    -----------
+    As v0: termination at the goal node, truncation after ``max_steps``. At the goal
+    ``info["reached_goal"]`` is True, and ``info["is_success"]`` is True only when the
+    final trajectory is feasible (its whole continuous curve keeps every constraint,
+    certified to 1e-3 deg). ``info["constraint_margin_deg"]`` holds the worst margin at
+    the end of every episode.
+
+    Arguments
+    ---------
+    ===========================  ============  ================================================
+    Argument                     Default       Meaning
+    ===========================  ============  ================================================
+    ``scenario``                 ``None``      fixed instance (a Scenario); excludes ``suite``
+    ``suite``                    ``None``      suite name or Suite; None = "train" unless fixed
+    ``suite_size``               ``None``      instances of the named suite (default its size)
+    ``index``                    ``None``      fixed suite instance; None = drawn per reset
+    ``cost``                     ``'C1'``      reward cost: "C1", "C2", "C0" or "metric"
+    ``eta``                      ``None``      C2 regeneration efficiency; None = scenario's
+    ``max_steps``                ``None``      step limit; None = 4 (N - 1) per instance
+    ``invalid_action``           ``'raise'``   masked action: "raise" or "noop" (penalised)
+    ``invalid_action_penalty``   ``0.1``       reward cost of a no-op step (reward units)
+    ``mask_visited``             ``False``     also mask links to visited nodes
+    ``max_cones``                ``8``         cone rows of the observation
+    ``turn_features``            ``False``     add the per-action turn cosines (104 entries)
+    ``rollout_features``         ``False``     add the per-action rollout costs (156 entries)
+    ``render_mode``              ``None``      None, "rgb_array" or "ansi"
+    ``violation``                ``'fail'``    "fail": a violating episode is no success;
+                                               "penalty": also reward -penalty * depth
+    ``violation_penalty``        ``1.0``       reward units per degree of violation depth
+    ===========================  ============  ================================================
+
+    Version History
+    ---------------
+    * v1: success means a feasible final trajectory; ``info["constraint_cost"]``,
+      ``info["constraint_margin_deg"]``, ``info["reached_goal"]``; the ``violation`` and
+      ``violation_penalty`` arguments.
+    * v0: initial release (attgym 0.1); unchanged and reproducible.
+    """
+
+    violation: str
+    violation_penalty: float
+
+    def __init__(
+        self,
+        scenario: Scenario | None = None,
+        suite: str | Suite | None = None,
+        suite_size: int | None = None,
+        index: int | None = None,
+        cost: Literal["C1", "C2", "C0", "metric"] = "C1",
+        eta: float | None = None,
+        max_steps: int | None = None,
+        invalid_action: Literal["raise", "noop"] = "raise",
+        invalid_action_penalty: float = 0.1,
+        mask_visited: bool = False,
+        max_cones: int = 8,
+        turn_features: bool = False,
+        rollout_features: bool = False,
+        render_mode: str | None = None,
+        violation: Literal["fail", "penalty"] = "fail",
+        violation_penalty: float = 1.0,
+    ) -> None:
+        if violation not in VIOLATIONS:
+            raise ValueError(f"violation={violation!r} must be one of {list(VIOLATIONS)}")
+        if (
+            isinstance(violation_penalty, bool)
+            or not isinstance(violation_penalty, numbers.Real)
+            or not math.isfinite(float(violation_penalty))
+            or float(violation_penalty) < 0.0
+        ):
+            raise ValueError(
+                f"violation_penalty={violation_penalty!r} must be a finite number >= 0"
+            )
+        self.violation = violation
+        self.violation_penalty = float(violation_penalty)
+        super().__init__(
+            scenario, suite, suite_size, index, cost, eta, max_steps, invalid_action,
+            invalid_action_penalty, mask_visited, max_cones, turn_features,
+            rollout_features, render_mode,
+        )  # fmt: skip
+
+    def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
+        info = super()._info(dead_end, invalid, success)
+        info["constraint_cost"] = 0.0
+        info["reached_goal"] = success
+        return info
+
+    def step(
+        self, action: SupportsInt
+    ) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
+        """Move along the link ``action``; at the episode's end, score the constraints."""
+        obs, reward, terminated, truncated, info = super().step(action)
+        if terminated or truncated:
+            margin = self._final_margin(bool(terminated))
+            depth = max(0.0, -margin) if math.isfinite(margin) else 0.0
+            info["constraint_margin_deg"] = margin
+            info["constraint_cost"] = depth
+            info["is_success"] = bool(terminated) and margin > 0.0
+            if self.violation == "penalty" and depth > 0.0:
+                reward = float(reward) - self.violation_penalty * depth
+        return obs, reward, terminated, truncated, info
+
+    def _final_margin(self, at_goal: bool) -> float:
+        """Certified worst margin (deg) of the episode's final trajectory."""
+        from attgym.feasibility import reported_margin_deg
+        from attgym.trajectory import Trajectory
+
+        inst = self._inst
+        assert inst is not None
+        sc = self._scenario
+        if not sc.constraints:
+            return math.inf
+        wp = inst.sigma[self._nodes[: self._n_path]]
+        if not at_goal:
+            wp = np.vstack([wp, inst.sigma_goal[None, :]])
+        tr = Trajectory.for_scenario(sc, wp)
+        return reported_margin_deg(tr.knots, tr.ctrl, tr.degree, tr.T, sc.constraints)

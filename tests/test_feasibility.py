@@ -189,3 +189,20 @@ def test_margin_that_a_cone_cannot_keep_is_refused() -> None:
         inflated((KeepIn((1, 0, 0), (1, 0, 0), 10.0),), 10.0)
     with pytest.raises(ValueError, match="feasibility"):
         plan(SUITE[0], feasibility="curve")
+
+
+def test_stored_references_have_no_violating_success() -> None:
+    """Done-criterion of issue 12: 0 violating trajectories among the references' successes."""
+    from attgym.benchmark.runner import REFERENCE_SOLVERS, load_reference
+
+    for name in ("test", "hard", "paper", "val"):
+        suite = get_suite(name)
+        for solver in REFERENCE_SOLVERS:
+            run = load_reference(suite, solver)
+            bad = [
+                r.index
+                for r in run.results
+                if r.success and r.min_margin_deg is not None and not r.min_margin_deg > 0.0
+            ]
+            assert bad == [], (name, solver, bad[:5])
+            assert sum(r.success for r in run.results) >= 0.9 * len(run.results)

@@ -31,6 +31,7 @@ import json
 import platform
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -146,7 +147,7 @@ def reproduce(
     """
     from tqdm.auto import tqdm
 
-    from attgym.planning import plan
+    from attgym.planning import ConstraintViolationWarning, PlanningError, plan
     from attgym.scenarios.paper import PAPER_TABLE1, paper_case
 
     cases = CASES_QUICK if quick else CASES_FULL
@@ -158,8 +159,22 @@ def reproduce(
     bar = tqdm(jobs, desc="effort A*", unit="run", disable=not progress, leave=False)
     for case, cost, eta in bar:
         bar.set_postfix_str(f"({case}) {cost} eta={eta:g}")
-        plans[(case, cost, eta)] = plan(paper_case(case), method="effort", cost=cost, eta=eta)
+        # the paper's columns: its waypoint-only rule (docs/design.md section 6.5)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConstraintViolationWarning)
+            plans[(case, cost, eta)] = plan(
+                paper_case(case), method="effort", cost=cost, eta=eta, feasibility="waypoints"
+            )
     bar.close()
+    feasible: dict[tuple[str, str], Any] = {}
+    for case in cases:
+        for cost in COSTS:
+            try:
+                feasible[(case, cost)] = _run_summary(
+                    plan(paper_case(case), method="effort", cost=cost, eta=0.0)
+                )
+            except PlanningError as exc:
+                feasible[(case, cost)] = {"error": str(exc)}
 
     res_cases: dict[str, Any] = {}
     for case in cases:
@@ -171,6 +186,7 @@ def reproduce(
             "N": sc.N,
             "optima": {f"{c}-optimal": _run_summary(plans[(case, c, 0.0)]) for c in COSTS},
             "eta_runs": {f"{e:g}": _run_summary(plans[(case, "C2", e)]) for e in ETAS_EXTRA},
+            "feasible_optima": {f"{c}-optimal": feasible[(case, c)] for c in COSTS},
         }
 
     claims = _claims(cases, plans)
@@ -312,7 +328,11 @@ def _markdown(
         "attgym's paper cases (`attgym.scenarios.paper`): the paper's spacecraft, wheels and "
         "initial states; start/goal attitudes and object directions chosen by attgym (the paper "
         "gives none), so the paper's numbers are a reference of magnitude and pattern. "
-        "C0, C1 in N m s, C2 in J." + (" Quick setting: cases (a) and (c)." if quick else ""),
+        "C0, C1 in N m s, C2 in J. Rows without a suffix use the paper's waypoint-only rule "
+        "(`feasibility='waypoints'`); rows marked *feasible* are attgym's default, whose whole "
+        "continuous curve keeps every constraint. *margin* is the certified worst margin of "
+        "the continuous curve (negative: the curve violates a constraint)."
+        + (" Quick setting: cases (a) and (c)." if quick else ""),
         "",
     ]
     for c in cases:
@@ -325,8 +345,13 @@ def _markdown(
             "| margin [deg] |",
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
-        for name, o in r["optima"].items():
-            pc = paper[c][name]
+        rows = [(n, o) for n, o in r["optima"].items()]
+        rows += [(f"{n}, feasible", o) for n, o in r["feasible_optima"].items()]
+        for name, o in rows:
+            pc = paper[c][name.split(",")[0]]
+            if "error" in o:
+                lines.append(f"| {name} | no feasible trajectory: {o['error'][:80]} |")
+                continue
             m = o["min_margin_deg"]
             lines.append(
                 f"| {name} | {o['costs']['C0']:.2f} | {o['costs']['C1']:.2f} | "

@@ -324,6 +324,21 @@ class CurveChecker:
         )  # fmt: skip
         return float(res[fk.RES_LO] if res[fk.RES_HI] > self.mu else res[fk.RES_HI])
 
+    def reported_margin_deg(self, waypoints: FloatArray) -> float:
+        """:func:`reported_margin_deg` of a path's curve, on the compiled fit (deg)."""
+        if self.n_constraints == 0:
+            return math.inf
+        wp = np.ascontiguousarray(waypoints, dtype=np.float64)
+        res = np.empty(5)
+        args = (self._w0, self._wq, self._par, -1, *self.cones)
+        fk.path_margin(wp, *args, math.inf, self.tol, 0, res)
+        hi, lo = float(res[fk.RES_HI]), float(res[fk.RES_LO])
+        if lo <= 0.0 < hi:  # straddles 0: decide at 0
+            fk.path_margin(wp, *args, 0.0, self.tol, 1, res)
+            if res[fk.RES_HI] > 0.0 and res[fk.RES_LO] > 0.0:
+                return math.degrees(hi)
+        return math.degrees(lo)
+
 
 def reported_margin_deg(
     knots: FloatArray,

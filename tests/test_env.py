@@ -785,7 +785,11 @@ def test_greedy_on_rollout_rank_is_near_effort_astar():
     from attgym.benchmark.runner import REFERENCES_ROOT
 
     path = REFERENCES_ROOT / "test-v2" / "astar-effort-C1.json"
-    ref = {r["index"]: r["costs"]["C1"] for r in json.loads(path.read_text())["results"]}
+    ref = {
+        r["index"]: r["costs"]["C1"]
+        for r in json.loads(path.read_text())["results"]
+        if r["success"]
+    }
     env = ConstrainedSlewEnv(suite="test", rollout_features=True, mask_visited=True)
     lay = observation_layout(env.max_cones, False, True)
     ratios = []

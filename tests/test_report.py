@@ -118,12 +118,15 @@ def test_markdown_has_the_table_rows_and_provenance(report, runs):
         assert col in header
     c_ppo = compare(ppo, ref, "C1", n_boot=200, seed=3, timing_reference=timed(ref, ppo))
     cells = _cells(next(r for r in rows if r.startswith("| maskable_ppo:reference |")))
-    assert cells[1] == "93.3% (28/30)"
+    # instance 4 reaches the goal through a curve 1.5 deg into a cone: a failure (feasible
+    # success, docs/design.md section 8.4), reported with its depth
+    assert cells[1] == "90.0% (27/30)"
+    assert cells[-1].startswith("1 (") and cells[-1].endswith("-1.5 deg")
     for j, name in ((2, "mean"), (3, "median"), (4, "iqm")):
         blk = c_ppo["ratio"][name]
         assert cells[j] == f"{blk['value']:.3f} [{blk['ci'][0]:.3f}, {blk['ci'][1]:.3f}]"
     assert cells[7] == "40x"
-    assert cells[8] == "1 (3.6%)"  # one violation among 28 solved
+    assert cells[8] == "1 (3.6%), -1.5 deg"  # one violation among 28 reaching the goal
     g = _cells(next(r for r in rows if r.startswith("| greedy |")))
     assert g[1] == "86.7% (26/30)" and g[3] == "1.300 [1.300, 1.300]"
     assert g[5] == "0.0%" and g[7] == "500x"

@@ -172,8 +172,18 @@ def test_stored_references_ship_and_match():
         assert mf["env_id"] == "attgym/ConstrainedSlew-v0"
         for solver in REFERENCE_SOLVERS:
             ref = load_reference(s, solver)
-            assert len(ref) == len(s) and ref.success_rate == 1.0
+            # feasible references: the failures are instances without a feasible trajectory
+            assert len(ref) == len(s) and ref.success_rate >= 0.94
+            assert all(
+                "InfeasibleTrajectoryError" in (r.failure or "")
+                for r in ref.results
+                if not r.success
+            )
             assert mf["solvers"][solver]["instances"] == len(s)
+            assert mf["solvers"][solver]["feasibility"] == "continuous"
+        wp = load_reference(s, "astar-effort-C1-waypoints")
+        assert wp.success_rate == 1.0
+        assert mf["solvers"]["astar-effort-C1-waypoints"]["feasibility"] == "waypoints"
     small = load_reference(get_suite("test", 3), "astar-effort-C1")
     assert [r.index for r in small.results] == [0, 1, 2]
 

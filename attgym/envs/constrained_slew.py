@@ -1292,8 +1292,9 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     As v0: termination at the goal node, truncation after ``max_steps``. At the goal
     ``info["reached_goal"]`` is True, and ``info["is_success"]`` is True only when the
     final trajectory is feasible (its whole continuous curve keeps every constraint,
-    certified to 1e-3 deg). ``info["constraint_margin_deg"]`` holds the worst margin at
-    the end of every episode.
+    certified to 1e-3 deg). ``info["constraint_margin_deg"]`` is set at the end of every
+    episode: for a violating trajectory its certified worst margin (within 1e-3 deg), for
+    a feasible one a certified positive lower bound of it.
 
     Arguments
     ---------
@@ -1391,16 +1392,23 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
 
     def _final_margin(self, at_goal: bool) -> float:
         """Certified worst margin (deg) of the episode's final trajectory."""
-        from attgym.feasibility import reported_margin_deg
-        from attgym.trajectory import Trajectory
+        from attgym.feasibility import CurveChecker
 
         inst = self._inst
         assert inst is not None
         sc = self._scenario
         if not sc.constraints:
             return math.inf
+        cached = getattr(self, "_checker", None)
+        if cached is None or cached[0] is not inst:
+            m = inst.cost_model
+            cached = (inst, CurveChecker(m._w0, m._wq, m.par, sc.constraints))
+            self._checker = cached
         wp = inst.sigma[self._nodes[: self._n_path]]
         if not at_goal:
             wp = np.vstack([wp, inst.sigma_goal[None, :]])
-        tr = Trajectory.for_scenario(sc, wp)
-        return reported_margin_deg(tr.knots, tr.ctrl, tr.degree, tr.T, sc.constraints)
+        checker = cached[1]
+        quick = checker.path_margin(wp)  # decision at 0, stops early: cheap when feasible
+        if quick > 0.0:
+            return math.degrees(quick)  # a certified positive lower bound
+        return checker.reported_margin_deg(wp)  # the depth, certified to 1e-3 deg

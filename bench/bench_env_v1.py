@@ -1,0 +1,61 @@
+"""Step time of ``attgym/ConstrainedSlew-v1`` (constraint signal) against v0, side by side.
+
+Run: ``.venv/bin/python bench/bench_env_v1.py [--episodes 200]``.
+
+Both environments replay the same random episodes on ``test`` (the same seeds, masked
+random actions), interleaved in ABBA order episode by episode; prints the median per-step
+time of each and their ratio (target: v1 at most 1.5x v0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import attgym  # noqa: F401
+
+
+def episode(env: gym.Env, seed: int) -> tuple[float, int]:
+    """Time one masked random episode; returns (seconds in step, steps)."""
+    rng = np.random.default_rng(seed)
+    _, info = env.reset(seed=seed, options={"index": seed % 2000})
+    t = 0.0
+    n = 0
+    while True:
+        a = int(rng.choice(np.flatnonzero(info["action_mask"])))
+        t0 = time.perf_counter()
+        _, _, term, trunc, info = env.step(a)
+        t += time.perf_counter() - t0
+        n += 1
+        if term or trunc:
+            return t, n
+
+
+def main() -> None:
+    """Command line."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--episodes", type=int, default=200)
+    args = ap.parse_args()
+    envs = {
+        "v0": gym.make("attgym/ConstrainedSlew-v0", suite="test"),
+        "v1": gym.make("attgym/ConstrainedSlew-v1", suite="test"),
+    }
+    for e in envs.values():
+        episode(e, 0)  # warm-up: compile, instance cache
+    per: dict[str, list[float]] = {"v0": [], "v1": []}
+    for k in range(args.episodes):
+        order = ["v0", "v1"] if k % 2 == 0 else ["v1", "v0"]
+        for name in order:
+            t, n = episode(envs[name], k)
+            per[name].append(t / n)
+    m0, m1 = np.median(per["v0"]), np.median(per["v1"])
+    ratios = np.array(per["v1"]) / np.array(per["v0"])
+    print(f"median step v0 {1e6 * m0:.1f} us, v1 {1e6 * m1:.1f} us; ratio of medians "
+          f"{m1 / m0:.2f}x, median per-episode ratio {np.median(ratios):.2f}x")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

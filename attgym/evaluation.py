@@ -23,6 +23,7 @@ from scipy.optimize import brentq
 from attgym.core import dynamics as dyn
 from attgym.core import kernels
 from attgym.core.mrp import mrp_distance, mrp_switch
+from attgym.feasibility import reported_margin_deg
 from attgym.scenario import Scenario
 from attgym.trajectory import Trajectory
 
@@ -112,7 +113,9 @@ class Evaluation:
         Motor powers (eq. 25), W.
     trajectory : Trajectory
     min_margin_deg : float
-        Worst constraint margin of the continuous curve, deg.
+        Worst constraint margin of the continuous curve, deg, certified: positive
+        exactly when the whole curve keeps every constraint
+        (:func:`attgym.feasibility.reported_margin_deg`; ``inf`` without constraints).
     """
 
     costs: dict[str, float]
@@ -326,9 +329,10 @@ def evaluate_path(
     wheel_method : {"exact", "rk4"}, optional
         Default ``scenario.wheel_method``.
     check_samples : int, optional
-        Dense uniform samples of the constraint check of the continuous curve; at least
-        :data:`MIN_CHECK_SAMPLES_PER_SEGMENT` per waypoint interval (plus one). Default
-        2001, or that minimum on longer paths (:func:`check_samples_for`).
+        Validated for compatibility (at least :data:`MIN_CHECK_SAMPLES_PER_SEGMENT` per
+        waypoint interval, plus one; :func:`check_samples_for`), but no longer decides the
+        margin: the continuous curve's margin is certified
+        (:func:`attgym.feasibility.reported_margin_deg`, docs/design.md section 5.7).
 
     Returns
     -------
@@ -350,7 +354,7 @@ def evaluate_path(
     S = scenario.samples if samples is None else int(samples)
     if not 10 <= S <= MAX_SERIES_SAMPLES:
         raise ValueError(f"samples must be an integer in [10, {MAX_SERIES_SAMPLES}], got {S}")
-    n_check = check_samples_for(wp.shape[0], check_samples)
+    check_samples_for(wp.shape[0], check_samples)  # validated (compatibility)
     method = scenario.wheel_method if wheel_method is None else wheel_method
     if method not in ("exact", "rk4"):
         raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {method!r}")
@@ -379,7 +383,7 @@ def evaluate_path(
         E_plus = float(np.trapezoid(np.sum(np.maximum(W, 0.0), axis=1), t_u))
         W_net = float(np.trapezoid(np.sum(W, axis=1), t_u))
     K = dyn.kinetic_energy(w[[0, -1]], Om[[0, -1]], sc.I_RW, sc.Gs_B_array, sc.I_ws)
-    margin = traj.worst_margin(scenario.constraints, n_check)[0]
+    margin = reported_margin_deg(traj.knots, traj.ctrl, traj.degree, traj.T, scenario.constraints)
     arrays = [t_u, mrp_switch(s), w, wd, Om, u_s, W]
     C2 = dyn.c2_from_parts(E_plus, W_net, scenario.eta)
     scalars = {"C0": C0, "C1": C1, "C2": C2, "E_plus": E_plus, "W_net": W_net, "T": traj.T}

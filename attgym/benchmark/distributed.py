@@ -366,16 +366,22 @@ _WARMED: set[tuple[Any, ...]] = set()
 
 
 def _astar_batch(
-    batch: list[int], suite: Suite, method: str, cost: str, eta: float, solver: str
+    batch: list[int],
+    suite: Suite,
+    method: str,
+    cost: str,
+    eta: float,
+    solver: str,
+    feasibility: str = "continuous",
 ) -> list[dict[str, Any]]:
     """Worker task: the local runner's ``_astar_task`` on each index (kernels warmed once)."""
     from attgym.benchmark.runner import _astar_task, _warm_astar
 
-    key = ("astar", suite.id, len(suite), method, cost, eta)
+    key = ("astar", suite.id, len(suite), method, cost, eta, feasibility)
     if key not in _WARMED:
-        _warm_astar(suite, method, cost, eta)
+        _warm_astar(suite, method, cost, eta, feasibility)
         _WARMED.add(key)
-    return [_astar_task(suite, i, method, cost, eta, solver) for i in batch]
+    return [_astar_task(suite, i, method, cost, eta, solver, feasibility) for i in batch]
 
 
 def _failed_result(suite: Suite, solver: str, index: int, text: str) -> InstanceResult:
@@ -398,6 +404,7 @@ def run_astar_tasks(
     cost: str,
     eta: float,
     solver: str,
+    feasibility: str = "continuous",
 ) -> Generator[dict[str, Any], None, None]:
     """A* on ``indices`` of ``suite`` as Ray tasks; yields result dicts as they finish.
 
@@ -408,7 +415,7 @@ def run_astar_tasks(
         options,
         _astar_batch,
         indices,
-        (suite, method, cost, eta, solver),
+        (suite, method, cost, eta, solver, feasibility),
         lambda i, text: _failed_result(suite, solver, i, text).to_dict(),
     )
 

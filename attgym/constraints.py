@@ -1,8 +1,8 @@
-"""Conical attitude constraints: keep-out and keep-in cones (SPEC section 3, paper section 2.2).
+"""Conical attitude constraints: keep-out and keep-in cones (docs/design.md §3, paper section 2.2).
 
 A constraint pairs body-frame boresights ``b_B`` with an inertial direction ``d_N`` and a
 cone half-angle ``beta`` (given in degrees, ``half_angle_deg``). With ``[BN]`` the DCM of
-``sigma_BN`` (SPEC section 2):
+``sigma_BN`` (docs/design.md §2):
 
 * :class:`KeepOut` is violated when ``([BN]^T b_B) . d_N >= cos(beta)``: the boresight
   points into the cone around the object (a sensitive instrument and the Sun);
@@ -42,7 +42,7 @@ def _unit_vector(value: Any, name: str) -> Vector:
     The norm is computed in Python floats from the vector scaled by its largest
     component, with :func:`math.fsum`: only correctly rounded operations, no BLAS and no
     SIMD reduction, so the stored direction (and so :attr:`Scenario.hash`) is the same
-    to the last bit on every machine (docs/design.md section 6), and a vector of huge or
+    to the last bit on every machine (docs/design.md §6), and a vector of huge or
     tiny components (``1e200``, ``1e-300``) is normalised without overflow or underflow.
     """
     try:
@@ -104,7 +104,7 @@ def _attitudes(sigma_BN: ArrayLike) -> FloatArray:
 class KeepOut:
     """Keep-out cone: the boresight must stay outside ``half_angle_deg`` of ``direction_N``.
 
-    Violated when ``([BN]^T b_B) . d_N >= cos(beta)`` (SPEC section 3), inclusive.
+    Violated when ``([BN]^T b_B) . d_N >= cos(beta)`` (docs/design.md §3), inclusive.
 
     Parameters
     ----------
@@ -244,7 +244,7 @@ class KeepOut:
 class KeepIn:
     """Keep-in cone: at least one boresight must stay within ``half_angle_deg`` of ``direction_N``.
 
-    Satisfied when some boresight has ``([BN]^T b_B) . d_N >= cos(beta)`` (SPEC section 3),
+    Satisfied when some boresight has ``([BN]^T b_B) . d_N >= cos(beta)`` (docs/design.md §3),
     inclusive.
 
     Parameters
@@ -488,7 +488,7 @@ def _compliant(constraints: tuple[Constraint, ...], C_BN: FloatArray) -> BoolArr
 
 
 def is_compliant(constraints: Iterable[Constraint], sigma_BN: ArrayLike) -> BoolArray:
-    """Whether all constraints hold, by the cosine rules (SPEC section 3).
+    """Whether all constraints hold, by the cosine rules (docs/design.md §3).
 
     Parameters
     ----------
@@ -511,7 +511,7 @@ def is_compliant(constraints: Iterable[Constraint], sigma_BN: ArrayLike) -> Bool
 def require_compliant(
     constraints: Iterable[Constraint], sigma_BN: ArrayLike, what: str = "attitude"
 ) -> None:
-    """Raise if one attitude violates a constraint (SPEC section 3: an error, not a warning).
+    """Raise if one attitude violates a constraint (docs/design.md §3: an error, not a warning).
 
     Parameters
     ----------

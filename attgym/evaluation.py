@@ -87,7 +87,7 @@ def check_samples_for(n_waypoints: int, check_samples: int | None = None) -> int
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Costs and time series of one trajectory (SPEC section 9).
+    """Costs and time series of one trajectory (docs/design.md §9).
 
     Attributes
     ----------
@@ -139,12 +139,12 @@ class Evaluation:
         return self.min_margin_deg > 0.0
 
     def c2(self, eta: float) -> float:
-        """C2 at another regeneration efficiency, J (SPEC section 5)."""
+        """C2 at another regeneration efficiency, J (docs/design.md §5)."""
         return dyn.c2_from_parts(self.E_plus, self.W_net, eta)
 
 
 def quadrature_panels(knots: FloatArray, samples: int) -> tuple[FloatArray, FloatArray, IntArray]:
-    """Panels of the composite Gauss-Legendre rule of method "exact" (docs/design.md section 5).
+    """Panels of the composite Gauss-Legendre rule of method "exact" (docs/design.md §5).
 
     Every non-empty knot span is split into ``P = ceil(samples / (spans * 48))`` equal
     panels; the ``n = spans * P`` panels share ``max(samples, 3 n)`` nodes, the first
@@ -224,7 +224,7 @@ def panel_integrals(
 ) -> tuple[float, float, float, float]:
     """``C0, C1, E_plus, W_net`` of one panel from the integrands at its ``g`` nodes.
 
-    The rule (docs/design.md section 5), the same in :mod:`attgym.core.kernels`: the
+    The rule (docs/design.md §5), the same in :mod:`attgym.core.kernels`: the
     torques ``L0`` and ``L_r`` and the powers ``W`` are smooth on a panel, so each
     component is replaced by its interpolating polynomial of degree ``g - 1`` through
     the nodes. ``W_net`` is the Gauss-Legendre sum. The norms ``|L0|``, ``|L_r|`` are not
@@ -313,7 +313,7 @@ def evaluate_path(
     wheel_method: str | None = None,
     check_samples: int | None = None,
 ) -> Evaluation:
-    """Fit the trajectory through ``waypoints`` and evaluate it (SPEC section 9).
+    """Fit the trajectory through ``waypoints`` and evaluate it (docs/design.md §9).
 
     Parameters
     ----------
@@ -332,7 +332,7 @@ def evaluate_path(
         Validated for compatibility (at least :data:`MIN_CHECK_SAMPLES_PER_SEGMENT` per
         waypoint interval, plus one; :func:`check_samples_for`), but no longer decides the
         margin: the continuous curve's margin is certified
-        (:func:`attgym.feasibility.reported_margin_deg`, docs/design.md section 5.7).
+        (:func:`attgym.feasibility.reported_margin_deg`, docs/design.md §5.7).
 
     Returns
     -------

@@ -1,4 +1,4 @@
-"""The MRP grid graph of the planner and the environment (SPEC sections 3 and 9).
+"""The MRP grid graph of the planner and the environment (docs/design.md §3 and §9).
 
 :class:`MRPGrid` samples the unit MRP ball ``|sigma| <= 1`` with a uniform Cartesian
 lattice of ``N`` nodes per semi-axis, completes it on the unit sphere, marks the nodes
@@ -33,7 +33,8 @@ BoolArray = NDArray[np.bool_]
 #: Nodes per semi-axis accepted by :class:`MRPGrid`.
 N_MIN, N_MAX = 2, 20
 
-#: Distances within this of the minimum are ties in :meth:`MRPGrid.nearest_free` (SPEC section 3).
+#: Distances within this of the minimum are ties in :meth:`MRPGrid.nearest_free`
+#: (docs/design.md §3).
 TIE_TOL = 1e-6
 
 #: Start and goal closer than this (shadow-aware distance ``d``) are the same attitude:
@@ -73,7 +74,7 @@ def _topology(N: int) -> tuple[IntArray, FloatArray, BoolArray, IntArray]:
 
 
 class MRPGrid:
-    """Grid graph over the MRP unit ball, with constraint-free nodes linked (SPEC section 3).
+    """Grid graph over the MRP unit ball, with constraint-free nodes linked (docs/design.md §3).
 
     Parameters
     ----------
@@ -105,7 +106,7 @@ class MRPGrid:
         Slot ``0..51`` of each link: ``s < 26`` reaches ``key + OFFSETS[s]``, ``26 + s``
         reaches ``-key + OFFSETS[s]`` (:data:`attgym.core.grid.OFFSETS`).
     edge_length : ndarray, shape (E,)
-        Shadow-aware distance ``d`` (SPEC section 3) of each link.
+        Shadow-aware distance ``d`` (docs/design.md §3) of each link.
     lookup : ndarray of int64, shape (2N-1, 2N-1, 2N-1)
         ``lookup[i + N-1, j + N-1, k + N-1]``: node index of key ``(i, j, k)``, or -1.
 
@@ -313,11 +314,11 @@ class MRPGrid:
         )
 
     def nearest_free(self, sigma_BN: ArrayLike) -> int:
-        """Free node nearest to an attitude by the distance ``d`` (SPEC section 3).
+        """Free node nearest to an attitude by the distance ``d`` (docs/design.md §3).
 
         ``sigma_BN`` is first switched to its short set ``|sigma| <= 1``. Tie rule: among
         the free nodes whose distance is within ``1e-6`` of the minimum, the one with the
-        smallest ``|sigma|`` (SPEC section 3, as Basilisk), then the smallest Euclidean
+        smallest ``|sigma|`` (docs/design.md §3, as Basilisk), then the smallest Euclidean
         ``|sigma_node - sigma_BN|`` (this separates a boundary node from its antipodal
         twin), then the first in key order; the two norms are compared by their tie keys
         (:func:`attgym.core.ties.tie_round_array`), so the choice is the same on every
@@ -363,7 +364,7 @@ class MRPGrid:
         """Return a new grid whose nearest free nodes to start and goal carry their exact attitudes.
 
         Both attitudes are switched to ``|sigma| <= 1`` and must satisfy the constraints
-        (SPEC section 3); each replaces the ``sigma`` of its :meth:`nearest_free` node.
+        (docs/design.md §3); each replaces the ``sigma`` of its :meth:`nearest_free` node.
         Keys, free flags and links are kept; edge lengths of the links at those two nodes
         are recomputed. A free node that is the *same attitude* as the start or the goal
         (``d < 1e-12``: the antipodal twin of a lattice boundary node that an endpoint

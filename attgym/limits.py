@@ -62,7 +62,7 @@ OMEGA_BODY_MAX = 1.0
 OMEGA_WHEEL_MAX = 1000.0
 #: Mean body rate of the time law, rad/s.
 OMEGA_AVG_MIN, OMEGA_AVG_MAX = 1e-4, 1.0
-#: Grid nodes per semi-axis (SPEC section 3).
+#: Grid nodes per semi-axis (docs/design.md §3).
 N_MIN, N_MAX = 2, 20
 #: Cost samples per integral.
 SAMPLES_MIN, SAMPLES_MAX = 10, 10000

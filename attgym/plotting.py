@@ -177,7 +177,7 @@ def plot_grid_paths(
     paths : mapping of label to path, or sequence of paths
         A path is an array of waypoints (k, 3) or an object with ``.waypoints`` (a
         :class:`~attgym.planning.Plan`). Segments that cross the unit sphere (a jump of
-        more than 1 between short sets, SPEC section 4) are not drawn as lines.
+        more than 1 between short sets, docs/design.md §4) are not drawn as lines.
     ax : 3-D Axes, optional
         Draw into it instead of a new figure.
     title : str, optional

@@ -13,7 +13,7 @@ Policies
                        ``reset(env, seed)`` at the start of each episode
 :class:`MLPPolicy`     actor MLP in NumPy, masked argmax; from a weights-only ``.npz``
                        (:meth:`MLPPolicy.from_npz`) or the weights of an SB3 ``.zip``
-:class:`GreedyPolicy`  the valid neighbour nearest to the goal (SPEC 3 distance),
+:class:`GreedyPolicy`  the valid neighbour nearest to the goal (docs/design.md §3 distance),
                        avoiding revisits when it can
 :class:`RandomPolicy`  uniform over the valid actions, seeded
 :class:`AStarPolicy`   a :class:`PlannerPolicy`: runs :func:`attgym.planning.plan` on
@@ -980,7 +980,7 @@ class _EpisodeGrid:
 
 
 class GreedyPolicy(Policy):
-    """Step to the valid neighbour nearest to the goal by the SPEC 3 distance ``d``.
+    """Step to the valid neighbour nearest to the goal by the docs/design.md §3 distance ``d``.
 
     Neighbours already visited in the episode are avoided while an unvisited valid one
     exists; ties go to the lower action index. Deterministic.
@@ -1091,7 +1091,7 @@ class AStarPolicy(PlannerPolicy):
     max_expansions : int, optional
         The planner's cap (default the planner's).
     feasibility : {"continuous", "waypoints"}
-        The planner's rule (docs/design.md section 6.5); ``"waypoints"`` (the paper's)
+        The planner's rule (docs/design.md §6.5); ``"waypoints"`` (the paper's)
         appends ``-waypoints`` to the name.
     """
 

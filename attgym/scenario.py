@@ -1,4 +1,4 @@
-"""`Scenario`: one maneuver instance, frozen and JSON round-trippable (SPEC section 9)."""
+"""`Scenario`: one maneuver instance, frozen and JSON round-trippable (docs/design.md §9)."""
 
 from __future__ import annotations
 
@@ -87,15 +87,15 @@ class Scenario:
         Initial wheel speeds relative to the body, rad/s, each in [-1000, 1000]; default
         all zero.
     N : int
-        Grid nodes per semi-axis, 2..20 (SPEC section 3). Default 7 (the paper's).
+        Grid nodes per semi-axis, 2..20 (docs/design.md §3). Default 7 (the paper's).
     omega_avg : float
         Mean body rate of the trajectory time law, rad/s, in [1e-4, 1]. Default 0.03.
     fit : {"interp", "lsq"}
-        B-spline interpolation through all waypoints or least squares (SPEC section 4).
+        B-spline interpolation through all waypoints or least squares (docs/design.md §4).
     n_ctrl : int or None
         Control points of the least-squares fit, 5..200 (default q + 2, the authors').
     time_law : {"chord", "rate"}
-        Waypoint time law (SPEC section 4).
+        Waypoint time law (docs/design.md §4).
     samples : int
         Points at which the trajectory and the wheels are evaluated for the cost
         integrals (default 100, the paper's), 10..10000. Method "exact": the nodes of a
@@ -106,7 +106,7 @@ class Scenario:
         RK4 steps between them and the trapezoid rule.
     wheel_method : {"exact", "rk4"}
         Wheel speeds by momentum conservation with composite Gauss-Legendre quadrature
-        that resolves the kinks of ``max(W, 0)`` (default; docs/design.md section 5), or
+        that resolves the kinks of ``max(W, 0)`` (default; docs/design.md §5), or
         the paper's RK4 with the trapezoid rule.
     eta : float
         Regeneration efficiency of C2 (eq. 29), 0..1.

@@ -23,7 +23,7 @@ PAPER_I_WT = 0.16
 
 @dataclass(frozen=True)
 class Spacecraft:
-    """Rigid hub with M >= 3 reaction wheels (SPEC section 5).
+    """Rigid hub with M >= 3 reaction wheels (docs/design.md §5).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""`Trajectory`: the degree-4 B-spline reference through a waypoint path (SPEC section 4)."""
+"""`Trajectory`: the degree-4 B-spline reference through a waypoint path (docs/design.md §4)."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ class Trajectory:
     """A fitted reference trajectory ``sigma(t)``, ``t`` in ``[0, T]``.
 
     Build it with :meth:`fit`. The curve runs through the *stored* waypoints (shadow
-    sets after a boundary crossing, SPEC section 4), so it is continuous in R^3 and may
+    sets after a boundary crossing, docs/design.md §4), so it is continuous in R^3 and may
     leave the unit sphere; :meth:`sigma` returns those values, :meth:`sigma_short` the
     short sets.
 
@@ -78,7 +78,7 @@ class Trajectory:
             MRP waypoints, ``q >= 1``; consecutive waypoints must be distinct attitudes.
         omega_BN_B_start, omega_BN_B_goal : array_like, shape (3,)
             Body rates at both ends, rad/s. The MRP rate at an end uses ``B`` of the set
-            stored there (SPEC's correction: shadow-set ends get the shadow-set rate).
+            stored there (docs/design.md §4.4: shadow-set ends get the shadow-set rate).
         omega_avg : float
             Mean rate of the time law, rad/s.
         time_law, mode, n_ctrl
@@ -191,7 +191,7 @@ class Trajectory:
     def worst_margin(
         self, constraints: Sequence[Constraint], samples: int = 2001
     ) -> tuple[float, float, int]:
-        """Worst constraint margin along the continuous curve (SPEC section 5).
+        """Worst constraint margin along the continuous curve (docs/design.md §5).
 
         Parameters
         ----------
@@ -227,7 +227,7 @@ class Trajectory:
         """Worst constraint margin of the continuous curve, certified to ``tol_deg``.
 
         Unlike :meth:`worst_margin`, which samples, this bounds the margin between its
-        samples by the body rate (docs/design.md section 5.7,
+        samples by the body rate (docs/design.md §5.7,
         :mod:`attgym.core.feasibility`): no point of the curve has a margin below
         ``lower_deg``, and ``margin_deg`` is reached.
 

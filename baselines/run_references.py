@@ -1,9 +1,9 @@
-"""Compute and store the A* references of benchmark suites (SPEC section 8).
+"""Compute and store the A* references of benchmark suites (docs/design.md §8).
 
 For each suite, four solvers (:data:`attgym.benchmark.runner.REFERENCE_SOLVERS`):
 ``astar-metric``, ``astar-effort-C0``, ``astar-effort-C1`` and ``astar-effort-C2``
 (eta = 0), all with ``feasibility="continuous"`` (every success is a feasible trajectory,
-docs/design.md section 6.5), and the paper's waypoint-only ``astar-effort-C1-waypoints``
+docs/design.md §6.5), and the paper's waypoint-only ``astar-effort-C1-waypoints``
 (:data:`~attgym.benchmark.runner.WAYPOINT_SOLVERS`, for the cost of feasibility). Each
 is written to ``<root>/<suite>-v<version>/<solver>.json`` (a
 :class:`attgym.benchmark.RunResult`: attgym version, environment id, suite version,

@@ -5,7 +5,7 @@ Run: ``.venv/bin/python bench/bench_feasibility.py [--suite test --limit 300] [-
 
 For each suite, effort A* with C1 plans every instance twice, side by side in one
 process (:func:`attgym.benchmark.runner.run_side_by_side`, ABBA order): with
-``feasibility="continuous"`` (the default, docs/design.md section 6.5) and with
+``feasibility="continuous"`` (the default, docs/design.md §6.5) and with
 ``feasibility="waypoints"`` (the paper's). It prints, from that one run:
 
 * the share of waypoint-only paths whose continuous curve violates a constraint, and

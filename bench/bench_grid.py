@@ -1,4 +1,4 @@
-"""Time the construction of :class:`attgym.MRPGrid` (SPEC section 3).
+"""Time the construction of :class:`attgym.MRPGrid` (docs/design.md §3).
 
 Run ``python bench/bench_grid.py [--repeats 7] [--json out.json]`` from the repository root
 with attgym importable (installed, or ``PYTHONPATH=.``). For N = 5..9 and N = 20 it builds

@@ -100,7 +100,7 @@ def bench_cases() -> dict[str, BasiliskProblem]:
 
 
 def path_length(waypoints: np.ndarray) -> float:
-    """``sum d`` over consecutive waypoints (shadow-aware distance, SPEC section 3)."""
+    """``sum d`` over consecutive waypoints (shadow-aware distance, docs/design.md §3)."""
     w = np.asarray(waypoints, dtype=np.float64)
     return float(np.sum(mrp_distance(w[:-1], w[1:])))
 

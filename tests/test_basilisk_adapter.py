@@ -12,7 +12,7 @@ from attgym.interop import basilisk as ab
 
 pytestmark = pytest.mark.basilisk
 
-# SPEC section 3: node counts (all / on |sigma| = 1).
+# docs/design.md §3: node counts (all / on |sigma| = 1).
 SPEC_COUNTS = {5: (437, 186), 6: (763, 278), 7: (1309, 414), 8: (1911, 546), 9: (2817, 714)}
 
 I_PAPER = ((1700.0, 0.0, 0.0), (0.0, 1700.0, 0.0), (0.0, 0.0, 1800.0))

@@ -49,7 +49,7 @@ pytestmark = [
 
 FloatArray = NDArray[np.float64]
 
-#: Paper's hub inertia (kg m^2), SPEC section 5.
+#: Paper's hub inertia (kg m^2), docs/design.md §5.
 I_PAPER = ((1700.0, 0.0, 0.0), (0.0, 1700.0, 0.0), (0.0, 0.0, 1800.0))
 
 #: Seeded scenarios: name -> (seed, N, keep-in constraint, nonzero start/goal rates).
@@ -93,7 +93,7 @@ def _planning() -> Any:
 
 
 def path_length(waypoints: FloatArray) -> float:
-    """``sum d(sigma_k, sigma_k+1)`` with the shadow-aware distance of SPEC section 3."""
+    """``sum d(sigma_k, sigma_k+1)`` with the shadow-aware distance of docs/design.md §3."""
     w = np.asarray(waypoints, dtype=np.float64)
     return float(np.sum(mrp_distance(w[:-1], w[1:])))
 
@@ -309,7 +309,7 @@ def test_same_waypoints_same_spline(case: str, effort: bool, lsq: bool) -> None:
 
 
 def test_shadow_set_end_rate() -> None:
-    """A path ending after a boundary crossing, with a nonzero goal rate (SPEC section 4).
+    """A path ending after a boundary crossing, with a nonzero goal rate (docs/design.md §4).
 
     The last waypoint is stored as a shadow set. Basilisk imposes the MRP rate of the
     non-shadow goal, ``B(sigma_goal) omega / 4``, on that end point, so its curve ends at
@@ -722,7 +722,7 @@ def test_boundary_twin_tie_at_goal() -> None:
 
 
 def test_continuous_curve_is_checked() -> None:
-    """Basilisk checks the nodes only; attgym also samples the fitted curve (SPEC 5).
+    """Basilisk checks the nodes only; attgym also samples the fitted curve (docs/design.md §5).
 
     On this instance every waypoint of Basilisk's path is compliant, yet the spline
     through them leaves the keep-in cone; attgym reports a negative margin, and

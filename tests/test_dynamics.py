@@ -1,4 +1,4 @@
-"""Wheel dynamics and costs: SPEC section 5's invariants and the compiled hot path."""
+"""Wheel dynamics and costs: docs/design.md §5's invariants and the compiled hot path."""
 
 from __future__ import annotations
 
@@ -116,7 +116,7 @@ def test_c2_identity_and_eta_ranking() -> None:
             if np.all(np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-9):
                 paths.append(p)
         evs = [evaluate_path(scenario_for(PATH10, sc), p) for p in paths]
-        # K(T) is fixed by the end states (SPEC 5), for 3 wheels and for 4
+        # K(T) is fixed by the end states (docs/design.md §5), for 3 wheels and for 4
         KT = np.array([e.KT for e in evs])
         np.testing.assert_allclose(KT, KT[0], rtol=1e-9)
         for eta in (0.0, 0.3, 0.5, 0.9, 1.0):

@@ -1,4 +1,4 @@
-"""Feasibility of the continuous curve (docs/design.md sections 5.7 and 6.5).
+"""Feasibility of the continuous curve (docs/design.md §5.7 and 6.5).
 
 The certified check is compared with a much finer dense check; the planners with
 ``feasibility="continuous"`` are checked to return only curves that the fine check

@@ -1,4 +1,4 @@
-"""MRP grid graph: nodes, boundary completion, links, endpoints (SPEC section 3)."""
+"""MRP grid graph: nodes, boundary completion, links, endpoints (docs/design.md §3)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Benchmark results and metrics: ratios against A*, summaries, bootstrap, profiles (SPEC 8)."""
+"""Benchmark results and metrics: ratios, summaries, bootstrap, profiles (docs/design.md §8)."""
 
 from __future__ import annotations
 

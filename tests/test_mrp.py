@@ -1,4 +1,4 @@
-"""MRP conversions and kinematics (attgym.core.mrp; paper eqs. 1-9, SPEC section 2)."""
+"""MRP conversions and kinematics (attgym.core.mrp; paper eqs. 1-9, docs/design.md §2)."""
 
 from __future__ import annotations
 
@@ -117,7 +117,7 @@ def test_dcm_orthonormal_det_one(shape: tuple[int, ...]) -> None:
 
 
 def test_dcm_matches_principal_rotation() -> None:
-    """[BN] of sigma = e tan(phi/4) is the frame rotation by phi about e (eq. 1, SPEC 2)."""
+    """[BN] of sigma = e tan(phi/4) is the rotation by phi about e (eq. 1, docs/design.md §2)."""
     rng = np.random.default_rng(SEED + 1)
     for _ in range(50):
         e = unit(rng.normal(size=3))
@@ -466,7 +466,7 @@ def test_omega_dot_agrees_with_rate_derivative() -> None:
     )
 
 
-# -- distance (SPEC section 3) --------------------------------------------------------
+# -- distance (docs/design.md §3) --------------------------------------------------------
 
 
 def test_distance_symmetric_and_broadcasts() -> None:
@@ -530,7 +530,7 @@ def test_distance_triangle_inequality_where_shadows_do_not_matter() -> None:
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "SPEC section 3 distance min(|a-b|, |a-b^S|, |a^S-b|, |a^S-b^S|) is not a metric: "
+        "docs/design.md §3 distance min(|a-b|, |a-b^S|, |a^S-b|, |a^S-b^S|) is not a metric: "
         "a=(-0.3,-0.5,0.3), b=(0.6,0.6,-0.1), c=(0.5,0.4,0) give d(a,c)=1.0525 > "
         "d(a,b)+d(b,c)=0.6345+0.2449; an A* heuristic built on d is then not consistent"
     ),

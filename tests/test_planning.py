@@ -1,4 +1,4 @@
-"""Planners: metric A* against Dijkstra, effort A*, errors, determinism (SPEC section 6)."""
+"""Planners: metric A* against Dijkstra, effort A*, errors, determinism (docs/design.md §6)."""
 
 from __future__ import annotations
 
@@ -119,7 +119,7 @@ def test_angle_heuristic_is_consistent_and_distance_is_not() -> None:
                 else:
                     worst_dist = max(worst_dist, slack)
     assert worst_angle <= 1e-12
-    assert worst_dist > 1e-3  # the SPEC's d(n, goal) breaks the triangle inequality
+    assert worst_dist > 1e-3  # d(n, goal) (Basilisk's heuristic) breaks the triangle inequality
 
 
 def test_metric_astar_is_deterministic() -> None:

@@ -1,4 +1,4 @@
-"""Benchmark reports: files, table rows, JSON numbers, figures (SPEC section 8)."""
+"""Benchmark reports: files, table rows, JSON numbers, figures (docs/design.md §8)."""
 
 from __future__ import annotations
 
@@ -119,7 +119,7 @@ def test_markdown_has_the_table_rows_and_provenance(report, runs):
     c_ppo = compare(ppo, ref, "C1", n_boot=200, seed=3, timing_reference=timed(ref, ppo))
     cells = _cells(next(r for r in rows if r.startswith("| maskable_ppo:reference |")))
     # instance 4 reaches the goal through a curve 1.5 deg into a cone: a failure (feasible
-    # success, docs/design.md section 8.4), reported with its depth
+    # success, docs/design.md §8.4), reported with its depth
     assert cells[1] == "90.0% (27/30)"
     assert cells[-1].startswith("1 (") and cells[-1].endswith("-1.5 deg")
     for j, name in ((2, "mean"), (3, "median"), (4, "iqm")):

@@ -250,7 +250,7 @@ CURRENT_CHECK = {
 def test_stored_references_are_current(solver, suite_name):
     """The shipped references equal what this code computes, node for node.
 
-    Paths and expansions are promised on every machine (docs/design.md section 6.4);
+    Paths and expansions are promised on every machine (docs/design.md §6.4);
     costs to rounding. If this fails after a change to the planner, the costs or the
     sampler, regenerate: python -m baselines.run_references --fresh
     """

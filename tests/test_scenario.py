@@ -1,4 +1,4 @@
-"""Scenario: validation, JSON round trip, stable hash, pickling (SPEC section 9)."""
+"""Scenario: validation, JSON round trip, stable hash, pickling (docs/design.md §9)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Instance generator and benchmark suites (SPEC sections 7 and 8)."""
+"""Instance generator and benchmark suites (docs/design.md §7 and §8)."""
 
 from __future__ import annotations
 

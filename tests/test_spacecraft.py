@@ -1,4 +1,4 @@
-"""Spacecraft: presets, paper values, eq. 17 inertia, minimum-norm map, validation (SPEC 5)."""
+"""Spacecraft: presets, paper values, eq. 17, minimum-norm map, validation (docs/design.md §5)."""
 
 from __future__ import annotations
 

@@ -47,7 +47,7 @@ def test_interpolates_waypoints_and_end_rates(name: str, law: str) -> None:
 
 
 def test_shadow_end_uses_shadow_rate() -> None:
-    """SPEC 4's correction: a shadow-set end gets B(sigma^S); the authors' rate would be wrong."""
+    """docs/design.md §4.4: a shadow-set end gets B(sigma^S); the authors' rate would be wrong."""
     wp = crossing(True)
     tr = Trajectory.fit(wp, W0, WQ, 0.03)
     assert np.linalg.norm(tr.stored[-1]) > 1.0

@@ -8,7 +8,7 @@ rarely reaches the goal at all. :class:`ProgressShaping` adds, for training only
 
 * potential-based shaping (Ng, Harada & Russell, 1999) with the potential
   ``Phi(n) = -k d(n, goal) / d(start, goal)`` (``d`` the shadow-aware distance of
-  SPEC section 3): the shaping terms of an episode telescope to
+  docs/design.md §3): the shaping terms of an episode telescope to
   ``Phi(final) - Phi(start)``, which is the same constant ``k`` for every episode that
   reaches the goal, so it does not change which successful path is best;
 * a penalty ``truncation_penalty`` when the episode is truncated before the goal.

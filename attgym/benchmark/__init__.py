@@ -1,4 +1,4 @@
-"""Scoring solvers against the A* reference: results, metrics and reports (SPEC section 8).
+"""Scoring solvers against the A* reference: results, metrics and reports (docs/design.md §8).
 
 Pure NumPy/SciPy/matplotlib; no RL framework is imported here, so results of any solver
 (stable-baselines3 policies, heuristics, other planners) are scored the same way.

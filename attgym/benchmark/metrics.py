@@ -1,10 +1,10 @@
-"""Benchmark metrics: cost ratios against A*, robust summaries, bootstrap intervals (SPEC 8).
+"""Benchmark metrics: ratios against A*, robust summaries, bootstrap intervals (docs/design.md §8).
 
 The unit of comparison is one instance of a suite, solved by a policy and by the
 reference (A*). Per instance the score is the cost ratio ``C(policy) / C(reference)``:
 
 * ``< 1`` - the policy found a cheaper trajectory than A* (possible: effort A* is not
-  provably optimal, SPEC section 6);
+  provably optimal, docs/design.md §6);
 * ``inf`` - the policy failed where the reference succeeded;
 * instances the reference failed are left out (and counted).
 
@@ -84,7 +84,7 @@ class PairedCosts:
         Instances in both runs.
     excluded_keys : tuple of (str, int)
         Instances without a feasible reference (left out of the ratios and of every
-        solver's success rate, and counted; docs/design.md section 8.1).
+        solver's success rate, and counted; docs/design.md §8.1).
     policy_only_keys : tuple of (str, int)
         Of those, the instances the policy solved feasibly.
     """
@@ -112,7 +112,7 @@ def feasible_success(result: InstanceResult) -> bool:
     The goal reached, and the continuous curve certified to keep every constraint
     (``min_margin_deg > 0``, or no constraints).
 
-    This is what "success" means in every score (docs/design.md section 8.4); a result
+    This is what "success" means in every score (docs/design.md §8.4); a result
     that reaches the goal through a violating curve is a failure with its violation
     depth reported (``compare(...)["violations"]``).
     """

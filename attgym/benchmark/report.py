@@ -1,4 +1,4 @@
-"""Benchmark reports: Markdown + JSON + PNG from stored runs (SPEC section 8).
+"""Benchmark reports: Markdown + JSON + PNG from stored runs (docs/design.md §8).
 
 :func:`write_report` scores one or more solver runs against the A* reference with
 :func:`attgym.benchmark.metrics.compare` and writes, atomically, into one folder:
@@ -567,7 +567,7 @@ def _markdown(
         "",
         f"*Success* is feasible success: the share of the instances the reference solved "
         "that the solver also solved with a trajectory whose whole continuous curve keeps "
-        "every constraint (certified, docs/design.md section 5.7); instances where the "
+        "every constraint (certified, docs/design.md §5.7); instances where the "
         "reference found no feasible trajectory are left out for every solver and counted "
         f"above (its interval is a bootstrap {conf}). The *ratio* columns compare the "
         f"{cost} of the solver's trajectory with the reference's on the same instance, over "
@@ -576,7 +576,7 @@ def _markdown(
         "A*, above 1 is worse, below 1 is cheaper than A*; the last is possible because "
         "effort A* ranks nodes by the cost of a trajectory fitted through the partial path "
         "and the goal, which is not an admissible heuristic, so A* is not provably optimal "
-        "(SPEC section 6). *Mean* is pulled by outliers, *median* ignores them, *IQM* (the "
+        "(docs/design.md §6). *Mean* is pulled by outliers, *median* ignores them, *IQM* (the "
         "mean of the middle 50%) is robust like the median and less noisy (Agarwal et al., "
         "NeurIPS 2021). *Beats A** counts ratios below 1 - 1e-9 "
         "among all scored instances (failures never beat). *Planning time* is the wall time "

@@ -1,4 +1,4 @@
-"""Stored benchmark results: one record per instance, one file per solver run (SPEC section 8).
+"""Stored benchmark results: one record per instance, one file per solver run (docs/design.md §8).
 
 A :class:`RunResult` is what one solver (A*, a learned policy, a heuristic) produced on
 one versioned suite, with the provenance a report must record: suite version, environment
@@ -51,7 +51,7 @@ TIMING_PROTOCOL = (
     "summarised by their median"
 )
 
-#: The cost names of SPEC section 5.
+#: The cost names of docs/design.md §5.
 COST_NAMES = ("C0", "C1", "C2")
 
 InstanceKey = tuple[str, int]
@@ -161,7 +161,7 @@ class InstanceResult:
     success : bool
         Whether the solver reached the goal.
     costs : dict of str to float
-        ``{"C0", "C1", "C2"}`` (SPEC section 5) of the final trajectory when ``success``;
+        ``{"C0", "C1", "C2"}`` (docs/design.md §5) of the final trajectory when ``success``;
         empty when not. Always finite (never NaN).
     wall_time_s : float
         Planning time for this instance, s: policy inference for a learned policy, the
@@ -337,7 +337,7 @@ class RunResult:
         The timing session the run's wall times belong to (:data:`TIMING_PROTOCOL`):
         ``{"session": id, "protocol": text, "solvers": [...]}``. Two runs' times are
         divided (a speed-up) only when they share a session: timed in the same run on
-        the same machine, interleaved (docs/design.md section 8). ``None``: the times
+        the same machine, interleaved (docs/design.md §8). ``None``: the times
         stand alone (e.g. a stored reference's), never divided by another run's.
 
     Notes

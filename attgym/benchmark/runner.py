@@ -1,4 +1,4 @@
-"""Run solvers over a suite: policies in the environment, and the A* reference (SPEC 8).
+"""Run solvers over a suite: policies in the environment, and the A* reference (docs/design.md §8).
 
 * :func:`run_policy` - one :class:`attgym.policies.Policy` on every instance of a suite,
   stepping ``attgym/ConstrainedSlew-v0`` (or, for planner policies, planning directly);
@@ -356,7 +356,7 @@ def run_side_by_side(
     """Run several solvers on every instance of a suite, timed side by side.
 
     The timing protocol (:data:`~attgym.benchmark.results.TIMING_PROTOCOL`,
-    docs/design.md section 8): one process, one machine, instance by instance; on each
+    docs/design.md §8): one process, one machine, instance by instance; on each
     instance every solver runs once, in the given order on even positions and in the
     reverse order on odd ones (ABBA), so that a drift of the machine's load favours
     none. The runs share one :attr:`~attgym.benchmark.results.RunResult.timing`
@@ -854,7 +854,7 @@ def run_astar(
     ray: RayOptions | None = None,
     feasibility: str = "continuous",
 ) -> RunResult:
-    """Run A* on every instance of a suite (the reference of SPEC section 8).
+    """Run A* on every instance of a suite (the reference of docs/design.md §8).
 
     Parameters
     ----------
@@ -881,7 +881,7 @@ def run_astar(
         local processes (``workers`` is then ignored); the same partial file, progress
         bar and results.
     feasibility : {"continuous", "waypoints"}
-        The planners' rule (docs/design.md section 6.5); ``"waypoints"`` is the paper's.
+        The planners' rule (docs/design.md §6.5); ``"waypoints"`` is the paper's.
         An instance where no feasible trajectory is found is a failure.
 
     Returns
@@ -900,7 +900,7 @@ def run_astar(
     s = _as_suite(suite)
     solver = astar_solver_name(method, cost, eta, feasibility)
     if method == "effort" and cost == "C2" and eta >= 1.0:
-        raise ValueError("cost='C2' with eta=1 gives effort A* no signal (SPEC section 5)")
+        raise ValueError("cost='C2' with eta=1 gives effort A* no signal (docs/design.md §5)")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
         raise ValueError(f"workers={workers!r} must be a positive integer or None")
     n = len(s)

@@ -50,7 +50,7 @@ def suite_from_args(name: str, limit: int | None) -> Any:
 def check_against_stored(run: RunResult, suite: Any) -> list[str]:
     """Notes on how a fresh A* run differs from the stored reference of the same solver.
 
-    Paths are promised node for node on every machine (docs/design.md section 6.4), so
+    Paths are promised node for node on every machine (docs/design.md §6.4), so
     any instance whose fresh waypoints differ from the stored ones is named.
     """
     from attgym.benchmark.runner import ReferenceNotFoundError, ResultsMismatchError, load_reference

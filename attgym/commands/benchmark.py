@@ -10,7 +10,7 @@ Scores, against effort A* with ``--cost`` (the stored reference):
 Costs and paths of the A* reference come from the stored runs in
 ``attgym/data/references/``. Times never do: every solver, A* included, is timed in
 this run, side by side and interleaved (:func:`attgym.benchmark.runner.run_side_by_side`),
-and every speed-up divides two of those timings (docs/design.md section 8). The fresh A*
+and every speed-up divides two of those timings (docs/design.md §8). The fresh A*
 paths are checked against the stored ones (a note names any instance that differs).
 
 Prints the summary table and writes into ``--out`` (default ``./attgym-benchmark``) the
@@ -39,7 +39,7 @@ ORDER = 25
 _DESCRIPTION = """\
 Run the benchmark on a suite: the shipped reference policy (if present), the greedy,
 rollout and random baselines, and the stored A* runs, each scored against effort A* with
---cost (SPEC section 8). Prints the summary table and writes the report
+--cost (docs/design.md §8). Prints the summary table and writes the report
 (Markdown + JSON + PNG) and the runs into --out.
 
 examples:

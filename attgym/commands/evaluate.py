@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 ORDER = 30
 
 _DESCRIPTION = """\
-Score a policy on a benchmark suite against the stored A* reference (SPEC section 8):
+Score a policy on a benchmark suite against the stored A* reference (docs/design.md §8):
 success rate, cost ratio C(policy)/C(A*) (mean, median, IQM with 95% stratified
 bootstrap intervals), share of instances where the policy beats A*, planning time per
 instance and constraint violations of the continuous curve.

@@ -36,7 +36,7 @@ _DESCRIPTION = """\
 Plan a constraint-compliant slew for the scenario in SCENARIO_FILE, print a summary
 and write the trajectory (CSV), the plan (JSON) and figures (PNG).
 
-  metric A* (default)   shortest path on the MRP grid (distance d, SPEC section 3)
+  metric A* (default)   shortest path on the MRP grid (distance d, docs/design.md §3)
   effort A* (--cost)    priority = cost of the trajectory through start..node..goal:
                         C0 hub torque (eq. 26), C1 wheel torque (eq. 27),
                         C2 motor energy at --eta (eq. 29)

@@ -17,10 +17,10 @@ Claims checked and printed (exit code 1 if one fails):
 
 1. (paper) C1 of the C1 optimum is never above C1 of the C0 optimum.
 2. (paper) With 3 wheels the C2 optimum is the same path for eta in {0, 0.5, 0.9}.
-3. (SPEC 5) The same holds with 4 wheels (every eta < 1 ranks paths identically).
-4. (SPEC 5) C2(1) equals the change in kinetic energy ``K(T) - K(0)`` on every optimum
+3. (docs/design.md §5) The same holds with 4 wheels (every eta < 1 ranks paths identically).
+4. (docs/design.md §5) C2(1) equals the change in kinetic energy ``K(T) - K(0)`` on every optimum
    (to 1e-9 of the positive work E+).
-5. (paper, SPEC 5) With 3 wheels, a rest-to-rest slew from wheels at rest ends with the
+5. (paper, docs/design.md §5) With 3 wheels, a rest-to-rest slew from wheels at rest ends with the
    wheels at rest (to 1e-9 rad/s; the paper's RK4 reaches 1e-4).
 """
 
@@ -159,7 +159,7 @@ def reproduce(
     bar = tqdm(jobs, desc="effort A*", unit="run", disable=not progress, leave=False)
     for case, cost, eta in bar:
         bar.set_postfix_str(f"({case}) {cost} eta={eta:g}")
-        # the paper's columns: its waypoint-only rule (docs/design.md section 6.5)
+        # the paper's columns: its waypoint-only rule (docs/design.md §6.5)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ConstraintViolationWarning)
             plans[(case, cost, eta)] = plan(
@@ -251,7 +251,7 @@ def _claims(
         }
     )
     # 2./3. eta invariance
-    for cid, wheels, source in ((2, 3, "paper"), (3, 4, "SPEC 5")):
+    for cid, wheels, source in ((2, 3, "paper"), (3, 4, "docs/design.md §5")):
         sel = [c for c in cases if paper_case(c).spacecraft.M == wheels]
         rows = []
         ok = True
@@ -278,7 +278,7 @@ def _claims(
     out.append(
         {
             "id": 4,
-            "source": "SPEC 5",
+            "source": "docs/design.md §5",
             "holds": bool(worst <= ENERGY_RTOL),
             "claim": "C2(eta=1) equals the change in kinetic energy K(T) - K(0)",
             "detail": f"worst |C2(1) - dK| / E+ = {worst:.2e} over {len(plans)} optima "
@@ -291,7 +291,7 @@ def _claims(
     out.append(
         {
             "id": 5,
-            "source": "paper, SPEC 5",
+            "source": "paper, docs/design.md §5",
             "holds": bool(final <= WHEEL_ATOL),
             "claim": "with 3 wheels, a rest-to-rest slew from wheels at rest ends with the "
             "wheels at rest",

@@ -4,7 +4,7 @@ This is the general, readable path built on :mod:`scipy.interpolate`; it is the
 reference that the compiled hot path (:mod:`attgym.core.kernels`) is tested against.
 All functions are pure functions of arrays. Times in s, MRPs dimensionless.
 
-The construction follows SPEC section 4 (the authors' convention, Basilisk's
+The construction follows docs/design.md §4 (the authors' convention, Basilisk's
 ``BSpline.cpp``):
 
 1. :func:`store_waypoints` makes the waypoint sequence continuous in R^3 across the
@@ -35,7 +35,7 @@ TimeLaw = Literal["chord", "rate"]
 
 
 def store_waypoints(sigma_BN: FloatArray) -> FloatArray:
-    """Representation of each waypoint that makes the sequence continuous (SPEC 4).
+    """Representation of each waypoint that makes the sequence continuous (docs/design.md §4).
 
     After a step with ``|sigma_{k+1} - sigma_k| > 1`` (a boundary crossing, measured on
     the given sets) the following waypoints are stored as shadow sets; a second crossing
@@ -82,7 +82,7 @@ def store_waypoints(sigma_BN: FloatArray) -> FloatArray:
 
 
 def waypoint_times(stored: FloatArray, omega_avg: float, law: TimeLaw = "chord") -> FloatArray:
-    """Time tags of the waypoints (SPEC section 4).
+    """Time tags of the waypoints (docs/design.md §4).
 
     Parameters
     ----------

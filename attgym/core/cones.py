@@ -1,4 +1,4 @@
-"""Conical keep-out / keep-in tests over many attitudes (SPEC section 3, paper section 2.2).
+"""Conical keep-out / keep-in tests over many attitudes (docs/design.md §3, paper section 2.2).
 
 Pure functions of NumPy arrays. Attitudes ``sigma_BN`` have shape ``(..., 3)`` (any MRP
 set, shadow sets included: the tests depend on the attitude only); body-frame boresights
@@ -9,7 +9,7 @@ set, shadow sets included: the tests depend on the attitude only); body-frame bo
 The cosine between a boresight and the inertial direction is that of
 ``[BN]^T b_B`` and ``d_N``, computed in the same order as Basilisk's
 ``constrainedAttitudeManeuver`` (``b_N = b_B^T [BN]``, then ``b_N . d_N``). The rules
-(SPEC section 3), inclusive at the cone edge exactly as Basilisk:
+(docs/design.md §3), inclusive at the cone edge exactly as Basilisk:
 
 * keep-out ``(b_B, d_N, beta)`` is violated when ``([BN]^T b_B) . d_N >= cos(beta)``;
 * keep-in ``({b_B}, d_N, beta)`` is satisfied when at least one boresight has
@@ -104,7 +104,7 @@ def keep_out_violated(
     *,
     C_BN: ArrayLike | None = None,
 ) -> BoolArray:
-    """Keep-out test: ``([BN]^T b_B) . d_N >= cos(beta)`` (SPEC section 3).
+    """Keep-out test: ``([BN]^T b_B) . d_N >= cos(beta)`` (docs/design.md §3).
 
     Parameters
     ----------
@@ -137,7 +137,7 @@ def keep_in_satisfied(
     *,
     C_BN: ArrayLike | None = None,
 ) -> BoolArray:
-    """Keep-in test: some boresight has ``([BN]^T b_B) . d_N >= cos(beta)`` (SPEC section 3).
+    """Keep-in test: some boresight has ``([BN]^T b_B) . d_N >= cos(beta)`` (docs/design.md §3).
 
     Parameters
     ----------

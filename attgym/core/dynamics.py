@@ -1,7 +1,7 @@
 """Reaction-wheel dynamics along a reference trajectory and the costs C0, C1, C2.
 
-Pure NumPy reference implementation of paper section 3-4 (eqs. 15-29) with SPEC
-section 5's corrections; vectorised over the time samples. The compiled hot path in
+Pure NumPy reference implementation of paper section 3-4 (eqs. 15-29) with the
+corrections of docs/design.md §5; vectorised over the time samples. The compiled hot path in
 :mod:`attgym.core.kernels` computes the same numbers and is tested against this module.
 
 Symbols: ``I_B`` (3, 3) hub inertia, kg m^2; ``Gs_B`` (3, M) unit spin axes in B;
@@ -77,7 +77,7 @@ def total_momentum_N(
 def kinetic_energy(
     omega_BN_B: FloatArray, Omega: FloatArray, I_RW: FloatArray, Gs_B: FloatArray, I_ws: float
 ) -> FloatArray:
-    """``K = 1/2 omega^T I_RW omega + 1/2 I_ws |Gs^T omega + Omega|^2`` (SPEC 5), J."""
+    """``K = 1/2 omega^T I_RW omega + 1/2 I_ws |Gs^T omega + Omega|^2`` (docs/design.md §5), J."""
     v = np.einsum("im,...i->...m", Gs_B, omega_BN_B) + Omega
     return 0.5 * np.einsum("...i,ij,...j->...", omega_BN_B, I_RW, omega_BN_B) + 0.5 * I_ws * np.sum(
         v * v, axis=-1
@@ -135,7 +135,7 @@ def wheel_speeds_exact(
     Gs_pinv: FloatArray,
     I_ws: float,
 ) -> FloatArray:
-    """Wheel speeds from momentum conservation (SPEC section 5, method "exact").
+    """Wheel speeds from momentum conservation (docs/design.md §5, method "exact").
 
     With the minimum-norm mapping every wheel acceleration lies in the row space of
     ``Gs``, so ``Omega(t) = Omega_0 + Gs^+ (Gs Omega(t) - Gs Omega_0)`` with
@@ -206,7 +206,7 @@ def wheel_speeds_rk4(
 
 
 def c2_from_parts(E_plus: float, W_net: float, eta: float) -> float:
-    """``C2(eta) = (1 - eta) E_plus + eta W_net`` (eq. 29 rewritten, SPEC section 5).
+    """``C2(eta) = (1 - eta) E_plus + eta W_net`` (eq. 29 rewritten, docs/design.md §5).
 
     ``(1 + eta)/2 W + (1 - eta)/2 |W| = (1 - eta) max(W, 0) + eta W``, integrated.
     """

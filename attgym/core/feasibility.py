@@ -1,4 +1,4 @@
-"""Certified constraint margin of the continuous curve (docs/design.md section 5.7).
+"""Certified constraint margin of the continuous curve (docs/design.md §5.7).
 
 A check by samples alone can miss a violation between two samples. This module bounds
 the margin *between* samples, so that the check cannot miss a violation deeper than a

@@ -1,8 +1,8 @@
-"""Construction of the MRP grid graph (SPEC section 3, paper section 2.2).
+"""Construction of the MRP grid graph (docs/design.md §3, paper section 2.2).
 
 Pure array functions; the public, validated wrapper is :class:`attgym.grid.MRPGrid`.
 The construction mirrors the authors' ``ConstrainedAttitudeManeuver::GenerateGrid`` in
-Basilisk, with the links made undirected as the SPEC requires.
+Basilisk, with the links made undirected as docs/design.md §3.2 says.
 
 Nodes
     ``N`` nodes per semi-axis including 0 and 1, ``u_n = n/(N-1)``. Integer keys
@@ -13,7 +13,7 @@ Nodes
     in lexicographic key order (``i``, then ``j``, then ``k`` ascending), Basilisk's
     ``std::map`` order. A node is a boundary node when ``abs(|sigma| - 1) < 1e-5``.
 
-Links (the 52 action slots of the environment, SPEC section 7)
+Links (the 52 action slots of the environment, docs/design.md §7)
     Slot ``s < 26``: target key ``key + OFFSETS[s]``. Slot ``26 + s``: target key
     ``-key + OFFSETS[s]`` (a neighbour of the antipodal key; on ``|sigma| = 1`` the
     antipodal node is the shadow set, the same attitude). A slot is a link when its target
@@ -56,7 +56,7 @@ OFFSETS.flags.writeable = False
 
 
 def axis_values(N: int) -> FloatArray:
-    """Axis values ``u_n = n/(N-1)``, ``n = 0..N-1`` (SPEC section 3).
+    """Axis values ``u_n = n/(N-1)``, ``n = 0..N-1`` (docs/design.md §3).
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ def octant_nodes(N: int) -> tuple[BoolArray, FloatArray]:
     """Nodes of the first octant ``i, j, k >= 0``, boundary completion included.
 
     Interior lattice nodes: ``u_i*u_i + u_j*u_j + u_k*u_k <= 1``, ``sigma = (u_i, u_j, u_k)``.
-    Boundary completion (SPEC section 3): for ``i, j, k = 0..N-2`` in that order, over the
+    Boundary completion (docs/design.md §3): for ``i, j, k = 0..N-2`` in that order, over the
     existing nodes that are not boundary nodes, for the axes x, y, z in that order, if the
     next key along the axis is missing it is added on the unit sphere, projected along
     that axis (e.g. ``(sqrt(1 - u_j^2 - u_k^2), u_j, u_k)``); the first insertion of a key
@@ -145,7 +145,7 @@ def lattice_nodes(N: int) -> tuple[IntArray, FloatArray]:
 
     Notes
     -----
-    K = 437, 763, 1309, 1911, 2817 for N = 5..9 (SPEC section 3).
+    K = 437, 763, 1309, 1911, 2817 for N = 5..9 (docs/design.md §3).
     """
     exists, sigma_oct = octant_nodes(N)
     r = np.arange(-(N - 1), N, dtype=np.int64)
@@ -284,7 +284,7 @@ def edge_sources(indptr: IntArray) -> IntArray:
 
 
 def edge_lengths(sigma: FloatArray, indptr: IntArray, indices: IntArray) -> FloatArray:
-    """Length ``d(sigma_i, sigma_j)`` of every link (SPEC section 3 distance).
+    """Length ``d(sigma_i, sigma_j)`` of every link (docs/design.md §3 distance).
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 The planner evaluates one trajectory per candidate neighbour and the environment one
 per step, hundreds of thousands of times, so this path is compiled with numba
-(SPEC section 4 allows it; scipy's fit alone costs about 150 us). Every function here
+(docs/design.md §4 allows it; scipy's fit alone costs about 150 us). Every function here
 mirrors a readable reference in :mod:`attgym.core.bspline` and
 :mod:`attgym.core.dynamics`, and the tests hold the two together to 1e-12.
 
@@ -27,7 +27,7 @@ from numba import njit
 _SHADOW_EPS2 = 1e-16
 
 #: Largest Gauss-Legendre order of one panel; a knot span that gets more nodes is split
-#: into equal panels (docs/design.md section 5).
+#: into equal panels (docs/design.md §5).
 GL_MAX = 48
 
 #: Sub-panels of the fine rule that integrates the interpolated torque norms.
@@ -148,7 +148,7 @@ FINE, FINE_OFF, BRK, BRK_OFF, LEG, LEG_OFF = interpolation_tables()
 
 @njit(cache=True, fastmath=False)
 def _dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
-    """Shadow-aware MRP distance (SPEC section 3)."""
+    """Shadow-aware MRP distance (docs/design.md §3)."""
     a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
     b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
     ta = a2 > _SHADOW_EPS2
@@ -800,7 +800,7 @@ def trajectory_costs(
     out: np.ndarray,
     state: np.ndarray,
 ) -> None:  # pragma: no cover
-    """Costs of a fitted trajectory (eqs. 15-29; docs/design.md section 5).
+    """Costs of a fitted trajectory (eqs. 15-29; docs/design.md §5).
 
     Writes ``out = [C0, C1, E_plus, W_net]`` with ``E_plus = sum_i int max(W_i, 0) dt``
     and ``W_net = sum_i int W_i dt`` (so ``C2(eta) = (1 - eta) E_plus + eta W_net``), and

@@ -3,7 +3,7 @@
 Pure functions of NumPy arrays, vectorised over any leading axes: a single MRP has
 shape ``(3,)``, a batch ``(..., 3)``; matrices are ``(..., 3, 3)``. Angles in rad.
 
-Conventions (SPEC section 2):
+Conventions (docs/design.md §2):
 
 * ``sigma = e tan(Phi/4)`` (eq. 1); shadow set ``sigma^S = -sigma/|sigma|^2`` (eq. 2).
 * ``[BN] = I + (8 [s~]^2 - 4 (1 - s^2) [s~]) / (1 + s^2)^2`` maps N-frame components
@@ -384,7 +384,7 @@ def sigma_ddot_to_omega_dot(
 
 
 def mrp_distance(a: ArrayLike, b: ArrayLike) -> FloatArray:
-    """Shadow-aware distance between attitudes (SPEC section 3).
+    """Shadow-aware distance between attitudes (docs/design.md §3).
 
     ``d(a, b) = min(|a-b|, |a-b^S|, |a^S-b|, |a^S-b^S|)``; a shadow term is skipped for
     an operand with ``|sigma| <= 1e-8``.

@@ -4,7 +4,7 @@ Two machines can compute the same cost one unit in the last place apart (another
 kernel, another SIMD width, a fused multiply-add). A discrete choice made by comparing
 such floats exactly (an A* tie, a nearest node, an arg-min) can then differ between the
 machines, and so can every path that follows from it. attgym decides discrete things on
-*tie keys* instead (docs/design.md section 6.4):
+*tie keys* instead (docs/design.md §6.4):
 
 * :func:`tie_round` rounds a float to :data:`TIE_BITS` significant bits (a relative
   quantum of about 5e-10). Rounding is exact arithmetic (``frexp``, ``ldexp``,

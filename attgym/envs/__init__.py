@@ -1,4 +1,4 @@
-"""Gymnasium environments of attgym (SPEC section 7).
+"""Gymnasium environments of attgym (docs/design.md §7).
 
 ``attgym/ConstrainedSlew-v0`` (:class:`~attgym.envs.constrained_slew.ConstrainedSlewEnv`)
 is registered by :func:`register_envs`, which ``import attgym`` calls. Registering
@@ -45,7 +45,7 @@ ENV_ID = "attgym/ConstrainedSlew-v0"
 #: Its entry point.
 ENTRY_POINT = "attgym.envs.constrained_slew:ConstrainedSlewEnv"
 
-#: The feasible environment (docs/design.md section 7.7): success needs a feasible
+#: The feasible environment (docs/design.md §7.7): success needs a feasible
 #: trajectory, and ``info["constraint_cost"]`` is the constraint signal.
 ENV_ID_V1 = "attgym/ConstrainedSlew-v1"
 

@@ -1,4 +1,4 @@
-"""``attgym/ConstrainedSlew-v0``: constrained attitude slews as a graph walk (SPEC section 7).
+"""``attgym/ConstrainedSlew-v0``: constrained attitude slews as a graph walk (docs/design.md §7).
 
 The agent walks the planner's MRP grid graph (:class:`attgym.grid.MRPGrid`) from the
 start node to the goal node, one link per step; the reward is the paper's effort-A*
@@ -159,7 +159,7 @@ class SlotSpace(spaces.Discrete):
 
 @njit(cache=True)
 def _link_length(sigma: FloatArray, i: int, j: int) -> float:  # pragma: no cover - compiled
-    """Shadow-aware distance d (SPEC section 3) between nodes ``i`` and ``j``."""
+    """Shadow-aware distance d (docs/design.md §3) between nodes ``i`` and ``j``."""
     return kernels._dist(sigma[i], sigma[j])
 
 
@@ -518,7 +518,7 @@ def _turns(
     ``sigma' = B(sigma) omega / 4`` (eq. 3) at the current node (0 at rest);
     ``goal_turn[a]`` the cosine between that step and the step from the link's target to
     the goal (0 at the goal). Steps across ``|sigma| = 1`` use the shadow set, as the
-    trajectory does (SPEC section 4). Masked actions get 0.
+    trajectory does (docs/design.md §4). Masked actions get 0.
     """
     turn = np.empty(row.shape[0])
     goal_turn = np.empty(row.shape[0])
@@ -530,7 +530,7 @@ def _check_eta(eta: float, cost: str, where: str) -> None:
     if cost == "C2" and eta >= 1.0:
         raise ValueError(
             f"cost='C2' with eta=1 ({where}) gives no learning signal: with perfect regeneration "
-            "C2(1) = K(T) - K(0) is fixed by the end states (SPEC section 5), so every path has "
+            "C2(1) = K(T) - K(0) is fixed by the end states (docs/design.md §5), so every path has "
             "the same cost and every reward is 0. Use eta < 1 (all eta < 1 rank paths alike), "
             "or cost='C1'."
         )
@@ -545,10 +545,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     and reaction wheels, keep-out / keep-in cones, start and goal attitudes and rates,
     initial wheel speeds, grid density ``N``). The agent sits on a node of the planner's
     MRP grid graph (:class:`~attgym.grid.MRPGrid` with the exact start and goal
-    attitudes, SPEC section 3) and each action moves it along one link to a neighbour.
+    attitudes, docs/design.md §3) and each action moves it along one link to a neighbour.
     The visited nodes are the waypoints of a degree-4 B-spline attitude trajectory
-    (SPEC section 4) whose actuator effort (SPEC section 5) is the objective: the same
-    objective as effort A* (SPEC section 6), so a policy and A* are scored on the same
+    (docs/design.md §4) whose actuator effort (docs/design.md §5) is the objective: the same
+    objective as effort A* (docs/design.md §6), so a policy and A* are scored on the same
     number.
 
     Action Space
@@ -597,7 +597,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     42-93      52    ``action_mask``      1 where the action is a link (valid)           [0, 1]
     94-173     80    ``cones``            ``max_cones`` rows of 10, see below            [-1, 1]
     174        1     ``steps``            steps taken / step limit                       [0, 1]
-    175        1     ``distance``         MRP distance d(current, goal), SPEC 3          [0, 2]
+    175        1     ``distance``         MRP distance d(current, goal) (design §3)      [0, 2]
     176        1     ``cost_to_date``     (p(n) - p(start)) / scale = -(return so far)   [-100, 100]
     177-228    52    ``slot_progress``    per action: (d(target, goal) - d(current,      [-4, 4]
                                           goal)) / grid_step, 0 where masked
@@ -619,7 +619,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     ``R(a)``, the *rollout cost* of action ``a``, is the cost of the trajectory through
     ``{start, ..., n, target(a)}`` completed by the metric shortest path on the grid from
-    ``target(a)`` to the goal (the graph distance of SPEC 3; the completion may cross
+    ``target(a)`` to the goal (the graph distance of docs/design.md §3; the completion may cross
     visited nodes): the priority the path would have if it went on along the shortest
     path, a one-step rollout of the metric planner. It is evaluated like ``p`` but with
     :data:`ROLLOUT_SAMPLES` quadrature samples (``cost="metric"``: the path length plus
@@ -662,7 +662,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     ``p(start)`` the direct ``{start, goal}`` trajectory), evaluated by
     :class:`~attgym.evaluation.CostModel`; the cost is ``cost``: ``"C1"`` (N m s, eq. 27),
     ``"C2"`` (J, eq. 29, at ``eta``), ``"C0"`` (N m s, eq. 26), or ``"metric"``:
-    ``p(n)`` = path length so far + d(n, goal) (MRP distance, SPEC 3; for ablations).
+    ``p(n)`` = path length so far + d(n, goal) (MRP distance, docs/design.md §3; for ablations).
     The return of an episode that reaches the goal is ``-(C(path) - C(direct)) / scale``
     exactly (``info["episode_return_check"]``); a truncated episode's return is
     ``-(p(n_T) - C(direct)) / scale``. ``scale = max(|C(direct)|, 0.01 C_ref)``, per
@@ -671,7 +671,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     relative extra costs, comparable across instances, and the floor guards
     near-zero direct costs (C2 with initial wheel speeds can be near 0 or negative). A
     masked action with ``invalid_action="noop"`` gives ``-invalid_action_penalty``.
-    ``cost="C2"`` with ``eta = 1`` is refused: C2(1) is fixed by the end states (SPEC 5).
+    ``cost="C2"`` with ``eta = 1`` is refused: C2(1) is fixed by the end states (docs/design.md §5).
 
     Starting State
     --------------
@@ -1288,7 +1288,7 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     -----------
     The episode of :class:`ConstrainedSlewEnv` (v0): the same actions, observations,
     rewards and step limit. What changes is what success means and what the agent is
-    told about constraints (docs/design.md sections 5.7 and 7.7).
+    told about constraints (docs/design.md §5.7 and 7.7).
 
     Action Space
     ------------

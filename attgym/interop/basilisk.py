@@ -36,8 +36,8 @@ How the module is driven (Basilisk 2.12)
 ``Basilisk.architecture.BSpline`` exposes ``InputDataSet``, ``OutputDataSet``,
 ``interpolate`` and ``approximate`` to Python; :func:`basilisk_spline` uses them.
 
-Where Basilisk differs from attgym's SPEC
------------------------------------------
+Where Basilisk differs from attgym (docs/design.md)
+---------------------------------------------------
 Observed with bsk 2.12.1 or read in its source; cross-checks must allow for them.
 
 * One keep-out and one keep-in *direction* (a single body each), with up to 10 boresights
@@ -54,12 +54,12 @@ Observed with bsk 2.12.1 or read in its source; cross-checks must allow for them
 * NaN priorities, and priorities of 1e5 or more, break the open-list selection sort (it uses
   1e5 as its initial minimum and then swaps with the slot past the end).
 * Links from a boundary node to the neighbours of its antipodal key are one-way (the
-  neighbour does not link back), so the graph is not undirected as SPEC section 3 states.
+  neighbour does not link back), so the graph is not undirected as docs/design.md §3 states.
 * The goal's neighbours get a second link to a copy of the goal that lives on the stack of
   ``Reset`` (a dangling pointer after ``GenerateGrid`` returns); the goal node in the map has
   no outgoing links.
 * The end rate of a path whose last waypoint is stored as a shadow set uses ``B(sigma_goal)``
-  with the non-shadow goal, not the shadow-set rate (SPEC section 4 corrects this).
+  with the non-shadow goal, not the shadow-set rate (docs/design.md §4 corrects this).
 * In shadow mode, reaching the origin node flips the earlier waypoints and then still applies
   ``MRPshadow`` to the origin itself, which gives NaN (0 / 0).
 * C0 by the trapezoid rule over 100 samples, not Gauss-Legendre.

@@ -1,4 +1,4 @@
-"""Graph search planners on the MRP grid (SPEC section 6): metric A* and effort A*.
+"""Graph search planners on the MRP grid (docs/design.md §6): metric A* and effort A*.
 
 Public entry point: :func:`plan`, also exported as ``attgym.plan``.
 """

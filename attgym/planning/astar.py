@@ -1,19 +1,19 @@
-"""Graph searches on the MRP grid: metric A* and effort A* (SPEC section 6, paper section 4).
+"""Graph searches on the MRP grid: metric A* and effort A* (docs/design.md §6, paper section 4).
 
 Both searches work on an :class:`attgym.grid.MRPGrid` whose start and goal nodes carry the
 exact attitudes (:meth:`~attgym.grid.MRPGrid.with_endpoints`). They trust their inputs:
 :func:`attgym.planning.plan` validates at the public edge, and the loops below do no checks.
 
 Metric A*
-    Edge cost: the shadow-aware distance ``d`` of SPEC section 3 (``grid.edge_length``).
+    Edge cost: the shadow-aware distance ``d`` of docs/design.md §3 (``grid.edge_length``).
     Heuristic: a quarter of the rotation angle between the node and the goal,
     ``h(n) = Phi(n, goal) / 4`` (:func:`angle_heuristic`). It is *consistent*, so the
     search returns a shortest path of the graph: the rotation angle is a metric on SO(3),
     and every link satisfies ``Phi(a, b) <= 4 d(a, b)``, because the straight segment
     between any two MRP sets of ``a`` and ``b`` is a rotation path of angle
     ``int 4 |dsigma| / (1 + |sigma|^2) <= 4 |a - b|`` (eq. 4 with
-    ``|B(sigma)^-1 x| = |x| / (1 + sigma^2)``, eq. 6). The heuristic ``d(n, goal)`` that the
-    SPEC names and Basilisk's ``AStar`` uses is *not* admissible: the shadow map
+    ``|B(sigma)^-1 x| = |x| / (1 + sigma^2)``, eq. 6). The heuristic ``d(n, goal)`` that
+    Basilisk's ``AStar`` uses is *not* admissible: the shadow map
     ``sigma -> -sigma/|sigma|^2`` is not an isometry, so ``d`` breaks the triangle
     inequality next to the unit sphere (by up to 0.28 on the N = 5..9 grids), and A*
     with it can miss the shortest path (2 of 40 random instances at N = 5..9, longer
@@ -34,7 +34,7 @@ Effort A* (Basilisk's ``effortBasedAStar``)
 Determinism
     Priorities are compared by their tie keys (:func:`attgym.core.ties.tie_round`: the
     float rounded to 31 significant bits, exact arithmetic), so that costs which two CPUs
-    compute a few ulps apart still order alike (docs/design.md section 6.4). The open set
+    compute a few ulps apart still order alike (docs/design.md §6.4). The open set
     is a binary heap (:mod:`heapq`) of ``(key(f), key(h), node)`` entries for metric A*
     and ``(key(p), node)`` for effort A*: equal keys in ``f`` go to the node nearer the
     goal (smaller ``key(h)``), then to the smaller node index; equal keys in ``p`` to the
@@ -71,7 +71,7 @@ HEURISTICS = ("angle", "distance")
 
 
 class PlanningError(RuntimeError):
-    """A search ended without a path from start to goal (SPEC section 6)."""
+    """A search ended without a path from start to goal (docs/design.md §6)."""
 
 
 class ExpansionLimitError(PlanningError):
@@ -322,7 +322,7 @@ def metric_astar(
     heuristic: str = "angle",
     checker: CurveChecker | None = None,
 ) -> SearchResult:
-    """Shortest path of the grid graph by A* on the distance ``d`` (SPEC section 6).
+    """Shortest path of the grid graph by A* on the distance ``d`` (docs/design.md §6).
 
     Parameters
     ----------
@@ -338,7 +338,7 @@ def metric_astar(
     checker : CurveChecker, optional
         With a checker (``feasibility="continuous"``), the goal is relaxed from a node
         only when the whole curve through the path to it and the goal is certified
-        (docs/design.md section 6.5). When the unchecked shortest path is feasible the
+        (docs/design.md §6.5). When the unchecked shortest path is feasible the
         result is that path, node for node.
 
     Returns
@@ -431,7 +431,7 @@ def effort_astar(
     checker: CurveChecker | None = None,
     prune: bool = False,
 ) -> SearchResult:
-    """Effort-based A* (paper section 4, Basilisk's ``effortBasedAStar``; SPEC section 6).
+    """Effort-based A* (paper section 4, Basilisk's ``effortBasedAStar``; docs/design.md §6).
 
     Parameters
     ----------
@@ -449,7 +449,7 @@ def effort_astar(
         Called with the number of expansions after each (progress bars).
     checker : CurveChecker, optional
         With a checker (``feasibility="continuous"``), a goal candidate is kept only when
-        its whole curve is certified to keep the margin (docs/design.md section 6.5), so
+        its whole curve is certified to keep the margin (docs/design.md §6.5), so
         the goal's priority is that of the best feasible trajectory found so far. When
         the unchecked search's path is feasible, the result is that path, node for node.
     prune : bool

@@ -1,7 +1,7 @@
-"""`plan`: constraint-compliant slews by metric A* or effort A* (SPEC sections 6 and 9).
+"""`plan`: constraint-compliant slews by metric A* or effort A* (docs/design.md §6 and §9).
 
-``plan(scenario)`` builds the MRP grid of the scenario (``N`` and the constraints, SPEC
-section 3), puts the exact start and goal attitudes on their nearest free nodes, checks
+``plan(scenario)`` builds the MRP grid of the scenario (``N`` and the constraints,
+docs/design.md §3), puts the exact start and goal attitudes on their nearest free nodes, checks
 that the goal can be reached, searches the graph (:mod:`attgym.planning.astar`), and
 evaluates the trajectory through the path with :func:`attgym.evaluation.evaluate_path`:
 all three costs, the time series and the worst constraint margin of the continuous curve.
@@ -103,7 +103,7 @@ def _finite_or_none(x: float) -> float | None:
 
 @dataclass(frozen=True)
 class Plan:
-    """A planned slew: the graph path, its trajectory and its costs (SPEC section 9).
+    """A planned slew: the graph path, its trajectory and its costs (docs/design.md §9).
 
     Attributes
     ----------
@@ -113,7 +113,7 @@ class Plan:
     node_path : ndarray of int64, shape (k,)
         Grid node indices of the waypoints (:class:`attgym.grid.MRPGrid` of the scenario).
     node_keys : ndarray of int64, shape (k, 3)
-        Integer grid keys ``(i, j, k)`` of the waypoints (SPEC section 3).
+        Integer grid keys ``(i, j, k)`` of the waypoints (docs/design.md §3).
     costs : dict
         ``{"C0": N m s, "C1": N m s, "C2": J}`` of the final trajectory by
         :func:`~attgym.evaluation.evaluate_path` (eqs. 26, 27, 29), C2 at :attr:`eta`.
@@ -126,13 +126,13 @@ class Plan:
         Wall time of the call: grid (built or cached), search and final evaluation, s.
     min_margin_deg : float
         Worst constraint margin of the continuous curve, deg (``inf`` without
-        constraints), certified (docs/design.md section 5.7): positive exactly when the
+        constraints), certified (docs/design.md §5.7): positive exactly when the
         whole curve keeps every constraint, within ``margin_check.tol_deg`` of the true
         worst margin (:func:`attgym.feasibility.reported_margin_deg`).
     compliant : bool
         Whether the continuous curve certainly satisfies every constraint (margin 0).
     trajectory : Trajectory
-        The fitted B-spline reference (SPEC section 4).
+        The fitted B-spline reference (docs/design.md §4).
     evaluation : Evaluation
         Time series (``t, sigma, omega, omega_dot, Omega, u_s, W``) and energy terms by
         :func:`~attgym.evaluation.evaluate_path`, computed on first access (it costs a few
@@ -146,13 +146,13 @@ class Plan:
         The search's own optimum: the path length for metric A*, the goal priority (the
         compiled cost of the same trajectory) for effort A*.
     path_length : float
-        ``sum d`` of the path (SPEC section 3 distance).
+        ``sum d`` of the path (docs/design.md §3 distance).
     timings : dict
         ``{"grid_s", "search_s", "evaluation_s"}``, s.
     scenario : Scenario
         The scenario with the options of the call applied.
     feasibility : {"continuous", "waypoints"}
-        The rule the search applied (docs/design.md section 6.5).
+        The rule the search applied (docs/design.md §6.5).
     margin_deg : float
         The margin the plan had to keep, deg.
     feasible : bool
@@ -254,7 +254,7 @@ def plan(
     margin_deg: float = 0.0,
     _prune: bool | None = None,
 ) -> Plan:
-    """Plan a constraint-compliant slew on the MRP grid (SPEC sections 6 and 9).
+    """Plan a constraint-compliant slew on the MRP grid (docs/design.md §6 and §9).
 
     Parameters
     ----------
@@ -269,10 +269,10 @@ def plan(
         All three are reported either way.
     eta : float, optional
         Regeneration efficiency ``0 <= eta <= 1`` of C2; default ``scenario.eta``. Effort
-        A* refuses ``cost="C2"`` with ``eta=1`` (no signal, SPEC section 5).
+        A* refuses ``cost="C2"`` with ``eta=1`` (no signal, docs/design.md §5).
     fit, time_law, samples : optional
         Override the scenario's spline fit (``"interp"``/``"lsq"``), time law
-        (``"chord"``/``"rate"``) and cost samples (SPEC section 4).
+        (``"chord"``/``"rate"``) and cost samples (docs/design.md §4).
     max_expansions : int, optional
         Expansion cap; default :data:`DEFAULT_MAX_EXPANSIONS_EFFORT` for effort A*,
         :data:`DEFAULT_MAX_EXPANSIONS_METRIC_PER_NODE` times the node count for metric A*.
@@ -285,7 +285,7 @@ def plan(
     feasibility : {"continuous", "waypoints"}
         ``"continuous"`` (the default): only a trajectory whose whole continuous curve is
         certified to keep ``margin_deg`` from every constraint is returned
-        (docs/design.md sections 5.7 and 6.5). ``"waypoints"``: the paper's rule, only
+        (docs/design.md §5.7 and 6.5). ``"waypoints"``: the paper's rule, only
         the waypoints are checked (to reproduce the paper; the curve may violate).
     margin_deg : float
         Margin, deg (finite, >= 0), that the waypoints (and, with ``"continuous"``, the
@@ -352,7 +352,7 @@ def plan(
         raise ValueError(
             "cost='C2' with eta=1 (perfect regeneration) gives effort A* no signal: then "
             "C2 = K(T) - K(0), the change in kinetic energy, which the end states fix "
-            "(SPEC section 5), so every path has the same priority. Use eta < 1 (every "
+            "(docs/design.md §5), so every path has the same priority. Use eta < 1 (every "
             "eta < 1 ranks paths as eta = 0 does) or cost='C1'"
         )
 
@@ -481,7 +481,7 @@ def _effort_search(
     checker: CurveChecker | None,
     prune: bool | None,
 ) -> Any:
-    """Effort A*, with the feasibility strategy of docs/design.md section 6.5."""
+    """Effort A*, with the feasibility strategy of docs/design.md §6.5."""
     tick = None if bar is None else (lambda _n: bar.update(1))
     if checker is None or prune is not None:
         return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, bool(prune))

@@ -1,4 +1,4 @@
-"""Seeded generator of feasible maneuver instances (SPEC sections 7 and 8).
+"""Seeded generator of feasible maneuver instances (docs/design.md §7 and §8).
 
 :func:`sample` turns one integer seed into one :class:`~attgym.scenario.Scenario`: a
 spacecraft (3 or 4 wheels, a random hub inertia), 1-4 conical constraints (keep-out cones
@@ -317,7 +317,7 @@ def sample(
     max_attempts: int = 500,
     name: str | None = None,
 ) -> Scenario:
-    """Draw one feasible maneuver instance from an integer seed (SPEC section 7).
+    """Draw one feasible maneuver instance from an integer seed (docs/design.md §7).
 
     One attempt draws, in this order: ``N``; the wheel set; the hub inertia; whether the
     instance is rest-to-rest; whether its constraints must be *active*; the constraints;

@@ -1,4 +1,4 @@
-"""Named, versioned benchmark suites of maneuver instances (SPEC section 8).
+"""Named, versioned benchmark suites of maneuver instances (docs/design.md §8).
 
 A suite is a fixed list of instances drawn by :func:`attgym.scenarios.sample` from a
 range of seeds with fixed sampler arguments, or, for ``paper``, the paper's four cases.

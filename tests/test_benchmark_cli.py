@@ -61,7 +61,9 @@ def test_evaluate_the_reference_itself_scores_ratio_one(tmp_path, capsys):
     assert "astar-effort-C1" in text and "stored" in text
     cmp = json.loads((tmp_path / "astar-effort-C1-test-v2-compare.json").read_text())
     assert cmp["success_rate"]["value"] == 1.0
-    assert cmp["ratio"]["median"]["value"] == 1.0 and cmp["ratio"]["mean"]["value"] == 1.0
+    # the same paths; costs only to rounding (the stored reference may come from another CPU)
+    assert cmp["ratio"]["median"]["value"] == pytest.approx(1.0, abs=1e-12)
+    assert cmp["ratio"]["mean"]["value"] == pytest.approx(1.0, abs=1e-12)
     assert cmp["beats"]["value"] == 0.0 and cmp["ties"]["value"] == 1.0
     run = json.loads((tmp_path / "astar-effort-C1-test-v2.json").read_text())
     assert len(run["results"]) == 3

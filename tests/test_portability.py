@@ -45,13 +45,12 @@ def _variants() -> dict[str, dict[str, str]]:
         out["no-avx512"] = {"NPY_DISABLE_CPU_FEATURES": " ".join(wide)}
         if features.get("AVX2"):
             out["no-avx512"]["OPENBLAS_CORETYPE"] = "Haswell"
+    # numba compiled for a generic x86-64 is another code path on every CPU
+    out["baseline-simd"] = {"NUMBA_CPU_NAME": "generic"}
     if present:
-        out["baseline-simd"] = {
-            "NPY_DISABLE_CPU_FEATURES": " ".join(present),
-            "NUMBA_CPU_NAME": "generic",
-        }
-        if features.get("AVX"):
-            out["baseline-simd"]["OPENBLAS_CORETYPE"] = "Sandybridge"
+        out["baseline-simd"]["NPY_DISABLE_CPU_FEATURES"] = " ".join(present)
+    if features.get("AVX"):
+        out["baseline-simd"]["OPENBLAS_CORETYPE"] = "Sandybridge"
     return out
 
 

@@ -20,7 +20,7 @@ def _sources() -> list[Path]:
     out = []
     for folder in ("attgym", "baselines", "training", "bench", "tests"):
         out += sorted((ROOT / folder).rglob("*.py"))
-    return out + [ROOT / "README.md"]
+    return [*out, ROOT / "README.md"]
 
 
 def test_the_design_document_has_the_numbered_sections():

@@ -312,6 +312,41 @@ class CurveChecker:
         )  # fmt: skip
         return out
 
+    def completion_margin(
+        self,
+        prefix: FloatArray,
+        cand: int,
+        sigma: FloatArray,
+        next_hop: NDArray[np.integer],
+        goal: int,
+    ) -> float:
+        """Decision margin (rad) of ``prefix + [cand]`` completed along ``next_hop``.
+
+        Parameters
+        ----------
+        prefix : ndarray, shape (L, 3), float64, C-contiguous
+            Waypoints from the start to the current node.
+        cand : int
+            Node index into ``sigma`` of the next waypoint.
+        sigma : ndarray, shape (K, 3), float64, C-contiguous
+            Grid nodes (MRPs).
+        next_hop : ndarray, shape (K,), int64
+            Next node towards ``goal`` from each node (a shortest-path tree).
+        goal : int
+            Goal node index.
+
+        Returns
+        -------
+        float
+            ``> self.mu`` exactly when the whole curve is certified to keep the margin
+            (:meth:`path_margin` of the completed path).
+        """
+        if self.n_constraints == 0:
+            return math.inf
+        self.checks += 1
+        args = (self._w0, self._wq, self._par, *self.cones, self.mu, self.tol)
+        return float(fk.completion_margin(prefix, int(cand), sigma, next_hop, int(goal), *args))
+
     def path_margin(self, waypoints: FloatArray) -> float:
         """Decision margin (rad) of a whole path: ``> self.mu`` certifies it."""
         if self.n_constraints == 0:

@@ -132,7 +132,13 @@ _ENV_ID = "attgym/ConstrainedSlew-v0"
 
 #: Environment arguments that shape the observation or the mask; a policy carries them
 #: from training to evaluation (:attr:`Policy.env_kwargs`).
-OBSERVATION_ENV_KWARGS = ("max_cones", "mask_visited", "turn_features", "rollout_features")
+OBSERVATION_ENV_KWARGS = (
+    "max_cones",
+    "mask_visited",
+    "turn_features",
+    "rollout_features",
+    "feasibility_features",
+)
 
 #: Entries per cone row of the observation (see the environment).
 _CONE_FIELDS = 10  # ConstrainedSlew-v0
@@ -331,15 +337,27 @@ def _as_int(a: NDArray[Any], name: str, where: str) -> int:
     return int(a.reshape(()).item())
 
 
+def _env_id_of(env: Any) -> str:
+    """The id of an environment built directly (no ``spec``): v1 for its class, else v0."""
+    from attgym.envs import ENV_ID_V1
+    from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+
+    v1 = isinstance(getattr(env, "unwrapped", env), ConstrainedSlewEnvV1)
+    return ENV_ID_V1 if v1 else _ENV_ID
+
+
 def _infer_max_cones(obs_dim: int, env_kwargs: Mapping[str, Any] | None = None) -> int | None:
     """``max_cones`` that gives ``obs_dim`` with the feature blocks of ``env_kwargs``."""
     from attgym.envs.constrained_slew import observation_layout
 
     kw = env_kwargs or {}
     lay = observation_layout(
-        0, bool(kw.get("turn_features", False)), bool(kw.get("rollout_features", False))
+        0,
+        bool(kw.get("turn_features", False)),
+        bool(kw.get("rollout_features", False)),
+        bool(kw.get("feasibility_features", False)),
     )
-    n, r = divmod(obs_dim - lay["slot_rollout_best"].stop, _CONE_FIELDS)
+    n, r = divmod(obs_dim - lay["slot_rollout_feasible_best"].stop, _CONE_FIELDS)
     return n if r == 0 and n >= 0 else None
 
 
@@ -692,7 +710,7 @@ class MLPPolicy(Policy):
         PolicyError
             Naming the sizes and the environment argument that would fix them.
         """
-        env_id = getattr(getattr(env, "spec", None), "id", None) or _ENV_ID
+        env_id = getattr(getattr(env, "spec", None), "id", None) or _env_id_of(env)
         if self.env_id != env_id and self.env_id != _ENV_ID:
             raise PolicyError(
                 f"{self.name}: trained in environment {self.env_id!r}, evaluated in {env_id!r}"

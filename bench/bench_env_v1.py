@@ -1,10 +1,13 @@
 """Step time of ``attgym/ConstrainedSlew-v1`` (constraint signal) against v0, side by side.
 
-Run: ``.venv/bin/python bench/bench_env_v1.py [--episodes 200]``.
+Run: ``.venv/bin/python bench/bench_env_v1.py [--episodes 200] [--features]``.
 
 Both environments replay the same random episodes on ``test`` (the same seeds, masked
 random actions), interleaved in ABBA order episode by episode; prints the median per-step
-time of each and their ratio (target: v1 at most 1.5x v0).
+time of each and their ratio (target: v1 at most 1.5x v0). ``--features`` compares the
+observation of the shipped policies instead: v0 with ``turn_features``,
+``rollout_features`` and ``mask_visited`` against v1 with the same plus
+``feasibility_features``.
 """
 
 from __future__ import annotations
@@ -38,10 +41,15 @@ def main() -> None:
     """Command line."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--features", action="store_true", help="the policies' observation")
     args = ap.parse_args()
+    kw = {}
+    if args.features:
+        kw = {"turn_features": True, "rollout_features": True, "mask_visited": True}
+    v1_kw = {**kw, "feasibility_features": True} if args.features else {}
     envs = {
-        "v0": gym.make("attgym/ConstrainedSlew-v0", suite="test"),
-        "v1": gym.make("attgym/ConstrainedSlew-v1", suite="test"),
+        "v0": gym.make("attgym/ConstrainedSlew-v0", suite="test", **kw),
+        "v1": gym.make("attgym/ConstrainedSlew-v1", suite="test", **v1_kw),
     }
     for e in envs.values():
         episode(e, 0)  # warm-up: compile, instance cache

@@ -79,6 +79,9 @@ def test_v0_is_unchanged() -> None:
         ({"violation_penalty": -1.0}, "violation_penalty"),
         ({"violation_penalty": float("nan")}, "violation_penalty"),
         ({"violation_penalty": True}, "violation_penalty"),
+        ({"feasibility_features": True}, "rollout_features=True"),
+        ({"feasibility_features": 1, "rollout_features": True}, "feasibility_features"),
+        ({"feasibility_features": True, "rollout_features": True, "cost": "metric"}, "metric"),
     ],
 )
 def test_bad_arguments(kwargs: dict, match: str) -> None:
@@ -99,3 +102,101 @@ def test_arguments_table_matches_the_signature(cls: type) -> None:
     table = dict(re.findall(r"^``(\w+)``\s+``(.+?)``\s", block, flags=re.M))
     sig = inspect.signature(cls.__init__)
     assert table == {k: repr(p.default) for k, p in sig.parameters.items() if k != "self"}
+
+
+def _rate_completions(env, grid, D, fast, targets, actions, i_goal):  # type: ignore[no-untyped-def]
+    """Certified margin (deg) and C1 of each action's rollout completion, by evaluate_path."""
+    import numpy as np
+
+    from attgym.core.mrp import mrp_distance
+    from attgym.evaluation import evaluate_path
+
+    m, c = [], []
+    for a in actions.tolist():
+        comp = [int(targets[a])]
+        while comp[-1] != i_goal:
+            comp.append(int(env._inst.next_hop[comp[-1]]))
+        d = mrp_distance(grid.sigma[comp[:-1]], grid.sigma[comp[1:]])
+        assert float(np.sum(d)) == pytest.approx(D[comp[0]], abs=1e-9)
+        ev = evaluate_path(fast, grid.sigma[list(env.node_path) + comp])
+        m.append(ev.min_margin_deg)
+        c.append(ev.costs["C1"])
+    return np.array(m), np.array(c)
+
+
+def test_feasibility_features_match_an_independent_computation() -> None:
+    """The marked actions are the least-cost rated ones whose completion is feasible.
+
+    Every completion (the env's shortest-path tree, checked against scipy's Dijkstra) is
+    fitted, costed and checked again by :func:`attgym.evaluate_path` (the Python fit and
+    :func:`attgym.feasibility.reported_margin_deg`), not by the environment's kernels.
+    """
+    import numpy as np
+    import scipy.sparse.csgraph
+
+    from attgym.envs.constrained_slew import ROLLOUT_SAMPLES, observation_layout
+    from attgym.scenarios.sampling import endpoint_grid
+
+    kw = {"turn_features": True, "rollout_features": True, "mask_visited": True}
+    env = ConstrainedSlewEnvV1(suite="test", feasibility_features=True, **kw)
+    lay = observation_layout(env.max_cones, True, True, True)
+    assert env.observation_space.shape == (lay["slot_rollout_feasible_best"].stop,)
+    assert lay["slot_rollout_feasible_best"].start == lay["slot_rollout_best"].stop
+    v0 = ConstrainedSlewEnv(suite="test", **kw)
+    rng = np.random.default_rng(3)
+    counts = {"marked": 0, "cheaper_violating": 0, "none": 0, "detour": 0}
+    # 75, 63, 20: violating effort-A* curves (issue 12)
+    for index in (75, 63, 20, 40, 0, 1, 2, 3):
+        obs, info = env.reset(options={"index": index})
+        obs0, _ = v0.reset(options={"index": index})
+        sc = env.scenario
+        fast = sc.replace(samples=ROLLOUT_SAMPLES)
+        grid, _, i_goal = endpoint_grid(sc)
+        D = scipy.sparse.csgraph.dijkstra(grid.adjacency(), indices=i_goal)
+        inst = env._inst
+        assert inst is not None
+        for _ in range(6):
+            # the v0 blocks are v0's, entry for entry
+            np.testing.assert_array_equal(obs[: lay["slot_rollout_best"].stop], obs0)
+            node, mask = info["node"], info["action_mask"]
+            fbest = obs[lay["slot_rollout_feasible_best"]]
+            targets = grid.slot_targets(node)
+            valid = np.flatnonzero(mask)
+            nearer = valid[D[targets[valid]] < D[node]]
+            rated = nearer if nearer.size else valid
+
+            m, c = _rate_completions(env, grid, D, fast, targets, rated, i_goal)
+            if not np.any(m > 0.01):  # the documented fallback: the links away from the goal
+                others = np.setdiff1d(valid, rated)
+                if others.size:
+                    rated = others
+                    m, c = _rate_completions(env, grid, D, fast, targets, rated, i_goal)
+                    counts["detour"] += 1
+            unrated = np.setdiff1d(np.arange(52), rated)
+            assert not np.any(fbest[unrated])
+            marked = fbest[rated] == 1.0
+            # a marked action's completion keeps every constraint (margins within the
+            # check's tolerance of 0 are left alone)
+            assert np.all(m[marked] > -0.01)
+            clear = np.abs(m) > 0.01
+            if not np.any(m[clear] > 0.0):
+                assert not marked.any()
+                counts["none"] += 1
+            else:
+                assert marked.any()
+                c_star = c[marked].min()
+                scale = max(abs(c_star), c.max() - c.min())
+                # no clearly feasible completion is cheaper than the marked one ...
+                assert not np.any((m > 0.01) & (c < c_star - 1e-7 * scale))
+                # ... and the cheaper ones are violating
+                cheaper = c < c_star - 1e-7 * scale
+                assert np.all(m[cheaper] < 0.01)
+                counts["marked"] += 1
+                counts["cheaper_violating"] += int(np.count_nonzero(cheaper))
+            a = int(rng.choice(valid))
+            obs, _, term, trunc, info = env.step(a)
+            obs0, *_ = v0.step(a)
+            if term or trunc:
+                break
+    assert counts["marked"] > 10 and counts["cheaper_violating"] > 3, counts
+    assert counts["none"] > 0 and counts["detour"] > 0, counts

@@ -572,6 +572,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         default=ALGO,
         help="algorithm; only maskable_ppo is supported",
     )
+    p.add_argument("--env", default=ENV_ID, help=f"environment id (default {ENV_ID})")
     p.add_argument(
         "--conf-file",
         "-conf",
@@ -703,12 +704,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     torch.set_num_threads(1)
     register_envs()
     raw, overrides, env_over = resolve_hyperparams(
-        ALGO, ENV_ID, args.conf_file, args.hyperparams, args.env_kwargs
+        ALGO, args.env, args.conf_file, args.hyperparams, args.env_kwargs
     )
     algo_kwargs, settings = prepare_hyperparams(raw)
     if settings["normalize"] is not None:
         raise SystemExit("error: normalize is not supported by pretraining (set normalize: false)")
-    spec = DemoSpec(ENV_ID, settings["env_kwargs"], settings["env_wrapper"])
+    spec = DemoSpec(args.env, settings["env_kwargs"], settings["env_wrapper"])
     try:
         spec.check()
     except ValueError as e:
@@ -742,7 +743,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "cwd": os.getcwd(),
         "algo": ALGO,
         "seed": args.seed,
-        "env_id": ENV_ID,
+        "env_id": spec.env_id,
         "env_kwargs": spec.env_kwargs,
         "env_wrapper": [list(w) for w in spec.wrappers],
         "hyperparams": raw,

@@ -436,14 +436,14 @@ def _policy_batch(
     store_waypoints: bool,
 ) -> list[InstanceResult]:
     """Worker task: the local runner's ``_episode`` on each index, in one cached env."""
-    from attgym.benchmark.runner import _episode, _warm_policy_run
-    from attgym.envs.constrained_slew import ConstrainedSlewEnv
+    from attgym.benchmark.runner import _episode, _warm_policy_run, policy_env_class
 
-    key = repr((suite.id, len(suite), cost, eta, sorted(env_kwargs.items())))
+    cls = policy_env_class(pol)
+    key = repr((cls.__name__, suite.id, len(suite), cost, eta, sorted(env_kwargs.items())))
     env = _ENVS.get(key)
     if env is None:
         _ENVS.clear()  # one environment per worker process
-        env = ConstrainedSlewEnv(suite=suite, cost=cost, eta=eta, **env_kwargs)  # type: ignore[arg-type]
+        env = cls(suite=suite, cost=cost, eta=eta, **env_kwargs)
         _ENVS[key] = env
     if (key, pol.name) not in _WARMED:
         _warm_policy_run(pol, env, suite, batch[0])

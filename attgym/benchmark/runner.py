@@ -462,6 +462,21 @@ def run_side_by_side(
     ]
 
 
+def policy_env_class(pol: Any) -> type[Any]:
+    """The environment class of a policy: v1's for one trained in ``ConstrainedSlew-v1``.
+
+    A policy whose ``env_id`` is ``attgym/ConstrainedSlew-v1`` (an ``.npz`` trained
+    there, whose observation may hold v1's ``feasibility_features``) runs in
+    :class:`~attgym.envs.constrained_slew.ConstrainedSlewEnvV1`; every other policy in
+    v0's :class:`~attgym.envs.constrained_slew.ConstrainedSlewEnv` (the episodes, and
+    hence the paths, are the same; scores judge feasibility from the path).
+    """
+    from attgym.envs import ENV_ID_V1
+    from attgym.envs.constrained_slew import ConstrainedSlewEnv, ConstrainedSlewEnvV1
+
+    return ConstrainedSlewEnvV1 if getattr(pol, "env_id", None) == ENV_ID_V1 else ConstrainedSlewEnv
+
+
 def policy_env(
     pol: Any,
     suite: Suite | str,
@@ -491,12 +506,11 @@ def policy_env(
         range in an ``.npz``'s ``env_kwargs_json``), or the policy does not fit the
         environment's spaces.
     """
-    from attgym.envs.constrained_slew import ConstrainedSlewEnv
     from attgym.policies import PolicyError
 
     kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
     try:
-        env = ConstrainedSlewEnv(suite=_as_suite(suite), cost=cost, eta=eta, **kw)  # type: ignore[arg-type]
+        env = policy_env_class(pol)(suite=_as_suite(suite), cost=cost, eta=eta, **kw)
     except (TypeError, ValueError) as exc:
         raise PolicyError(
             f"{pol.name}: cannot build its environment with the arguments {kw}: {exc}"

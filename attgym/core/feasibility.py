@@ -315,3 +315,43 @@ def extension_margins(
             dirs, beta, keep_in, bores, bstart, mu, tol, 1, res,
         )  # fmt: skip
         out[k] = res[RES_LO] if res[RES_HI] > mu else res[RES_HI]
+
+
+@njit(cache=True)
+def completion_margin(
+    prefix: np.ndarray,
+    cand: int,
+    sigma: np.ndarray,
+    next_hop: np.ndarray,
+    goal: int,
+    omega_0: np.ndarray,
+    omega_q: np.ndarray,
+    par: np.ndarray,
+    dirs: np.ndarray,
+    beta: np.ndarray,
+    keep_in: np.ndarray,
+    bores: np.ndarray,
+    bstart: np.ndarray,
+    mu: float,
+    tol: float,
+) -> float:  # pragma: no cover
+    """Decision margin (rad) of ``prefix + [cand] + completion(cand)``'s whole curve.
+
+    The completion follows ``next_hop`` from ``cand`` to ``goal``, as
+    :func:`attgym.core.kernels.completion_costs` builds it; the margin is
+    :func:`path_margin`'s in decision mode: ``> mu`` exactly when the curve is certified
+    to keep more than ``mu``.
+    """
+    L = prefix.shape[0]
+    K = sigma.shape[0]
+    buf = np.empty((L + K, 3))
+    for i in range(L):
+        for c in range(3):
+            buf[i, c] = prefix[i, c]
+    n_pts = kernels.completion_path(buf, L, cand, sigma, next_hop, goal)
+    res = np.empty(5)
+    path_margin(
+        buf[:n_pts], omega_0, omega_q, par, -1, dirs, beta, keep_in, bores, bstart,
+        mu, tol, 1, res,
+    )  # fmt: skip
+    return res[RES_LO] if res[RES_HI] > mu else res[RES_HI]

@@ -1141,6 +1141,26 @@ def extension_costs(
 
 
 @njit(cache=True)
+def completion_path(
+    buf: np.ndarray, L: int, cand: int, sigma: np.ndarray, next_hop: np.ndarray, goal: int
+) -> int:  # pragma: no cover
+    """Write ``cand`` and its ``next_hop`` chain to ``goal`` into ``buf[L:]``; return the end.
+
+    ``buf`` (L + K, 3) holds the prefix in its first ``L`` rows; the chain stops at the
+    goal (or when ``buf`` is full, which a shortest-path tree never reaches).
+    """
+    n_pts = L
+    j = cand
+    while True:
+        for c in range(3):
+            buf[n_pts, c] = sigma[j, c]
+        n_pts += 1
+        if j == goal or n_pts == buf.shape[0]:
+            return n_pts
+        j = next_hop[j]
+
+
+@njit(cache=True)
 def completion_costs(
     prefix: np.ndarray,
     cands: np.ndarray,
@@ -1173,15 +1193,7 @@ def completion_costs(
     state = np.empty(3 + M)
     res = np.empty(4)
     for k in range(cands.shape[0]):
-        n_pts = L
-        j = cands[k]
-        while True:
-            for c in range(3):
-                buf[n_pts, c] = sigma[j, c]
-            n_pts += 1
-            if j == goal or n_pts == L + K:
-                break
-            j = next_hop[j]
+        n_pts = completion_path(buf, L, cands[k], sigma, next_hop, goal)
         path_costs(buf[:n_pts], omega_0, omega_q, I_B, I_RW, Gs, Gp, Omega0, par, 0, res, state)
         for j in range(4):
             out[k, j] = res[j]

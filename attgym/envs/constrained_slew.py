@@ -33,9 +33,10 @@ from attgym.constraints import KeepOut
 from attgym.core import kernels
 from attgym.core.grid import N_SLOTS, OFFSETS
 from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
-from attgym.core.ties import tie_round_array, within_rtol_of_min
+from attgym.core.ties import TIE_RTOL, tie_round_array, within_rtol_of_min
 from attgym.envs import ENV_ID
 from attgym.evaluation import CostModel
+from attgym.feasibility import CurveChecker
 from attgym.scenario import Scenario
 from attgym.scenarios.sampling import endpoint_grid, link_graph
 from attgym.scenarios.suites import Suite, get_suite
@@ -175,6 +176,7 @@ class _Layout:
     max_cones: int
     turns: bool = False
     rollout: bool = False
+    feasible: bool = False  # v1's feasibility_features (needs rollout)
 
     sigma: ClassVar[slice] = slice(0, 3)
     sigma_rel: ClassVar[slice] = slice(3, 6)
@@ -228,12 +230,20 @@ class _Layout:
         return slice(a, a + (N_SLOTS if self.rollout else 0))
 
     @property
+    def slot_rollout_feasible_best(self) -> slice:
+        a = self.slot_rollout_best.stop
+        return slice(a, a + (N_SLOTS if self.feasible else 0))
+
+    @property
     def size(self) -> int:
-        return self.slot_rollout_best.stop
+        return self.slot_rollout_feasible_best.stop
 
 
 def observation_layout(
-    max_cones: int = 8, turn_features: bool = False, rollout_features: bool = False
+    max_cones: int = 8,
+    turn_features: bool = False,
+    rollout_features: bool = False,
+    feasibility_features: bool = False,
 ) -> dict[str, slice]:
     """Name to index range of the observation vector (the Observation Space table).
 
@@ -245,6 +255,8 @@ def observation_layout(
         The environment's ``turn_features``.
     rollout_features : bool
         The environment's ``rollout_features``.
+    feasibility_features : bool
+        ``attgym/ConstrainedSlew-v1``'s ``feasibility_features`` (v0: False).
 
     Returns
     -------
@@ -254,10 +266,13 @@ def observation_layout(
         ``action_mask``, ``cones``, ``progress``, ``slot_progress``, ``slot_turn``,
         ``slot_goal_turn`` (these two empty without ``turn_features``), ``slot_rollout``,
         ``slot_rollout_rank`` and ``slot_rollout_best`` (empty without
-        ``rollout_features``); the cone rows are
+        ``rollout_features``) and ``slot_rollout_feasible_best`` (empty without
+        ``feasibility_features``); the cone rows are
         ``cones.start + 10 r + (0..9)``.
     """
-    lay = _Layout(max_cones, bool(turn_features), bool(rollout_features))
+    lay = _Layout(
+        max_cones, bool(turn_features), bool(rollout_features), bool(feasibility_features)
+    )
     return {
         "sigma_BN": lay.sigma, "sigma_GB": lay.sigma_rel, "sigma_BN_goal": lay.sigma_goal,
         "omega_BN_B": lay.omega, "Omega": lay.wheel_speed, "omega_BN_B_goal": lay.omega_goal,
@@ -267,6 +282,7 @@ def observation_layout(
         "slot_turn": lay.slot_turn, "slot_goal_turn": lay.slot_goal_turn,
         "slot_rollout": lay.slot_rollout, "slot_rollout_rank": lay.slot_rollout_rank,
         "slot_rollout_best": lay.slot_rollout_best,
+        "slot_rollout_feasible_best": lay.slot_rollout_feasible_best,
     }  # fmt: skip
 
 
@@ -287,6 +303,7 @@ def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     low[lay.slot_progress], high[lay.slot_progress] = -SLOT_PROGRESS_BOUND, SLOT_PROGRESS_BOUND
     low[lay.slot_rollout], high[lay.slot_rollout] = -COST_BOUND, COST_BOUND
     low[lay.slot_rollout_rank] = 0.0
+    low[lay.slot_rollout_feasible_best] = 0.0
     return low, high
 
 
@@ -400,6 +417,11 @@ class _Instance:
         self.d_graph = np.zeros(0)
         self.d_graph_key = np.zeros(0)  # tie keys of d_graph, for "nearer" (no float ==)
         self.rollout_model: CostModel | None = None
+        #: Certified check of the rollout completions (v1's feasibility_features), or None.
+        self.rollout_checker: CurveChecker | None = None
+        if lay.feasible and scenario.constraints:
+            cm = self.cost_model
+            self.rollout_checker = CurveChecker(cm._w0, cm._wq, cm.par, scenario.constraints)
         if lay.rollout:
             dist, pred = scipy.sparse.csgraph.dijkstra(
                 grid.adjacency(), directed=False, indices=i1, return_predecessors=True
@@ -869,7 +891,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.turn_features = bool(turn_features)
         self.rollout_features = bool(rollout_features)
         self.render_mode = render_mode
-        self._layout = _Layout(self.max_cones, self.turn_features, self.rollout_features)
+        self._layout = _Layout(
+            self.max_cones, self.turn_features, self.rollout_features, self._feasibility_obs()
+        )
         self._p0 = self._layout.progress.start
         low, high = _bounds(self._layout)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -890,6 +914,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             self._set_instance(self._fixed, self._fixed_hash, -1, "fixed")
 
     # -- set-up ------------------------------------------------------------------------------
+    def _feasibility_obs(self) -> bool:
+        """Whether the observation has the feasibility blocks (v0: never)."""
+        return False
+
     def _set_instance(
         self, scenario: Scenario, key_hash: str, index: int, source: tuple[str, int] | str
     ) -> None:
@@ -1121,8 +1149,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         obs[lay.slot_rollout_rank] = 1.0
         if self._node == inst.i_goal:
             return
-        valid = np.flatnonzero(self._mask)
-        cands = self._targets_row[valid].astype(np.int64)
+        all_valid = np.flatnonzero(self._mask)
+        all_cands = self._targets_row[all_valid].astype(np.int64)
+        valid, cands = all_valid, all_cands
         d_graph = inst.d_graph_key
         nearer = d_graph[cands] < d_graph[self._node]
         if nearer.any():
@@ -1142,6 +1171,47 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         best = within_rtol_of_min(c)
         obs[r0 + valid] = 0.0 if best.all() else (c - lo) / (hi - lo)
         obs[b0 + valid[best]] = 1.0
+        if self._layout.feasible:  # v1's feasibility_features (never metric)
+            fb = lay.slot_rollout_feasible_best.start
+            chosen = self._feasible_best(valid, cands, c)
+            if chosen.size == 0 and valid.size < all_valid.size:
+                # No rated completion keeps the constraints: rate the links away from the
+                # goal for this block (their completions detour).
+                valid, cands = all_valid[~nearer], all_cands[~nearer]
+                assert model is not None
+                parts = model.completions(prefix, cands, inst.sigma, inst.next_hop, inst.i_goal)
+                c = model.select(parts, self.cost) if col < 0 else parts[:, col]
+                chosen = self._feasible_best(valid, cands, c)
+            obs[fb + chosen] = 1.0
+
+    def _feasible_best(
+        self, valid: NDArray[np.intp], cands: NDArray[np.int64], c: FloatArray
+    ) -> NDArray[np.intp]:
+        """Actions of least rollout cost whose completion is certified feasible (v1).
+
+        Checks the completions in ascending order of ``c`` and stops past the ties
+        (``TIE_RTOL`` of ``max(|c*|, spread of c)``) of the first feasible one, so a
+        step usually fits and checks one curve.
+        """
+        inst = self._inst
+        assert inst is not None
+        checker = inst.rollout_checker
+        order = np.argsort(c, kind="stable")
+        if checker is None:  # no constraints: every completion is feasible
+            return valid[order[within_rtol_of_min(c)[order]]]
+        prefix = self._wp[: self._n_path]
+        spread = float(c[order[-1]] - c[order[0]])
+        nxt, goal = inst.next_hop, inst.i_goal
+        found: list[int] = []
+        limit = math.inf
+        for k in order.tolist():
+            if c[k] > limit:
+                break
+            if checker.completion_margin(prefix, int(cands[k]), inst.sigma, nxt, goal) > 0.0:
+                if not found:
+                    limit = float(c[k]) + TIE_RTOL * max(abs(float(c[k])), spread)
+                found.append(int(valid[k]))
+        return np.array(found, dtype=np.intp)
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         return {
@@ -1296,7 +1366,35 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
 
     Observation Space
     -----------------
-    As v0 (229 entries by default).
+    As v0 (229 entries by default). With ``feasibility_features=True`` (which needs
+    ``rollout_features=True`` and a cost other than ``"metric"``) one block of 52 follows
+    ``slot_rollout_best`` (:func:`observation_layout` with ``feasibility_features=True``;
+    541 entries with ``turn_features`` and the default ``max_cones``):
+
+    ==========  ====  ==============================  ==================================  ======
+    Index       Size  Name                            Meaning                             Bounds
+    ==========  ====  ==============================  ==================================  ======
+    next 52     52    ``slot_rollout_feasible_best``  1 for the rated action(s) of least  [0, 1]
+                                                      ``R(a)`` among those whose rollout
+                                                      completion's whole curve is
+                                                      certified to keep every
+                                                      constraint (ties within 1e-9
+                                                      relative), 0 elsewhere (all 0 if
+                                                      none is feasible)
+    ==========  ====  ==============================  ==================================  ======
+
+    The curve checked is the one whose cost ``R(a)`` the rollout block rates: the
+    trajectory through ``{start, ..., n, target(a)}`` completed by the metric shortest
+    path to the goal; feasible means its certified decision margin at 0 deg is positive
+    (:meth:`attgym.feasibility.CurveChecker.path_margin`, tolerance 1e-3 deg: a
+    violating curve is never marked). The completions are checked in ascending order of
+    ``R(a)`` up to the first feasible one and its ties, so a step usually checks one
+    curve. When no rated action (those nearer the goal) has a feasible completion, the
+    block rates the other valid actions the same way (completions that detour); the v0
+    blocks are unchanged. Taking the marked action keeps a feasible completion in hand
+    (the next hop of that completion has the same curve), so greedy on this block stays
+    feasible once it is; it is all 0 only where no one-link completion is feasible.
+    Step time: ``bench/bench_env_v1.py --features``.
 
     Rewards
     -------
@@ -1351,13 +1449,16 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     ``violation``                ``'fail'``    "fail": a violating episode is no success;
                                                "penalty": also reward -penalty * depth
     ``violation_penalty``        ``1.0``       reward units per degree of violation depth
+    ``feasibility_features``     ``False``     add the least-cost feasible rollout action
+                                               (52 entries; needs ``rollout_features``)
     ===========================  ============  ================================================
 
     Version History
     ---------------
     * v1: success means a feasible final trajectory; ``info["constraint_cost"]``,
       ``info["constraint_margin_deg"]``, ``info["reached_goal"]``; the ``violation`` and
-      ``violation_penalty`` arguments.
+      ``violation_penalty`` arguments; the optional ``feasibility_features`` observation
+      block ``slot_rollout_feasible_best`` (off by default).
     * v0: initial release (attgym 0.1); unchanged and reproducible.
     """
 
@@ -1382,7 +1483,21 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
         render_mode: str | None = None,
         violation: Literal["fail", "penalty"] = "fail",
         violation_penalty: float = 1.0,
+        feasibility_features: bool = False,
     ) -> None:
+        if not isinstance(feasibility_features, bool | np.bool_):
+            raise ValueError(f"feasibility_features={feasibility_features!r} must be a bool")
+        if feasibility_features and not rollout_features:
+            raise ValueError(
+                "feasibility_features=True rates the rollout completions of rollout_features: "
+                "pass rollout_features=True too"
+            )
+        if feasibility_features and cost == "metric":
+            raise ValueError(
+                "feasibility_features=True needs a fitted rollout curve: cost='metric' fits "
+                "none; use cost 'C1', 'C2' or 'C0'"
+            )
+        self.feasibility_features = bool(feasibility_features)
         if violation not in VIOLATIONS:
             raise ValueError(f"violation={violation!r} must be one of {list(VIOLATIONS)}")
         if (
@@ -1401,6 +1516,9 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
             invalid_action_penalty, mask_visited, max_cones, turn_features,
             rollout_features, render_mode,
         )  # fmt: skip
+
+    def _feasibility_obs(self) -> bool:
+        return self.feasibility_features
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         info = super()._info(dead_end, invalid, success)

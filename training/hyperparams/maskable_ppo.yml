@@ -31,3 +31,35 @@ attgym/ConstrainedSlew-v0:
     turn_features: true     # per-action turn cosines
     rollout_features: true  # per-action cost of taking the link, then the shortest path:
                             # the signal that got the shipped policy to A*'s cost
+
+# attgym/ConstrainedSlew-v1 (feasible success): the v0 block plus the per-action
+# feasibility hint of the rollout completions (feasibility_features). The shipped
+# reference policy: behaviour cloning of feasible effort A* on this block, then
+# MaskablePPO fine-tuning (attgym/data/policies/README.md).
+attgym/ConstrainedSlew-v1:
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 5
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: lin_3e-4
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh)"
+  env_wrapper:
+    - training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}
+  env_kwargs:
+    suite: train
+    suite_size: 3000
+    cost: C1
+    mask_visited: true
+    invalid_action: raise
+    turn_features: true
+    rollout_features: true
+    feasibility_features: true  # per action: does the rollout completion keep every constraint
+    violation: fail             # a violating arrival is no success (no reward change)

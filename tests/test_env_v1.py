@@ -193,7 +193,9 @@ def test_feasibility_features_match_an_independent_computation() -> None:
                 assert np.all(m[cheaper] < 0.01)
                 counts["marked"] += 1
                 counts["cheaper_violating"] += int(np.count_nonzero(cheaper))
-            a = int(rng.choice(valid))
+            # half the steps follow the marked action (the memoised checks' case)
+            follow = np.flatnonzero(fbest)
+            a = int(follow[0] if follow.size and rng.random() < 0.5 else rng.choice(valid))
             obs, _, term, trunc, info = env.step(a)
             obs0, *_ = v0.step(a)
             if term or trunc:

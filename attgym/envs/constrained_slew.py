@@ -786,6 +786,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     _fixed_hash: str
     _dead_end: bool
     _p0: int
+    #: v1's feasibility features: decision margins (rad) of the curves checked this
+    #: episode, by node sequence (never set in v0).
+    _known_margins: dict[tuple[int, ...], float]
 
     def __init__(
         self,
@@ -1190,8 +1193,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         """Actions of least rollout cost whose completion is certified feasible (v1).
 
         Checks the completions in ascending order of ``c`` and stops past the ties
-        (``TIE_RTOL`` of ``max(|c*|, spread of c)``) of the first feasible one, so a
-        step usually fits and checks one curve.
+        (``TIE_RTOL`` of ``max(|c*|, spread of c)``) of the first feasible one. The
+        decision margins are memoised per episode by the completed node sequence: the
+        next hop of a completion has the same curve, so an agent that follows the marked
+        action rarely checks a new one.
         """
         inst = self._inst
         assert inst is not None
@@ -1200,14 +1205,26 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         if checker is None:  # no constraints: every completion is feasible
             return valid[order[within_rtol_of_min(c)[order]]]
         prefix = self._wp[: self._n_path]
+        head = tuple(self._nodes[: self._n_path].tolist())
         spread = float(c[order[-1]] - c[order[0]])
         nxt, goal = inst.next_hop, inst.i_goal
+        known = self._known_margins
         found: list[int] = []
         limit = math.inf
         for k in order.tolist():
             if c[k] > limit:
                 break
-            if checker.completion_margin(prefix, int(cands[k]), inst.sigma, nxt, goal) > 0.0:
+            j = int(cands[k])
+            tail = [j]
+            while j != goal:
+                j = int(nxt[j])
+                tail.append(j)
+            key = head + tuple(tail)
+            m = known.get(key)
+            if m is None:
+                m = checker.completion_margin(prefix, int(cands[k]), inst.sigma, nxt, goal)
+                known[key] = m
+            if m > 0.0:
                 if not found:
                     limit = float(c[k]) + TIE_RTOL * max(abs(float(c[k])), spread)
                 found.append(int(valid[k]))
@@ -1520,6 +1537,13 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     def _feasibility_obs(self) -> bool:
         return self.feasibility_features
 
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start an episode (as v0); forgets the episode's memoised curve checks."""
+        self._known_margins = {}
+        return super().reset(seed=seed, options=options)
+
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         info = super()._info(dead_end, invalid, success)
         info["constraint_cost"] = 0.0
@@ -1559,7 +1583,11 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
         if not at_goal:
             wp = np.vstack([wp, inst.sigma_goal[None, :]])
         checker = cached[1]
-        quick = checker.path_margin(wp)  # decision at 0, stops early: cheap when feasible
+        quick = None
+        if at_goal:  # the last step's feasibility features may have checked this curve
+            quick = self._known_margins.get(tuple(self._nodes[: self._n_path].tolist()))
+        if quick is None:
+            quick = checker.path_margin(wp)  # decision at 0, stops early: cheap when feasible
         if quick > 0.0:
             return math.degrees(quick)  # a certified positive lower bound
         return checker.reported_margin_deg(wp)  # the depth, certified to 1e-3 deg

@@ -786,9 +786,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     _fixed_hash: str
     _dead_end: bool
     _p0: int
-    #: v1's feasibility features: decision margins (rad) of the curves checked this
-    #: episode, by node sequence (never set in v0).
-    _known_margins: dict[tuple[int, ...], float]
+    #: v1's feasibility features (never set in v0): decision margins (rad) of the
+    #: completions checked at the observation of path length ``_checks_at``, by link target.
+    _step_checks: dict[int, float]
+    _checks_at: int
 
     def __init__(
         self,
@@ -1176,6 +1177,11 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         obs[b0 + valid[best]] = 1.0
         if self._layout.feasible:  # v1's feasibility_features (never metric)
             fb = lay.slot_rollout_feasible_best.start
+            inherit: dict[int, float] = {}
+            if self._checks_at == self._n_path - 1 and self._node in self._step_checks:
+                # the previous step's check of the link taken is this completion's
+                inherit[int(inst.next_hop[self._node])] = self._step_checks[self._node]
+            self._step_checks, self._checks_at = inherit, self._n_path
             chosen = self._feasible_best(valid, cands, c)
             if chosen.size == 0 and valid.size < all_valid.size:
                 # No rated completion keeps the constraints: rate the links away from the
@@ -1194,9 +1200,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 
         Checks the completions in ascending order of ``c`` and stops past the ties
         (``TIE_RTOL`` of ``max(|c*|, spread of c)``) of the first feasible one. The
-        decision margins are memoised per episode by the completed node sequence: the
-        next hop of a completion has the same curve, so an agent that follows the marked
-        action rarely checks a new one.
+        decision margins are kept for one step (``_step_checks``): the next hop of the
+        completion of the link taken has the same curve, so an agent that follows the
+        marked action checks few new ones, and the end-of-episode check reuses the last.
         """
         inst = self._inst
         assert inst is not None
@@ -1205,25 +1211,18 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         if checker is None:  # no constraints: every completion is feasible
             return valid[order[within_rtol_of_min(c)[order]]]
         prefix = self._wp[: self._n_path]
-        head = tuple(self._nodes[: self._n_path].tolist())
         spread = float(c[order[-1]] - c[order[0]])
         nxt, goal = inst.next_hop, inst.i_goal
-        known = self._known_margins
+        known = self._step_checks
         found: list[int] = []
         limit = math.inf
         for k in order.tolist():
             if c[k] > limit:
                 break
             j = int(cands[k])
-            tail = [j]
-            while j != goal:
-                j = int(nxt[j])
-                tail.append(j)
-            key = head + tuple(tail)
-            m = known.get(key)
+            m = known.get(j)
             if m is None:
-                m = checker.completion_margin(prefix, int(cands[k]), inst.sigma, nxt, goal)
-                known[key] = m
+                m = known[j] = checker.completion_margin(prefix, j, inst.sigma, nxt, goal)
             if m > 0.0:
                 if not found:
                     limit = float(c[k]) + TIE_RTOL * max(abs(float(c[k])), spread)
@@ -1540,8 +1539,8 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """Start an episode (as v0); forgets the episode's memoised curve checks."""
-        self._known_margins = {}
+        """Start an episode (as v0); forgets the last episode's curve checks."""
+        self._step_checks, self._checks_at = {}, -1
         return super().reset(seed=seed, options=options)
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
@@ -1584,8 +1583,8 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
             wp = np.vstack([wp, inst.sigma_goal[None, :]])
         checker = cached[1]
         quick = None
-        if at_goal:  # the last step's feasibility features may have checked this curve
-            quick = self._known_margins.get(tuple(self._nodes[: self._n_path].tolist()))
+        if at_goal and self._checks_at == self._n_path - 1:  # the last step checked it?
+            quick = self._step_checks.get(inst.i_goal)
         if quick is None:
             quick = checker.path_margin(wp)  # decision at 0, stops early: cheap when feasible
         if quick > 0.0:

@@ -478,3 +478,36 @@ def test_rollout_policy_is_greedy_on_the_rollout_rank():
             if term or trunc:
                 break
         assert term
+
+
+def test_v1_policy_with_feasibility_features_runs_in_v1(tmp_path, suite3):
+    """An ``.npz`` trained in v1 (env_id, feasibility_features) is run in v1, not v0."""
+    from attgym.benchmark.runner import policy_env
+    from attgym.envs.constrained_slew import ConstrainedSlewEnvV1, observation_layout
+
+    kw = {"rollout_features": True, "mask_visited": True, "feasibility_features": True}
+    n_obs = observation_layout(8, False, True, True)["slot_rollout_feasible_best"].stop
+    rng = np.random.default_rng(1)
+    f = tmp_path / "v1.npz"
+    np.savez(
+        f,
+        W0=rng.normal(size=(8, n_obs)).astype(np.float32),
+        b0=np.zeros(8, np.float32),
+        Wout=rng.normal(size=(NA, 8)).astype(np.float32),
+        bout=np.zeros(NA, np.float32),
+        activation=np.array("tanh"),
+        obs_dim=np.array(n_obs),
+        n_actions=np.array(NA),
+        env_id=np.array("attgym/ConstrainedSlew-v1"),
+        env_kwargs_json=np.array(json.dumps(kw)),
+        algo=np.array("maskable_ppo"),
+    )
+    pol = MLPPolicy.from_npz(f)
+    env = policy_env(pol, suite3)
+    assert isinstance(env, ConstrainedSlewEnvV1) and env.feasibility_features
+    assert env.observation_space.shape == (n_obs,)
+    run = run_policy(pol, suite3, progress=False)
+    assert len(run.results) == 3
+    # a v0 environment cannot host it (nor its observation, which lacks the v1 block)
+    with pytest.raises(PolicyError, match="trained in environment"):
+        pol.check_env(ConstrainedSlewEnv(suite=suite3, rollout_features=True, mask_visited=True))

@@ -35,6 +35,8 @@ spec                       policy
 ``"module:function"``      your own Python callable (or :class:`Policy` instance/class)
 ``"greedy"``, ``"random"``  :class:`GreedyPolicy`, :class:`RandomPolicy`
 ``"rollout"``              :class:`RolloutPolicy` (greedy on the rollout cost features)
+``"rollout-feasible"``     :class:`FeasibleRolloutPolicy` (greedy on v1's certified-feasible
+                           rollout hint; runs in ``attgym/ConstrainedSlew-v1``)
 ``"astar"``                effort A* with C1 (:class:`AStarPolicy`, solver name
                            ``"astar-effort-C1"``, that of the stored reference);
                            ``"astar-effort-C0"``, ``"astar-effort-C2"``, ``"astar-metric"``
@@ -1067,6 +1069,54 @@ class RolloutPolicy(Policy):
         return int(np.argmin(rank))
 
 
+class FeasibleRolloutPolicy(Policy):
+    """Take the least-cost action whose rollout completion is certified feasible (v1).
+
+    Greedy on ``attgym/ConstrainedSlew-v1``'s ``slot_rollout_feasible_best`` block (built
+    with ``feasibility_features=True``, which needs ``rollout_features=True``; with
+    ``mask_visited=True``): among the marked actions, the one of lowest
+    ``slot_rollout_rank`` (ties to the lower action index); where no action is marked (no
+    one-link completion is feasible), the :class:`RolloutPolicy` choice. The feasible
+    counterpart of ``rollout``: the non-learned baseline of what a v1 policy trained on
+    that observation adds. Deterministic.
+    """
+
+    name = "rollout-feasible"
+
+    def __init__(self) -> None:
+        super().__init__()
+        from attgym.envs import ENV_ID_V1
+
+        self.env_id = ENV_ID_V1
+        self.env_kwargs = {
+            "rollout_features": True,
+            "mask_visited": True,
+            "feasibility_features": True,
+        }
+
+    def check_env(self, env: Any) -> None:
+        """Require ``feasibility_features`` (``attgym/ConstrainedSlew-v1``)."""
+        if not getattr(env, "feasibility_features", False):
+            raise PolicyError(
+                "rollout-feasible: needs attgym/ConstrainedSlew-v1 with "
+                "feasibility_features=True (and rollout_features=True)"
+            )
+
+    def act(self, observation: NDArray[Any], action_mask: BoolArray, env: Any) -> int:
+        """The marked valid action of lowest rollout rank (the rollout choice if none)."""
+        from attgym.envs.constrained_slew import observation_layout
+
+        lay = observation_layout(env.max_cones, env.turn_features, True, True)
+        mask = np.asarray(action_mask, dtype=bool)
+        if not mask.any():
+            raise PolicyError("rollout-feasible: the action mask allows no action")
+        obs = np.asarray(observation)
+        marked = mask & (obs[lay["slot_rollout_feasible_best"]] > 0.5)
+        pick = marked if marked.any() else mask
+        rank = np.where(pick, obs[lay["slot_rollout_rank"]], np.inf)
+        return int(np.argmin(rank))
+
+
 class RandomPolicy(Policy):
     """Uniform over the valid actions; seeded per episode by :meth:`reset`.
 
@@ -1202,6 +1252,7 @@ BUILTIN_POLICIES = (
     "reference",
     "greedy",
     "rollout",
+    "rollout-feasible",
     "random",
     "astar",
     "astar-effort-C0",
@@ -1296,6 +1347,8 @@ def load_policy(
         return GreedyPolicy()
     if spec == "rollout":
         return RolloutPolicy()
+    if spec == "rollout-feasible":
+        return FeasibleRolloutPolicy()
     if spec == "random":
         return RandomPolicy(seed)
     if spec in ("astar", "astar-C1", "astar-effort-C1"):

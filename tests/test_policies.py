@@ -480,6 +480,39 @@ def test_rollout_policy_is_greedy_on_the_rollout_rank():
         assert term
 
 
+def test_rollout_feasible_policy_follows_the_feasibility_hint():
+    from attgym.benchmark.runner import policy_env
+    from attgym.envs.constrained_slew import ConstrainedSlewEnvV1, observation_layout
+    from attgym.policies import FeasibleRolloutPolicy, PolicyError, load_policy
+
+    pol = load_policy("rollout-feasible")
+    assert isinstance(pol, FeasibleRolloutPolicy)
+    with pytest.raises(PolicyError, match="feasibility_features"):
+        pol.check_env(ConstrainedSlewEnvV1(suite="test", suite_size=1, rollout_features=True))
+    env = policy_env(pol, "test")
+    assert isinstance(env, ConstrainedSlewEnvV1) and env.feasibility_features
+    lay = observation_layout(env.max_cones, False, True, True)
+    n_hint = n_feasible = 0
+    for i in range(6):
+        obs, info = env.reset(options={"index": i})
+        while True:
+            a = pol.act(obs, info["action_mask"], env)
+            mask = info["action_mask"]
+            hint = (obs[lay["slot_rollout_feasible_best"]] > 0.5) & mask
+            rank = obs[lay["slot_rollout_rank"]]
+            assert mask[a]
+            if hint.any():
+                n_hint += 1
+                assert hint[a] and rank[a] == rank[hint].min()
+            else:
+                assert rank[a] == rank[mask].min()
+            obs, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+        n_feasible += bool(info["is_success"])
+    assert n_hint > 0 and n_feasible >= 5
+
+
 def test_v1_policy_with_feasibility_features_runs_in_v1(tmp_path, suite3):
     """An ``.npz`` trained in v1 (env_id, feasibility_features) is run in v1, not v0."""
     from attgym.benchmark.runner import policy_env

@@ -163,6 +163,49 @@ def test_failed_instances_are_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
     assert demos.n_instances == 2 and set(demos.instance.tolist()) == {0, 2}
 
 
+def test_rollout_feasible_expert_demonstrates_the_hint() -> None:
+    """``--expert rollout-feasible``: every demonstrated action is the hint's, all feasible."""
+    from attgym.envs import ENV_ID_V1
+    from attgym.envs.constrained_slew import observation_layout
+
+    kw = {
+        "suite": "train",
+        "suite_size": 6,
+        "mask_visited": True,
+        "rollout_features": True,
+        "feasibility_features": True,
+    }
+    spec = P.DemoSpec(ENV_ID_V1, kw, expert_name="rollout-feasible")
+    assert spec.key()["expert"] == {"policy": "FeasibleRolloutPolicy"}
+    assert spec.key() != P.DemoSpec(ENV_ID_V1, kw).key()  # the A* demos are another cache
+    demos = P.collect_demonstrations(spec, workers=1)
+    lay = observation_layout(8, False, True, True)
+    hint = demos.obs[:, lay["slot_rollout_feasible_best"]] > 0.5
+    rank = demos.obs[:, lay["slot_rollout_rank"]]
+    rows = np.arange(len(demos.actions))
+    assert demos.masks[rows, demos.actions].all()
+    marked = hint.any(axis=1)
+    assert marked.mean() > 0.9  # the hint is there on nearly every step
+    assert hint[rows[marked], demos.actions[marked]].all()
+    chosen = rank[rows, demos.actions]
+    least = np.where(hint & demos.masks, rank, np.inf).min(axis=1)
+    np.testing.assert_array_equal(chosen[marked], least[marked])
+    for s in demos.skipped:  # only infeasible or failed episodes are left out
+        assert "feasible" in s["reason"] or "goal" in s["reason"]
+
+
+def test_rollout_feasible_expert_needs_the_hint() -> None:
+    from attgym.envs import ENV_ID_V1
+
+    kw = {"suite": "train", "suite_size": 2, "rollout_features": True}
+    with pytest.raises(ValueError, match="feasibility_features"):
+        P.DemoSpec(ENV_ID_V1, kw, expert_name="rollout-feasible").check()
+    with pytest.raises(ValueError, match="feasibility_features"):
+        P.DemoSpec(ENV_ID, {**kw, "feasibility_features": True}, [], "rollout-feasible").check()
+    with pytest.raises(ValueError, match="expert 'nobody'"):
+        P.DemoSpec(ENV_ID, kw, [], "nobody").check()
+
+
 def test_returns_to_go() -> None:
     r = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
     inst = np.array([0, 0, 0, 7, 7])

@@ -1,4 +1,6 @@
-"""Behaviour cloning of effort A* into a MaskablePPO policy, to initialise RL fine-tuning.
+"""Behaviour cloning of an expert (effort A* by default) into a MaskablePPO policy.
+
+The clone initialises RL fine-tuning.
 
 Run from the repository root::
 
@@ -12,14 +14,23 @@ Only ``--algo maskable_ppo`` is supported. The hyperparameter block, its overrid
 (``policy``, ``policy_kwargs``) are the training run's.
 
 Demonstrations
-    Effort A* (:class:`attgym.policies.AStarPolicy` with the environment's ``cost`` and
-    ``eta``; ``cost="metric"`` is refused) plays every instance of the training suite once
+    The expert (``--expert``) plays every instance of the training suite once
     in an environment built like the training one (same env kwargs and training-only
-    ``env_wrapper``, so the recorded reward is the one PPO learns from). Each step gives
-    a sample: the float32 observation, the action, the action mask, the instance index
-    and the reward. Instances where A* fails (:class:`attgym.planning.PlanningError`,
-    :class:`attgym.policies.PolicyError`, or an episode that does not reach the goal) are
-    skipped and counted. Instances are played in chunks by a ``multiprocessing`` pool.
+    ``env_wrapper``, so the recorded reward is the one PPO learns from). Experts:
+
+    - ``astar`` (default): effort A* (:class:`attgym.policies.AStarPolicy` with the
+      environment's ``cost`` and ``eta``; ``cost="metric"`` is refused), whose plan is
+      feasible by default in ``attgym/ConstrainedSlew-v1`` and waypoint-compliant in v0;
+    - ``rollout-feasible``: :class:`attgym.policies.FeasibleRolloutPolicy`, greedy on
+      v1's certified-feasible rollout hint (needs ``attgym/ConstrainedSlew-v1`` with
+      ``feasibility_features=True``); it reads only the observation.
+
+    Each step gives a sample: the float32 observation, the action, the action mask, the
+    instance index and the reward. Instances where the expert fails
+    (:class:`attgym.planning.PlanningError`, :class:`attgym.policies.PolicyError`, or an
+    episode that is not a success: in v1 one that does not reach the goal on a feasible
+    trajectory) are skipped and counted. Instances are played in chunks by a
+    ``multiprocessing`` pool.
     The demonstrations are cached in the log directory (``demos.npz`` and its sidecar
     ``demos.json``: env id and kwargs, wrappers, suite, expert, package versions, SHA-256
     of the ``.npz``) and reused by a later run whose settings match.
@@ -76,9 +87,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from torch.distributions import Distribution
 from tqdm.auto import tqdm
 
-from attgym.envs import ENV_ID, register_envs
+from attgym.envs import ENV_ID, ENV_ID_V1, register_envs
 from attgym.planning import PlanningError
-from attgym.policies import AStarPolicy, PolicyError
+from attgym.policies import AStarPolicy, FeasibleRolloutPolicy, Policy, PolicyError
 from attgym.scenarios.suites import SUITES
 from training.envs import make_env
 from training.export import export_npz, package_versions
@@ -103,6 +114,9 @@ DEMOS, DEMOS_META = "demos.npz", "demos.json"
 PRETRAINED, PRETRAINED_POLICY, RECORD = "pretrained.zip", "pretrained_policy.npz", "pretrain.json"
 DEMOS_FORMAT, DEMOS_VERSION = "attgym-bc-demos", 1
 
+#: Names of the ``--expert`` choices.
+EXPERTS = ("astar", "rollout-feasible")
+
 #: Most instances per task of the collection pool.
 CHUNK_SIZE = 25
 
@@ -124,11 +138,14 @@ class DemoSpec:
         The training environment's arguments (suite mode).
     wrappers : list of (str, dict)
         The training-only wrappers (``env_wrapper``), e.g. reward shaping.
+    expert : {"astar", "rollout-feasible"}
+        Who demonstrates (:data:`EXPERTS`, see the module doc).
     """
 
     env_id: str
     env_kwargs: dict[str, Any]
     wrappers: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
+    expert_name: str = "astar"
 
     @property
     def suite(self) -> str:
@@ -147,10 +164,22 @@ class DemoSpec:
         return str(self.env_kwargs.get("cost", "C1"))
 
     def check(self) -> None:
-        """Refuse settings that have no effort-A* demonstration."""
+        """Refuse settings that have no demonstration by the expert."""
+        if self.expert_name not in EXPERTS:
+            raise ValueError(f"expert {self.expert_name!r}: use one of {list(EXPERTS)}")
+        if self.expert_name == "rollout-feasible" and not (
+            self.env_id == ENV_ID_V1 and self.env_kwargs.get("feasibility_features")
+        ):
+            raise ValueError(
+                f"expert 'rollout-feasible' reads the feasibility hint of {ENV_ID_V1} with "
+                f"feasibility_features=True; got env {self.env_id!r} with feasibility_features="
+                f"{self.env_kwargs.get('feasibility_features')!r} (pass --env {ENV_ID_V1} and "
+                "--env-kwargs feasibility_features:True, or use its hyperparameter block)"
+            )
         if self.cost == "metric":
             raise ValueError(
-                "env_kwargs cost='metric': behaviour cloning imitates effort A*, which needs "
+                "env_kwargs cost='metric': behaviour cloning needs a fitted cost (effort A* "
+                "and the rollout hint rank by it), one of "
                 "a cost C0, C1 or C2 (pass e.g. --env-kwargs cost:C1)"
             )
         for key in ("index", "scenario"):
@@ -159,9 +188,22 @@ class DemoSpec:
         if self.suite not in SUITES:
             raise ValueError(f"unknown suite {self.suite!r} (one of {sorted(SUITES)})")
 
-    def expert(self) -> AStarPolicy:
-        """Effort A* with the environment's cost and ``eta``."""
+    def expert(self) -> Policy:
+        """The expert: effort A* with the environment's cost and ``eta``, or the hint."""
+        if self.expert_name == "rollout-feasible":
+            return FeasibleRolloutPolicy()
         return AStarPolicy("effort", self.cost, eta=self.env_kwargs.get("eta"))
+
+    def expert_key(self) -> dict[str, Any]:
+        """JSON description of the expert (part of :meth:`key`)."""
+        if self.expert_name == "rollout-feasible":
+            return {"policy": "FeasibleRolloutPolicy"}
+        return {
+            "policy": "AStarPolicy",
+            "method": "effort",
+            "cost": self.cost,
+            "eta": self.env_kwargs.get("eta"),
+        }
 
     def key(self) -> dict[str, Any]:
         """JSON cache key: env, wrappers, suite, expert and package versions."""
@@ -173,12 +215,7 @@ class DemoSpec:
             "env_wrapper": [list(w) for w in self.wrappers],
             "suite": self.suite,
             "suite_size": self.suite_size,
-            "expert": {
-                "policy": "AStarPolicy",
-                "method": "effort",
-                "cost": self.cost,
-                "eta": self.env_kwargs.get("eta"),
-            },
+            "expert": self.expert_key(),
             "versions": package_versions(),
         }
         return json.loads(json.dumps(key, sort_keys=True))
@@ -242,8 +279,8 @@ class Demos:
 _Episode = tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.bool_], NDArray[np.float64]]
 
 
-def _play(env: Any, expert: AStarPolicy, index: int) -> _Episode | str:
-    """One A* episode on suite instance ``index``: its arrays, or why it failed."""
+def _play(env: Any, expert: Policy, index: int) -> _Episode | str:
+    """One expert episode on suite instance ``index``: its arrays, or why it failed."""
     obs, info = env.reset(options={"index": int(index)})
     base = env.unwrapped
     expert.reset(base)
@@ -260,13 +297,15 @@ def _play(env: Any, expert: AStarPolicy, index: int) -> _Episode | str:
     except (PlanningError, PolicyError) as e:
         return f"{type(e).__name__}: {e}"
     if not info.get("is_success", False):
-        return f"the A* path did not reach the goal in {len(rows)} steps (truncated)"
+        if info.get("reached_goal", False):
+            return f"{expert.name}: the trajectory reached the goal but is not feasible"
+        return f"{expert.name}: the path did not reach the goal in {len(rows)} steps"
     o, a, m, r = zip(*rows, strict=True)
     return np.stack(o), np.array(a, dtype=np.int64), np.stack(m), np.array(r, dtype=np.float64)
 
 
 def _collect_chunk(task: tuple[DemoSpec, list[int]]) -> list[tuple[int, _Episode | str]]:
-    """Play A* on the instances of one chunk (a pool task; one environment per chunk)."""
+    """Play the expert on the instances of one chunk (a pool task; one env per chunk)."""
     spec, indices = task
     env = make_env(spec.env_id, spec.env_kwargs, wrappers=spec.wrappers)
     try:
@@ -300,7 +339,7 @@ def collect_demonstrations(
     workers: int | None = None,
     progress: bool = False,
 ) -> Demos:
-    """Play effort A* once on each training instance and record every step.
+    """Play the expert once on each training instance and record every step.
 
     Parameters
     ----------
@@ -331,7 +370,8 @@ def collect_demonstrations(
     parts: list[_Episode] = []
     instance: list[NDArray[np.int64]] = []
     skipped: list[dict[str, Any]] = []
-    with tqdm(total=len(todo), unit="instance", disable=not progress, desc="A* demos") as bar:
+    desc = f"{spec.expert_name} demos"
+    with tqdm(total=len(todo), unit="instance", disable=not progress, desc=desc) as bar:
         for results in _run_chunks(chunks, spec, n_workers):
             for i, ep in results:
                 if isinstance(ep, str):
@@ -341,7 +381,9 @@ def collect_demonstrations(
                     instance.append(np.full(len(ep[1]), i, dtype=np.int64))
             bar.update(len(results))
     if not parts:
-        raise ValueError(f"A* failed on all {len(todo)} instances; no demonstrations")
+        raise ValueError(
+            f"{spec.expert_name} failed on all {len(todo)} instances; no demonstrations"
+        )
     obs, actions, masks, reward = (np.concatenate(x) for x in zip(*parts, strict=True))
     return Demos(obs, actions, masks, np.concatenate(instance), reward, skipped)
 
@@ -563,7 +605,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parse the command line (see ``python -m training.pretrain --help``)."""
     p = argparse.ArgumentParser(
         prog="python -m training.pretrain",
-        description="Behaviour cloning of effort A* into a MaskablePPO policy "
+        description="Behaviour cloning of an expert (effort A*, or v1's feasible rollout "
+        "hint) into a MaskablePPO policy "
         "(initialisation for python -m training.train --init-from).",
     )
     p.add_argument(
@@ -573,6 +616,14 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="algorithm; only maskable_ppo is supported",
     )
     p.add_argument("--env", default=ENV_ID, help=f"environment id (default {ENV_ID})")
+    p.add_argument(
+        "--expert",
+        choices=EXPERTS,
+        default="astar",
+        help="who demonstrates: effort A* with the env's cost (default), or "
+        "'rollout-feasible' (greedy on the feasibility hint; needs "
+        f"{ENV_ID_V1} with feasibility_features)",
+    )
     p.add_argument(
         "--conf-file",
         "-conf",
@@ -709,7 +760,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     algo_kwargs, settings = prepare_hyperparams(raw)
     if settings["normalize"] is not None:
         raise SystemExit("error: normalize is not supported by pretraining (set normalize: false)")
-    spec = DemoSpec(args.env, settings["env_kwargs"], settings["env_wrapper"])
+    spec = DemoSpec(args.env, settings["env_kwargs"], settings["env_wrapper"], args.expert)
     try:
         spec.check()
     except ValueError as e:

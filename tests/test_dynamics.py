@@ -219,10 +219,12 @@ def test_issue9_reproduction_c2_converges_with_samples() -> None:
     wp = np.array([[0, 0, 0], [0.1, 0.05, 0.2], [0, 0, 0.41421356]])
     ref = _dense_parts(s, wp)
     assert ref[2] == pytest.approx(21490.218, rel=1e-7)
-    c2 = {n: evaluate_path(s, wp, samples=n).costs["C2"] for n in (100, 1000, 10000)}
-    for n in c2:
-        assert c2[n] == pytest.approx(ref[2], rel=1e-6), n
-    assert c2[100] != c2[1000]  # samples changes the rule on a one-span path
+    evs = {n: evaluate_path(s, wp, samples=n) for n in (100, 1000, 10000)}
+    for n, ev in evs.items():
+        assert ev.costs["C2"] == pytest.approx(ref[2], rel=1e-6), n
+        # samples changes the rule on a one-span path: it is the number of nodes (a
+        # structural check; the costs may agree to the last bit once converged)
+        assert ev.t.size == n, (n, ev.t.size)
 
 
 @pytest.mark.parametrize(

@@ -428,9 +428,21 @@ class CostModel:
     c0_only : bool
         Integrate C0 alone (no wheel dynamics; about 3x faster). The other parts and
         the state are then zero. For the C0 planner, which needs nothing else.
+    c1_only : bool
+        Integrate C1 alone (and the state): C0, ``E_plus`` and ``W_net`` are then zero
+        (method "exact"; "rk4" integrates all). C1 has the same bits as with every part.
+        For searches and rollouts that rank by C1.
     """
 
-    def __init__(self, scenario: Scenario, eta: float | None = None, c0_only: bool = False) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        eta: float | None = None,
+        c0_only: bool = False,
+        c1_only: bool = False,
+    ) -> None:
+        if c0_only and c1_only:
+            raise ValueError("CostModel: c0_only and c1_only exclude each other")
         sc = scenario.spacecraft
         self.scenario = scenario
         self.eta = scenario.eta if eta is None else float(eta)
@@ -452,10 +464,11 @@ class CostModel:
                 float(scenario.samples),
                 sc.I_ws,
                 self.eta,
-                1.0 if c0_only else 0.0,
+                1.0 if c0_only else (2.0 if c1_only else 0.0),
             ]
         )
         self.c0_only = c0_only
+        self.c1_only = c1_only
         #: The kernels' scenario arguments, in their order (``par`` is shared, not copied).
         self._model = (
             self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp, self._Om0, self.par

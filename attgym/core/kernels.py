@@ -10,13 +10,14 @@ No input checks happen here: callers validate at the public edge (scipy's
 ``construct_fast`` idea). Arrays are float64 and C-contiguous.
 
 Parameter vector ``par`` (float64) shared by all entry points, see :func:`pack_params`:
-``[omega_avg, law, lsq, n_ctrl, method, samples, I_ws, eta, c0_only]`` with ``law`` 0 = chord,
+``[omega_avg, law, lsq, n_ctrl, method, samples, I_ws, eta, only]`` with ``law`` 0 = chord,
 1 = rate; ``lsq`` 0/1; ``n_ctrl`` <= 0 for the default; ``method`` 0 = exact wheel
 speeds with composite Gauss-Legendre quadrature at ``max(samples, 3 panels)`` nodes
 (the rule of :func:`attgym.evaluation.quadrature_panels` and
 :func:`attgym.evaluation.panel_integrals`), 1 = RK4 with the trapezoid rule at
 ``samples`` uniform samples. :func:`extension_costs` and :func:`completion_costs` call
-the same :func:`path_costs`, so every cost here uses the same rule.
+the same :func:`path_costs`, so every cost here uses the same rule. ``only`` picks the
+parts integrated (:func:`trajectory_costs`): 0 all, 1 C0 alone, 2 C1 alone.
 """
 
 from __future__ import annotations
@@ -680,6 +681,7 @@ def _panel_integrals(
     c: np.ndarray,
     SD: np.ndarray,
     acc: np.ndarray,
+    only: int = 0,
 ) -> None:  # pragma: no cover
     """Add ``C0, C1, E_plus, W_net`` of one panel to ``acc``.
 
@@ -688,13 +690,13 @@ def _panel_integrals(
     ``F[:g]`` holds the integrands at the panel's nodes: ``L0`` (columns 0-2), ``L_r``
     (3-5) and the powers ``W`` (6 on); ``n_comp`` = 3 integrates C0 alone. ``h`` is the
     panel length in s; ``V`` (2 GL_MAX + 1, M), ``c`` (GL_MAX,) and ``SD`` (GL_MAX // 2, 6)
-    are work arrays.
+    are work arrays. ``only`` = 2 adds C1 alone (the C0 norm and the powers are skipped).
     """
     half = g // 2
     odd = g % 2 == 1
     n_norm = 1 if n_comp == 3 else 2
     nf = FINE_SUB * g
-    for q in range(n_norm):
+    for q in range(1 if only == 2 else 0, n_norm):
         k0 = 3 * q
         for j in range(half):
             jj = g - 1 - j
@@ -728,6 +730,8 @@ def _panel_integrals(
             right = np.sqrt((e0 - o0) ** 2 + (e1 - o1) ** 2 + (e2 - o2) ** 2)
             tot += GL_W[g, f % g] * (left + right)
         acc[q] += h * tot / FINE_SUB
+    if only == 2:
+        return
     nb = 2 * g + 1
     n_w = n_comp - 6
     # the powers at the bracket points, all motors at once (odd points are the nodes)
@@ -796,7 +800,7 @@ def trajectory_costs(
     method: int,
     samples: int,
     t_state: float,
-    c0_only: int,
+    only: int,
     out: np.ndarray,
     state: np.ndarray,
 ) -> None:  # pragma: no cover
@@ -805,8 +809,11 @@ def trajectory_costs(
     Writes ``out = [C0, C1, E_plus, W_net]`` with ``E_plus = sum_i int max(W_i, 0) dt``
     and ``W_net = sum_i int W_i dt`` (so ``C2(eta) = (1 - eta) E_plus + eta W_net``), and
     ``state = [omega (3), Omega (M)]`` at time ``t_state`` (exact method: evaluated
-    there; rk4: at the nearest integration sample). With ``c0_only`` only C0 is
-    integrated (same quadrature, no wheel dynamics); the other outputs are zero.
+    there; rk4: at the nearest integration sample). ``only`` 1: C0 alone is integrated
+    (same quadrature, no wheel dynamics), the other outputs and the state are zero;
+    ``only`` 2: C1 alone (and the state), C0, E_plus and W_net are zero. Either gives
+    the same bits as the full integration for its part: the parts are integrated
+    independently of each other.
 
     ``method`` 0 ("exact"): the integrands are evaluated at the ``max(samples, 3 n)``
     nodes of the composite Gauss-Legendre rule of
@@ -828,7 +835,7 @@ def trajectory_costs(
     _point(brk, coef, p, T, 0.0, pt)
     if method == 0:
         # Exact wheel speeds from momentum conservation, composite Gauss-Legendre.
-        wheels = c0_only == 0
+        wheels = only != 1
         n_comp = 6 + M if wheels else 3
         _dcm(pt[0:3], C, Sk)
         hb0, hb1, hb2 = _mv(I_RW, pt[3], pt[4], pt[5])
@@ -926,7 +933,7 @@ def trajectory_costs(
                     state[1] = w1
                     state[2] = w2
             if ip < n_panels:
-                _panel_integrals(F, g, n_comp, hu * T, V, cw, SD, acc)
+                _panel_integrals(F, g, n_comp, hu * T, V, cw, SD, acc, only)
         c0 = acc[0]
         c1 = acc[1]
         ep = acc[2]
@@ -934,7 +941,7 @@ def trajectory_costs(
         if not wheels:
             for i in range(state.shape[0]):
                 state[i] = 0.0
-    elif c0_only == 1:
+    elif only == 1:
         dt = T / (samples - 1.0)
         prev = 0.0
         for s in range(samples):
@@ -1025,6 +1032,10 @@ def trajectory_costs(
                     )
             for m in range(M):
                 Om[m] += dt * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m]) / 6.0
+    if only == 2:
+        c0 = 0.0
+        ep = 0.0
+        wn = 0.0
     out[0] = c0
     out[1] = c1
     out[2] = ep

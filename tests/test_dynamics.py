@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+import scipy.sparse.csgraph
 from scipy.integrate import simpson, solve_ivp
 from scipy.optimize import brentq
 
@@ -341,6 +342,40 @@ def test_cost_model_equals_reference(sc: str, method: str, fit: str, law: str, n
     _, state = cm.parts(np.ascontiguousarray(wp), i_state=wp.shape[0] - 1)
     np.testing.assert_allclose(state[:3], ev.omega[-1], atol=1e-10)
     np.testing.assert_allclose(state[3:], ev.Omega[-1], rtol=1e-9, atol=1e-7)
+
+
+@pytest.mark.parametrize("samples", [20, 100, 777])
+def test_single_cost_models_give_the_full_models_bits(samples: int) -> None:
+    """``c0_only`` / ``c1_only`` integrate one part alone: bit for bit that part of the
+    full integration (searches and rollouts rank by it), the others zero; the state of
+    ``c1_only`` is the full one's. Paths, extensions and completions alike."""
+    rng = np.random.default_rng(5)
+    grid = MRPGrid(7)
+    for k, wp in enumerate(_grid_paths(12, seed=11)):
+        s = _random_scenario(wp, k, rng).replace(samples=samples)
+        wp = np.ascontiguousarray(wp)
+        full, c0m, c1m = CostModel(s), CostModel(s, c0_only=True), CostModel(s, c1_only=True)
+        i_state = int(rng.integers(wp.shape[0]))
+        p, st = full.parts(wp, i_state)
+        p0, _ = c0m.parts(wp, i_state)
+        p1, st1 = c1m.parts(wp, i_state)
+        assert p0[0] == p[0] and p1[1] == p[1], k
+        assert not p0[1:].any() and p1[0] == p1[2] == p1[3] == 0.0
+        np.testing.assert_array_equal(st1, st)
+        prefix = np.ascontiguousarray(wp[:-1])
+        goal = int(rng.integers(len(grid)))
+        _, pred = scipy.sparse.csgraph.dijkstra(
+            grid.adjacency(), directed=False, indices=goal, return_predecessors=True
+        )
+        pred[goal] = goal
+        cands = np.array([j for j in grid.neighbors(0).tolist() if j != goal][:4], dtype=np.int64)
+        nxt = np.ascontiguousarray(pred, dtype=np.int64)
+        args = (prefix, cands, np.ascontiguousarray(grid.sigma), nxt, goal)
+        c = full.completions(*args)
+        np.testing.assert_array_equal(c1m.completions(*args)[:, 1], c[:, 1])
+        np.testing.assert_array_equal(c0m.completions(*args)[:, 0], c[:, 0])
+    with pytest.raises(ValueError, match="exclude each other"):
+        CostModel(Scenario(), c0_only=True, c1_only=True)
 
 
 def test_extensions_equal_single_paths() -> None:

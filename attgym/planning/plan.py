@@ -388,8 +388,13 @@ def plan(
         cost_label = "distance"
     else:
         cap = DEFAULT_MAX_EXPANSIONS_EFFORT if max_expansions is None else int(max_expansions)
-        use_c0_only = cost == "C0" and _HAS_C0_ONLY
-        search_model = CostModel(sc, c0_only=True) if use_c0_only else model
+        # the search ranks by one cost: integrate it alone (the same bits, faster)
+        if cost == "C0" and _HAS_C0_ONLY:
+            search_model = CostModel(sc, c0_only=True)
+        elif cost == "C1":
+            search_model = CostModel(sc, c1_only=True)
+        else:
+            search_model = model
         bar = None
         if progress:
             from tqdm.auto import tqdm

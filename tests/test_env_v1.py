@@ -202,3 +202,102 @@ def test_feasibility_features_match_an_independent_computation() -> None:
                 break
     assert counts["marked"] > 10 and counts["cheaper_violating"] > 3, counts
     assert counts["none"] > 0 and counts["detour"] > 0, counts
+
+
+def _numpy_rollout_blocks(env, obs_len: int):  # the NumPy formulation of the blocks
+    """The rollout and feasibility blocks of ``env``'s current state, as NumPy computes
+    them from :meth:`CostModel.completions` and :meth:`CurveChecker.completion_margin`
+    (the readable definition the compiled block must equal bit for bit)."""
+    import numpy as np
+
+    from attgym.core.ties import TIE_RTOL, within_rtol_of_min
+    from attgym.envs.constrained_slew import COST_BOUND, observation_layout
+
+    inst = env._inst
+    lay = observation_layout(env.max_cones, env.turn_features, True, True)
+    out = np.zeros(obs_len, dtype=np.float32)
+    out[lay["slot_rollout_rank"]] = 1.0
+    node = env._node
+    if node == inst.i_goal:
+        return out
+    all_valid = np.flatnonzero(env._mask)
+    all_cands = env._targets_row[all_valid].astype(np.int64)
+    nearer = inst.d_graph_key[all_cands] < inst.d_graph_key[node]
+    valid, cands = (
+        (all_valid[nearer], all_cands[nearer]) if nearer.any() else (all_valid, all_cands)
+    )
+    model = inst.rollout_model  # every part: the env's single-cost models give its bits
+    prefix = env._wp[: env._n_path]
+
+    def rated(cands):
+        parts = model.completions(prefix, cands, inst.sigma, inst.next_hop, inst.i_goal)
+        return model.select(parts, env.cost)
+
+    c = rated(cands)
+    a0, r0 = lay["slot_rollout"].start, lay["slot_rollout_rank"].start
+    b0, fb = lay["slot_rollout_best"].start, lay["slot_rollout_feasible_best"].start
+    out[a0 + valid] = np.clip((c - env._p) / env._scale, -COST_BOUND, COST_BOUND)
+    lo, hi = float(c.min()), float(c.max())
+    best = within_rtol_of_min(c)
+    out[r0 + valid] = 0.0 if best.all() else (c - lo) / (hi - lo)
+    out[b0 + valid[best]] = 1.0
+    checker = inst.curve_checker
+
+    def feasible(valid, cands, c):
+        order = np.argsort(c, kind="stable")
+        if not inst.scenario_constraints:
+            return valid[order[within_rtol_of_min(c)[order]]]
+        spread = float(c[order[-1]] - c[order[0]])
+        found, limit = [], np.inf
+        for k in order:
+            if c[k] > limit:
+                break
+            m = checker.completion_margin(
+                prefix, int(cands[k]), inst.sigma, inst.next_hop, inst.i_goal
+            )
+            if m > 0.0:
+                if not found:
+                    limit = float(c[k]) + TIE_RTOL * max(abs(float(c[k])), spread)
+                found.append(int(valid[k]))
+        return np.array(found, dtype=np.intp)
+
+    chosen = feasible(valid, cands, c)
+    if chosen.size == 0 and valid.size < all_valid.size:
+        valid, cands = all_valid[~nearer], all_cands[~nearer]
+        chosen = feasible(valid, cands, rated(cands))
+    out[fb + chosen] = 1.0
+    return out
+
+
+@pytest.mark.parametrize("cost", ["C1", "C2", "C0"])
+def test_compiled_rollout_blocks_equal_their_numpy_definition(cost: str) -> None:
+    """The compiled rollout block (with its reuse of the last step's completion cost and
+    checks) gives the NumPy formulation's observation bit for bit, on episodes that
+    follow the hint, wander at random and hit dead ends."""
+    import numpy as np
+
+    from attgym.envs.constrained_slew import observation_layout
+
+    kw = {"rollout_features": True, "mask_visited": True, "feasibility_features": True}
+    env = ConstrainedSlewEnvV1(suite="hard", suite_size=30, cost=cost, **kw)
+    lay = observation_layout(env.max_cones, False, True, True)
+    blocks = np.r_[lay["slot_rollout"].start : lay["slot_rollout_feasible_best"].stop]
+    rng = np.random.default_rng(7)
+    n_steps = 0
+    for i in range(0, 30, 2 if cost == "C0" else 1):
+        obs, info = env.reset(options={"index": i})
+        while True:
+            ref = _numpy_rollout_blocks(env, obs.size)
+            np.testing.assert_array_equal(obs[blocks], ref[blocks])
+            n_steps += 1
+            mask = info["action_mask"]
+            hint = np.flatnonzero(obs[lay["slot_rollout_feasible_best"]] > 0.5)
+            a = (
+                int(hint[0])
+                if hint.size and rng.random() < 0.6
+                else int(rng.choice(np.flatnonzero(mask)))
+            )
+            obs, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+    assert n_steps > 80

@@ -591,3 +591,21 @@ SHAPE_ERRORS = [
 def test_shape_errors_raise(call) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match="shape"):
         call()
+
+
+def test_compiled_pair_distances_give_mrp_distance_bit_for_bit() -> None:
+    """``kernels.pair_distances`` (the env's path length) is ``mrp_distance``, last bit
+    included: the same operations in the same order (shadow sets, sums of three squares,
+    sqrt of the least), on grid nodes across ``|sigma| = 1`` and on random MRPs."""
+    from attgym.core import kernels
+    from attgym.grid import MRPGrid
+
+    rng = np.random.default_rng(0)
+    s = np.ascontiguousarray(MRPGrid(9).sigma)
+    i, j = rng.integers(len(s), size=(2, 5000))
+    pairs = [(s[i], s[j]), (rng.normal(size=(5000, 3)), 3.0 * rng.normal(size=(5000, 3)))]
+    for a, b in pairs:
+        a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+        d = np.empty(len(a))
+        kernels.pair_distances(a, b, d)
+        np.testing.assert_array_equal(d, mrp_distance(a, b))

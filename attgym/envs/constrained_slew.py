@@ -14,6 +14,7 @@ instances of a suite are cheap after their first use.
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from collections import OrderedDict
@@ -33,8 +34,9 @@ from attgym.constraints import KeepOut
 from attgym.core import kernels
 from attgym.core.grid import N_SLOTS, OFFSETS
 from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
-from attgym.core.ties import TIE_RTOL, tie_round_array, within_rtol_of_min
+from attgym.core.ties import TIE_RTOL, tie_round_array
 from attgym.envs import ENV_ID
+from attgym.envs import observation_kernels as ok
 from attgym.evaluation import CostModel
 from attgym.feasibility import CurveChecker
 from attgym.scenario import Scenario
@@ -164,6 +166,16 @@ def _link_length(sigma: FloatArray, i: int, j: int) -> float:  # pragma: no cove
     return kernels._dist(sigma[i], sigma[j])
 
 
+#: Stand-in cone arrays for the compiled rollout block of a scenario without constraints.
+_NO_CONES = (
+    np.zeros((0, 3)),
+    np.zeros(0),
+    np.zeros(0, dtype=np.int64),
+    np.zeros((0, 3)),
+    np.zeros(1, dtype=np.int64),
+)
+
+
 def clear_instance_cache() -> None:
     """Empty the process-wide instance cache."""
     _CACHE.clear()
@@ -190,51 +202,51 @@ class _Layout:
     grid_step: ClassVar[slice] = slice(41, 42)
     mask: ClassVar[slice] = slice(42, 94)
 
-    @property
+    @functools.cached_property  # read on every step: computed once
     def cones(self) -> slice:
         return slice(94, 94 + CONE_FIELDS * self.max_cones)
 
-    @property
+    @functools.cached_property
     def progress(self) -> slice:
         a = 94 + CONE_FIELDS * self.max_cones
         return slice(a, a + 3)
 
-    @property
+    @functools.cached_property
     def slot_progress(self) -> slice:
         a = 97 + CONE_FIELDS * self.max_cones
         return slice(a, a + N_SLOTS)
 
-    @property
+    @functools.cached_property
     def slot_turn(self) -> slice:
         a = self.slot_progress.stop
         return slice(a, a + (N_SLOTS if self.turns else 0))
 
-    @property
+    @functools.cached_property
     def slot_goal_turn(self) -> slice:
         a = self.slot_turn.stop
         return slice(a, a + (N_SLOTS if self.turns else 0))
 
-    @property
+    @functools.cached_property
     def slot_rollout(self) -> slice:
         a = self.slot_goal_turn.stop
         return slice(a, a + (N_SLOTS if self.rollout else 0))
 
-    @property
+    @functools.cached_property
     def slot_rollout_rank(self) -> slice:
         a = self.slot_rollout.stop
         return slice(a, a + (N_SLOTS if self.rollout else 0))
 
-    @property
+    @functools.cached_property
     def slot_rollout_best(self) -> slice:
         a = self.slot_rollout_rank.stop
         return slice(a, a + (N_SLOTS if self.rollout else 0))
 
-    @property
+    @functools.cached_property
     def slot_rollout_feasible_best(self) -> slice:
         a = self.slot_rollout_best.stop
         return slice(a, a + (N_SLOTS if self.feasible else 0))
 
-    @property
+    @functools.cached_property
     def size(self) -> int:
         return self.slot_rollout_feasible_best.stop
 
@@ -312,6 +324,7 @@ class _Instance:
 
     def __init__(self, scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> None:
         sc = scenario.spacecraft
+        self.scenario_constraints = tuple(scenario.constraints)
         self.key_hash = key_hash
         if sc.M > MAX_WHEELS:
             raise ValueError(
@@ -365,6 +378,8 @@ class _Instance:
         self.Omega_ref = self.H_ref / sc.I_ws
         self.eta = eta
         self.cost_model = CostModel(scenario, eta=eta)
+        #: The step's model for a C1 reward: C1 and the state alone (the same bits).
+        self.c1_model = CostModel(scenario, eta=eta, c1_only=True)
         direct = np.ascontiguousarray(self.sigma[[i0, i1]])
         self.parts_direct, _ = self.cost_model.parts(direct, 0)
         self.M = sc.M
@@ -417,11 +432,14 @@ class _Instance:
         self.d_graph = np.zeros(0)
         self.d_graph_key = np.zeros(0)  # tie keys of d_graph, for "nearer" (no float ==)
         self.rollout_model: CostModel | None = None
+        #: The same model integrating one cost alone (same bits), by ``_cost_col``
+        #: (0 C0, 1 C1); C2 (-1) uses :attr:`rollout_model`.
+        self.rollout_models: dict[int, CostModel] = {}
         #: Certified check of the rollout completions (v1's feasibility_features), or None.
         self.rollout_checker: CurveChecker | None = None
+        self._curve_checker: CurveChecker | None = None
         if lay.feasible and scenario.constraints:
-            cm = self.cost_model
-            self.rollout_checker = CurveChecker(cm._w0, cm._wq, cm.par, scenario.constraints)
+            self.rollout_checker = self.curve_checker
         if lay.rollout:
             dist, pred = scipy.sparse.csgraph.dijkstra(
                 grid.adjacency(), directed=False, indices=i1, return_predecessors=True
@@ -432,6 +450,19 @@ class _Instance:
             self.d_graph_key = tie_round_array(self.d_graph)
             fast = scenario.replace(samples=min(scenario.samples, ROLLOUT_SAMPLES))
             self.rollout_model = CostModel(fast, eta=eta)
+            self.rollout_models = {
+                0: CostModel(fast, eta=eta, c0_only=True),
+                1: CostModel(fast, eta=eta, c1_only=True),
+                -1: self.rollout_model,
+            }
+
+    @property
+    def curve_checker(self) -> CurveChecker:
+        """Certified check of this instance's curves (built once, on first use)."""
+        if self._curve_checker is None:
+            cm = self.cost_model
+            self._curve_checker = CurveChecker(cm._w0, cm._wq, cm.par, self.scenario_constraints)
+        return self._curve_checker
 
     def p_direct(self, cost: str) -> float:
         """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""
@@ -459,93 +490,6 @@ def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _I
     else:
         _CACHE.move_to_end(key)
     return inst
-
-
-@njit(cache=True)
-def _slot_progress(
-    d_goal: FloatArray,
-    row: NDArray[np.integer[Any]],
-    node: int,
-    inv_step: float,
-    mask: BoolArray,
-    obs: NDArray[np.float32],
-    start: int,
-) -> None:  # pragma: no cover - compiled
-    """``obs[start + a]`` = clipped (d(target_a, goal) - d(node, goal)) / step, 0 if masked."""
-    d0 = d_goal[node]
-    for a in range(row.shape[0]):
-        v = 0.0
-        if mask[a]:
-            v = (d_goal[row[a]] - d0) * inv_step
-            v = min(max(v, -SLOT_PROGRESS_BOUND), SLOT_PROGRESS_BOUND)
-        obs[start + a] = v
-
-
-@njit(cache=True)
-def _turns_kernel(
-    sigma: FloatArray,
-    node: int,
-    row: NDArray[np.integer[Any]],
-    sigma_goal: FloatArray,
-    state: FloatArray,
-    turn: FloatArray,
-    goal_turn: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    s0, s1, s2 = sigma[node, 0], sigma[node, 1], sigma[node, 2]
-    ss = s0 * s0 + s1 * s1 + s2 * s2
-    w0, w1, w2 = state[0], state[1], state[2]
-    sw = s0 * w0 + s1 * w1 + s2 * w2
-    # sigma' = B(sigma) omega / 4 (eq. 3)
-    d0 = 0.25 * ((1.0 - ss) * w0 + 2.0 * (s1 * w2 - s2 * w1) + 2.0 * s0 * sw)
-    d1 = 0.25 * ((1.0 - ss) * w1 + 2.0 * (s2 * w0 - s0 * w2) + 2.0 * s1 * sw)
-    d2 = 0.25 * ((1.0 - ss) * w2 + 2.0 * (s0 * w1 - s1 * w0) + 2.0 * s2 * sw)
-    n_sd = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    g0, g1, g2 = sigma_goal[0], sigma_goal[1], sigma_goal[2]
-    gg = g0 * g0 + g1 * g1 + g2 * g2
-    for a in range(row.shape[0]):
-        turn[a] = 0.0
-        goal_turn[a] = 0.0
-        j = row[a]
-        if j < 0:
-            continue
-        t0, t1, t2 = sigma[j, 0], sigma[j, 1], sigma[j, 2]
-        e0, e1, e2 = t0 - s0, t1 - s1, t2 - s2
-        if e0 * e0 + e1 * e1 + e2 * e2 > 1.0:  # across |sigma| = 1: the shadow set
-            tt = t0 * t0 + t1 * t1 + t2 * t2
-            t0, t1, t2 = -t0 / tt, -t1 / tt, -t2 / tt
-            e0, e1, e2 = t0 - s0, t1 - s1, t2 - s2
-        n_e = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        if n_e * n_sd > 1e-12:
-            turn[a] = (e0 * d0 + e1 * d1 + e2 * d2) / (n_e * n_sd)
-        h0, h1, h2 = g0 - t0, g1 - t1, g2 - t2
-        if gg > 1e-16:  # the goal's other set, where it is nearer the target
-            k0, k1, k2 = -g0 / gg - t0, -g1 / gg - t1, -g2 / gg - t2
-            if k0 * k0 + k1 * k1 + k2 * k2 < h0 * h0 + h1 * h1 + h2 * h2:
-                h0, h1, h2 = k0, k1, k2
-        n_h = np.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
-        if n_e * n_h > 1e-12:
-            goal_turn[a] = (e0 * h0 + e1 * h1 + e2 * h2) / (n_e * n_h)
-
-
-def _turns(
-    sigma: FloatArray,
-    node: int,
-    row: NDArray[np.integer[Any]],
-    sigma_goal: FloatArray,
-    state: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """Per action: cosines of the turn at the node and of the turn towards the goal.
-
-    ``turn[a]`` is the cosine between the MRP step of link ``a`` and the MRP rate
-    ``sigma' = B(sigma) omega / 4`` (eq. 3) at the current node (0 at rest);
-    ``goal_turn[a]`` the cosine between that step and the step from the link's target to
-    the goal (0 at the goal). Steps across ``|sigma| = 1`` use the shadow set, as the
-    trajectory does (docs/design.md §4). Masked actions get 0.
-    """
-    turn = np.empty(row.shape[0])
-    goal_turn = np.empty(row.shape[0])
-    _turns_kernel(sigma, node, row, sigma_goal, state, turn, goal_turn)
-    return turn, goal_turn
 
 
 def _check_eta(eta: float, cost: str, where: str) -> None:
@@ -787,9 +731,18 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     _dead_end: bool
     _p0: int
     #: v1's feasibility features (never set in v0): decision margins (rad) of the
-    #: completions checked at the observation of path length ``_checks_at``, by link target.
-    _step_checks: dict[int, float]
+    #: completions checked at the observation of path length ``_checks_at``, by link
+    #: target: ``_known_m[:_n_known]`` for the nodes ``_known_j[:_n_known]``.
+    _known_j: NDArray[np.int64]
+    _known_m: FloatArray
+    _n_known: int
     _checks_at: int
+    #: The rated candidates and rollout costs of the observation at path length
+    #: ``_rated_at`` (fitted costs): ``_rated_c[:_n_rated]`` of ``_rated_j[:_n_rated]``.
+    _rated_j: NDArray[np.int64]
+    _rated_c: FloatArray
+    _n_rated: int
+    _rated_at: int
 
     def __init__(
         self,
@@ -903,6 +856,12 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space: SlotSpace = SlotSpace()
         self._mask = np.zeros(N_SLOTS, dtype=bool)
+        self._known_j = np.zeros(2 * N_SLOTS + 1, dtype=np.int64)
+        self._known_m = np.zeros(2 * N_SLOTS + 1)
+        self._n_known, self._checks_at = 0, -1
+        self._rated_j = np.zeros(N_SLOTS, dtype=np.int64)
+        self._rated_c = np.zeros(N_SLOTS)
+        self._n_rated, self._rated_at = 0, -1
         self.action_space._live_mask = self._mask.view(np.int8)
         self._metric = cost == "metric"
         self._cost_col = {"C0": 0, "C1": 1}.get(cost, -1)
@@ -994,6 +953,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._visited[inst.i_start] = True
         self._state = inst.state0
         self._parts: FloatArray | None = None
+        self._n_rated, self._rated_at = 0, -1
         dead_end = self._update_mask(inst.i_start)
         info = self._info(dead_end, False, False)
         info["scenario_hash"] = inst.key_hash
@@ -1045,9 +1005,13 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             else:
                 wp[L + 1] = inst.sigma_goal
                 n = L + 2
-            parts, self._state = inst.cost_model.parts(wp[:n], L)
-            self._parts = parts
             c = self._cost_col
+            if c == 1 and not at_goal:  # C1 and the state alone (the same bits)
+                parts, self._state = inst.c1_model.parts(wp[:n], L)
+                self._parts = None
+            else:  # every part (at the goal: the final trajectory's, for info)
+                parts, self._state = inst.cost_model.parts(wp[:n], L)
+                self._parts = parts
             p = (
                 float(parts[c])
                 if c >= 0
@@ -1099,15 +1063,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         assert inst is not None
         row = inst.targets[node]
         self._targets_row = row
-        mask = self._mask
-        np.greater_equal(row, 0, out=mask)
-        dead_end = False
-        if self.mask_visited:
-            open_ = mask & ~self._visited[row]
-            if open_.any():
-                mask[:] = open_
-            else:
-                dead_end = True
+        dead_end = ok.update_mask(row, self._visited, self._mask, self.mask_visited)
         self._dead_end = dead_end
         return dead_end
 
@@ -1115,30 +1071,14 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         inst = self._inst
         assert inst is not None
         lay = self._layout
-        obs = inst.template.copy()
-        row = inst.node_obs[self._node]
-        obs[0:6] = row[0:6]
-        if inst.n_rows:
-            obs[inst.rows_cols] = row[6:]
-        if not self._metric:
-            x = self._state * inst.state_scale
-            np.minimum(x, RATE_BOUND, out=x)
-            np.maximum(x, -RATE_BOUND, out=x)
-            obs[9 : 12 + inst.M] = x
-        obs[lay.mask] = self._mask
-        p0 = self._p0
-        obs[p0] = self._steps / self._limit
-        obs[p0 + 1] = min(float(inst.d_goal[self._node]), 2.0)
-        obs[p0 + 2] = min(max((self._p - self._p_direct) / self._scale, -COST_BOUND), COST_BOUND)
-        # per action: change of the distance to the goal if taken, in lattice steps
-        row = self._targets_row
-        _slot_progress(
-            inst.d_goal, row, self._node, inst.inv_step, self._mask, obs, lay.slot_progress.start
-        )
-        if lay.turns:
-            turn, goal_turn = _turns(inst.sigma, self._node, row, inst.sigma_goal, self._state)
-            obs[lay.slot_turn] = np.where(self._mask, turn, 0.0)
-            obs[lay.slot_goal_turn] = np.where(self._mask, goal_turn, 0.0)
+        obs = ok.base_observation(
+            inst.template, inst.node_obs[self._node], inst.rows_cols, not self._metric,
+            self._state, inst.state_scale, RATE_BOUND, self._mask, lay.mask.start, self._p0,
+            self._steps / self._limit, inst.d_goal, self._node,
+            (self._p - self._p_direct) / self._scale, COST_BOUND, self._targets_row,
+            inst.inv_step, lay.slot_progress.start, SLOT_PROGRESS_BOUND,
+            lay.slot_turn.start if lay.turns else -1, inst.sigma, inst.sigma_goal,
+        )  # fmt: skip
         if lay.rollout:
             self._observe_rollout(obs)
         return obs
@@ -1153,81 +1093,80 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         obs[lay.slot_rollout_rank] = 1.0
         if self._node == inst.i_goal:
             return
+        if not self._metric:
+            self._observe_rollout_fitted(obs)
+            return
         all_valid = np.flatnonzero(self._mask)
-        all_cands = self._targets_row[all_valid].astype(np.int64)
-        valid, cands = all_valid, all_cands
+        cands = self._targets_row[all_valid].astype(np.int64)
+        valid = all_valid
         d_graph = inst.d_graph_key
         nearer = d_graph[cands] < d_graph[self._node]
         if nearer.any():
             valid, cands = valid[nearer], cands[nearer]
-        if self._metric:
-            links = mrp_distance(inst.sigma[self._node], inst.sigma[cands])
-            c = self._length + links + inst.d_graph[cands]
-        else:
-            model = inst.rollout_model
-            assert model is not None
-            prefix = self._wp[: self._n_path]
-            parts = model.completions(prefix, cands, inst.sigma, inst.next_hop, inst.i_goal)
-            col = self._cost_col
-            c = model.select(parts, self.cost) if col < 0 else parts[:, col]
-        obs[a0 + valid] = np.clip((c - self._p) / self._scale, -COST_BOUND, COST_BOUND)
-        lo, hi = float(c.min()), float(c.max())
-        best = within_rtol_of_min(c)
-        obs[r0 + valid] = 0.0 if best.all() else (c - lo) / (hi - lo)
-        obs[b0 + valid[best]] = 1.0
-        if self._layout.feasible:  # v1's feasibility_features (never metric)
-            fb = lay.slot_rollout_feasible_best.start
-            inherit: dict[int, float] = {}
-            if self._checks_at == self._n_path - 1 and self._node in self._step_checks:
-                # the previous step's check of the link taken is this completion's
-                inherit[int(inst.next_hop[self._node])] = self._step_checks[self._node]
-            self._step_checks, self._checks_at = inherit, self._n_path
-            chosen = self._feasible_best(valid, cands, c)
-            if chosen.size == 0 and valid.size < all_valid.size:
-                # No rated completion keeps the constraints: rate the links away from the
-                # goal for this block (their completions detour).
-                valid, cands = all_valid[~nearer], all_cands[~nearer]
-                assert model is not None
-                parts = model.completions(prefix, cands, inst.sigma, inst.next_hop, inst.i_goal)
-                c = model.select(parts, self.cost) if col < 0 else parts[:, col]
-                chosen = self._feasible_best(valid, cands, c)
-            obs[fb + chosen] = 1.0
+        links = mrp_distance(inst.sigma[self._node], inst.sigma[cands])
+        c = self._length + links + inst.d_graph[cands]
+        ok.rollout_fill(obs, valid, c, self._p, self._scale, COST_BOUND, a0, r0, b0, TIE_RTOL)
 
-    def _feasible_best(
-        self, valid: NDArray[np.intp], cands: NDArray[np.int64], c: FloatArray
-    ) -> NDArray[np.intp]:
-        """Actions of least rollout cost whose completion is certified feasible (v1).
+    def _observe_rollout_fitted(self, obs: NDArray[np.float32]) -> None:
+        """The rollout blocks of a fitted cost, and v1's feasibility block (compiled).
 
-        Checks the completions in ascending order of ``c`` and stops past the ties
-        (``TIE_RTOL`` of ``max(|c*|, spread of c)``) of the first feasible one. The
-        decision margins are kept for one step (``_step_checks``): the next hop of the
-        completion of the link taken has the same curve, so an agent that follows the
-        marked action checks few new ones, and the end-of-episode check reuses the last.
+        The rated links are the valid ones whose target is nearer to the goal (all valid
+        ones if none is); the costs are those of :meth:`attgym.evaluation.CostModel.completions`
+        of the rated cost. ``slot_rollout_feasible_best`` marks the actions of least
+        rollout cost whose completion is certified feasible
+        (:func:`attgym.envs.observation_kernels.feasible_best`: checked in ascending order
+        of cost, stopping past the ties of the first feasible one); when no rated
+        completion is feasible, the links away from the goal are rated for that block.
+        The decision margins are kept for one step (``_known_j``, ``_known_m``): the next
+        hop of the completion of the link taken has the same curve, so an agent that
+        follows the marked action checks few new ones, and the end-of-episode check
+        reuses the last.
         """
         inst = self._inst
         assert inst is not None
+        lay = self._layout
+        col = self._cost_col
+        model = inst.rollout_models[col]  # the rated cost alone: the same bits, faster
+        w0, wq, I_B, I_RW, Gs, Gp, Om0, par = model._model
+        fb = -1
+        n_known = 0
         checker = inst.rollout_checker
-        order = np.argsort(c, kind="stable")
-        if checker is None:  # no constraints: every completion is feasible
-            return valid[order[within_rtol_of_min(c)[order]]]
-        prefix = self._wp[: self._n_path]
-        spread = float(c[order[-1]] - c[order[0]])
-        nxt, goal = inst.next_hop, inst.i_goal
-        known = self._step_checks
-        found: list[int] = []
-        limit = math.inf
-        for k in order.tolist():
-            if c[k] > limit:
-                break
-            j = int(cands[k])
-            m = known.get(j)
-            if m is None:
-                m = known[j] = checker.completion_margin(prefix, j, inst.sigma, nxt, goal)
-            if m > 0.0:
-                if not found:
-                    limit = float(c[k]) + TIE_RTOL * max(abs(float(c[k])), spread)
-                found.append(int(valid[k]))
-        return np.array(found, dtype=np.intp)
+        cones, check_par, mu, tol = _NO_CONES, par, 0.0, 0.0
+        if lay.feasible:  # v1's feasibility_features (never metric)
+            fb = lay.slot_rollout_feasible_best.start
+            m_prev = self._known_margin(self._node, self._n_path - 1)
+            if m_prev is not None:  # the link taken: its completion's check, one hop on
+                self._known_j[0] = inst.next_hop[self._node]
+                self._known_m[0] = m_prev
+                n_known = 1
+            self._checks_at = self._n_path
+            if checker is not None:
+                cones, check_par, mu, tol = checker.cones, checker._par, checker.mu, checker.tol
+        n_rated = self._n_rated if self._rated_at == self._n_path - 1 else 0
+        self._rated_at = self._n_path
+        n_new, self._n_rated = ok.rollout_block(
+            obs, self._mask, self._targets_row, self._node, inst.d_graph_key,
+            self._wp[: self._n_path], inst.sigma, inst.next_hop, inst.i_goal,
+            w0, wq, I_B, I_RW, Gs, Gp, Om0, par, col, model.eta, self._p, self._scale,
+            COST_BOUND, lay.slot_rollout.start, lay.slot_rollout_rank.start,
+            lay.slot_rollout_best.start, fb, TIE_RTOL, checker is not None, check_par,
+            *cones, mu, tol, self._known_j, self._known_m, n_known, self._rated_j,
+            self._rated_c, n_rated,
+        )  # fmt: skip
+        if fb >= 0:
+            if checker is not None:
+                checker.checks += n_new - n_known
+            self._n_known = n_new
+
+    def _known_margin(self, node: int, at: int) -> float | None:
+        """The kept decision margin of the completion through ``node`` (or None).
+
+        Only margins checked at the observation of path length ``at`` count.
+        """
+        if self._checks_at != at:
+            return None
+        hits = np.flatnonzero(self._known_j[: self._n_known] == node)
+        return float(self._known_m[hits[0]]) if hits.size else None
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         return {
@@ -1253,7 +1192,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         parts = self._parts
         if parts is None or self._metric:
             parts, _ = inst.cost_model.parts(np.ascontiguousarray(inst.sigma[nodes]), 0)
-        length = float(np.sum(mrp_distance(inst.sigma[nodes[:-1]], inst.sigma[nodes[1:]])))
+        d = np.empty(nodes.size - 1)  # kernels.pair_distances: mrp_distance's bits, compiled
+        kernels.pair_distances(inst.sigma[nodes[:-1]], inst.sigma[nodes[1:]], d)
+        length = float(np.sum(d))
         info["path_costs"] = {
             "C0": float(parts[0]),
             "C1": float(parts[1]),
@@ -1540,7 +1481,7 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start an episode (as v0); forgets the last episode's curve checks."""
-        self._step_checks, self._checks_at = {}, -1
+        self._n_known, self._checks_at = 0, -1
         return super().reset(seed=seed, options=options)
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
@@ -1566,25 +1507,17 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
 
     def _final_margin(self, at_goal: bool) -> float:
         """Certified worst margin (deg) of the episode's final trajectory."""
-        from attgym.feasibility import CurveChecker
-
         inst = self._inst
         assert inst is not None
-        sc = self._scenario
-        if not sc.constraints:
+        if not inst.scenario_constraints:
             return math.inf
-        cached = getattr(self, "_checker", None)
-        if cached is None or cached[0] is not inst:
-            m = inst.cost_model
-            cached = (inst, CurveChecker(m._w0, m._wq, m.par, sc.constraints))
-            self._checker = cached
         wp = inst.sigma[self._nodes[: self._n_path]]
         if not at_goal:
             wp = np.vstack([wp, inst.sigma_goal[None, :]])
-        checker = cached[1]
+        checker = inst.curve_checker  # built once per instance
         quick = None
-        if at_goal and self._checks_at == self._n_path - 1:  # the last step checked it?
-            quick = self._step_checks.get(inst.i_goal)
+        if at_goal:  # the last step checked it?
+            quick = self._known_margin(inst.i_goal, self._n_path - 1)
         if quick is None:
             quick = checker.path_margin(wp)  # decision at 0, stops early: cheap when feasible
         if quick > 0.0:

@@ -90,6 +90,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 __all__ = [
@@ -700,9 +701,10 @@ class MLPPolicy(Policy):
             raise PolicyError(
                 f"{self.name}: action mask of shape {mask.shape} for {self.n_actions} actions"
             )
-        if not mask.any():
+        a = _masked_argmax(z, mask)  # argmax(where(mask, z, -inf)), compiled: one call a step
+        if a < 0:
             raise PolicyError(f"{self.name}: the action mask allows no action")
-        return int(np.argmax(np.where(mask, z, -np.inf)))
+        return a
 
     def check_env(self, env: Any) -> None:
         """Check the input and output sizes against ``env``'s spaces.
@@ -735,6 +737,16 @@ class MLPPolicy(Policy):
                 f"{self.name}: the network has {self.n_actions} actions, the environment's "
                 f"action space is {env.action_space}"
             )
+
+
+@njit(cache=True)
+def _masked_argmax(z: NDArray[Any], mask: BoolArray) -> int:  # pragma: no cover - compiled
+    """``argmax(where(mask, z, -inf))`` (the first of equal maxima); -1 if nothing is valid."""
+    best = -1
+    for a in range(z.shape[0]):
+        if mask[a] and (best < 0 or z[a] > z[best]):
+            best = a
+    return best
 
 
 def _infer_in_out(Ws: list[NDArray[Any]], obs_dim: int, n_actions: int, where: str) -> bool:
@@ -1093,6 +1105,7 @@ class FeasibleRolloutPolicy(Policy):
             "mask_visited": True,
             "feasibility_features": True,
         }
+        self._layout: tuple[tuple[int, bool], slice, slice] | None = None
 
     def check_env(self, env: Any) -> None:
         """Require ``feasibility_features`` (``attgym/ConstrainedSlew-v1``)."""
@@ -1104,16 +1117,20 @@ class FeasibleRolloutPolicy(Policy):
 
     def act(self, observation: NDArray[Any], action_mask: BoolArray, env: Any) -> int:
         """The marked valid action of lowest rollout rank (the rollout choice if none)."""
-        from attgym.envs.constrained_slew import observation_layout
+        key = (env.max_cones, env.turn_features)
+        if self._layout is None or self._layout[0] != key:
+            from attgym.envs.constrained_slew import observation_layout
 
-        lay = observation_layout(env.max_cones, env.turn_features, True, True)
+            lay = observation_layout(env.max_cones, env.turn_features, True, True)
+            self._layout = (key, lay["slot_rollout_feasible_best"], lay["slot_rollout_rank"])
+        _, hint, rank_slice = self._layout
         mask = np.asarray(action_mask, dtype=bool)
         if not mask.any():
             raise PolicyError("rollout-feasible: the action mask allows no action")
         obs = np.asarray(observation)
-        marked = mask & (obs[lay["slot_rollout_feasible_best"]] > 0.5)
+        marked = mask & (obs[hint] > 0.5)
         pick = marked if marked.any() else mask
-        rank = np.where(pick, obs[lay["slot_rollout_rank"]], np.inf)
+        rank = np.where(pick, obs[rank_slice], np.inf)
         return int(np.argmin(rank))
 
 

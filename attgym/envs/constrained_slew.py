@@ -1165,8 +1165,11 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         """
         if self._checks_at != at:
             return None
-        hits = np.flatnonzero(self._known_j[: self._n_known] == node)
-        return float(self._known_m[hits[0]]) if hits.size else None
+        known = self._known_j
+        for q in range(self._n_known):  # a handful: a loop beats NumPy's call overhead
+            if known[q] == node:
+                return float(self._known_m[q])
+        return None
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         return {

@@ -3,7 +3,8 @@
 Scores, against effort A* with ``--cost`` (the stored reference):
 
 * the shipped reference policy (``attgym/data/policies/reference.npz``), if present;
-* the built-in baselines ``greedy``, ``rollout`` and ``random`` (seeded);
+* the built-in baselines ``greedy``, ``rollout``, ``rollout-feasible`` and ``random``
+  (seeded);
 * metric A* and effort A* under every cost;
 * any further ``--policy`` given.
 
@@ -81,7 +82,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument(
         "--no-baselines",
         action="store_true",
-        help="skip greedy, rollout and random (only --policy)",
+        help="skip greedy, rollout, rollout-feasible and random (only --policy)",
     )
     p.add_argument("--seed", type=int, default=0, help="run and bootstrap seed (default 0)")
     p.add_argument("--examples", type=int, default=3, metavar="K", help="instances drawn")
@@ -121,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
             "in training/ and export it as .npz); scored the baselines only"
         )
     if not args.no_baselines:
-        specs += ["greedy", "rollout", "random"]
+        specs += ["greedy", "rollout", "rollout-feasible", "random"]
     specs += list(args.policy)
     if not specs:
         raise cli.CLIError("nothing to score: pass --policy or drop --no-baselines")

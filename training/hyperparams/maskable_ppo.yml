@@ -33,9 +33,11 @@ attgym/ConstrainedSlew-v0:
                             # the signal that got the shipped policy to A*'s cost
 
 # attgym/ConstrainedSlew-v1 (feasible success): the v0 block plus the per-action
-# feasibility hint of the rollout completions (feasibility_features). The shipped
-# reference policy: behaviour cloning of feasible effort A* on this block, then
-# MaskablePPO fine-tuning (attgym/data/policies/README.md).
+# feasibility hint of the rollout completions (feasibility_features), and a smaller
+# actor (pi=[64, 64]: it learns the hint as well as [256, 256] did and plans faster).
+# The shipped reference policy: behaviour cloning of the rollout-feasible baseline on
+# this block, python -m training.pretrain --env attgym/ConstrainedSlew-v1 --expert
+# rollout-feasible (attgym/data/policies/README.md).
 attgym/ConstrainedSlew-v1:
   n_envs: 8
   n_timesteps: !!float 2e6
@@ -50,7 +52,7 @@ attgym/ConstrainedSlew-v1:
   ent_coef: 0.01
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[256, 256]), activation_fn=nn.Tanh)"
   env_wrapper:
     - training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}
   env_kwargs:

@@ -11,6 +11,7 @@ Layers, bottom up:
 
 from __future__ import annotations
 
+from attgym.constants import __version__
 from attgym.constraints import KeepIn, KeepOut
 from attgym.envs import register_envs as _register_envs
 from attgym.evaluation import CostModel, Evaluation, evaluate_path
@@ -27,8 +28,6 @@ from attgym.policies import Policy, load_policy
 from attgym.scenario import Scenario
 from attgym.spacecraft import Spacecraft
 from attgym.trajectory import Trajectory
-
-__version__ = "0.1.0"
 
 _register_envs()  # attgym/ConstrainedSlew-v0 (the env module itself loads on first make)
 

@@ -643,7 +643,7 @@ class MLPPolicy(Policy):
 
     def to_npz(self, path: str | os.PathLike[str]) -> Path:
         """Write the policy as an ``attgym-mlp-policy`` v1 ``.npz`` (atomically)."""
-        from attgym.benchmark.results import atomic_write_bytes
+        from attgym.io import atomic_write_bytes
 
         if len(set(self.activations)) > 1:
             raise PolicyError(

@@ -289,10 +289,10 @@ def batch_size_for(n_tasks: int, n_cpus: int, requested: int | None = None) -> i
 
 
 def _cause_text(exc: BaseException) -> str:
-    from attgym.benchmark.runner import _error_text
+    from attgym.benchmark.tasks import error_text
 
     cause = getattr(exc, "cause", None)  # RayTaskError: the exception the task raised
-    return _error_text(cause if isinstance(cause, BaseException) else exc)
+    return error_text(cause if isinstance(cause, BaseException) else exc)
 
 
 def run_batches(
@@ -375,13 +375,13 @@ def _astar_batch(
     feasibility: str = "continuous",
 ) -> list[dict[str, Any]]:
     """Worker task: the local runner's ``_astar_task`` on each index (kernels warmed once)."""
-    from attgym.benchmark.runner import _astar_task, _warm_astar
+    from attgym.benchmark.tasks import astar_task, warm_astar
 
     key = ("astar", suite.id, len(suite), method, cost, eta, feasibility)
     if key not in _WARMED:
-        _warm_astar(suite, method, cost, eta, feasibility)
+        warm_astar(suite, method, cost, eta, feasibility)
         _WARMED.add(key)
-    return [_astar_task(suite, i, method, cost, eta, solver, feasibility) for i in batch]
+    return [astar_task(suite, i, method, cost, eta, solver, feasibility) for i in batch]
 
 
 def _failed_result(suite: Suite, solver: str, index: int, text: str) -> InstanceResult:
@@ -436,7 +436,7 @@ def _policy_batch(
     store_waypoints: bool,
 ) -> list[InstanceResult]:
     """Worker task: the local runner's ``_episode`` on each index, in one cached env."""
-    from attgym.benchmark.runner import _episode, _warm_policy_run, policy_env_class
+    from attgym.benchmark.tasks import policy_env_class, policy_episode, warm_policy_run
 
     cls = policy_env_class(pol)
     key = repr((cls.__name__, suite.id, len(suite), cost, eta, sorted(env_kwargs.items())))
@@ -446,9 +446,9 @@ def _policy_batch(
         env = cls(suite=suite, cost=cost, eta=eta, **env_kwargs)
         _ENVS[key] = env
     if (key, pol.name) not in _WARMED:
-        _warm_policy_run(pol, env, suite, batch[0])
+        warm_policy_run(pol, env, suite, batch[0])
         _WARMED.add((key, pol.name))
-    return [_episode(pol, env, suite, i, seed, eta, store_waypoints) for i in batch]
+    return [policy_episode(pol, env, suite, i, seed, eta, store_waypoints) for i in batch]
 
 
 def run_policy_tasks(

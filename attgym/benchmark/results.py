@@ -106,7 +106,7 @@ def machine_info() -> dict[str, Any]:
 def _package_version() -> str:
     v = _version_of("attgym")
     if v is None:  # pragma: no cover - attgym is installed in every supported setup
-        from attgym import __version__
+        from attgym.constants import __version__
 
         v = __version__
     return v

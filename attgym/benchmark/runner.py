@@ -50,11 +50,19 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
-import numpy as np
-
 from attgym.benchmark.results import InstanceResult, RunResult, _package_version
+from attgym.benchmark.tasks import (
+    as_suite,
+    astar_task,
+    instance_seed,
+    policy_env,
+    policy_episode,
+    warm_astar,
+    warm_policy_run,
+)
+from attgym.constants import ENV_ID, REFERENCE_ETA
 from attgym.feasibility import check_feasibility
-from attgym.scenarios.suites import Suite, get_suite
+from attgym.scenarios.suites import Suite
 
 if TYPE_CHECKING:
     from attgym.benchmark.distributed import RayOptions
@@ -83,9 +91,6 @@ __all__ = [
     "solver_setting",
 ]
 
-#: The environment (its id carries its version).
-ENV_ID = "attgym/ConstrainedSlew-v0"
-
 #: Suffix of the resumable partial-results file of :func:`run_astar`.
 PARTIAL_SUFFIX = ".partial.jsonl"
 
@@ -94,9 +99,6 @@ _PARTIAL_SCHEMA = 1
 
 #: Where the stored references live (shipped with the package).
 REFERENCES_ROOT = Path(__file__).resolve().parents[1] / "data" / "references"
-
-#: Regeneration efficiency of the stored references' C2.
-REFERENCE_ETA = 0.0
 
 #: The stored reference solvers: name -> (method, cost, eta). They plan with
 #: ``feasibility="continuous"``: every success is a feasible trajectory (docs/design.md
@@ -143,46 +145,6 @@ class ReferenceNotFoundError(FileNotFoundError):
 # --------------------------------------------------------------------------- helpers
 
 
-def _as_suite(suite: Suite | str) -> Suite:
-    if isinstance(suite, Suite):
-        return suite
-    if isinstance(suite, str):
-        return get_suite(suite)
-    raise TypeError(f"suite must be a Suite or a suite name, got {type(suite).__name__}")
-
-
-def _margin(x: float) -> float | None:
-    x = float(x)
-    return x if np.isfinite(x) else None
-
-
-#: What a policy may raise that is recorded as its failure on the instance: any error,
-#: and ``SystemExit`` (a policy calling ``sys.exit`` must not end the tool silently).
-#: ``KeyboardInterrupt`` still stops the run.
-_POLICY_FAILURES = (Exception, SystemExit)
-
-
-def _error_text(exc: BaseException) -> str:
-    msg = str(exc).strip().replace("\n", " ")
-    return f"error: {type(exc).__name__}: {msg}" if msg else f"error: {type(exc).__name__}"
-
-
-def instance_seed(seed: int, index: int) -> int:
-    """Seed of instance ``index`` in a run with ``seed`` (independent of the order run).
-
-    Parameters
-    ----------
-    seed : int
-    index : int
-
-    Returns
-    -------
-    int
-        A 32-bit seed from ``numpy.random.SeedSequence([seed, index])``.
-    """
-    return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0])
-
-
 def astar_solver_name(
     method: str, cost: str = "C1", eta: float = REFERENCE_ETA, feasibility: str = "continuous"
 ) -> str:
@@ -217,116 +179,6 @@ def astar_solver_name(
 
 
 # --------------------------------------------------------------------------- policies
-
-
-def _episode(
-    pol: Any,
-    env: Any,
-    suite: Suite,
-    i: int,
-    seed: int,
-    eta: float | None,
-    store_waypoints: bool,
-) -> InstanceResult:
-    from attgym.evaluation import evaluate_path
-    from attgym.policies import PlannerPolicy
-
-    h = suite.hash_of(i)
-    base = {"suite": suite.name, "index": i, "instance_hash": h, "solver": pol.name}
-    s = instance_seed(seed, i)
-    sc = suite[i]
-    expansions: int | None = None
-    if isinstance(pol, PlannerPolicy):
-        try:
-            sol = pol.solve(sc)
-        except _POLICY_FAILURES as exc:
-            return InstanceResult(**base, success=False, failure=_error_text(exc))
-        waypoints = np.asarray(sol.waypoints)
-        wall = float(sol.search_time_s)
-        expansions = sol.expansions
-        steps = len(waypoints) - 1
-    else:
-        try:
-            obs, info = env.reset(seed=s, options={"index": i})
-        except Exception as exc:
-            return InstanceResult(**base, success=False, failure=_error_text(exc))
-        wall = 0.0
-        dead = False
-        failure: str | None = None
-        success = False
-        try:
-            t0 = time.perf_counter()
-            pol.reset(env, s)
-            wall += time.perf_counter() - t0
-            while True:
-                t0 = time.perf_counter()
-                a = pol.act(obs, info["action_mask"], env)
-                obs, _, terminated, truncated, info = env.step(a)
-                wall += time.perf_counter() - t0
-                dead = dead or bool(info.get("dead_end", False))
-                if terminated or truncated:
-                    # reached the goal (v1's is_success also needs feasibility; scores
-                    # judge feasibility from the recorded margin, docs/design.md 8.4)
-                    success = bool(
-                        terminated and info.get("reached_goal", info.get("is_success", False))
-                    )
-                    if not success:
-                        failure = "dead_end" if dead else "truncated"
-                    break
-        except _POLICY_FAILURES as exc:  # the policy's failure, recorded on the instance
-            failure = _error_text(exc)
-        steps = len(env.node_path) - 1
-        if not success:
-            return InstanceResult(
-                **base,
-                success=False,
-                wall_time_s=wall,
-                steps=steps,
-                failure=failure or "truncated",
-            )
-        waypoints = env.waypoints
-    try:
-        ev = evaluate_path(sc if eta is None else sc.replace(eta=eta), waypoints)
-    except Exception as exc:
-        return InstanceResult(
-            **base,
-            success=False,
-            wall_time_s=wall,
-            steps=steps,
-            failure=f"error: evaluating the path: {_error_text(exc)[7:]}",
-        )
-    return InstanceResult(
-        **base,
-        success=True,
-        costs=dict(ev.costs),
-        wall_time_s=wall,
-        min_margin_deg=_margin(ev.min_margin_deg),
-        steps=steps,
-        expansions=expansions,
-        waypoints=np.asarray(waypoints).tolist() if store_waypoints else None,
-    )
-
-
-def _warm_policy_run(pol: Any, env: Any, suite: Suite, i: int) -> None:
-    """Load the compiled kernels before timing (nothing is recorded).
-
-    A planner solves instance ``i`` once; an environment policy's environment takes a
-    few untimed steps (first valid action). The policy itself is not called for
-    environment policies (it may keep state).
-    """
-    from attgym.policies import PlannerPolicy
-
-    with contextlib.suppress(Exception), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        if isinstance(pol, PlannerPolicy):
-            pol.solve(suite[i])
-            return
-        _, info = env.reset(options={"index": i})
-        for _ in range(3):
-            a = int(np.flatnonzero(info["action_mask"])[0])
-            _, _, term, trunc, info = env.step(a)
-            if term or trunc:
-                break
 
 
 def _as_policy(policy: Any, seed: int) -> Any:
@@ -421,7 +273,7 @@ def run_side_by_side(
     names = [p.name for p in pols]
     if len(set(names)) != len(names):
         raise ValueError(f"the policies' names must be distinct, got {names}")
-    s = _as_suite(suite)
+    s = as_suite(suite)
     envs = []
     for pol in pols:
         env = policy_env(pol, s, cost=cost, eta=eta, env_kwargs=env_kwargs)
@@ -436,7 +288,7 @@ def run_side_by_side(
     idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
     if idx:
         for pol, env in zip(pols, envs, strict=True):
-            _warm_policy_run(pol, env, s, idx[0])
+            warm_policy_run(pol, env, s, idx[0])
     from tqdm.auto import tqdm
 
     results: list[list[InstanceResult]] = [[] for _ in pols]
@@ -445,7 +297,8 @@ def run_side_by_side(
     with tqdm(total=len(idx), desc=desc, unit="inst", disable=not progress) as bar:
         for n, i in enumerate(idx):
             for k in forward if n % 2 == 0 else forward[::-1]:
-                results[k].append(_episode(pols[k], envs[k], s, i, seed, eta, store_waypoints))
+                r = policy_episode(pols[k], envs[k], s, i, seed, eta, store_waypoints)
+                results[k].append(r)
             bar.update(1)
     timing = {"session": uuid.uuid4().hex, "protocol": TIMING_PROTOCOL, "solvers": names}
     return [
@@ -460,63 +313,6 @@ def run_side_by_side(
         )
         for pol, res in zip(pols, results, strict=True)
     ]
-
-
-def policy_env_class(pol: Any) -> type[Any]:
-    """The environment class of a policy: v1's for one trained in ``ConstrainedSlew-v1``.
-
-    A policy whose ``env_id`` is ``attgym/ConstrainedSlew-v1`` (an ``.npz`` trained
-    there, whose observation may hold v1's ``feasibility_features``) runs in
-    :class:`~attgym.envs.constrained_slew.ConstrainedSlewEnvV1`; every other policy in
-    v0's :class:`~attgym.envs.constrained_slew.ConstrainedSlewEnv` (the episodes, and
-    hence the paths, are the same; scores judge feasibility from the path).
-    """
-    from attgym.envs import ENV_ID_V1
-    from attgym.envs.constrained_slew import ConstrainedSlewEnv, ConstrainedSlewEnvV1
-
-    return ConstrainedSlewEnvV1 if getattr(pol, "env_id", None) == ENV_ID_V1 else ConstrainedSlewEnv
-
-
-def policy_env(
-    pol: Any,
-    suite: Suite | str,
-    *,
-    cost: str = "C1",
-    eta: float | None = REFERENCE_ETA,
-    env_kwargs: Mapping[str, Any] | None = None,
-) -> Any:
-    """The environment a policy runs in, checked against the policy.
-
-    Parameters
-    ----------
-    pol : Policy
-    suite : Suite or str
-    cost, eta, env_kwargs
-        As in :func:`run_policy`; ``env_kwargs`` override the policy's
-        :attr:`~attgym.policies.Policy.env_kwargs`.
-
-    Returns
-    -------
-    ConstrainedSlewEnv
-
-    Raises
-    ------
-    PolicyError
-        If the policy's environment arguments are not valid (e.g. ``max_cones`` out of
-        range in an ``.npz``'s ``env_kwargs_json``), or the policy does not fit the
-        environment's spaces.
-    """
-    from attgym.policies import PolicyError
-
-    kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
-    try:
-        env = policy_env_class(pol)(suite=_as_suite(suite), cost=cost, eta=eta, **kw)
-    except (TypeError, ValueError) as exc:
-        raise PolicyError(
-            f"{pol.name}: cannot build its environment with the arguments {kw}: {exc}"
-        ) from None
-    pol.check_env(env)
-    return env
 
 
 def run_policy(
@@ -568,7 +364,7 @@ def run_policy(
     from attgym.benchmark.distributed import run_policy_tasks
 
     pol = _as_policy(policy, seed)
-    s = _as_suite(suite)
+    s = as_suite(suite)
     policy_env(pol, s, cost=cost, eta=eta, env_kwargs=env_kwargs)  # checks the policy
     kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
     idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
@@ -592,52 +388,6 @@ def run_policy(
 
 
 # --------------------------------------------------------------------------- A*
-
-
-def _astar_task(
-    suite: Suite,
-    index: int,
-    method: str,
-    cost: str,
-    eta: float,
-    solver: str,
-    feasibility: str = "continuous",
-) -> dict[str, Any]:
-    """Plan one instance (a worker task; deterministic). Failures become results."""
-    from attgym.evaluation import evaluate_path
-    from attgym.planning import ConstraintViolationWarning, plan
-
-    base: dict[str, Any] = {"suite": suite.name, "index": index, "solver": solver}
-    try:
-        sc = suite[index]
-        base["instance_hash"] = suite.hash_of(index)
-    except Exception as exc:
-        return InstanceResult(
-            **base, instance_hash="unavailable", success=False, failure=_error_text(exc)
-        ).to_dict()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ConstraintViolationWarning)
-            p = plan(sc, method=method, cost=cost, eta=eta, feasibility=feasibility)
-    except Exception as exc:
-        return InstanceResult(**base, success=False, failure=_error_text(exc)).to_dict()
-    try:
-        # the same evaluation as run_policy's, so equal paths get bit-identical costs
-        ev = evaluate_path(sc.replace(eta=eta), p.waypoints)
-    except Exception as exc:
-        return InstanceResult(
-            **base, success=False, failure=f"error: evaluating the path: {_error_text(exc)[7:]}"
-        ).to_dict()
-    return InstanceResult(
-        **base,
-        success=True,
-        costs={k: float(v) for k, v in ev.costs.items()},
-        wall_time_s=float(p.timings["search_s"]),
-        min_margin_deg=_margin(ev.min_margin_deg),
-        steps=len(p.waypoints) - 1,
-        expansions=int(p.expansions),
-        waypoints=np.asarray(p.waypoints).tolist(),
-    ).to_dict()
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -685,7 +435,7 @@ def _init_astar_worker(
         os._exit(1)
 
     threading.Thread(target=watch, name="attgym-watch-parent", daemon=True).start()
-    _warm_astar(suite, method, cost, eta, feasibility)
+    warm_astar(suite, method, cost, eta, feasibility)
 
 
 def _stop_pool(ex: ProcessPoolExecutor) -> None:
@@ -698,22 +448,6 @@ def _stop_pool(ex: ProcessPoolExecutor) -> None:
     for proc in procs:
         with contextlib.suppress(Exception):
             proc.join(timeout=5.0)
-
-
-def _warm_astar(
-    suite: Suite, method: str, cost: str, eta: float, feasibility: str = "continuous"
-) -> None:
-    """Plan instance 0 once, untimed, so compiled kernels are loaded before timing.
-
-    The first call of the compiled hot path in a process loads (or compiles) it, which
-    would otherwise be charged to the first instance's search time. Errors are ignored
-    here (the timed task reports them).
-    """
-    from attgym.planning import plan
-
-    with contextlib.suppress(Exception), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        plan(suite[0], method=method, cost=cost, eta=eta, feasibility=feasibility)
 
 
 def _header(
@@ -911,7 +645,7 @@ def run_astar(
         If ``out`` or its partial file were made by another attgym version, environment
         version, suite version or solver setting.
     """
-    s = _as_suite(suite)
+    s = as_suite(suite)
     solver = astar_solver_name(method, cost, eta, feasibility)
     if method == "effort" and cost == "C2" and eta >= 1.0:
         raise ValueError("cost='C2' with eta=1 gives effort A* no signal (docs/design.md §5)")
@@ -975,20 +709,20 @@ def run_astar(
     n_before = n - len(todo)
     try:
         if ray is not None and todo:
-            from attgym.benchmark.distributed import run_astar_tasks
+            from attgym.benchmark.distributed import runastar_tasks
 
             args = (s, todo, method, cost, eta, solver, feasibility)
             with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
-                with contextlib.closing(run_astar_tasks(ray, *args)) as remote:
+                with contextlib.closing(runastar_tasks(ray, *args)) as remote:
                     for d in remote:
                         finish(d)
                         bar.update(1)
         elif n_workers == 1:
             if todo:
-                _warm_astar(s, method, cost, eta, feasibility)
+                warm_astar(s, method, cost, eta, feasibility)
             with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
                 for i in todo:
-                    finish(_astar_task(s, i, method, cost, eta, solver, feasibility))
+                    finish(astar_task(s, i, method, cost, eta, solver, feasibility))
                     bar.update(1)
         elif todo:
             ex = ProcessPoolExecutor(
@@ -998,7 +732,7 @@ def run_astar(
             )
             try:
                 futs: set[Future[dict[str, Any]]] = {
-                    ex.submit(_astar_task, s, i, method, cost, eta, solver, feasibility)
+                    ex.submit(astar_task, s, i, method, cost, eta, solver, feasibility)
                     for i in todo
                 }
                 with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
@@ -1038,7 +772,7 @@ def run_astar(
 
 def reference_dir(suite: Suite | str, root: str | os.PathLike[str] | None = None) -> Path:
     """Folder of a suite's stored references: ``<root>/<suite>-v<version>``."""
-    s = _as_suite(suite)
+    s = as_suite(suite)
     return Path(REFERENCES_ROOT if root is None else root) / f"{s.name}-v{s.version}"
 
 
@@ -1079,7 +813,7 @@ def load_reference(
         If it was made by another attgym version, environment version or suite version,
         lacks instances of the suite, or an instance hash differs.
     """
-    s = _as_suite(suite)
+    s = as_suite(suite)
     path = reference_path(s, solver, root)
     if not path.is_file():
         raise ReferenceNotFoundError(
@@ -1143,7 +877,7 @@ def get_reference(
     source : str
         ``"stored <path>"`` or ``"computed (<why>)"``.
     """
-    s = _as_suite(suite)
+    s = as_suite(suite)
     try:
         return load_reference(s, solver, root=root), f"stored {reference_path(s, solver, root)}"
     except (ReferenceNotFoundError, ResultsMismatchError) as exc:

@@ -12,8 +12,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from attgym import cli
 from attgym.benchmark.results import InstanceKey, RunResult
+from attgym.commands import _common as common
 
 __all__ = [
     "COSTS",
@@ -40,11 +40,11 @@ def suite_from_args(name: str, limit: int | None) -> Any:
     from attgym.scenarios import get_suite
 
     if limit is not None and limit < 1:
-        raise cli.CLIError(f"--limit {limit} must be >= 1")
+        raise common.CLIError(f"--limit {limit} must be >= 1")
     try:
         return get_suite(name, limit)
     except ValueError as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
 
 
 def check_against_stored(run: RunResult, suite: Any) -> list[str]:
@@ -93,7 +93,7 @@ def restrict(run: RunResult, keys: Iterable[InstanceKey]) -> RunResult:
     missing = sorted(want - set(have))
     if missing:
         shown = ", ".join(f"{k[0]}[{k[1]}]" for k in missing[:5])
-        raise cli.CLIError(
+        raise common.CLIError(
             f"the reference {run.solver!r} has no result for {shown}"
             + (f" ... ({len(missing)} in all)" if len(missing) > 5 else "")
         )

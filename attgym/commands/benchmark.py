@@ -28,7 +28,7 @@ import time
 import warnings
 from typing import TYPE_CHECKING
 
-from attgym import cli
+from attgym.commands import _common as common
 from attgym.commands import _scoring
 
 if TYPE_CHECKING:
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
-    out = cli.output_folder(args.out)
+    out = common.output_folder(args.out)
 
     ref_name = f"astar-effort-{args.cost}"
 
@@ -124,12 +124,12 @@ def run(args: argparse.Namespace) -> int:
         specs += ["greedy", "rollout", "random"]
     specs += list(args.policy)
     if not specs:
-        raise cli.CLIError("nothing to score: pass --policy or drop --no-baselines")
+        raise common.CLIError("nothing to score: pass --policy or drop --no-baselines")
 
     try:
         pols = [load_policy(spec, seed=args.seed) for spec in specs]
     except PolicyError as exc:
-        raise cli.CLIError(f"--policy: {exc}") from None
+        raise common.CLIError(f"--policy: {exc}") from None
     timed_astar = [AStarPolicy(*setting) for setting in REFERENCE_SOLVERS.values()]
     try:
         fresh = run_side_by_side(
@@ -141,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
             eta=REFERENCE_ETA,
         )
     except PolicyError as exc:
-        raise cli.CLIError(f"--policy: {exc}") from None
+        raise common.CLIError(f"--policy: {exc}") from None
     runs: list[RunResult] = fresh[: len(pols)]
     timing_reference = next(r for r in fresh[len(pols) :] if r.solver == ref_name)
     for run in fresh[len(pols) :]:
@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
         source = "computed in this run (no stored reference fits)"
     names = [r.solver for r in runs]
     if len(set(names)) != len(names):
-        raise cli.CLIError(f"two runs have the same solver name: {names}")
+        raise common.CLIError(f"two runs have the same solver name: {names}")
 
     for r in runs:
         _scoring.save_run(r, out / "runs" / f"{_scoring.safe_name(r.solver)}.json")

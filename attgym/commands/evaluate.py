@@ -27,8 +27,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from attgym import cli
 from attgym.benchmark import distributed
+from attgym.commands import _common as common
 from attgym.commands import _scoring
 
 if TYPE_CHECKING:
@@ -130,13 +130,13 @@ def load_reference_arg(
     if path is not None:
         p = Path(path)
         if not p.is_file():
-            raise cli.CLIError(f"--reference {path!r} does not exist")
+            raise common.CLIError(f"--reference {path!r} does not exist")
         try:
             ref = RunResult.load(p)
         except (ValueError, TypeError, KeyError) as exc:
-            raise cli.CLIError(f"--reference {path!r}: not a run file: {exc}") from None
+            raise common.CLIError(f"--reference {path!r}: not a run file: {exc}") from None
         if ref.suite != suite.name or ref.suite_version != suite.version:
-            raise cli.CLIError(
+            raise common.CLIError(
                 f"--reference {path!r} is on {ref.suite}-v{ref.suite_version}, the policy runs "
                 f"on {suite.name}-v{suite.version}"
             )
@@ -179,7 +179,7 @@ def stored_or_computed(
             suite, method, cost, eta, workers=workers, progress=progress, out=compute_to, ray=ray
         )
     except ResultsMismatchError as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     return ref, f"computed now ({compute_to})"
 
 
@@ -192,18 +192,18 @@ def run(args: argparse.Namespace) -> int:
 
     suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
-    out = cli.output_folder(args.out)  # before the work, not after the whole run
+    out = common.output_folder(args.out)  # before the work, not after the whole run
     try:
         policy = load_policy(args.policy, trust=args.trust, activation=args.activation)
         policy_env(policy, suite, cost=args.cost, eta=REFERENCE_ETA)  # its arguments fit
     except PolicyError as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     try:
         ray = distributed.options_from_args(args, args.workers)
         if ray is not None:
             distributed.ensure_connected(ray)
     except (ValueError, distributed.RayUnavailableError, distributed.RayConnectError) as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     ref, source = load_reference_arg(
         args.reference, suite, args.cost, out, args.workers, progress, ray
     )
@@ -235,7 +235,7 @@ def run(args: argparse.Namespace) -> int:
             result = runs[0]
             timed = None if args.no_timing else runs[-1]
     except (PolicyError, ValueError) as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     strata = _scoring.strata_for(suite)
     cmp = compare(result, ref, args.cost, strata, seed=args.seed, timing_reference=timed)
     stem = f"{_scoring.safe_name(result.solver)}-{suite.name}-v{suite.version}"
@@ -247,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
                 timed, out / f"{timed.solver}-timed-{suite.name}-v{suite.version}.json"
             )
         )
-    cmp_file = cli.atomic_write_text(
+    cmp_file = common.atomic_write_text(
         out / f"{stem}-compare.json", json.dumps(cmp, indent=1, allow_nan=False) + "\n"
     )
     written.append(cmp_file)

@@ -4,7 +4,7 @@ Writes into ``--out`` (default ``./<file stem>-plan``), with ``<prefix>`` =
 ``<stem>_metric`` or ``<stem>_effort-<cost>``:
 
 * ``<prefix>_trajectory.csv`` - the reference trajectory's time series
-  (:func:`attgym.cli.trajectory_csv_text`: t, sigma, omega, omega_dot, Omega, u_s, W);
+  (:func:`attgym.common.trajectory_csv_text`: t, sigma, omega, omega_dot, Omega, u_s, W);
 * ``<prefix>_plan.json`` - :meth:`attgym.planning.Plan.to_dict` (costs, waypoints, search
   statistics, the scenario);
 * ``<prefix>_boresight.png``, ``<prefix>_wheels.png``, ``<prefix>_grid.png`` - unless
@@ -26,7 +26,7 @@ import json
 import sys
 from pathlib import Path
 
-from attgym import cli
+from attgym.commands import _common as common
 from attgym.evaluation import MAX_SERIES_SAMPLES, evaluate_path
 from attgym.io import OutputFolder, OutputFolderError
 
@@ -57,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "plan",
         help="plan a slew for a scenario file (JSON/TOML) and export it",
         description=_DESCRIPTION,
-        epilog="scenario file schema:\n" + cli.SCENARIO_EPILOG,
+        epilog="scenario file schema:\n" + common.SCENARIO_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("scenario_file", metavar="SCENARIO_FILE", help="scenario, .json or .toml")
@@ -113,23 +113,25 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``attgym plan``; returns the exit code."""
     method: str = args.method or ("effort" if args.cost else "metric")
     if method == "metric" and args.cost is not None:
-        raise cli.CLIError("--cost applies to --method effort only (metric A* minimises distance)")
+        raise common.CLIError(
+            "--cost applies to --method effort only (metric A* minimises distance)"
+        )
     cost: str = args.cost or "C0"
     if args.eta is not None and not 0.0 <= args.eta <= 1.0:
-        raise cli.CLIError(f"--eta {args.eta} is outside [0, 1] (the regeneration efficiency)")
+        raise common.CLIError(f"--eta {args.eta} is outside [0, 1] (the regeneration efficiency)")
     if not 10 <= args.csv_samples <= MAX_SERIES_SAMPLES:
-        raise cli.CLIError(
+        raise common.CLIError(
             f"--csv-samples {args.csv_samples} must lie in [10, {MAX_SERIES_SAMPLES}]"
         )
     if args.max_expansions is not None and args.max_expansions < 1:
-        raise cli.CLIError(f"--max-expansions {args.max_expansions} must be >= 1")
+        raise common.CLIError(f"--max-expansions {args.max_expansions} must be >= 1")
     path = Path(args.scenario_file)
-    scenario = cli.load_scenario_file(path)
+    scenario = common.load_scenario_file(path)
     out = Path(args.out) if args.out else Path(f"{path.stem}-plan")
     try:  # before the work: a bad destination fails now, not after the planning
         folder = OutputFolder(out, "attgym plan", overwrite=args.overwrite)
     except OutputFolderError as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     with folder:
         return _plan_into(args, method, cost, path, scenario, folder)
 
@@ -156,10 +158,10 @@ def _plan_into(
             progress=progress,
         )
         series = evaluate_path(p.scenario, p.waypoints, samples=args.csv_samples)
-        csv_text = cli.trajectory_csv_text(series)
+        csv_text = common.trajectory_csv_text(series)
         json_text = json.dumps(p.to_dict(), indent=2, allow_nan=False) + "\n"
     except ValueError as exc:  # bad options, a non-finite result (never written)
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     folder.stage(f"{prefix}_trajectory.csv").write_text(csv_text, encoding="utf-8")
     folder.stage(f"{prefix}_plan.json").write_text(json_text, encoding="utf-8")
     if not args.no_plots:
@@ -198,7 +200,7 @@ def summary(p: object, name: str) -> str:
         ("evaluations", str(p.evaluations)),
         ("wall time [ms]", f"{1e3 * p.wall_time_s:.1f}"),
     ]
-    return cli.format_table(rows)
+    return common.format_table(rows)
 
 
 def _figures(p: object, folder: OutputFolder, prefix: str, series: object) -> None:

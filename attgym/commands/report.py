@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from attgym import cli
+from attgym.commands import _common as common
 from attgym.commands import _scoring
 
 if TYPE_CHECKING:
@@ -68,11 +68,11 @@ def _load(path: str, what: str) -> RunResult:
 
     p = Path(path)
     if not p.is_file():
-        raise cli.CLIError(f"{what} {path!r} does not exist")
+        raise common.CLIError(f"{what} {path!r} does not exist")
     try:
         return RunResult.load(p)
     except (ValueError, TypeError, KeyError) as exc:
-        raise cli.CLIError(f"{what} {path!r}: not a run file: {exc}") from None
+        raise common.CLIError(f"{what} {path!r}: not a run file: {exc}") from None
 
 
 def write(
@@ -108,7 +108,7 @@ def write(
             timing_references=timing_references,
         )
     except ValueError as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -122,18 +122,20 @@ def run(args: argparse.Namespace) -> int:
     from attgym.scenarios.suites import SUITE_VERSIONS, get_suite
 
     if args.examples < 0:
-        raise cli.CLIError(f"--examples {args.examples} must be >= 0")
-    out = cli.output_folder(args.out)
+        raise common.CLIError(f"--examples {args.examples} must be >= 0")
+    out = common.output_folder(args.out)
     runs = [_load(p, "--runs file") for p in args.runs]
     suites = {(r.suite, r.suite_version) for r in runs}
     if len(suites) > 1:
-        raise cli.CLIError(f"the runs are on different suites {sorted(suites)}; report one suite")
+        raise common.CLIError(
+            f"the runs are on different suites {sorted(suites)}; report one suite"
+        )
     if args.reference is not None:
         reference = _load(args.reference, "--reference")
     else:
         name, version = runs[0].suite, runs[0].suite_version
         if f"{name}-v{version}" not in SUITE_VERSIONS:
-            raise cli.CLIError(
+            raise common.CLIError(
                 f"no stored reference for suite {name}-v{version}; pass --reference REF.json"
             )
         try:
@@ -141,13 +143,13 @@ def run(args: argparse.Namespace) -> int:
                 get_suite(name, version=version), f"astar-effort-{args.cost}"
             )
         except (ReferenceNotFoundError, ResultsMismatchError) as exc:
-            raise cli.CLIError(f"{exc}; or pass --reference REF.json") from None
+            raise common.CLIError(f"{exc}; or pass --reference REF.json") from None
     # runs of the reference's own solver that were timed beside the others (the
     # '-timed-' files of attgym evaluate) give the speed-ups; they are not scored
     timing = [r for r in runs if r.solver == reference.solver and r.timing is not None]
     runs = [r for r in runs if not any(r is t for t in timing)]
     if not runs:
-        raise cli.CLIError("--runs holds only A* timing runs: give the policies' run files too")
+        raise common.CLIError("--runs holds only A* timing runs: give the policies' run files too")
     files = write(
         out,
         runs,

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from attgym import cli
+from attgym.commands import _common as common
 
 ORDER = 20
 
@@ -91,7 +91,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def run(args: argparse.Namespace) -> int:
     """Execute ``attgym reproduce``; returns the exit code."""
     result = reproduce(
-        cli.output_folder(args.out),
+        common.output_folder(args.out),
         quick=args.quick,
         plots=not args.no_plots,
         progress=not args.quiet and sys.stderr.isatty(),
@@ -208,8 +208,8 @@ def reproduce(
         "environment": env,
     }
     files = [
-        cli.atomic_write_text(out / "table1.md", md),
-        cli.atomic_write_text(
+        common.atomic_write_text(out / "table1.md", md),
+        common.atomic_write_text(
             out / "table1.json",
             json.dumps(doc, indent=2, default=_json_default, allow_nan=False) + "\n",
         ),
@@ -373,7 +373,7 @@ def _environment() -> dict[str, Any]:
     import scipy
 
     return {
-        "attgym": cli._version(),
+        "attgym": common.version(),
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,
@@ -437,7 +437,7 @@ def _figures(
         tasks.append((f"fig5_boresight_{c}.png", _fig5(c, plans, plotting)))
     files = []
     for name, make in tqdm(tasks, desc="figures", unit="fig", disable=not progress, leave=False):
-        files.append(cli.atomic_savefig(make(), out / name, dpi=dpi))
+        files.append(common.atomic_savefig(make(), out / name, dpi=dpi))
     return files
 
 

@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium
 
+from attgym.constants import ENV_ID, ENV_ID_V1
+
 if TYPE_CHECKING:
     from attgym.envs.constrained_slew import (
         ConstrainedSlewEnv,
@@ -39,15 +41,8 @@ __all__ = [
     "register_envs",
 ]
 
-#: The environment id of the stored references' episodes (v0: the paper's environment).
-ENV_ID = "attgym/ConstrainedSlew-v0"
-
 #: Its entry point.
 ENTRY_POINT = "attgym.envs.constrained_slew:ConstrainedSlewEnv"
-
-#: The feasible environment (docs/design.md §7.7): success needs a feasible
-#: trajectory, and ``info["constraint_cost"]`` is the constraint signal.
-ENV_ID_V1 = "attgym/ConstrainedSlew-v1"
 
 #: Its entry point.
 ENTRY_POINT_V1 = "attgym.envs.constrained_slew:ConstrainedSlewEnvV1"

@@ -29,12 +29,12 @@ from gymnasium.spaces.space import MaskNDArray
 from numba import njit
 from numpy.typing import NDArray
 
+from attgym.constants import ENV_ID
 from attgym.constraints import KeepOut
 from attgym.core import kernels
 from attgym.core.grid import N_SLOTS, OFFSETS
 from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
 from attgym.core.ties import TIE_RTOL, tie_round_array, within_rtol_of_min
-from attgym.envs import ENV_ID
 from attgym.evaluation import CostModel
 from attgym.feasibility import CurveChecker
 from attgym.scenario import Scenario

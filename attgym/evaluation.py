@@ -30,8 +30,6 @@ from attgym.trajectory import Trajectory
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-COST_NAMES = ("C0", "C1", "C2")
-
 #: Most uniform samples of an evaluation's time series (``samples``; 100 000 rows of
 #: ``3 + 3 + 3 + 3 * M`` columns are about 50 MB of CSV).
 MAX_SERIES_SAMPLES = 100_000

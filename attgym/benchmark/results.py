@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from attgym.constants import COST_NAMES, ENV_ID
 from attgym.io import atomic_write_bytes, atomic_write_text
 
 __all__ = [
@@ -52,8 +53,6 @@ TIMING_PROTOCOL = (
 )
 
 #: The cost names of docs/design.md §5.
-COST_NAMES = ("C0", "C1", "C2")
-
 InstanceKey = tuple[str, int]
 
 
@@ -412,7 +411,7 @@ class RunResult:
         suite: str,
         suite_version: int,
         results: Sequence[InstanceResult],
-        env_id: str = "attgym/ConstrainedSlew-v0",
+        env_id: str = ENV_ID,
         seed: int | None = None,
         timing: Mapping[str, Any] | None = None,
     ) -> RunResult:

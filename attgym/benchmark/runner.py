@@ -709,11 +709,11 @@ def run_astar(
     n_before = n - len(todo)
     try:
         if ray is not None and todo:
-            from attgym.benchmark.distributed import runastar_tasks
+            from attgym.benchmark.distributed import run_astar_tasks
 
             args = (s, todo, method, cost, eta, solver, feasibility)
             with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
-                with contextlib.closing(runastar_tasks(ray, *args)) as remote:
+                with contextlib.closing(run_astar_tasks(ray, *args)) as remote:
                     for d in remote:
                         finish(d)
                         bar.update(1)

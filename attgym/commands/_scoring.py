@@ -16,7 +16,6 @@ from attgym.benchmark.results import InstanceKey, RunResult
 from attgym.commands import _common as common
 
 __all__ = [
-    "COSTS",
     "examples_for",
     "progress_enabled",
     "restrict",
@@ -27,7 +26,6 @@ __all__ = [
 ]
 
 #: Costs that runs are compared on.
-COSTS = ("C0", "C1", "C2")
 
 
 def progress_enabled(quiet: bool) -> bool:

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 
 from attgym.commands import _common as common
 from attgym.commands import _scoring
+from attgym.constants import COST_NAMES
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import RunResult
@@ -69,7 +70,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="output folder (default ./attgym-benchmark)",
     )
     p.add_argument(
-        "--cost", choices=_scoring.COSTS, default="C1", help="cost compared (default C1)"
+        "--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)"
     )
     p.add_argument(
         "--policy",

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 from attgym.benchmark import distributed
 from attgym.commands import _common as common
 from attgym.commands import _scoring
+from attgym.constants import COST_NAMES
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import RunResult
@@ -81,7 +82,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--limit", type=int, default=None, metavar="N", help="only the first N instances"
     )
     p.add_argument(
-        "--cost", choices=_scoring.COSTS, default="C1", help="cost compared (default C1)"
+        "--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)"
     )
     p.add_argument(
         "--out", metavar="DIR", default="attgym-eval", help="output folder (default ./attgym-eval)"

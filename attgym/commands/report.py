@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 from attgym.commands import _common as common
 from attgym.commands import _scoring
+from attgym.constants import COST_NAMES
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import RunResult
@@ -53,7 +54,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument(
-        "--cost", choices=_scoring.COSTS, default="C1", help="cost compared (default C1)"
+        "--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)"
     )
     p.add_argument(
         "--examples", type=int, default=3, metavar="K", help="instances drawn (default 3; 0: none)"

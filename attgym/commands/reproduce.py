@@ -38,10 +38,10 @@ from typing import Any
 import numpy as np
 
 from attgym.commands import _common as common
+from attgym.constants import COST_NAMES
 
 ORDER = 20
 
-COSTS = ("C0", "C1", "C2")
 ETAS_EXTRA = (0.5, 0.9)
 CASES_FULL = ("a", "b", "c", "d")
 CASES_QUICK = ("a", "c")
@@ -152,7 +152,7 @@ def reproduce(
 
     cases = CASES_QUICK if quick else CASES_FULL
     t_start = time.perf_counter()
-    jobs = [(c, cost, 0.0) for c in cases for cost in COSTS] + [
+    jobs = [(c, cost, 0.0) for c in cases for cost in COST_NAMES] + [
         (c, "C2", eta) for c in cases for eta in ETAS_EXTRA
     ]
     plans: dict[tuple[str, str, float], Any] = {}
@@ -168,7 +168,7 @@ def reproduce(
     bar.close()
     feasible: dict[tuple[str, str], Any] = {}
     for case in cases:
-        for cost in COSTS:
+        for cost in COST_NAMES:
             try:
                 feasible[(case, cost)] = _run_summary(
                     plan(paper_case(case), method="effort", cost=cost, eta=0.0)
@@ -184,9 +184,9 @@ def reproduce(
             "Omega_start": list(sc.Omega_start or ()),
             "wheels": sc.spacecraft.M,
             "N": sc.N,
-            "optima": {f"{c}-optimal": _run_summary(plans[(case, c, 0.0)]) for c in COSTS},
+            "optima": {f"{c}-optimal": _run_summary(plans[(case, c, 0.0)]) for c in COST_NAMES},
             "eta_runs": {f"{e:g}": _run_summary(plans[(case, "C2", e)]) for e in ETAS_EXTRA},
-            "feasible_optima": {f"{c}-optimal": feasible[(case, c)] for c in COSTS},
+            "feasible_optima": {f"{c}-optimal": feasible[(case, c)] for c in COST_NAMES},
         }
 
     claims = _claims(cases, plans)
@@ -199,7 +199,7 @@ def reproduce(
             "quick": quick,
             "cases": list(cases),
             "method": "effort",
-            "costs": list(COSTS),
+            "costs": list(COST_NAMES),
             "etas_extra": list(ETAS_EXTRA),
         },
         "cases": res_cases,
@@ -406,7 +406,7 @@ def _figures(
             "fig1_grid_paths.png",
             lambda: plotting.plot_grid_paths(
                 grid,
-                {f"{c}-optimal": plans[(cases[0], c, 0.0)] for c in COSTS},
+                {f"{c}-optimal": plans[(cases[0], c, 0.0)] for c in COST_NAMES},
                 title=f"Case ({cases[0]}): effort A* optima on the N = {sc_a.N} grid",
             ),
         ),
@@ -447,7 +447,7 @@ def _fig5(case: str, plans: dict[tuple[str, str, float], Any], plotting: Any) ->
     def make() -> Any:
         sc = paper_case(case)
         return plotting.plot_boresight_sphere(
-            {f"{c}-optimal": plans[(case, c, 0.0)] for c in COSTS},
+            {f"{c}-optimal": plans[(case, c, 0.0)] for c in COST_NAMES},
             sc.constraints,
             title=f"Case ({case}): star tracker boresight along the optima",
         )

@@ -104,7 +104,7 @@ def margin_of(
     S: np.ndarray,
 ) -> tuple[float, int]:  # pragma: no cover
     """Worst signed margin (rad) over the constraints at the MRP ``s``, and which one."""
-    kernels._dcm(s, C, S)
+    kernels.mrp_dcm(s, C, S)
     worst = 1e300
     which = -1
     for n in range(dirs.shape[0]):

@@ -147,7 +147,7 @@ FINE, FINE_OFF, BRK, BRK_OFF, LEG, LEG_OFF = interpolation_tables()
 
 
 @njit(cache=True, fastmath=False)
-def _dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
+def mrp_dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
     """Shadow-aware MRP distance (docs/design.md §3)."""
     a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
     b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
@@ -174,7 +174,7 @@ def _dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
 def pair_distances(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
     """``out[e] = d(a[e], b[e])``, the shadow-aware distance of many pairs."""
     for e in range(a.shape[0]):
-        out[e] = _dist(a[e], b[e])
+        out[e] = mrp_dist(a[e], b[e])
 
 
 @njit(cache=True)
@@ -217,7 +217,7 @@ def waypoint_times(
     t[0] = 0.0
     for m in range(stored.shape[0] - 1):
         if law == 0:
-            d = _dist(stored[m], stored[m + 1])
+            d = mrp_dist(stored[m], stored[m + 1])
             dt = 4.0 * d / omega_avg
         else:
             d2 = 0.0
@@ -502,7 +502,7 @@ def _point(
 
 
 @njit(cache=True)
-def _dcm(s: np.ndarray, C: np.ndarray, S: np.ndarray) -> None:  # pragma: no cover
+def mrp_dcm(s: np.ndarray, C: np.ndarray, S: np.ndarray) -> None:  # pragma: no cover
     """[BN] of an MRP into C (3, 3); S is a (3, 3) work array."""
     ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
     den = (1.0 + ss) ** 2
@@ -830,7 +830,7 @@ def trajectory_costs(
         # Exact wheel speeds from momentum conservation, composite Gauss-Legendre.
         wheels = c0_only == 0
         n_comp = 6 + M if wheels else 3
-        _dcm(pt[0:3], C, Sk)
+        mrp_dcm(pt[0:3], C, Sk)
         hb0, hb1, hb2 = _mv(I_RW, pt[3], pt[4], pt[5])
         for m in range(M):
             hs = I_ws * (Gs[0, m] * pt[3] + Gs[1, m] * pt[4] + Gs[2, m] * pt[5] + Omega0[m])
@@ -898,7 +898,7 @@ def trajectory_costs(
                 F[e, 2] = l2 + w0 * i1 - w1 * i0
                 if not wheels:
                     continue
-                _dcm(pt[0:3], C, Sk)
+                mrp_dcm(pt[0:3], C, Sk)
                 H0, H1, H2 = _mv(C, HN0, HN1, HN2)
                 # Lr = I_RW w' + w x H_B ; us = -Gs^+ Lr
                 l0, l1, l2 = _mv(I_RW, a0, a1, a2)

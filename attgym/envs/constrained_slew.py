@@ -161,7 +161,7 @@ class SlotSpace(spaces.Discrete):
 @njit(cache=True)
 def _link_length(sigma: FloatArray, i: int, j: int) -> float:  # pragma: no cover - compiled
     """Shadow-aware distance d (docs/design.md §3) between nodes ``i`` and ``j``."""
-    return kernels._dist(sigma[i], sigma[j])
+    return kernels.mrp_dist(sigma[i], sigma[j])
 
 
 def clear_instance_cache() -> None:

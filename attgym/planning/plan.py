@@ -13,7 +13,6 @@ read-only), so planning many instances on the same grid skips the build.
 
 from __future__ import annotations
 
-import inspect
 import math
 import numbers
 import time
@@ -27,8 +26,8 @@ from numpy.typing import NDArray
 
 from attgym.constraints import Constraint, require_compliant
 from attgym.core.mrp import mrp_distance
+from attgym.constants import COST_NAMES
 from attgym.evaluation import (
-    COST_NAMES,
     CostModel,
     Evaluation,
     NonFiniteResultError,
@@ -69,8 +68,6 @@ DEFAULT_MAX_EXPANSIONS_EFFORT = 2000
 #: Default expansion cap of metric A*, per grid node (a consistent heuristic expands every
 #: node at most once; reopening with ``heuristic="distance"`` may need more).
 DEFAULT_MAX_EXPANSIONS_METRIC_PER_NODE = 4
-
-_HAS_C0_ONLY = "c0_only" in inspect.signature(CostModel.__init__).parameters
 
 
 class ConstraintViolationWarning(UserWarning):
@@ -388,8 +385,7 @@ def plan(
         cost_label = "distance"
     else:
         cap = DEFAULT_MAX_EXPANSIONS_EFFORT if max_expansions is None else int(max_expansions)
-        use_c0_only = cost == "C0" and _HAS_C0_ONLY
-        search_model = CostModel(sc, c0_only=True) if use_c0_only else model
+        search_model = CostModel(sc, c0_only=True) if cost == "C0" else model
         bar = None
         if progress:
             from tqdm.auto import tqdm

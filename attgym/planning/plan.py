@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from attgym.constants import COST_NAMES
 from attgym.constraints import Constraint, require_compliant
 from attgym.core.mrp import mrp_distance
-from attgym.constants import COST_NAMES
 from attgym.evaluation import (
     CostModel,
     Evaluation,

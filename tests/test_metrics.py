@@ -458,7 +458,7 @@ def test_compare_reports_times_violations_and_strata():
         blk = c["ratio"][name]
         assert blk["ci"][0] <= blk["value"] <= blk["ci"][1]
         assert blk["value"] == pytest.approx(summary(cost_ratios(pol, ref, "C1"))[name])
-    json.dumps(c, allow_nan=False)
+    json.dumps(c.to_dict(), allow_nan=False)  # compare() is typed; its JSON form
     with pytest.raises(ValueError, match="no label"):
         compare(pol, ref, "C1", {("test", 0): "a"}, n_boot=10)
     by_callable = compare(pol, ref, "C1", lambda r: r.index % 2, n_boot=300, seed=1)

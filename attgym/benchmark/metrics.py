@@ -32,7 +32,15 @@ from attgym.benchmark.results import COST_NAMES, InstanceKey, InstanceResult, Ru
 
 __all__ = [
     "TIE_RTOL",
+    "Comparison",
+    "Estimate",
+    "InstanceComparison",
     "PairedCosts",
+    "RatioStats",
+    "StratumStats",
+    "TimeStats",
+    "ViolationStats",
+    "WallTimes",
     "compare",
     "cost_ratios",
     "iqm",
@@ -114,7 +122,7 @@ def feasible_success(result: InstanceResult) -> bool:
 
     This is what "success" means in every score (docs/design.md §8.4); a result
     that reaches the goal through a violating curve is a failure with its violation
-    depth reported (``compare(...)["violations"]``).
+    depth reported (``compare(...).violations_policy``).
     """
     return bool(result.success) and (result.min_margin_deg is None or result.min_margin_deg > 0.0)
 
@@ -555,28 +563,304 @@ def _f(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _time_stats(t: FloatArray) -> dict[str, float | None]:
-    if t.size == 0:
-        return {"median": None, "mean": None, "p90": None, "max": None, "total": None}
-    return {
-        "median": _f(np.median(t)),
-        "mean": _f(t.mean()),
-        "p90": _f(np.percentile(t, 90)),
-        "max": _f(t.max()),
-        "total": _f(t.sum()),
-    }
+# --------------------------------------------------------------------------- the comparison
 
 
-def _margin_stats(results: Sequence[InstanceResult]) -> dict[str, Any]:
-    solved = [r for r in results if r.success]
-    margins = [r.min_margin_deg for r in solved if r.min_margin_deg is not None]
-    bad = [r.key for r in solved if r.min_margin_deg is not None and r.min_margin_deg <= 0.0]
-    return {
-        "count": len(bad),
-        "share_of_solved": len(bad) / len(solved) if solved else None,
-        "worst_margin_deg": min(margins) if margins else None,
-        "instances": [list(k) for k in bad],
-    }
+Interval = tuple[float | None, float | None]
+
+
+def _interval(x: Sequence[Any]) -> Interval:
+    lo, hi = x
+    return (lo, hi)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A statistic and its bootstrap confidence interval (``None`` where undefined)."""
+
+    value: float | None
+    ci: Interval
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"value", "ci"}`` (the interval as a list)."""
+        return {"value": self.value, "ci": list(self.ci)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Estimate:
+        """Inverse of :meth:`to_dict`."""
+        return cls(d["value"], _interval(d["ci"]))
+
+
+@dataclass(frozen=True)
+class RatioStats:
+    """Cost ratios over the solved instances: mean, median, IQM (with CIs), min, max."""
+
+    mean: Estimate
+    median: Estimate
+    iqm: Estimate
+    min: float | None
+    max: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (keys as the attributes)."""
+        return {
+            "mean": self.mean.to_dict(),
+            "median": self.median.to_dict(),
+            "iqm": self.iqm.to_dict(),
+            "min": self.min,
+            "max": self.max,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RatioStats:
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            Estimate.from_dict(d["mean"]),
+            Estimate.from_dict(d["median"]),
+            Estimate.from_dict(d["iqm"]),
+            d["min"],
+            d["max"],
+        )
+
+
+@dataclass(frozen=True)
+class TimeStats:
+    """Statistics of per-instance wall times, s (all None without times)."""
+
+    median: float | None
+    mean: float | None
+    p90: float | None
+    max: float | None
+    total: float | None
+
+    @classmethod
+    def of(cls, t: FloatArray) -> TimeStats:
+        """The statistics of the times ``t``."""
+        if t.size == 0:
+            return cls(None, None, None, None, None)
+        return cls(
+            _f(np.median(t)), _f(t.mean()), _f(np.percentile(t, 90)), _f(t.max()), _f(t.sum())
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"median", "mean", "p90", "max", "total"}``."""
+        return {
+            "median": self.median,
+            "mean": self.mean,
+            "p90": self.p90,
+            "max": self.max,
+            "total": self.total,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> TimeStats:
+        """Inverse of :meth:`to_dict`."""
+        return cls(d["median"], d["mean"], d["p90"], d["max"], d["total"])
+
+
+@dataclass(frozen=True)
+class WallTimes:
+    """Planning times of the policy and of the side-by-side timed reference, speed-up."""
+
+    policy: TimeStats
+    reference: TimeStats
+    speedup_median: float | None
+    speedup_ci: Interval
+    timing: Mapping[str, Any] | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (keys as the attributes)."""
+        return {
+            "policy": self.policy.to_dict(),
+            "reference": self.reference.to_dict(),
+            "speedup_median": self.speedup_median,
+            "speedup_ci": list(self.speedup_ci),
+            "timing": self.timing,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> WallTimes:
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            TimeStats.from_dict(d["policy"]),
+            TimeStats.from_dict(d["reference"]),
+            d["speedup_median"],
+            _interval(d["speedup_ci"]),
+            d["timing"],
+        )
+
+
+@dataclass(frozen=True)
+class ViolationStats:
+    """Goal reached through a continuous curve that violates a constraint (a failure)."""
+
+    count: int
+    share_of_solved: float | None
+    worst_margin_deg: float | None
+    instances: tuple[InstanceKey, ...]
+
+    @classmethod
+    def of(cls, results: Sequence[InstanceResult]) -> ViolationStats:
+        """The violations among ``results``."""
+        solved = [r for r in results if r.success]
+        margins = [r.min_margin_deg for r in solved if r.min_margin_deg is not None]
+        bad = [r.key for r in solved if r.min_margin_deg is not None and r.min_margin_deg <= 0.0]
+        return cls(
+            len(bad),
+            len(bad) / len(solved) if solved else None,
+            min(margins) if margins else None,
+            tuple(bad),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``instances`` as ``[suite, index]`` lists)."""
+        return {
+            "count": self.count,
+            "share_of_solved": self.share_of_solved,
+            "worst_margin_deg": self.worst_margin_deg,
+            "instances": [list(k) for k in self.instances],
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ViolationStats:
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            d["count"],
+            d["share_of_solved"],
+            d["worst_margin_deg"],
+            tuple((str(k[0]), int(k[1])) for k in d["instances"]),
+        )
+
+
+@dataclass(frozen=True)
+class StratumStats:
+    """One stratum's instances, success rate and ratios."""
+
+    n: int
+    success_rate: float | None
+    median_ratio: float | None
+    iqm_ratio: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (keys as the attributes)."""
+        return {
+            "n": self.n,
+            "success_rate": self.success_rate,
+            "median_ratio": self.median_ratio,
+            "iqm_ratio": self.iqm_ratio,
+        }
+
+
+@dataclass(frozen=True)
+class InstanceComparison:
+    """One scored instance: the policy's and the reference's cost and time."""
+
+    suite: str
+    index: int
+    instance_hash: str
+    success: bool
+    ratio: float | None
+    policy_cost: float | None
+    reference_cost: float | None
+    policy_wall_time_s: float | None
+    reference_wall_time_s: float | None
+    policy_min_margin_deg: float | None
+    failure: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (keys as the attributes, in this order)."""
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """What :func:`compare` finds about one policy against the reference.
+
+    :meth:`to_dict` is the JSON of ``attgym evaluate``'s ``*-compare.json`` and of the
+    report's ``runs[*].compare`` (its keys are described in :func:`compare`);
+    :meth:`from_dict` reads it back. ``comparison["key"]`` reads the JSON form's entry
+    (for readers of the former dict).
+    """
+
+    solver: str
+    reference_solver: str
+    suite: str
+    suite_version: int
+    cost: str
+    n_instances: int
+    n_reference_failed: int
+    n_policy_only: int
+    n_scored: int
+    n_solved: int
+    success_rate: Estimate
+    compliant_success_rate: Estimate
+    beats: Estimate
+    ties: Estimate
+    ratio: RatioStats
+    wall_time_s: WallTimes
+    violations_policy: ViolationStats
+    violations_reference: ViolationStats
+    strata: Mapping[str, StratumStats]
+    bootstrap: Mapping[str, Any]
+    instances: tuple[InstanceComparison, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-able dict (undefined numbers are ``None``)."""
+        return {
+            "solver": self.solver,
+            "reference_solver": self.reference_solver,
+            "suite": self.suite,
+            "suite_version": self.suite_version,
+            "cost": self.cost,
+            "n_instances": self.n_instances,
+            "n_reference_failed": self.n_reference_failed,
+            "n_policy_only": self.n_policy_only,
+            "n_scored": self.n_scored,
+            "n_solved": self.n_solved,
+            "success_rate": self.success_rate.to_dict(),
+            "compliant_success_rate": self.compliant_success_rate.to_dict(),
+            "beats": self.beats.to_dict(),
+            "ties": self.ties.to_dict(),
+            "ratio": self.ratio.to_dict(),
+            "wall_time_s": self.wall_time_s.to_dict(),
+            "violations": {
+                "policy": self.violations_policy.to_dict(),
+                "reference": self.violations_reference.to_dict(),
+            },
+            "strata": {k: v.to_dict() for k, v in self.strata.items()},
+            "bootstrap": dict(self.bootstrap),
+            "instances": [i.to_dict() for i in self.instances],
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Comparison:
+        """Inverse of :meth:`to_dict` (e.g. a report's ``runs[*].compare``)."""
+        return cls(
+            solver=d["solver"],
+            reference_solver=d["reference_solver"],
+            suite=d["suite"],
+            suite_version=d["suite_version"],
+            cost=d["cost"],
+            n_instances=d["n_instances"],
+            n_reference_failed=d["n_reference_failed"],
+            n_policy_only=d["n_policy_only"],
+            n_scored=d["n_scored"],
+            n_solved=d["n_solved"],
+            success_rate=Estimate.from_dict(d["success_rate"]),
+            compliant_success_rate=Estimate.from_dict(d["compliant_success_rate"]),
+            beats=Estimate.from_dict(d["beats"]),
+            ties=Estimate.from_dict(d["ties"]),
+            ratio=RatioStats.from_dict(d["ratio"]),
+            wall_time_s=WallTimes.from_dict(d["wall_time_s"]),
+            violations_policy=ViolationStats.from_dict(d["violations"]["policy"]),
+            violations_reference=ViolationStats.from_dict(d["violations"]["reference"]),
+            strata={k: StratumStats(**v) for k, v in d["strata"].items()},
+            bootstrap=dict(d["bootstrap"]),
+            instances=tuple(InstanceComparison(**i) for i in d["instances"]),
+        )
+
+    def __getitem__(self, key: str) -> Any:
+        return self.to_dict()[key]
 
 
 def compare(
@@ -588,7 +872,7 @@ def compare(
     alpha: float = 0.05,
     seed: int = 0,
     timing_reference: RunResult | None = None,
-) -> dict[str, Any]:
+) -> Comparison:
     """Everything a report needs about one policy against the reference.
 
     Parameters
@@ -610,8 +894,8 @@ def compare(
 
     Returns
     -------
-    dict
-        JSON-able (undefined numbers are ``None``):
+    Comparison
+        Whose :meth:`~Comparison.to_dict` is JSON-able (undefined numbers are ``None``):
 
         - ``solver``, ``reference_solver``, ``suite``, ``suite_version``, ``cost``;
         - ``n_instances`` (in both runs), ``n_reference_failed`` (left out),
@@ -647,11 +931,11 @@ def compare(
     )
     boot = {"n_boot": n_boot, "alpha": alpha, "seed": seed}
 
-    def ci(values: FloatArray, lab: Sequence[Hashable] | None, stat: Statistic) -> list[Any]:
+    def ci(values: FloatArray, lab: Sequence[Hashable] | None, stat: Statistic) -> Interval:
         if values.size == 0:
-            return [None, None]
+            return (None, None)
         lo, hi = stratified_bootstrap_ci(values, lab, stat, n_boot=n_boot, alpha=alpha, seed=seed)
-        return [_f(lo), _f(hi)]
+        return (_f(lo), _f(hi))
 
     fin = r[solved]
     compliant = np.array(
@@ -687,7 +971,7 @@ def compare(
         t_ref = np.zeros(0)
         speed = np.zeros(0)
 
-    per_stratum: dict[str, dict[str, Any]] = {}
+    per_stratum: dict[str, StratumStats] = {}
     if labels is not None:
         uniq = list(dict.fromkeys(labels))
         try:
@@ -697,71 +981,65 @@ def compare(
         for lab in uniq:
             m = np.array([x == lab for x in labels])
             fr = r[m][np.isfinite(r[m])]
-            per_stratum[str(lab)] = {
-                "n": int(m.sum()),
-                "success_rate": _f(fr.size / m.sum()),
-                "median_ratio": _f(np.median(fr)) if fr.size else None,
-                "iqm_ratio": _f(iqm(fr)) if fr.size else None,
-            }
+            per_stratum[str(lab)] = StratumStats(
+                n=int(m.sum()),
+                success_rate=_f(fr.size / m.sum()),
+                median_ratio=_f(np.median(fr)) if fr.size else None,
+                iqm_ratio=_f(iqm(fr)) if fr.size else None,
+            )
 
-    def stat_block(name: str) -> dict[str, Any]:
-        return {"value": _f(s[name]), "ci": ci(fin, sol_labels, name)}  # type: ignore[arg-type]
+    def stat_block(name: str) -> Estimate:
+        return Estimate(_f(s[name]), ci(fin, sol_labels, name))  # type: ignore[arg-type]
 
-    return {
-        "solver": policy.solver,
-        "reference_solver": reference.solver,
-        "suite": reference.suite,
-        "suite_version": reference.suite_version,
-        "cost": cost,
-        "n_instances": pc.n_instances,
-        "n_reference_failed": pc.n_reference_failed,
-        "n_policy_only": len(pc.policy_only_keys),
-        "n_scored": n,
-        "n_solved": int(solved.sum()),
-        "success_rate": {
-            "value": _f(s["success_rate"]),
-            "ci": ci(solved.astype(float), labels, "mean"),
-        },
-        "compliant_success_rate": {
-            "value": _f(compliant.mean()) if n else None,
-            "ci": ci(compliant, labels, "mean"),
-        },
-        "beats": {"value": _f(s["beats"]), "ci": ci(beats, labels, "mean")},
-        "ties": {"value": _f(s["ties"]), "ci": ci(ties, labels, "mean")},
-        "ratio": {
-            "mean": stat_block("mean"),
-            "median": stat_block("median"),
-            "iqm": stat_block("iqm"),
-            "min": _f(s["min"]),
-            "max": _f(s["max"]),
-        },
-        "wall_time_s": {
-            "policy": _time_stats(t_pol),
-            "reference": _time_stats(t_ref),
-            "speedup_median": _f(np.median(speed)) if n and timed else None,
-            "speedup_ci": ci(speed, labels, "median") if timed else [None, None],
-            "timing": None if timing_reference is None else timing_reference.timing,
-        },
-        "violations": {
-            "policy": _margin_stats(pc.policy),
-            "reference": _margin_stats(pc.reference),
-        },
-        "strata": per_stratum,
-        "bootstrap": {**boot, "n_strata": len(per_stratum) if labels is not None else 1},
-        "instances": [
-            {
-                "suite": k[0],
-                "index": k[1],
-                "instance_hash": p.instance_hash,
-                "success": p.success,
-                "ratio": _f(r[i]),
-                "policy_cost": _f(pc.policy_cost[i]),
-                "reference_cost": _f(pc.reference_cost[i]),
-                "policy_wall_time_s": p.wall_time_s,
-                "reference_wall_time_s": float(t_ref[i]) if timed else None,
-                "policy_min_margin_deg": p.min_margin_deg,
-                "failure": p.failure,
-            }
-            for i, (k, p, q) in enumerate(zip(pc.keys, pc.policy, pc.reference, strict=True))
-        ],
-    }
+    return Comparison(
+        solver=policy.solver,
+        reference_solver=reference.solver,
+        suite=reference.suite,
+        suite_version=reference.suite_version,
+        cost=cost,
+        n_instances=pc.n_instances,
+        n_reference_failed=pc.n_reference_failed,
+        n_policy_only=len(pc.policy_only_keys),
+        n_scored=n,
+        n_solved=int(solved.sum()),
+        success_rate=Estimate(_f(s["success_rate"]), ci(solved.astype(float), labels, "mean")),
+        compliant_success_rate=Estimate(
+            _f(compliant.mean()) if n else None, ci(compliant, labels, "mean")
+        ),
+        beats=Estimate(_f(s["beats"]), ci(beats, labels, "mean")),
+        ties=Estimate(_f(s["ties"]), ci(ties, labels, "mean")),
+        ratio=RatioStats(
+            mean=stat_block("mean"),
+            median=stat_block("median"),
+            iqm=stat_block("iqm"),
+            min=_f(s["min"]),
+            max=_f(s["max"]),
+        ),
+        wall_time_s=WallTimes(
+            policy=TimeStats.of(t_pol),
+            reference=TimeStats.of(t_ref),
+            speedup_median=_f(np.median(speed)) if n and timed else None,
+            speedup_ci=ci(speed, labels, "median") if timed else (None, None),
+            timing=None if timing_reference is None else timing_reference.timing,
+        ),
+        violations_policy=ViolationStats.of(pc.policy),
+        violations_reference=ViolationStats.of(pc.reference),
+        strata=per_stratum,
+        bootstrap={**boot, "n_strata": len(per_stratum) if labels is not None else 1},
+        instances=tuple(
+            InstanceComparison(
+                suite=k[0],
+                index=k[1],
+                instance_hash=p.instance_hash,
+                success=p.success,
+                ratio=_f(r[i]),
+                policy_cost=_f(pc.policy_cost[i]),
+                reference_cost=_f(pc.reference_cost[i]),
+                policy_wall_time_s=p.wall_time_s,
+                reference_wall_time_s=float(t_ref[i]) if timed else None,
+                policy_min_margin_deg=p.min_margin_deg,
+                failure=p.failure,
+            )
+            for i, (k, p) in enumerate(zip(pc.keys, pc.policy, strict=True))
+        ),
+    )

@@ -33,7 +33,15 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from attgym.benchmark.metrics import Strata, compare, feasible_success, performance_profile
+from attgym.benchmark.metrics import (
+    Comparison,
+    Estimate,
+    Strata,
+    ViolationStats,
+    compare,
+    feasible_success,
+    performance_profile,
+)
 from attgym.benchmark.results import (
     COST_NAMES,
     InstanceKey,
@@ -104,9 +112,9 @@ def _pct(x: float | None) -> str:
     return "n/a" if x is None else f"{100.0 * x:.1f}%"
 
 
-def _with_ci(block: Mapping[str, Any], fmt: Callable[[float | None], str]) -> str:
-    v = block.get("value")
-    lo, hi = block.get("ci", [None, None])
+def _with_ci(block: Estimate, fmt: Callable[[float | None], str]) -> str:
+    v = block.value
+    lo, hi = block.ci
     if v is None:
         return "n/a"
     if lo is None or hi is None:
@@ -130,12 +138,12 @@ def _speedup(x: float | None) -> str:
     return f"{x:.3g}x"
 
 
-def _conf(results: Mapping[str, Any]) -> str:
-    alpha = float(results.get("bootstrap", {}).get("alpha", 0.05))
+def _conf(results: Comparison) -> str:
+    alpha = float(results.bootstrap.get("alpha", 0.05))
     return f"{100.0 * (1.0 - alpha):g}% CI"
 
 
-def _table_rows(results: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[list[str]]]:
+def _table_rows(results: Sequence[Comparison]) -> tuple[list[str], list[list[str]]]:
     conf = _conf(results[0]) if results else "95% CI"
     header = [
         "solver",
@@ -150,31 +158,30 @@ def _table_rows(results: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[l
     ]
     rows = []
     for c in results:
-        r = c["ratio"]
-        v = c["violations"]["policy"]
+        r = c.ratio
         rows.append(
             [
-                str(c["solver"]),
-                f"{_pct(c['success_rate']['value'])} ({c['n_solved']}/{c['n_scored']})",
-                _with_ci(r["mean"], _num),
-                _with_ci(r["median"], _num),
-                _with_ci(r["iqm"], _num),
-                _pct(c["beats"]["value"]),
-                _duration(c["wall_time_s"]["policy"]["median"]),
-                _speedup(c["wall_time_s"]["speedup_median"]),
-                _violations(v),
+                str(c.solver),
+                f"{_pct(c.success_rate.value)} ({c.n_solved}/{c.n_scored})",
+                _with_ci(r.mean, _num),
+                _with_ci(r.median, _num),
+                _with_ci(r.iqm, _num),
+                _pct(c.beats.value),
+                _duration(c.wall_time_s.policy.median),
+                _speedup(c.wall_time_s.speedup_median),
+                _violations(c.violations_policy),
             ]
         )
     return header, rows
 
 
-def _violations(v: Mapping[str, Any]) -> str:
+def _violations(v: ViolationStats) -> str:
     """``count (share) worst margin`` of a violations block."""
-    text = str(v["count"])
-    if v["share_of_solved"]:
-        text += f" ({_pct(v['share_of_solved'])})"
-    w = v.get("worst_margin_deg")
-    if w is not None and v["count"]:
+    text = str(v.count)
+    if v.share_of_solved:
+        text += f" ({_pct(v.share_of_solved)})"
+    w = v.worst_margin_deg
+    if w is not None and v.count:
         text += f", {w:.3g} deg"
     return text
 
@@ -214,20 +221,29 @@ def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(out)
 
 
-def format_table(compare_results: Mapping[str, Any] | Sequence[Mapping[str, Any]]) -> str:
+def format_table(
+    compare_results: Comparison | Mapping[str, Any] | Sequence[Comparison | Mapping[str, Any]],
+) -> str:
     """The summary table as aligned plain text, for the console.
 
     Parameters
     ----------
-    compare_results : dict or sequence of dict
-        Output(s) of :func:`attgym.benchmark.metrics.compare`.
+    compare_results : Comparison or sequence of Comparison
+        Output(s) of :func:`attgym.benchmark.metrics.compare`, or their
+        :meth:`~attgym.benchmark.metrics.Comparison.to_dict` (a report's
+        ``runs[*].compare``).
 
     Returns
     -------
     str
         A header line, a rule and one line per solver (the columns of ``report.md``).
     """
-    results = [compare_results] if isinstance(compare_results, Mapping) else list(compare_results)
+    items: list[Any] = (
+        [compare_results]
+        if isinstance(compare_results, Comparison | Mapping)
+        else list(compare_results)
+    )
+    results = [c if isinstance(c, Comparison) else Comparison.from_dict(c) for c in items]
     header, rows = _table_rows(results)
     widths = [max(len(x) for x in col) for col in zip(header, *rows, strict=True)]
 
@@ -241,8 +257,8 @@ def format_table(compare_results: Mapping[str, Any] | Sequence[Mapping[str, Any]
     if results:
         c0 = results[0]
         title = (
-            f"{c0['cost']} cost ratio vs {c0['reference_solver']} on "
-            f"{c0['suite']}-v{c0['suite_version']}\n"
+            f"{c0.cost} cost ratio vs {c0.reference_solver} on "
+            f"{c0.suite}-v{c0.suite_version}\n"
         )
     return title + "\n".join(
         [line(header), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
@@ -297,17 +313,17 @@ def _plot_profile(
     return _save_png(fig, path)
 
 
-def _plot_scatter(path: Path, compares: Sequence[Mapping[str, Any]], cost: str, ref: str) -> Path:
+def _plot_scatter(path: Path, compares: Sequence[Comparison], cost: str, ref: str) -> Path:
     fig = _new_figure((5.6, 5.2))
     ax = fig.add_subplot()
     xs_all: list[float] = []
     ys_all: list[float] = []
     for c in compares:
-        for i in c["instances"]:
-            if i["reference_cost"] is not None and i["reference_cost"] > 0:
-                xs_all.append(i["reference_cost"])
-                if i["policy_cost"] is not None and i["policy_cost"] > 0:
-                    ys_all.append(i["policy_cost"])
+        for i in c.instances:
+            if i.reference_cost is not None and i.reference_cost > 0:
+                xs_all.append(i.reference_cost)
+                if i.policy_cost is not None and i.policy_cost > 0:
+                    ys_all.append(i.policy_cost)
     if not xs_all:
         xs_all = [1.0]
     lo = min(xs_all + ys_all) / 1.3
@@ -315,27 +331,25 @@ def _plot_scatter(path: Path, compares: Sequence[Mapping[str, Any]], cost: str, 
     fail_y = hi * 1.25
     for m, c in enumerate(compares):
         color = _COLORS[m % len(_COLORS)]
-        inst = [
-            i for i in c["instances"] if i["reference_cost"] is not None and i["reference_cost"] > 0
-        ]
-        ok = [i for i in inst if i["policy_cost"] is not None and i["policy_cost"] > 0]
-        bad = [i for i in inst if i["policy_cost"] is None]
+        inst = [i for i in c.instances if i.reference_cost is not None and i.reference_cost > 0]
+        ok = [i for i in inst if i.policy_cost is not None and i.policy_cost > 0]
+        bad = [i for i in inst if i.policy_cost is None]
         ax.scatter(
-            [i["reference_cost"] for i in ok],
-            [i["policy_cost"] for i in ok],
+            [float(i.reference_cost or 0.0) for i in ok],
+            [float(i.policy_cost or 0.0) for i in ok],
             s=14,
             color=color,
             alpha=0.75,
-            label=f"{c['solver']} ({len(ok)} solved)",
+            label=f"{c.solver} ({len(ok)} solved)",
         )
         if bad:
             ax.scatter(
-                [i["reference_cost"] for i in bad],
+                [float(i.reference_cost or 0.0) for i in bad],
                 [fail_y] * len(bad),
                 s=24,
                 marker="x",
                 color=color,
-                label=f"{c['solver']}: {len(bad)} failed",
+                label=f"{c.solver}: {len(bad)} failed",
             )
     ax.plot([lo, hi], [lo, hi], color=_REF_COLOR, linewidth=1.0, label=f"policy = {ref}")
     ax.set_xscale("log")
@@ -344,7 +358,7 @@ def _plot_scatter(path: Path, compares: Sequence[Mapping[str, Any]], cost: str, 
     ax.set_ylim(lo, fail_y * 1.3)
     ax.set_xlabel(f"{ref} {cost}")
     ax.set_ylabel(f"policy {cost}")
-    if any(i["policy_cost"] is None for c in compares for i in c["instances"]):
+    if any(i.policy_cost is None for c in compares for i in c.instances):
         ax.axhline(hi, color="0.5", linestyle=":", linewidth=1.0)
         ax.text(lo * 1.05, fail_y, "failed", va="center", fontsize="small", color="0.3")
     ax.set_title(f"{cost} per instance (below the diagonal: cheaper than {ref})", fontsize="medium")
@@ -507,39 +521,39 @@ def _machine_line(m: Mapping[str, Any]) -> str:
     )
 
 
-def _reads(c: Mapping[str, Any]) -> str:
-    s = c["success_rate"]["value"]
-    med = c["ratio"]["median"]
-    iq = c["ratio"]["iqm"]
+def _reads(c: Comparison) -> str:
+    s = c.success_rate.value
+    med = c.ratio.median
+    iq = c.ratio.iqm
     parts = [
-        f"**{_md_escape(c['solver'])}** solves {_pct(s)} of the {c['n_scored']} instances "
-        f"{_md_escape(c['reference_solver'])} solves"
+        f"**{_md_escape(c.solver)}** solves {_pct(s)} of the {c.n_scored} instances "
+        f"{_md_escape(c.reference_solver)} solves"
     ]
-    if med["value"] is not None:
+    if med.value is not None:
         parts.append(
-            f"; where it succeeds its {c['cost']} is a median {_num(med['value'])} times "
-            f"A*'s ({_conf(c)} [{_num(med['ci'][0])}, {_num(med['ci'][1])}]), "
+            f"; where it succeeds its {c.cost} is a median {_num(med.value)} times "
+            f"A*'s ({_conf(c)} [{_num(med.ci[0])}, {_num(med.ci[1])}]), "
             f"IQM {_with_ci(iq, _num)}"
         )
-    parts.append(f"; it is cheaper than A* on {_pct(c['beats']['value'])} of the instances")
-    sp = c["wall_time_s"]["speedup_median"]
+    parts.append(f"; it is cheaper than A* on {_pct(c.beats.value)} of the instances")
+    sp = c.wall_time_s.speedup_median
     if sp is not None:
         if sp >= 1.0:
             parts.append(f" and plans a median {_speedup(sp)} faster than A*")
         else:
             parts.append(f" and plans a median {_speedup(1.0 / sp)} slower than A*")
-    viol = c["violations"]["policy"]["count"]
+    viol = c.violations_policy.count
     if viol:
         parts.append(
             f"; {viol} of its trajectories reach the goal through a continuous curve that "
             f"violates a constraint (worst margin "
-            f"{c['violations']['policy']['worst_margin_deg']:.3g} deg): failures"
+            f"{c.violations_policy.worst_margin_deg:.3g} deg): failures"
         )
     return "".join(parts) + "."
 
 
 def _markdown(
-    compares: Sequence[Mapping[str, Any]],
+    compares: Sequence[Comparison],
     runs: Sequence[RunResult],
     reference: RunResult,
     cost: str,
@@ -548,16 +562,16 @@ def _markdown(
     timing_references: Sequence[RunResult] = (),
 ) -> str:
     c0 = compares[0]
-    b = c0["bootstrap"]
+    b = c0.bootstrap
     conf = _conf(c0)
     header, rows = _table_rows(compares)
     rows.append(_reference_row(reference, cost, _timing_for(runs[0], timing_references)))
-    n_inst = c0["n_instances"]
+    n_inst = c0.n_instances
     lines = [
         f"# attgym benchmark: {reference.suite}-v{reference.suite_version}, cost {cost}",
         "",
         f"Reference: **{_md_escape(reference.solver)}** on {n_inst} instances "
-        f"({c0['n_reference_failed']} unsolved by the reference and left out of the ratios). "
+        f"({c0.n_reference_failed} unsolved by the reference and left out of the ratios). "
         f"Ratios are C(solver) / C(reference) per instance over the instances the solver "
         f"solved; intervals are {conf}s from a stratified percentile bootstrap.",
         "",
@@ -623,7 +637,7 @@ def _markdown(
         "The stored reference supplies the costs and paths; its stored times are not used.",
         "",
     ]
-    if any(c["strata"] for c in compares):
+    if any(c.strata for c in compares):
         lines += [
             "## By stratum",
             "",
@@ -631,11 +645,11 @@ def _markdown(
             "|---|---|---:|---:|---:|---:|",
         ]
         for c in compares:
-            for lab, st in c["strata"].items():
+            for lab, st in c.strata.items():
                 lines.append(
-                    f"| {_md_escape(c['solver'])} | {_md_escape(lab)} | {st['n']} | "
-                    f"{_pct(st['success_rate'])} | {_num(st['median_ratio'])} | "
-                    f"{_num(st['iqm_ratio'])} |"
+                    f"| {_md_escape(c.solver)} | {_md_escape(lab)} | {st.n} | "
+                    f"{_pct(st.success_rate)} | {_num(st.median_ratio)} | "
+                    f"{_num(st.iqm_ratio)} |"
                 )
         lines.append("")
     lines += ["## Figures", ""]
@@ -751,8 +765,8 @@ def write_report(
         for r in runs
     ]
     ratios = {
-        c["solver"]: np.array(
-            [np.inf if i["ratio"] is None else i["ratio"] for i in c["instances"]], dtype=float
+        c.solver: np.array(
+            [np.inf if i.ratio is None else i.ratio for i in c.instances], dtype=float
         )
         for c in compares
     }
@@ -764,7 +778,7 @@ def write_report(
     taus = _taus(ratios)
     prof = performance_profile(ratios, taus)
     files: dict[str, Path] = {}
-    success = {c["solver"]: c["success_rate"]["value"] for c in compares}
+    success = {c.solver: c.success_rate.value for c in compares}
     files["performance_profile"] = _plot_profile(
         out / "performance_profile.png", taus, prof, success, cost, reference.solver
     )
@@ -773,7 +787,7 @@ def write_report(
     )
     if example_list is not None:
         files["examples"] = _plot_examples(out / "examples.png", example_list)
-    n_strata = compares[0]["bootstrap"]["n_strata"]
+    n_strata = compares[0].bootstrap["n_strata"]
 
     def prov(run: RunResult) -> dict[str, Any]:
         d = run.to_dict()
@@ -787,7 +801,9 @@ def write_report(
         "suite_version": reference.suite_version,
         "reference": prov(reference),
         "timing_references": [prov(t) for t in timing_references],
-        "runs": [{**prov(run), "compare": c} for run, c in zip(runs, compares, strict=True)],
+        "runs": [
+            {**prov(run), "compare": c.to_dict()} for run, c in zip(runs, compares, strict=True)
+        ],
         "performance_profile": {
             "taus": [float(t) for t in taus],
             "rho": {k: [float(x) for x in v] for k, v in prof.items()},

@@ -855,6 +855,8 @@ def get_reference(
     compute_to: str | os.PathLike[str] | None = None,
     workers: int | None = None,
     progress: bool = True,
+    ray: RayOptions | None = None,
+    announce: Callable[[str, Path | None], None] | None = None,
 ) -> tuple[RunResult, str]:
     """The stored reference if it fits, else computed (and saved to ``compute_to``).
 
@@ -862,7 +864,7 @@ def get_reference(
     ----------
     suite : Suite or str
     solver : str
-        A key of :data:`REFERENCE_SOLVERS`.
+        A key of :data:`REFERENCE_SOLVERS` or :data:`WAYPOINT_SOLVERS`.
     root : path-like, optional
         Stored references' root (default :data:`REFERENCES_ROOT`).
     compute_to : path-like, optional
@@ -870,12 +872,25 @@ def get_reference(
     workers : int, optional
         Processes for a computation.
     progress : bool
+    ray : RayOptions, optional
+        Compute on Ray (:func:`run_astar`).
+    announce : callable, optional
+        ``announce(why, compute_to)`` is called before a computation (default: a
+        warning saying why the stored reference does not fit).
 
     Returns
     -------
     run : RunResult
     source : str
-        ``"stored <path>"`` or ``"computed (<why>)"``.
+        ``"stored <path>"``, ``"computed now (<compute_to>)"`` or, without
+        ``compute_to``, ``"computed (<why>)"``.
+
+    Raises
+    ------
+    ReferenceNotFoundError
+        For a solver that is not a stored A* setting and has no stored file.
+    ResultsMismatchError
+        If ``compute_to`` holds partial results of another setting.
     """
     s = as_suite(suite)
     try:
@@ -885,9 +900,13 @@ def get_reference(
     if solver not in REFERENCE_SOLVERS and solver not in WAYPOINT_SOLVERS:
         raise ReferenceNotFoundError(why)
     method, cost, eta, feas = solver_setting(solver)
-    warnings.warn(f"computing the A* reference: {why}", stacklevel=2)
+    out = None if compute_to is None else Path(compute_to)
+    if announce is None:
+        warnings.warn(f"computing the A* reference: {why}", stacklevel=2)
+    else:
+        announce(why, out)
     run = run_astar(
-        s, method, cost, eta, workers=workers, progress=progress, out=compute_to, resume=True,
-        feasibility=feas,
+        s, method, cost, eta, workers=workers, progress=progress, out=out, resume=True,
+        ray=ray, feasibility=feas,
     )  # fmt: skip
-    return run, f"computed ({why})"
+    return run, f"computed ({why})" if out is None else f"computed now ({out})"

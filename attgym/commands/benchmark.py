@@ -98,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
         REFERENCE_SOLVERS,
         ReferenceNotFoundError,
         ResultsMismatchError,
+        astar_solver_name,
         load_reference,
         reference_path,
         run_side_by_side,
@@ -110,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     progress = _scoring.progress_enabled(args.quiet)
     out = common.output_folder(args.out)
 
-    ref_name = f"astar-effort-{args.cost}"
+    ref_name = astar_solver_name("effort", args.cost)
 
     specs: list[str] = []
     notes: list[str] = []

@@ -126,6 +126,7 @@ def load_reference_arg(
 ) -> tuple[RunResult, str]:
     """The reference run: ``--reference`` or the stored one (computed if it does not fit)."""
     from attgym.benchmark.results import RunResult
+    from attgym.benchmark.runner import astar_solver_name
 
     keys = [(suite.name, i) for i in range(len(suite))]
     if path is not None:
@@ -142,7 +143,7 @@ def load_reference_arg(
                 f"on {suite.name}-v{suite.version}"
             )
         return _scoring.restrict(ref, keys), f"file {p}"
-    solver = f"astar-effort-{cost}"
+    solver = astar_solver_name("effort", cost)
     return stored_or_computed(suite, solver, out, workers, progress, ray)
 
 
@@ -156,32 +157,27 @@ def stored_or_computed(
 ) -> tuple[RunResult, str]:
     """The stored reference ``solver`` of ``suite``; if it does not fit, A* is run.
 
-    A computed reference goes to ``out/reference/`` (resumable); the reason is printed
-    on stderr first.
+    :func:`attgym.benchmark.runner.get_reference`: a computed reference goes to
+    ``out/reference/`` (resumable); the reason is printed on stderr first.
     """
-    from attgym.benchmark.runner import (
-        REFERENCE_SOLVERS,
-        ReferenceNotFoundError,
-        ResultsMismatchError,
-        load_reference,
-        reference_path,
-        run_astar,
-    )
+    from attgym.benchmark.runner import ResultsMismatchError, get_reference
 
-    try:
-        return load_reference(suite, solver), f"stored {reference_path(suite, solver)}"
-    except (ReferenceNotFoundError, ResultsMismatchError) as exc:
-        why = str(exc)
-    method, cost, eta = REFERENCE_SOLVERS[solver]
+    def announce(why: str, compute_to: Path | None) -> None:
+        print(f"attgym: {why}\nattgym: running {solver} now (into {compute_to})", file=sys.stderr)
+
     compute_to = out / "reference" / f"{solver}-{suite.name}-v{suite.version}.json"
-    print(f"attgym: {why}\nattgym: running {solver} now (into {compute_to})", file=sys.stderr)
     try:
-        ref = run_astar(
-            suite, method, cost, eta, workers=workers, progress=progress, out=compute_to, ray=ray
+        return get_reference(
+            suite,
+            solver,
+            compute_to=compute_to,
+            workers=workers,
+            progress=progress,
+            ray=ray,
+            announce=announce,
         )
     except ResultsMismatchError as exc:
         raise common.CLIError(str(exc)) from None
-    return ref, f"computed now ({compute_to})"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -249,7 +245,7 @@ def run(args: argparse.Namespace) -> int:
             )
         )
     cmp_file = common.atomic_write_text(
-        out / f"{stem}-compare.json", json.dumps(cmp, indent=1, allow_nan=False) + "\n"
+        out / f"{stem}-compare.json", json.dumps(cmp.to_dict(), indent=1, allow_nan=False) + "\n"
     )
     written.append(cmp_file)
     print(format_table(cmp))

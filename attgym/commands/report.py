@@ -118,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
     from attgym.benchmark.runner import (
         ReferenceNotFoundError,
         ResultsMismatchError,
+        astar_solver_name,
         load_reference,
     )
     from attgym.scenarios.suites import SUITE_VERSIONS, get_suite
@@ -141,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
             )
         try:
             reference = load_reference(
-                get_suite(name, version=version), f"astar-effort-{args.cost}"
+                get_suite(name, version=version), astar_solver_name("effort", args.cost)
             )
         except (ReferenceNotFoundError, ResultsMismatchError) as exc:
             raise common.CLIError(f"{exc}; or pass --reference REF.json") from None

@@ -18,7 +18,13 @@ alone); :func:`is_temp_name` recognises them.
 * :class:`AtomicGroup` - several files moved into place together, after all were written;
 * :class:`OutputFolder` - the output folder of one command run (``attgym plan --out``):
   checked before the work starts, refused when it holds files of another run unless
-  ``overwrite``, and replaced as a whole set.
+  ``overwrite``, and replaced as a whole set;
+* :func:`atomic_path`, :func:`atomic_write_json` - a temporary path for writers that
+  take a path (SB3's ``save``), strict JSON;
+* provenance: :func:`sha256_file`, :func:`utc_now`, :func:`dist_version`,
+  :func:`package_versions`, :func:`machine_info` - what the benchmark's run files, the
+  training records and ``attgym reproduce`` record about a file, a time, the software
+  and the machine.
 
 This module imports nothing from attgym (no import cycles).
 """
@@ -26,10 +32,14 @@ This module imports nothing from attgym (no import cycles).
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import importlib.metadata
 import json
 import os
+import platform
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
@@ -39,11 +49,18 @@ __all__ = [
     "OutputFolder",
     "OutputFolderError",
     "atomic_open",
+    "atomic_path",
     "atomic_write_bytes",
+    "atomic_write_json",
     "atomic_write_text",
     "check_output_folder",
+    "dist_version",
     "is_temp_name",
+    "machine_info",
     "new_file_mode",
+    "package_versions",
+    "sha256_file",
+    "utc_now",
 ]
 
 #: Marker in the names of temporary files (see :func:`is_temp_name`).
@@ -463,3 +480,109 @@ class OutputFolder:
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         self.close()
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Temporary path whose content replaces ``path`` when the ``with`` block succeeds.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination file.
+
+    Yields
+    ------
+    pathlib.Path
+        Temporary file in the destination's directory, with the same suffix.
+    """
+    with AtomicGroup() as group:
+        yield group.stage(path)
+
+
+def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> Path:
+    """Write ``obj`` as indented, strict JSON (no NaN or infinity) to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : path-like
+    obj : JSON-able object
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    text = json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n"
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+# --------------------------------------------------------------------------- provenance
+
+
+def sha256_file(path: str | os.PathLike[str]) -> str:
+    """Hex SHA-256 of a file's bytes (read in 1 MiB chunks)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def utc_now() -> str:
+    """The current UTC time, ISO 8601 to the second (``2026-01-01T12:00:00+00:00``)."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def dist_version(dist: str) -> str | None:
+    """The installed version of a distribution, or None when it is not installed."""
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def package_versions(dists: Iterable[str]) -> dict[str, str | None]:
+    """``{"python": ..., dist: version or None, ...}`` for the distributions ``dists``."""
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for dist in dists:
+        out[dist] = dist_version(dist)
+    return out
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def machine_info() -> dict[str, Any]:
+    """Describe the machine and software a run was made on.
+
+    Returns
+    -------
+    dict
+        JSON-able: ``platform``, ``system``, ``machine`` (architecture), ``cpu`` (model
+        name), ``cpu_count``, ``python``, ``python_implementation`` and the versions of
+        ``numpy``, ``scipy``, ``numba``, ``gymnasium`` and ``attgym`` (``None`` where a
+        package is not installed). Host names and user names are deliberately left out.
+    """
+    info: dict[str, Any] = {
+        "platform": platform.platform(),
+        "system": platform.system(),
+        "machine": platform.machine(),
+        "cpu": _cpu_name(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "python_implementation": platform.python_implementation(),
+    }
+    for dist in ("numpy", "scipy", "numba", "gymnasium", "attgym"):
+        info[dist] = dist_version(dist)
+    return info

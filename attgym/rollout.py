@@ -34,6 +34,8 @@ class Episode:
         stopped it).
     info : dict
         The last ``info`` (of ``env.reset`` when no step was taken).
+    reset_info : dict
+        The ``info`` of ``env.reset``.
     wall_time_s : float
         ``policy.reset`` plus every ``policy.act`` + ``env.step``, s.
     n_steps : int
@@ -55,6 +57,7 @@ class Episode:
     terminated: bool = False
     truncated: bool = False
     info: dict[str, Any] = field(default_factory=dict)
+    reset_info: dict[str, Any] = field(default_factory=dict)
     wall_time_s: float = 0.0
     n_steps: int = 0
     total_reward: float = 0.0
@@ -123,7 +126,7 @@ def play_episode(
     """
     obs, info = env.reset(seed=seed, options=options)
     base = env.unwrapped
-    ep = Episode(info=info)
+    ep = Episode(info=info, reset_info=info)
     rows: list[tuple[NDArray[np.float32], int, NDArray[np.bool_], float]] = []
     wall = 0.0
     try:

@@ -57,10 +57,8 @@ activations are supported; anything else is refused.
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
 import os
-import platform
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -68,7 +66,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from training.fileio import atomic_path
+from attgym.io import atomic_path
+from attgym.io import package_versions as _package_versions
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "NpzPolicy", "export_npz", "package_versions"]
 
@@ -100,13 +99,7 @@ def package_versions() -> dict[str, str | None]:
         ``{"python": ..., "attgym": ..., "stable-baselines3": ..., ...}``; ``None`` for a
         package that is not installed.
     """
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for dist in _DISTRIBUTIONS:
-        try:
-            out[dist] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            out[dist] = None
-    return out
+    return _package_versions(_DISTRIBUTIONS)
 
 
 def _sequential_layers(seq: Any, where: str) -> tuple[list[Any], str | None]:

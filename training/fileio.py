@@ -11,56 +11,13 @@ are removed on any error.
 :class:`AtomicGroup` commits several files together: all are written first and only then
 moved into place, so a failure while writing leaves every destination as it was.
 
-The implementation is attgym's own (:mod:`attgym.io`), shared with the CLI and the
-benchmark: files get the permissions a plain ``open`` gives (the umask is honoured).
+The implementation is attgym's own (:mod:`attgym.io`, where these names are defined),
+shared with the CLI and the benchmark: files get the permissions a plain ``open`` gives
+(the umask is honoured). This module re-exports them for the training scripts.
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
-import os
-from collections.abc import Iterator
-from pathlib import Path
-from typing import Any
-
-from attgym.io import TEMP_MARK, AtomicGroup, is_temp_name
+from attgym.io import TEMP_MARK, AtomicGroup, atomic_path, atomic_write_json, is_temp_name
 
 __all__ = ["TEMP_MARK", "AtomicGroup", "atomic_path", "atomic_write_json", "is_temp_name"]
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Temporary path whose content replaces ``path`` when the ``with`` block succeeds.
-
-    Parameters
-    ----------
-    path : path-like
-        Destination file.
-
-    Yields
-    ------
-    pathlib.Path
-        Temporary file in the destination's directory, with the same suffix.
-    """
-    with AtomicGroup() as group:
-        yield group.stage(path)
-
-
-def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> Path:
-    """Write ``obj`` as indented, strict JSON (no NaN or infinity) to ``path`` atomically.
-
-    Parameters
-    ----------
-    path : path-like
-    obj : JSON-able object
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
-    text = json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n"
-    with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return Path(path)

@@ -65,7 +65,6 @@ from __future__ import annotations
 import argparse
 import copy
 import functools
-import hashlib
 import json
 import math
 import multiprocessing
@@ -75,7 +74,6 @@ import sys
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -88,13 +86,15 @@ from torch.distributions import Distribution
 from tqdm.auto import tqdm
 
 from attgym.envs import ENV_ID, ENV_ID_V1, register_envs
+from attgym.io import AtomicGroup, atomic_path, atomic_write_json, sha256_file, utc_now
+from attgym.io import sha256_file as _sha256  # noqa: F401 (re-exported for old callers)
 from attgym.planning import PlanningError
 from attgym.policies import AStarPolicy, FeasibleRolloutPolicy, Policy, PolicyError
+from attgym.rollout import play_episode
 from attgym.scenarios.suites import SUITES
 from training.envs import make_env
 from training.export import export_npz, package_versions
-from training.fileio import AtomicGroup, atomic_path, atomic_write_json
-from training.train import HYPERPARAMS_DIR, build_model, prepare_hyperparams, resolve_hyperparams
+from training.utils import HYPERPARAMS_DIR, build_model, prepare_hyperparams, resolve_hyperparams
 
 __all__ = [
     "DemoSpec",
@@ -281,27 +281,19 @@ _Episode = tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.bool_], NDAr
 
 def _play(env: Any, expert: Policy, index: int) -> _Episode | str:
     """One expert episode on suite instance ``index``: its arrays, or why it failed."""
-    obs, info = env.reset(options={"index": int(index)})
-    base = env.unwrapped
-    expert.reset(base)
-    rows: list[tuple[NDArray[np.float32], int, NDArray[np.bool_], float]] = []
-    try:
-        while True:
-            mask = np.asarray(info["action_mask"], dtype=bool).copy()
-            action = expert.act(obs, mask, base)
-            row_obs = np.asarray(obs, dtype=np.float32).copy()
-            obs, reward, terminated, truncated, info = env.step(action)
-            rows.append((row_obs, int(action), mask, float(reward)))
-            if terminated or truncated:
-                break
-    except (PlanningError, PolicyError) as e:
-        return f"{type(e).__name__}: {e}"
+    ep = play_episode(
+        expert, env, options={"index": int(index)}, record=True, catch=(PlanningError, PolicyError)
+    )
+    if ep.error is not None:
+        return f"{type(ep.error).__name__}: {ep.error}"
+    info = ep.info
     if not info.get("is_success", False):
         if info.get("reached_goal", False):
             return f"{expert.name}: the trajectory reached the goal but is not feasible"
-        return f"{expert.name}: the path did not reach the goal in {len(rows)} steps"
-    o, a, m, r = zip(*rows, strict=True)
-    return np.stack(o), np.array(a, dtype=np.int64), np.stack(m), np.array(r, dtype=np.float64)
+        return f"{expert.name}: the path did not reach the goal in {ep.n_steps} steps"
+    assert ep.obs is not None and ep.actions is not None and ep.masks is not None
+    assert ep.rewards is not None
+    return ep.obs, ep.actions, ep.masks, ep.rewards
 
 
 def _collect_chunk(task: tuple[DemoSpec, list[int]]) -> list[tuple[int, _Episode | str]]:
@@ -388,10 +380,6 @@ def collect_demonstrations(
     return Demos(obs, actions, masks, np.concatenate(instance), reward, skipped)
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _cached(log_dir: Path, key: Mapping[str, Any]) -> Demos | None:
     """The cached demonstrations if ``demos.json`` matches ``key`` and ``demos.npz``."""
     meta_path, path = log_dir / DEMOS_META, log_dir / DEMOS
@@ -401,7 +389,7 @@ def _cached(log_dir: Path, key: Mapping[str, Any]) -> Demos | None:
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
     except json.JSONDecodeError:
         return None
-    if meta.get("key") != key or meta.get("sha256") != _sha256(path):
+    if meta.get("key") != key or meta.get("sha256") != sha256_file(path):
         return None
     return Demos.load(path)
 
@@ -441,12 +429,12 @@ def load_or_collect(
         demos.save(tmp)
         meta = {
             "key": key,
-            "sha256": _sha256(tmp),
+            "sha256": sha256_file(tmp),
             "n_instances": demos.n_instances,
             "n_samples": len(demos.actions),
             "skipped": demos.skipped,
             "wall_time_s": time.perf_counter() - t0,
-            "created": _now(),
+            "created": utc_now(),
         }
         group.stage(log_dir / DEMOS_META).write_text(json.dumps(meta, indent=2), "utf-8")
     return demos, False
@@ -678,10 +666,6 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="seconds")
-
-
 def _n_val(n_instances: int, fraction: float) -> int:
     """Held-out instances: ``round(fraction * n)``, at least 1 when ``fraction > 0``."""
     if fraction <= 0.0 or n_instances < 2:
@@ -715,7 +699,7 @@ def _write_outputs(
         meta=meta,
     )
     record["files"] = {
-        name: {"path": name, "sha256": _sha256(log_dir / name)}
+        name: {"path": name, "sha256": sha256_file(log_dir / name)}
         for name in (PRETRAINED, PRETRAINED_POLICY, DEMOS)
     }
     atomic_write_json(log_dir / RECORD, record)
@@ -827,7 +811,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "torch_threads": torch.get_num_threads(),
     }
     record["wall_time_s"] = time.time() - t0
-    record["finished"] = _now()
+    record["finished"] = utc_now()
     try:
         _write_outputs(model, log_dir, spec, args.seed, record)
     finally:

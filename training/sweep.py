@@ -53,7 +53,7 @@ from pathlib import Path
 from typing import Any
 
 from attgym.benchmark import distributed
-from training.fileio import atomic_path, atomic_write_json
+from attgym.io import atomic_path, atomic_write_json
 
 #: Suite every trial is scored on (model selection never looks at ``test``).
 SELECTION_SUITE = "val"

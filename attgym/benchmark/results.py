@@ -13,11 +13,9 @@ the same instances.
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
 import math
 import os
-import platform
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -27,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from attgym.constants import COST_NAMES, ENV_ID
-from attgym.io import atomic_write_bytes, atomic_write_text
+from attgym.io import atomic_write_bytes, atomic_write_text, dist_version, machine_info
 
 __all__ = [
     "COST_NAMES",
@@ -59,51 +57,8 @@ InstanceKey = tuple[str, int]
 # --------------------------------------------------------------------------- helpers
 
 
-def _version_of(dist: str) -> str | None:
-    try:
-        return importlib.metadata.version(dist)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
-def _cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.lower().startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
-
-
-def machine_info() -> dict[str, Any]:
-    """Describe the machine and software a run was made on.
-
-    Returns
-    -------
-    dict
-        JSON-able: ``platform``, ``system``, ``machine`` (architecture), ``cpu`` (model
-        name), ``cpu_count``, ``python``, ``python_implementation`` and the versions of
-        ``numpy``, ``scipy``, ``numba``, ``gymnasium`` and ``attgym`` (``None`` where a
-        package is not installed). Host names and user names are deliberately left out.
-    """
-    info: dict[str, Any] = {
-        "platform": platform.platform(),
-        "system": platform.system(),
-        "machine": platform.machine(),
-        "cpu": _cpu_name(),
-        "cpu_count": os.cpu_count(),
-        "python": platform.python_version(),
-        "python_implementation": platform.python_implementation(),
-    }
-    for dist in ("numpy", "scipy", "numba", "gymnasium", "attgym"):
-        info[dist] = _version_of(dist)
-    return info
-
-
 def _package_version() -> str:
-    v = _version_of("attgym")
+    v = dist_version("attgym")
     if v is None:  # pragma: no cover - attgym is installed in every supported setup
         from attgym.constants import __version__
 

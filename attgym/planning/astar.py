@@ -53,15 +53,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
 
 from attgym.core.mrp import mrp_distance, mrp_to_quat
 from attgym.core.ties import tie_round, tie_round_array
 from attgym.evaluation import CostModel
 from attgym.feasibility import CurveChecker
 from attgym.grid import MRPGrid
+from attgym.problem import component_labels
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -240,27 +239,6 @@ def angle_heuristic(sigma_BN: FloatArray, sigma_goal_BN: FloatArray) -> FloatArr
     a = np.linalg.norm(q - qg, axis=-1)
     b = np.linalg.norm(q + qg, axis=-1)
     return np.asarray(np.arctan2(np.minimum(a, b), np.maximum(a, b)), dtype=np.float64)
-
-
-def component_labels(grid: MRPGrid) -> IntArray:
-    """Connected component of every node of the link graph (scipy.sparse.csgraph).
-
-    Parameters
-    ----------
-    grid : MRPGrid
-
-    Returns
-    -------
-    ndarray of int, shape (K,)
-        Equal labels for nodes joined by a chain of links; a node that is not free is a
-        component of its own.
-    """
-    k = len(grid)
-    graph = scipy.sparse.csr_matrix(
-        (np.ones(grid.indices.size), grid.indices, grid.indptr), shape=(k, k)
-    )
-    _, labels = connected_components(graph, directed=False)
-    return np.asarray(labels, dtype=np.int64)
 
 
 def check_reachable(

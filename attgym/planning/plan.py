@@ -18,14 +18,14 @@ import numbers
 import time
 import warnings
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from attgym.constants import COST_NAMES
-from attgym.constraints import Constraint, require_compliant
+from attgym.constraints import require_compliant
 from attgym.core.mrp import mrp_distance
 from attgym.evaluation import (
     CostModel,
@@ -48,10 +48,10 @@ from attgym.planning.astar import (
     HEURISTICS,
     InfeasibleTrajectoryError,
     check_reachable,
-    component_labels,
     effort_astar,
     metric_astar,
 )
+from attgym.problem import ProblemGraph, clear_caches
 from attgym.scenario import Scenario
 from attgym.trajectory import Trajectory
 
@@ -74,18 +74,12 @@ class ConstraintViolationWarning(UserWarning):
     """A planned trajectory leaves a keep-in cone or enters a keep-out cone between waypoints."""
 
 
-@lru_cache(maxsize=8)
-def _base_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, IntArray]:
-    grid = MRPGrid(N, constraints)
-    # Compute the link lengths once: with_endpoints then patches only the start's and the
-    # goal's links instead of every grid from it computing all of them again.
-    grid.edge_length  # noqa: B018
-    return grid, component_labels(grid)
-
-
 def clear_grid_cache() -> None:
-    """Forget the cached grids (for timings that must include the grid build)."""
-    _base_grid.cache_clear()
+    """Forget the cached grids (for timings that must include the grid build).
+
+    :func:`attgym.problem.clear_caches`: the base grids and the problem graphs.
+    """
+    clear_caches()
 
 
 def _ro(a: NDArray[Any]) -> NDArray[Any]:
@@ -370,9 +364,9 @@ def plan(
     if feasibility == "continuous" and sc.constraints:
         checker = CurveChecker(model._w0, model._wq, model.par, sc.constraints, margin)
     t0 = time.perf_counter()
-    base, labels = _base_grid(sc.N, grid_constraints)
-    grid, i_start, i_goal = base.with_endpoints(sc.sigma_start, sc.sigma_goal)
-    check_reachable(grid, i_start, i_goal, labels)
+    pg = ProblemGraph.build(sc.N, grid_constraints, sc.sigma_start, sc.sigma_goal)
+    grid, i_start, i_goal = pg.grid, pg.i_start, pg.i_goal
+    check_reachable(grid, i_start, i_goal, pg.labels)
     t1 = time.perf_counter()
     if method == "metric":
         cap = (

@@ -5,8 +5,8 @@ spacecraft (3 or 4 wheels, a random hub inertia), 1-4 conical constraints (keep-
 around random bright objects, optionally one keep-in cone), start and goal attitudes,
 rates and wheel speeds, and a grid density ``N``. An instance is *feasible* when start
 and goal satisfy every constraint and are connected in the constrained grid graph
-(:meth:`attgym.grid.MRPGrid.with_endpoints`, checked with
-:func:`scipy.sparse.csgraph.connected_components`); infeasible draws are redrawn from
+(:func:`attgym.problem.problem_graph`, the one problem graph of a scenario);
+infeasible draws are redrawn from
 the same random stream, so the seed alone decides the instance.
 
 Reproducibility
@@ -27,15 +27,14 @@ from __future__ import annotations
 import inspect
 import math
 import numbers
-from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import scipy.sparse.csgraph
 
 from attgym.constraints import KeepIn, KeepOut, is_compliant
 from attgym.grid import MRPGrid
+from attgym.problem import link_graph, problem_graph
 from attgym.scenario import Scenario
 from attgym.spacecraft import Spacecraft
 
@@ -50,11 +49,6 @@ __all__ = [
 ]
 
 Vec3 = tuple[float, float, float]
-
-#: Entries of the :func:`endpoint_grid` cache.
-ENDPOINT_GRID_CACHE = 8
-
-_GRIDS: OrderedDict[str, tuple[MRPGrid, int, int]] = OrderedDict()
 
 
 class InfeasibleError(RuntimeError):
@@ -191,12 +185,7 @@ def _positive(name: str, v: Any, allow_zero: bool = False) -> float:
 
 
 def endpoint_grid(scenario: Scenario) -> tuple[MRPGrid, int, int]:
-    """The scenario's grid with exact start and goal nodes, cached by scenario hash.
-
-    ``MRPGrid(scenario.N, scenario.constraints).with_endpoints(start, goal)``; the last
-    few results are kept (:data:`ENDPOINT_GRID_CACHE` entries), so that the feasibility
-    check of :func:`sample` and the environment's set-up of the same instance build the
-    grid once.
+    """The scenario's grid with exact start and goal nodes (:func:`attgym.problem.problem_graph`).
 
     Parameters
     ----------
@@ -212,41 +201,14 @@ def endpoint_grid(scenario: Scenario) -> tuple[MRPGrid, int, int]:
     ValueError
         If start and goal map to the same grid node.
     """
-    key = scenario.hash
-    hit = _GRIDS.get(key)
-    if hit is not None:
-        _GRIDS.move_to_end(key)
-        return hit
-    out = MRPGrid(scenario.N, scenario.constraints).with_endpoints(
-        scenario.sigma_start, scenario.sigma_goal
-    )
-    _GRIDS[key] = out
-    while len(_GRIDS) > ENDPOINT_GRID_CACHE:
-        _GRIDS.popitem(last=False)
-    return out
-
-
-def link_graph(grid: MRPGrid) -> scipy.sparse.csr_matrix:
-    """Unweighted link graph of a grid (ones for links), for connectivity and hop counts.
-
-    Unlike :meth:`MRPGrid.adjacency` it does not need the edge lengths.
-
-    Parameters
-    ----------
-    grid : MRPGrid
-
-    Returns
-    -------
-    scipy.sparse.csr_matrix, shape (K, K)
-    """
-    k = len(grid)
-    return scipy.sparse.csr_matrix(
-        (np.ones(grid.indices.size), grid.indices, grid.indptr), shape=(k, k)
-    )
+    pg = problem_graph(scenario)
+    return pg.grid, pg.i_start, pg.i_goal
 
 
 def hops(scenario: Scenario) -> int:
     """Fewest grid links from the start node to the goal node, -1 if not connected.
+
+    :meth:`attgym.problem.ProblemGraph.hops` of the scenario's problem graph.
 
     Parameters
     ----------
@@ -259,11 +221,9 @@ def hops(scenario: Scenario) -> int:
         reachable, or when start and goal map to the same node.
     """
     try:
-        g, i0, i1 = endpoint_grid(scenario)
+        return problem_graph(scenario).hops()
     except ValueError:
         return -1
-    d = scipy.sparse.csgraph.dijkstra(link_graph(g), directed=True, indices=i0, unweighted=True)[i1]
-    return int(d) if np.isfinite(d) else -1
 
 
 def is_feasible(scenario: Scenario, min_hops: int = 1) -> bool:

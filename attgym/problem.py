@@ -1,0 +1,202 @@
+"""The problem graph of a scenario, built and cached in one place.
+
+A scenario's *problem graph* is its constrained MRP grid with the exact start and goal
+attitudes on their nearest free nodes (:meth:`attgym.grid.MRPGrid.with_endpoints`), the
+start and goal node indices, the unweighted link graph and its connected components.
+The planner (:func:`attgym.planning.plan`), the instance generator
+(:mod:`attgym.scenarios.sampling`), the environment and the policies all take it from
+here:
+
+=========================  ==========================================================
+:func:`base_grid`          ``MRPGrid(N, constraints)`` with its link lengths and
+                           component labels, cached (:data:`BASE_GRID_CACHE` entries)
+:func:`problem_graph`      a scenario's :class:`ProblemGraph`, cached by scenario hash
+                           (:data:`PROBLEM_GRAPH_CACHE` entries)
+:func:`link_graph`         unweighted link graph of a grid (ones for links)
+:func:`component_labels`   connected component of every node: the one reachability test
+:func:`clear_caches`       forget both caches (timings that must include the build)
+=========================  ==========================================================
+
+A grid from :meth:`~attgym.grid.MRPGrid.with_endpoints` keeps the base grid's keys,
+free flags and links (and recomputes only the links at the two endpoints), so
+reachability is read from the base grid's labels unless ``with_endpoints`` removed an
+endpoint's twin node (then the links differ and the labels are computed again).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
+from numpy.typing import NDArray
+
+from attgym.constraints import Constraint
+from attgym.grid import MRPGrid
+from attgym.scenario import Scenario
+
+__all__ = [
+    "BASE_GRID_CACHE",
+    "PROBLEM_GRAPH_CACHE",
+    "ProblemGraph",
+    "base_grid",
+    "clear_caches",
+    "component_labels",
+    "link_graph",
+    "problem_graph",
+]
+
+IntArray = NDArray[np.int64]
+
+#: Entries of the :func:`base_grid` cache.
+BASE_GRID_CACHE = 8
+
+#: Entries of the :func:`problem_graph` cache.
+PROBLEM_GRAPH_CACHE = 8
+
+
+def link_graph(grid: MRPGrid) -> scipy.sparse.csr_matrix:
+    """Unweighted link graph of a grid (ones for links), for connectivity and hop counts.
+
+    Unlike :meth:`MRPGrid.adjacency` it does not need the edge lengths.
+
+    Parameters
+    ----------
+    grid : MRPGrid
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, shape (K, K)
+    """
+    k = len(grid)
+    return scipy.sparse.csr_matrix(
+        (np.ones(grid.indices.size), grid.indices, grid.indptr), shape=(k, k)
+    )
+
+
+def component_labels(grid: MRPGrid) -> IntArray:
+    """Connected component of every node of the link graph (scipy.sparse.csgraph).
+
+    Parameters
+    ----------
+    grid : MRPGrid
+
+    Returns
+    -------
+    ndarray of int, shape (K,)
+        Equal labels for nodes joined by a chain of links; a node that is not free is a
+        component of its own.
+    """
+    _, labels = scipy.sparse.csgraph.connected_components(link_graph(grid), directed=False)
+    return np.asarray(labels, dtype=np.int64)
+
+
+@lru_cache(maxsize=BASE_GRID_CACHE)
+def base_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, IntArray]:
+    """``MRPGrid(N, constraints)`` with its link lengths computed, and its component labels.
+
+    The link lengths are computed once: :meth:`~attgym.grid.MRPGrid.with_endpoints` then
+    patches only the start's and the goal's links instead of every grid from it
+    computing all of them again.
+    """
+    grid = MRPGrid(N, constraints)
+    grid.edge_length  # noqa: B018
+    return grid, component_labels(grid)
+
+
+@dataclass(frozen=True)
+class ProblemGraph:
+    """A scenario's grid with exact endpoints, its nodes and its connectivity.
+
+    Attributes
+    ----------
+    grid : MRPGrid
+        The grid with the exact start and goal attitudes.
+    i_start, i_goal : int
+        Their node indices.
+    labels : ndarray of int, shape (K,)
+        :func:`component_labels` of ``grid``.
+    """
+
+    grid: MRPGrid
+    i_start: int
+    i_goal: int
+    labels: IntArray = field(repr=False)
+
+    @classmethod
+    def build(
+        cls,
+        N: int,
+        constraints: tuple[Constraint, ...],
+        sigma_start: NDArray[np.float64] | tuple[float, ...],
+        sigma_goal: NDArray[np.float64] | tuple[float, ...],
+    ) -> ProblemGraph:
+        """The problem graph of a grid and two attitudes (not cached).
+
+        Raises
+        ------
+        ValueError
+            If start and goal map to the same grid node (and the other errors of
+            :meth:`~attgym.grid.MRPGrid.with_endpoints`).
+        """
+        base, labels = base_grid(N, constraints)
+        grid, i0, i1 = base.with_endpoints(sigma_start, sigma_goal)
+        if grid.indices is not base.indices:  # an endpoint's twin was removed: new links
+            labels = component_labels(grid)
+        return cls(grid, int(i0), int(i1), labels)
+
+    @property
+    def reachable(self) -> bool:
+        """Whether the goal node is reachable from the start node."""
+        return bool(self.labels[self.i_start] == self.labels[self.i_goal])
+
+    def link_graph(self) -> scipy.sparse.csr_matrix:
+        """:func:`link_graph` of the grid."""
+        return link_graph(self.grid)
+
+    def hops(self) -> int:
+        """Fewest links from the start node to the goal node, -1 if not reachable."""
+        if not self.reachable:
+            return -1
+        d = scipy.sparse.csgraph.dijkstra(
+            self.link_graph(), directed=True, indices=self.i_start, unweighted=True
+        )[self.i_goal]
+        return int(d) if np.isfinite(d) else -1
+
+
+_GRAPHS: OrderedDict[str, ProblemGraph] = OrderedDict()
+
+
+def problem_graph(scenario: Scenario) -> ProblemGraph:
+    """The scenario's :class:`ProblemGraph`, cached by scenario hash.
+
+    The last few results are kept (:data:`PROBLEM_GRAPH_CACHE` entries), so that the
+    feasibility check of :func:`attgym.scenarios.sampling.sample`, the environment's
+    set-up of the same instance and the policies build it once.
+
+    Raises
+    ------
+    ValueError
+        If start and goal map to the same grid node.
+    """
+    key = scenario.hash
+    hit = _GRAPHS.get(key)
+    if hit is not None:
+        _GRAPHS.move_to_end(key)
+        return hit
+    out = ProblemGraph.build(
+        scenario.N, scenario.constraints, scenario.sigma_start, scenario.sigma_goal
+    )
+    _GRAPHS[key] = out
+    while len(_GRAPHS) > PROBLEM_GRAPH_CACHE:
+        _GRAPHS.popitem(last=False)
+    return out
+
+
+def clear_caches() -> None:
+    """Forget the cached base grids and problem graphs."""
+    base_grid.cache_clear()
+    _GRAPHS.clear()

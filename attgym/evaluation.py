@@ -20,6 +20,7 @@ from numpy.polynomial import legendre as leg
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
+from attgym.constants import COST_NAMES as COST_NAMES
 from attgym.core import dynamics as dyn
 from attgym.core import kernels
 from attgym.core.mrp import mrp_distance, mrp_switch
@@ -440,21 +441,19 @@ class CostModel:
         self._Om0 = np.array(scenario.Omega_start, dtype=np.float64)
         self._w0 = np.array(scenario.omega_BN_B_start, dtype=np.float64)
         self._wq = np.array(scenario.omega_BN_B_goal, dtype=np.float64)
-        self.par = np.array(
-            [
-                scenario.omega_avg,
-                0.0 if scenario.time_law == "chord" else 1.0,
-                1.0 if scenario.fit == "lsq" else 0.0,
-                -1.0 if scenario.n_ctrl is None else float(scenario.n_ctrl),
-                0.0 if scenario.wheel_method == "exact" else 1.0,
-                float(scenario.samples),
-                sc.I_ws,
-                self.eta,
-                1.0 if c0_only else 0.0,
-            ]
+        #: The kernels' scalar settings (:class:`attgym.core.kernels.PathParams`).
+        self.par = kernels.PathParams(
+            omega_avg=float(scenario.omega_avg),
+            time_law=0 if scenario.time_law == "chord" else 1,
+            lsq=1 if scenario.fit == "lsq" else 0,
+            n_ctrl=-1 if scenario.n_ctrl is None else int(scenario.n_ctrl),
+            rk4=0 if scenario.wheel_method == "exact" else 1,
+            samples=int(scenario.samples),
+            I_ws=float(sc.I_ws),
+            c0_only=1 if c0_only else 0,
         )
         self.c0_only = c0_only
-        #: The kernels' scenario arguments, in their order (``par`` is shared, not copied).
+        #: The kernels' scenario arguments, in their order.
         self._model = (
             self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp, self._Om0, self.par
         )  # fmt: skip

@@ -24,6 +24,8 @@ from numpy.typing import NDArray
 from attgym.constraints import Constraint, KeepIn, KeepOut, as_constraints
 from attgym.core import feasibility as fk
 from attgym.core import kernels
+from attgym.core.feasibility import PackedCones
+from attgym.core.kernels import PathParams
 
 FloatArray = NDArray[np.float64]
 
@@ -35,7 +37,6 @@ FEASIBILITY = ("continuous", "waypoints")
 DEFAULT_TOL_DEG = 1e-3
 
 #: Packed constraints: ``(dirs, beta, keep_in, bores, bstart)``.
-PackedCones = tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray, NDArray[np.int64]]
 
 
 def check_margin_deg(margin_deg: object) -> float:
@@ -108,6 +109,8 @@ def pack_constraints(constraints: Sequence[Constraint]) -> PackedCones:
 
     Returns
     -------
+    PackedCones
+        A named tuple of:
     dirs : ndarray, shape (n, 3)
         Unit object directions in N.
     beta : ndarray, shape (n,)
@@ -126,7 +129,7 @@ def pack_constraints(constraints: Sequence[Constraint]) -> PackedCones:
     bl = [b for c in cs for b in c.boresights_B]
     bores = np.array(bl, dtype=np.float64).reshape(-1, 3)
     bstart = np.concatenate([[0], np.cumsum([len(c.boresights_B) for c in cs])]).astype(np.int64)
-    return dirs, beta, keep_in, bores, bstart
+    return PackedCones(dirs, beta, keep_in, bores, bstart)
 
 
 @dataclass(frozen=True)
@@ -199,7 +202,7 @@ def keeps_margin(
     res = np.empty(5)
     mu = math.radians(check_margin_deg(margin_deg))
     fk.curve_margin(
-        brk, coef, int(degree), 1.0, *pack_constraints(cs), mu, math.radians(tol_deg), 1, res
+        brk, coef, int(degree), 1.0, pack_constraints(cs), mu, math.radians(tol_deg), 1, res
     )
     return bool(res[fk.RES_HI] > mu and res[fk.RES_LO] > mu)
 
@@ -236,7 +239,7 @@ def certified_margin(
     brk, coef = _pp(knots, ctrl, degree)
     res = np.empty(5)
     fk.curve_margin(
-        brk, coef, int(degree), 1.0, *pack_constraints(cs),
+        brk, coef, int(degree), 1.0, pack_constraints(cs),
         math.inf, math.radians(tol_deg), 0, res,
     )  # fmt: skip
     return MarginCheck(
@@ -256,8 +259,8 @@ class CurveChecker:
     ----------
     omega_0, omega_q : ndarray, shape (3,)
         End rates in B, rad/s.
-    par : ndarray
-        The kernels' parameter vector (:attr:`attgym.evaluation.CostModel.par`).
+    par : PathParams
+        The kernels' settings (:attr:`attgym.evaluation.CostModel.par`).
     constraints : sequence of KeepOut / KeepIn
         The scenario's own (not inflated) constraints.
     margin_deg : float
@@ -271,7 +274,7 @@ class CurveChecker:
         self,
         omega_0: FloatArray,
         omega_q: FloatArray,
-        par: FloatArray,
+        par: PathParams,
         constraints: Sequence[Constraint],
         margin_deg: float = 0.0,
         tol_deg: float = DEFAULT_TOL_DEG,
@@ -280,7 +283,7 @@ class CurveChecker:
         self._wq = np.ascontiguousarray(omega_q, dtype=np.float64)
         self._par = par
         self.cones = pack_constraints(constraints)
-        self.n_constraints = int(self.cones[1].size)
+        self.n_constraints = int(self.cones.beta.size)
         self.margin_deg = check_margin_deg(margin_deg)
         #: Threshold in rad.
         self.mu = math.radians(self.margin_deg)
@@ -308,7 +311,7 @@ class CurveChecker:
         self.checks += int(np.count_nonzero(check))
         fk.extension_margins(
             prefix, cands, goal, cand_is_goal, check, 1 if prefix_only else 0,
-            self._w0, self._wq, self._par, *self.cones, self.mu, self.tol, out,
+            self._w0, self._wq, self._par, self.cones, self.mu, self.tol, out,
         )  # fmt: skip
         return out
 
@@ -344,7 +347,7 @@ class CurveChecker:
         if self.n_constraints == 0:
             return math.inf
         self.checks += 1
-        args = (self._w0, self._wq, self._par, *self.cones, self.mu, self.tol)
+        args = (self._w0, self._wq, self._par, self.cones, self.mu, self.tol)
         return float(fk.completion_margin(prefix, int(cand), sigma, next_hop, int(goal), *args))
 
     def path_margin(self, waypoints: FloatArray) -> float:
@@ -355,7 +358,7 @@ class CurveChecker:
         self.checks += 1
         fk.path_margin(
             np.ascontiguousarray(waypoints, dtype=np.float64), self._w0, self._wq, self._par,
-            -1, *self.cones, self.mu, self.tol, 1, res,
+            -1, self.cones, self.mu, self.tol, 1, res,
         )  # fmt: skip
         return float(res[fk.RES_LO] if res[fk.RES_HI] > self.mu else res[fk.RES_HI])
 
@@ -365,7 +368,7 @@ class CurveChecker:
             return math.inf
         wp = np.ascontiguousarray(waypoints, dtype=np.float64)
         res = np.empty(5)
-        args = (self._w0, self._wq, self._par, -1, *self.cones)
+        args = (self._w0, self._wq, self._par, -1, self.cones)
         fk.path_margin(wp, *args, math.inf, self.tol, 0, res)
         hi, lo = float(res[fk.RES_HI]), float(res[fk.RES_LO])
         if lo <= 0.0 < hi:  # straddles 0: decide at 0

@@ -33,9 +33,10 @@ Branch and bound (:func:`curve_margin`)
     ``m_lo > mu``: it never accepts a curve that violates ``mu``, and it can reject a
     compliant one only when the curve's true minimum lies within ``tol`` of ``mu``.
 
-Cones are packed as arrays by :func:`attgym.feasibility.pack_constraints`:
-``dirs`` (n, 3) unit directions in N, ``beta`` (n,) half-angles in rad, ``keep_in`` (n,)
-int 0/1, ``bores`` (nb, 3) unit boresights in B, ``bstart`` (n + 1,) int offsets of each
+Cones are one :class:`PackedCones` (a named tuple of arrays, passed to the compiled
+functions as a struct), made by :func:`attgym.feasibility.pack_constraints`: ``dirs``
+(n, 3) unit directions in N, ``beta`` (n,) half-angles in rad, ``keep_in`` (n,) int 0/1,
+``bores`` (nb, 3) unit boresights in B, ``bstart`` (n + 1,) int offsets of each
 constraint's boresights in ``bores``.
 
 No input checks happen here (as in :mod:`attgym.core.kernels`).
@@ -43,10 +44,23 @@ No input checks happen here (as in :mod:`attgym.core.kernels`).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 from attgym.core import kernels
+from attgym.core.kernels import PathParams
+
+
+class PackedCones(NamedTuple):
+    """The constraints as arrays (module docstring)."""
+
+    dirs: np.ndarray
+    beta: np.ndarray
+    keep_in: np.ndarray
+    bores: np.ndarray
+    bstart: np.ndarray
 
 #: Pieces per knot span before refinement.
 INITIAL_PIECES = 4
@@ -95,15 +109,12 @@ def _rate_bound(coef: np.ndarray, i: int, p: int, x: float, h: float) -> float: 
 @njit(cache=True)
 def margin_of(
     s: np.ndarray,
-    dirs: np.ndarray,
-    beta: np.ndarray,
-    keep_in: np.ndarray,
-    bores: np.ndarray,
-    bstart: np.ndarray,
+    cones: PackedCones,
     C: np.ndarray,
     S: np.ndarray,
 ) -> tuple[float, int]:  # pragma: no cover
     """Worst signed margin (rad) over the constraints at the MRP ``s``, and which one."""
+    dirs, beta, keep_in, bores, bstart = cones
     kernels.mrp_dcm(s, C, S)
     worst = 1e300
     which = -1
@@ -135,11 +146,7 @@ def curve_margin(
     coef: np.ndarray,
     p: int,
     u_max: float,
-    dirs: np.ndarray,
-    beta: np.ndarray,
-    keep_in: np.ndarray,
-    bores: np.ndarray,
-    bstart: np.ndarray,
+    cones: PackedCones,
     mu: float,
     tol: float,
     early: int,
@@ -176,7 +183,7 @@ def curve_margin(
         for e in range(INITIAL_PIECES + 1):
             x = h * e
             _sigma_at(coef, i, p, x, s)
-            mg, wh = margin_of(s, dirs, beta, keep_in, bores, bstart, C, Sk)
+            mg, wh = margin_of(s, cones, C, Sk)
             evals += 1
             if mg < m_hi:
                 m_hi = mg
@@ -209,7 +216,7 @@ def curve_margin(
             continue
         x = 0.5 * (a + b)
         _sigma_at(coef, i, p, x, s)
-        mg, wh = margin_of(s, dirs, beta, keep_in, bores, bstart, C, Sk)
+        mg, wh = margin_of(s, cones, C, Sk)
         evals += 1
         if mg < m_hi:
             m_hi = mg
@@ -243,13 +250,9 @@ def path_margin(
     raw: np.ndarray,
     omega_0: np.ndarray,
     omega_q: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     upto: int,
-    dirs: np.ndarray,
-    beta: np.ndarray,
-    keep_in: np.ndarray,
-    bores: np.ndarray,
-    bstart: np.ndarray,
+    cones: PackedCones,
     mu: float,
     tol: float,
     early: int,
@@ -264,7 +267,7 @@ def path_margin(
     brk, coef = kernels.to_pp(U, ctrl, p)
     q = raw.shape[0] - 1
     u_max = 1.0 if upto < 0 or upto >= q else t[upto] / t[q]
-    curve_margin(brk, coef, p, u_max, dirs, beta, keep_in, bores, bstart, mu, tol, early, res)
+    curve_margin(brk, coef, p, u_max, cones, mu, tol, early, res)
 
 
 @njit(cache=True)
@@ -277,12 +280,8 @@ def extension_margins(
     prefix_only: int,
     omega_0: np.ndarray,
     omega_q: np.ndarray,
-    par: np.ndarray,
-    dirs: np.ndarray,
-    beta: np.ndarray,
-    keep_in: np.ndarray,
-    bores: np.ndarray,
-    bstart: np.ndarray,
+    par: PathParams,
+    cones: PackedCones,
     mu: float,
     tol: float,
     out: np.ndarray,
@@ -310,10 +309,7 @@ def extension_margins(
             buf[L + 1, c] = goal[c]
         n_pts = L + 1 if cand_is_goal[k] else L + 2
         upto = -1 if cand_is_goal[k] or prefix_only == 0 else L
-        path_margin(
-            buf[:n_pts], omega_0, omega_q, par, upto,
-            dirs, beta, keep_in, bores, bstart, mu, tol, 1, res,
-        )  # fmt: skip
+        path_margin(buf[:n_pts], omega_0, omega_q, par, upto, cones, mu, tol, 1, res)
         out[k] = res[RES_LO] if res[RES_HI] > mu else res[RES_HI]
 
 
@@ -326,12 +322,8 @@ def completion_margin(
     goal: int,
     omega_0: np.ndarray,
     omega_q: np.ndarray,
-    par: np.ndarray,
-    dirs: np.ndarray,
-    beta: np.ndarray,
-    keep_in: np.ndarray,
-    bores: np.ndarray,
-    bstart: np.ndarray,
+    par: PathParams,
+    cones: PackedCones,
     mu: float,
     tol: float,
 ) -> float:  # pragma: no cover
@@ -350,8 +342,5 @@ def completion_margin(
             buf[i, c] = prefix[i, c]
     n_pts = kernels.completion_path(buf, L, cand, sigma, next_hop, goal)
     res = np.empty(5)
-    path_margin(
-        buf[:n_pts], omega_0, omega_q, par, -1, dirs, beta, keep_in, bores, bstart,
-        mu, tol, 1, res,
-    )  # fmt: skip
+    path_margin(buf[:n_pts], omega_0, omega_q, par, -1, cones, mu, tol, 1, res)
     return res[RES_LO] if res[RES_HI] > mu else res[RES_HI]

@@ -9,22 +9,42 @@ mirrors a readable reference in :mod:`attgym.core.bspline` and
 No input checks happen here: callers validate at the public edge (scipy's
 ``construct_fast`` idea). Arrays are float64 and C-contiguous.
 
-Parameter vector ``par`` (float64) shared by all entry points, see :func:`pack_params`:
-``[omega_avg, law, lsq, n_ctrl, method, samples, I_ws, eta, c0_only]`` with ``law`` 0 = chord,
-1 = rate; ``lsq`` 0/1; ``n_ctrl`` <= 0 for the default; ``method`` 0 = exact wheel
+The scalar settings shared by all entry points are one :class:`PathParams` (a named
+tuple, passed to the compiled functions as a struct): ``omega_avg``; ``time_law`` 0 =
+chord, 1 = rate; ``lsq`` 0/1; ``n_ctrl`` <= 0 for the default; ``rk4`` 0 = exact wheel
 speeds with composite Gauss-Legendre quadrature at ``max(samples, 3 panels)`` nodes
 (the rule of :func:`attgym.evaluation.quadrature_panels` and
 :func:`attgym.evaluation.panel_integrals`), 1 = RK4 with the trapezoid rule at
-``samples`` uniform samples. :func:`extension_costs` and :func:`completion_costs` call
-the same :func:`path_costs`, so every cost here uses the same rule.
+``samples`` uniform samples; ``I_ws`` the wheels' spin inertia; ``c0_only`` 0/1.
+:func:`extension_costs` and :func:`completion_costs` call the same :func:`path_costs`,
+so every cost here uses the same rule.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 _SHADOW_EPS2 = 1e-16
+
+
+class PathParams(NamedTuple):
+    """Scalar settings of the hot path, by name (module docstring).
+
+    Build it with :class:`attgym.evaluation.CostModel` (its ``par``); the field types must
+    stay ``float`` and ``int`` so that every call compiles to the same specialisation.
+    """
+
+    omega_avg: float
+    time_law: int
+    lsq: int
+    n_ctrl: int
+    rk4: int
+    samples: int
+    I_ws: float
+    c0_only: int
 
 #: Largest Gauss-Legendre order of one panel; a knot span that gets more nodes is split
 #: into equal panels (docs/design.md §5).
@@ -1044,19 +1064,19 @@ def _end_rate(s: np.ndarray, w: np.ndarray, sd: np.ndarray) -> None:  # pragma: 
 
 @njit(cache=True)
 def fit_path(
-    raw: np.ndarray, omega_0: np.ndarray, omega_q: np.ndarray, par: np.ndarray
+    raw: np.ndarray, omega_0: np.ndarray, omega_q: np.ndarray, par: PathParams
 ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:  # pragma: no cover
     """Store, time and fit one waypoint path: ``(knots, ctrl, p, t)`` (``t`` the tags, s)."""
     n_pts = raw.shape[0]
     stored = np.empty((n_pts, 3))
     store_waypoints(raw, stored)
     t = np.empty(n_pts)
-    waypoint_times(stored, par[0], int(par[1]), t)
+    waypoint_times(stored, par.omega_avg, par.time_law, t)
     sd0 = np.empty(3)
     sdq = np.empty(3)
     _end_rate(stored[0], omega_0, sd0)
     _end_rate(stored[n_pts - 1], omega_q, sdq)
-    U, ctrl, p = fit(stored, t, sd0, sdq, int(par[2]), int(par[3]))
+    U, ctrl, p = fit(stored, t, sd0, sdq, par.lsq, par.n_ctrl)
     return U, ctrl, p, t
 
 
@@ -1070,7 +1090,7 @@ def path_costs(
     Gs: np.ndarray,
     Gp: np.ndarray,
     Omega0: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     i_state: int,
     out: np.ndarray,
     state: np.ndarray,
@@ -1091,12 +1111,12 @@ def path_costs(
         I_RW,
         Gs,
         Gp,
-        par[6],
+        par.I_ws,
         Omega0,
-        int(par[4]),
-        int(par[5]),
+        par.rk4,
+        par.samples,
         t[i_state],
-        int(par[8]),
+        par.c0_only,
         out,
         state,
     )
@@ -1115,7 +1135,7 @@ def extension_costs(
     Gs: np.ndarray,
     Gp: np.ndarray,
     Omega0: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     out: np.ndarray,
 ) -> None:  # pragma: no cover
     """Costs of ``prefix + [cand] + [goal]`` for every candidate (effort A*'s batch).
@@ -1174,7 +1194,7 @@ def completion_costs(
     Gs: np.ndarray,
     Gp: np.ndarray,
     Omega0: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     out: np.ndarray,
 ) -> None:  # pragma: no cover
     """Costs of ``prefix + [cand] + completion(cand)`` for every candidate node.

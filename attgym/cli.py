@@ -28,29 +28,19 @@ from attgym.commands._common import (
     SCENARIO_EPILOG,
     CLIError,
     atomic_open,
-    atomic_savefig,
     atomic_write_text,
-    format_table,
-    load_scenario_file,
-    output_folder,
-    parse_scenario_dict,
-    trajectory_csv_text,
     version,
 )
 
+# The subcommands' shared helpers are attgym.commands._common's; these are re-exported
+# for the callers that read them here.
 __all__ = [
     "SCENARIO_EPILOG",
     "CLIError",
     "atomic_open",
-    "atomic_savefig",
     "atomic_write_text",
     "build_parser",
-    "format_table",
-    "load_scenario_file",
     "main",
-    "output_folder",
-    "parse_scenario_dict",
-    "trajectory_csv_text",
 ]
 
 

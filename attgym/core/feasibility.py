@@ -295,10 +295,7 @@ def extension_margins(
     candidates get ``+inf``.
     """
     L = prefix.shape[0]
-    buf = np.empty((L + 2, 3))
-    for i in range(L):
-        for c in range(3):
-            buf[i, c] = prefix[i, c]
+    buf = kernels.prefix_buffer(prefix, 2)
     res = np.empty(5)
     for k in range(cands.shape[0]):
         if not check[k]:
@@ -335,11 +332,7 @@ def completion_margin(
     to keep more than ``mu``.
     """
     L = prefix.shape[0]
-    K = sigma.shape[0]
-    buf = np.empty((L + K, 3))
-    for i in range(L):
-        for c in range(3):
-            buf[i, c] = prefix[i, c]
+    buf = kernels.prefix_buffer(prefix, sigma.shape[0])
     n_pts = kernels.completion_path(buf, L, cand, sigma, next_hop, goal)
     res = np.empty(5)
     path_margin(buf[:n_pts], omega_0, omega_q, par, -1, cones, mu, tol, 1, res)

@@ -1123,6 +1123,17 @@ def path_costs(
 
 
 @njit(cache=True)
+def prefix_buffer(prefix: np.ndarray, extra: int) -> np.ndarray:  # pragma: no cover
+    """A (L + extra, 3) path buffer whose first L rows are ``prefix`` (L, 3)."""
+    L = prefix.shape[0]
+    buf = np.empty((L + extra, 3))
+    for i in range(L):
+        for c in range(3):
+            buf[i, c] = prefix[i, c]
+    return buf
+
+
+@njit(cache=True)
 def extension_costs(
     prefix: np.ndarray,
     cands: np.ndarray,
@@ -1144,10 +1155,7 @@ def extension_costs(
     """
     L = prefix.shape[0]
     M = Gs.shape[1]
-    buf = np.empty((L + 2, 3))
-    for i in range(L):
-        for c in range(3):
-            buf[i, c] = prefix[i, c]
+    buf = prefix_buffer(prefix, 2)
     state = np.empty(3 + M)
     res = np.empty(4)
     for k in range(cands.shape[0]):
@@ -1204,12 +1212,8 @@ def completion_costs(
     every candidate must lead to the goal). ``out`` has shape (C, 4).
     """
     L = prefix.shape[0]
-    K = sigma.shape[0]
     M = Gs.shape[1]
-    buf = np.empty((L + K, 3))
-    for i in range(L):
-        for c in range(3):
-            buf[i, c] = prefix[i, c]
+    buf = prefix_buffer(prefix, sigma.shape[0])
     state = np.empty(3 + M)
     res = np.empty(4)
     for k in range(cands.shape[0]):

@@ -65,85 +65,33 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from torch.distributions import Distribution
 
 from attgym.envs import ENV_ID, register_envs
-from attgym.io import sha256_file as _sha256  # noqa: F401 (re-exported for old callers)
-from training.callbacks import (
-    AfterEvalCallback,
-    CheckpointCallback,
-    SaveBestCallback,
-    TqdmCallback,
-)
-from training.evaluation import EvalSpec, evaluate_npz
+from training import callbacks, evaluation, exp_manager, utils
 from training.exp_manager import _Session
-from training.utils import (
-    ALGOS,
-    BEST,
-    BEST_POLICY,
-    CHECKPOINT_VERSION,
-    CONFIG,
-    DEFAULT_EVAL_FREQ,
-    DEFAULT_SAVE_FREQ,
-    EVALS,
-    FINAL,
-    HYPERPARAMS_DIR,
-    LATEST,
-    META_KEYS,
-    POLICY,
-    REPLAY,
-    RUN,
-    SCHEDULE_KEYS,
-    STATE,
-    VECNORM,
-    build_model,
-    load_hyperparams,
-    load_policy_weights,
-    parse_key_values,
-    prepare_hyperparams,
-    resolve_hyperparams,
-)
+from training.utils import ALGOS
 
-# The command line is here; the run is :mod:`training.exp_manager`, the callbacks
-# :mod:`training.callbacks`, the evaluation :mod:`training.evaluation` and the
-# hyperparameters, models and RNG state :mod:`training.utils` (rl-zoo3's layout). Their
-# names are re-exported here for the scripts and tests that import them from
-# ``training.train``.
-__all__ = [
-    "ALGOS",
-    "BEST",
-    "BEST_POLICY",
-    "CHECKPOINT_VERSION",
-    "CONFIG",
-    "DEFAULT_EVAL_FREQ",
-    "DEFAULT_SAVE_FREQ",
-    "EVALS",
-    "FINAL",
-    "HYPERPARAMS_DIR",
-    "LATEST",
-    "META_KEYS",
-    "POLICY",
-    "REPLAY",
-    "RUN",
-    "SCHEDULE_KEYS",
-    "STATE",
-    "VECNORM",
-    "AfterEvalCallback",
-    "CheckpointCallback",
-    "EvalSpec",
-    "SaveBestCallback",
-    "TqdmCallback",
-    "build_model",
-    "evaluate_npz",
-    "load_hyperparams",
-    "load_policy_weights",
-    "main",
-    "parse_args",
-    "parse_key_values",
-    "prepare_hyperparams",
-    "resolve_hyperparams",
-]
+__all__ = ["main", "parse_args"]
+
+#: Where the names of the former single-module ``training.train`` live now (rl-zoo3's
+#: layout): the run, the callbacks, the evaluation, and the hyperparameters, models and
+#: RNG state. ``training.train.X`` still finds each of them (:func:`__getattr__`).
+_MOVED = (exp_manager, callbacks, evaluation, utils)
+
+
+def __getattr__(name: str) -> Any:
+    for mod in _MOVED:
+        if hasattr(mod, name):
+            return getattr(mod, name)
+    if name in ("_sha256", "_now"):  # attgym.io's, now
+        from attgym import io
+
+        return io.sha256_file if name == "_sha256" else io.utc_now
+    raise AttributeError(f"module 'training.train' has no attribute {name!r}")
+
 
 # --------------------------------------------------------------------------- CLI
 

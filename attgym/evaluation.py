@@ -427,9 +427,21 @@ class CostModel:
     c0_only : bool
         Integrate C0 alone (no wheel dynamics; about 3x faster). The other parts and
         the state are then zero. For the C0 planner, which needs nothing else.
+    c1_only : bool
+        Integrate C1 alone (and the state): C0, ``E_plus`` and ``W_net`` are then zero
+        (method "exact"; "rk4" integrates all). C1 has the same bits as with every part.
+        For searches and rollouts that rank by C1.
     """
 
-    def __init__(self, scenario: Scenario, eta: float | None = None, c0_only: bool = False) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        eta: float | None = None,
+        c0_only: bool = False,
+        c1_only: bool = False,
+    ) -> None:
+        if c0_only and c1_only:
+            raise ValueError("CostModel: c0_only and c1_only exclude each other")
         sc = scenario.spacecraft
         self.scenario = scenario
         self.eta = scenario.eta if eta is None else float(eta)
@@ -450,9 +462,10 @@ class CostModel:
             rk4=0 if scenario.wheel_method == "exact" else 1,
             samples=int(scenario.samples),
             I_ws=float(sc.I_ws),
-            c0_only=1 if c0_only else 0,
+            only=1 if c0_only else (2 if c1_only else 0),
         )
         self.c0_only = c0_only
+        self.c1_only = c1_only
         #: The kernels' scenario arguments, in their order.
         self._model = (
             self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp, self._Om0, self.par

@@ -564,4 +564,4 @@ class CostModel:
             return parts[..., 0]
         if cost == "C1":
             return parts[..., 1]
-        return (1.0 - self.eta) * parts[..., 2] + self.eta * parts[..., 3]
+        return dyn.c2_from_parts(parts[..., 2], parts[..., 3], self.eta)

@@ -885,16 +885,17 @@ def test_15_large_npz_is_refused_before_decompressing(
     arrays["payload"] = np.zeros(4 << 20, dtype=np.uint8)  # 4 MiB, a few KiB compressed
     np.savez_compressed(f, **arrays)
     assert f.stat().st_size < 1 << 20
-    monkeypatch.setattr(policies, "_MAX_NPZ_BYTES", 2 << 20, raising=False)  # 2 MiB here
+    # the guard lives with the one .npz reader (attgym.policies.npz)
+    monkeypatch.setattr(policies.npz, "_MAX_NPZ_BYTES", 2 << 20)  # 2 MiB here
 
     def no_decompress(*a: Any, **k: Any) -> Any:
         raise AssertionError("np.load ran: the arrays were decompressed")
 
-    monkeypatch.setattr(policies.np, "load", no_decompress)
+    monkeypatch.setattr(policies.npz.np, "load", no_decompress)
     with pytest.raises(policies.PolicyError, match="bytes uncompressed"):
         policies.MLPPolicy.from_npz(f)
     monkeypatch.undo()
-    assert policies._MAX_NPZ_BYTES == 1 << 30  # the shipped guard: 1 GiB, as for .zip
+    assert policies.npz._MAX_NPZ_BYTES == 1 << 30  # the shipped guard: 1 GiB, as for .zip
     assert policies.MLPPolicy.from_npz(f).obs_dim == pol.obs_dim  # 4 MiB is fine
 
 

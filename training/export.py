@@ -3,7 +3,9 @@
 attgym scores learned policies with its own numpy code (``attgym evaluate --policy
 policy.npz``), so a shipped policy is a plain :func:`numpy.savez` archive of arrays: no
 pickle, no torch, no Stable-Baselines3 at evaluation time. :func:`export_npz` writes it
-(atomically); :class:`NpzPolicy` is the reference reader and forward pass.
+(atomically) with attgym's one writer (:func:`attgym.policies.npz.write_npz`);
+:class:`NpzPolicy` reads it with the one reader and runs the one forward pass
+(:class:`attgym.policies.MLPPolicy`).
 
 File format (``format = "attgym-mlp-policy"``, ``format_version = 1``)
 ----------------------------------------------------------------------
@@ -57,7 +59,6 @@ activations are supported; anything else is refused.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -66,13 +67,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from attgym.io import atomic_path
 from attgym.io import package_versions as _package_versions
+from attgym.policies import MLPPolicy
+from attgym.policies.npz import NPZ_FORMAT as FORMAT
+from attgym.policies.npz import NPZ_FORMAT_VERSION as FORMAT_VERSION
+from attgym.policies.npz import write_npz
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "NpzPolicy", "export_npz", "package_versions"]
 
-FORMAT = "attgym-mlp-policy"
-FORMAT_VERSION = 1
 
 #: Activations supported by the format, by torch module class name.
 _ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}
@@ -231,18 +233,20 @@ def export_npz(
         if algo is None:
             raise ValueError(f"unknown algorithm {type(model).__name__}; pass algo=")
 
-    arrays: dict[str, NDArray[Any]] = {}
-    for i, lin in enumerate(hidden):
-        arrays[f"W{i}"] = lin.weight.detach().cpu().numpy().astype(np.float32).T.copy()
-        arrays[f"b{i}"] = lin.bias.detach().cpu().numpy().astype(np.float32).copy()
-    arrays["Wout"] = out_layer.weight.detach().cpu().numpy().astype(np.float32).T.copy()
-    arrays["bout"] = out_layer.bias.detach().cpu().numpy().astype(np.float32).copy()
+    layers = [
+        (
+            lin.weight.detach().cpu().numpy().astype(np.float32).T.copy(),
+            lin.bias.detach().cpu().numpy().astype(np.float32).copy(),
+        )
+        for lin in [*hidden, out_layer]
+    ]
     obs_dim, n_actions = int(obs_space.shape[0]), int(act_space.n)
     n_in = obs_dim
-    for k in [f"W{i}" for i in range(len(hidden))] + ["Wout"]:
-        if arrays[k].shape[0] != n_in:
-            raise ValueError(f"{k} has input size {arrays[k].shape[0]}, expected {n_in}")
-        n_in = arrays[k].shape[1]
+    names = [f"W{i}" for i in range(len(hidden))] + ["Wout"]
+    for k, (W, _) in zip(names, layers, strict=True):
+        if W.shape[0] != n_in:
+            raise ValueError(f"{k} has input size {W.shape[0]}, expected {n_in}")
+        n_in = W.shape[1]
     if n_in != n_actions:
         raise ValueError(f"the output layer has {n_in} outputs, expected {n_actions}")
 
@@ -250,34 +254,27 @@ def export_npz(
         "seed": getattr(model, "seed", None),
         "num_timesteps": int(getattr(model, "num_timesteps", 0)),
         "policy_class": type(model.policy).__name__,
-        "hidden_sizes": [int(arrays[f"W{i}"].shape[1]) for i in range(len(hidden))],
+        "hidden_sizes": [int(W.shape[1]) for W, _ in layers[:-1]],
         "versions": package_versions(),
     }
     if meta:
         info.update(dict(meta))
-    arrays.update(
-        {
-            "activation": np.array(activation or "tanh"),
-            "n_hidden": np.array(len(hidden), dtype=np.int64),
-            "obs_dim": np.array(obs_dim, dtype=np.int64),
-            "n_actions": np.array(n_actions, dtype=np.int64),
-            "output": np.array(output),
-            "algo": np.array(algo),
-            "env_id": np.array(env_id),
-            "env_kwargs_json": np.array(json.dumps(dict(env_kwargs or {}), sort_keys=True)),
-            "meta_json": np.array(json.dumps(info, sort_keys=True, default=str)),
-            "format": np.array(FORMAT),
-            "format_version": np.array(FORMAT_VERSION, dtype=np.int64),
-        }
+    return write_npz(
+        path,
+        layers,
+        activation=activation or "tanh",
+        output=output,
+        algo=algo,
+        env_id=env_id,
+        env_kwargs=dict(env_kwargs or {}),
+        meta=info,
+        normalisation=_obs_normalisation(vec_normalize),
+        json_default=str,
     )
-    arrays.update(_obs_normalisation(vec_normalize))
-    with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez(f, **arrays)  # type: ignore[arg-type]
-    return Path(path)
 
 
 class NpzPolicy:
-    """Reference numpy forward pass of an exported policy (see the module docstring).
+    """An exported policy's forward pass: :class:`attgym.policies.MLPPolicy` (one reader, one MLP).
 
     Parameters
     ----------
@@ -287,7 +284,7 @@ class NpzPolicy:
     Attributes
     ----------
     weights : list of (ndarray, ndarray)
-        ``(W, b)`` of the hidden layers, then of the output layer.
+        ``(W, b)`` of the hidden layers, then of the output layer; ``W`` shaped (in, out).
     activation : str
     obs_dim, n_actions : int
     output : str
@@ -297,45 +294,21 @@ class NpzPolicy:
     """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
-        with np.load(path, allow_pickle=False) as f:
-            data = {k: f[k] for k in f.files}
-        fmt = str(data.get("format", ""))
-        if fmt != FORMAT or int(data.get("format_version", -1)) != FORMAT_VERSION:
-            raise ValueError(f"{path}: not an {FORMAT} v{FORMAT_VERSION} file")
-        n = int(data["n_hidden"])
-        self.weights = [(data[f"W{i}"], data[f"b{i}"]) for i in range(n)]
-        self.weights.append((data["Wout"], data["bout"]))
-        self.activation = str(data["activation"])
-        if self.activation not in ("tanh", "relu"):
-            raise ValueError(f"{path}: unknown activation {self.activation!r}")
-        self.obs_dim = int(data["obs_dim"])
-        self.n_actions = int(data["n_actions"])
-        self.output = str(data["output"])
-        self.algo = str(data["algo"])
-        self.env_id = str(data["env_id"])
-        self.env_kwargs: dict[str, Any] = json.loads(str(data["env_kwargs_json"]))
-        self.meta: dict[str, Any] = json.loads(str(data["meta_json"]))
-        self._norm = None
-        if "obs_mean" in data:
-            self._norm = (
-                data["obs_mean"],
-                np.sqrt(data["obs_var"] + data["obs_epsilon"]),
-                float(data["obs_clip"]),
-            )
+        pol = MLPPolicy.from_npz(path)
+        self.policy = pol
+        self.weights = [(W.T, b) for W, b in zip(pol.weights, pol.biases, strict=True)]
+        self.activation = pol.activations[0] if pol.activations else "tanh"
+        self.obs_dim = pol.obs_dim
+        self.n_actions = pol.n_actions
+        self.output = pol.output
+        self.algo = pol.algo
+        self.env_id = pol.env_id
+        self.env_kwargs: dict[str, Any] = dict(pol.training_env_kwargs)
+        self.meta: dict[str, Any] = dict(pol.meta)
 
     def forward(self, obs: ArrayLike) -> NDArray[np.float32]:
         """Logits (or Q-values) of one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``."""
-        h = np.asarray(obs, dtype=np.float32)
-        if h.shape[-1] != self.obs_dim:
-            raise ValueError(f"observation of length {h.shape[-1]}, expected {self.obs_dim}")
-        if self._norm is not None:
-            mean, std, clip = self._norm
-            h = np.clip((h - mean) / std, -clip, clip).astype(np.float32)
-        for W, b in self.weights[:-1]:
-            h = h @ W + b
-            h = np.tanh(h) if self.activation == "tanh" else np.maximum(h, 0.0)
-        W, b = self.weights[-1]
-        return np.asarray(h @ W + b, dtype=np.float32)
+        return np.asarray(self.policy.logits(np.asarray(obs, dtype=np.float32)), dtype=np.float32)
 
     def predict(self, obs: ArrayLike, action_mask: ArrayLike | None = None) -> NDArray[np.int64]:
         """Greedy action: ``argmax`` of the outputs with masked actions at ``-inf``.

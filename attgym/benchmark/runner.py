@@ -61,7 +61,7 @@ from attgym.benchmark.tasks import (
     warm_policy_run,
 )
 from attgym.constants import ENV_ID, REFERENCE_ETA
-from attgym.feasibility import check_feasibility
+from attgym.policies.planner import astar_solver_name
 from attgym.scenarios.suites import Suite
 
 if TYPE_CHECKING:
@@ -143,39 +143,6 @@ class ReferenceNotFoundError(FileNotFoundError):
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def astar_solver_name(
-    method: str, cost: str = "C1", eta: float = REFERENCE_ETA, feasibility: str = "continuous"
-) -> str:
-    """Label of an A* run: ``astar-metric``, ``astar-effort-C1``, ``astar-effort-C2[-eta0.5]``.
-
-    Parameters
-    ----------
-    method : {"metric", "effort"}
-    cost : {"C0", "C1", "C2"}
-    eta : float
-        Part of the label only when it matters (C2 with ``eta != 0``).
-    feasibility : {"continuous", "waypoints"}
-        ``"waypoints"`` (the paper's rule) appends ``-waypoints``.
-
-    Returns
-    -------
-    str
-    """
-    if method == "metric":
-        name = "astar-metric"
-    elif method == "effort":
-        if cost not in ("C0", "C1", "C2"):
-            raise ValueError(f"cost={cost!r} is not one of ['C0', 'C1', 'C2']")
-        name = f"astar-effort-{cost}"
-    else:
-        raise ValueError(f"method={method!r} is not 'metric' or 'effort'")
-    if eta != REFERENCE_ETA:
-        name += f"-eta{eta:g}"
-    if check_feasibility(feasibility) == "waypoints":
-        name += "-waypoints"
-    return name
 
 
 # --------------------------------------------------------------------------- policies

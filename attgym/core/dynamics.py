@@ -12,6 +12,8 @@ powers, W.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -205,9 +207,11 @@ def wheel_speeds_rk4(
     return out
 
 
-def c2_from_parts(E_plus: float, W_net: float, eta: float) -> float:
+def c2_from_parts(E_plus: Any, W_net: Any, eta: float) -> Any:
     """``C2(eta) = (1 - eta) E_plus + eta W_net`` (eq. 29 rewritten, docs/design.md §5).
 
-    ``(1 + eta)/2 W + (1 - eta)/2 |W| = (1 - eta) max(W, 0) + eta W``, integrated.
+    ``(1 + eta)/2 W + (1 - eta)/2 |W| = (1 - eta) max(W, 0) + eta W``, integrated. The one
+    place the mix is written: floats or arrays (the environment's and the planner's
+    parts arrays).
     """
     return (1.0 - eta) * E_plus + eta * W_net

@@ -6,49 +6,64 @@ priority, telescoped, so that an episode's return is the (negated, scaled) extra
 its trajectory over the direct start-goal trajectory, the quantity A* minimises.
 See :class:`ConstrainedSlewEnv` for the full specification.
 
-Per-instance constants (the link table, the per-node observation block, the compiled
-:class:`~attgym.evaluation.CostModel`, the direct cost) are kept in a process-wide LRU
-cache keyed by scenario hash (:data:`INSTANCE_CACHE_SIZE` entries), so resets on the
-instances of a suite are cheap after their first use.
+This module holds the environments; beside it, :mod:`attgym.envs.instance` holds the
+per-instance set-up (cached by scenario hash), :mod:`attgym.envs.observation` the
+observation's layout and compiled kernels, and :mod:`attgym.envs.spaces` the action
+space. Their public names are re-exported here.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import numbers
-from collections import OrderedDict
-from dataclasses import dataclass
-from typing import Any, ClassVar, Literal, SupportsFloat, SupportsInt
+from typing import Any, Literal, SupportsFloat, SupportsInt
 
 import gymnasium as gym
 import numpy as np
-import scipy.sparse.csgraph
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
-from gymnasium.spaces.space import MaskNDArray
-from numba import njit
 from numpy.typing import NDArray
 
 from attgym.constants import ENV_ID
-from attgym.constraints import KeepOut
 from attgym.core import kernels
+from attgym.core.dynamics import c2_from_parts
 from attgym.core.feasibility import PackedCones
 from attgym.core.grid import N_SLOTS, OFFSETS
-from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
-from attgym.core.ties import TIE_RTOL, tie_round_array
+from attgym.core.mrp import mrp_distance
+from attgym.core.ties import TIE_RTOL
 from attgym.envs import observation_kernels as ok
-from attgym.evaluation import CostModel
-from attgym.feasibility import CurveChecker
+from attgym.envs.instance import (
+    INSTANCE_CACHE_SIZE,
+    ROLLOUT_SAMPLES,
+    _Instance,
+    _instance,
+    _link_length,
+    clear_instance_cache,
+)
+from attgym.envs.observation import (
+    CONE_FIELDS,
+    COST_BOUND,
+    MAX_WHEELS,
+    RATE_BOUND,
+    SLOT_PROGRESS_BOUND,
+    _bounds,
+    _Layout,
+    observation_layout,
+)
+from attgym.envs.spaces import (
+    SampledAction,
+    SlotSpace,
+)
 from attgym.scenario import Scenario
-from attgym.scenarios.sampling import endpoint_grid, link_graph
 from attgym.scenarios.suites import Suite, get_suite
 
 __all__ = [
+    "CONE_FIELDS",
     "COSTS",
     "ENV_ID",
     "INSTANCE_CACHE_SIZE",
     "MAX_WHEELS",
+    "ROLLOUT_SAMPLES",
     "ConstrainedSlewEnv",
     "ConstrainedSlewEnvV1",
     "InvalidActionError",
@@ -59,113 +74,18 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
+BoolArray = NDArray[np.bool_]
 
 #: Reward costs accepted by the ``cost`` argument.
 COSTS = ("C1", "C2", "C0", "metric")
-
-#: Clip of the per-action distance change, in lattice steps.
-SLOT_PROGRESS_BOUND = 4.0
-
-#: Wheel slots of the observation (instances have 3 or 4 wheels; more is an error).
-MAX_WHEELS = 4
-
-#: Instances kept by the process-wide set-up cache (about 0.3 MB each for N = 7).
-INSTANCE_CACHE_SIZE = 1024
-
-#: Relative floor of the reward scale (times the reference cost, see the Rewards section).
-SCALE_FLOOR = 0.01
-
-#: Clip bounds of the unbounded observation fields (rates, wheel speeds, cost to date).
-RATE_BOUND = 20.0
-COST_BOUND = 100.0
-
-#: Fields per constraint row of the observation.
-CONE_FIELDS = 10
-
-#: Quadrature samples of the trajectories behind the ``rollout_features`` block (the
-#: reward keeps the scenario's own ``samples``). Measured: a candidate's evaluation takes
-#: about 20 us at 100 samples and 8-10 us at 20-30, and a greedy one-step lookahead on C1
-#: chose paths of the same median cost on ``test`` at 12, 30 and 100 samples.
-ROLLOUT_SAMPLES = 20
 
 _SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
     (int(o[0]), int(o[1]), int(o[2])) for o in OFFSETS.tolist()
 )
 
-
 class InvalidActionError(ValueError):
     """A masked action (not a link of the current node) with ``invalid_action="raise"``."""
-
-
-class SampledAction(int):
-    """An action drawn by :meth:`SlotSpace.sample`: an ``int`` that remembers its draw.
-
-    If it is stepped at a node where it is masked (the environment was reset between the
-    draw and the step, as Gymnasium's ``check_env`` does), the environment resolves the
-    draw ``u`` in [0, 1) to the same-ranked valid action of the current node instead of
-    raising: a sample of the action space is a random *valid* action wherever it is
-    used. Actions an agent chooses are plain ints and are never remapped.
-    """
-
-    u: float
-
-    def __new__(cls, value: int, u: float) -> SampledAction:
-        """Action ``value`` drawn with the uniform number ``u``."""
-        obj = super().__new__(cls, value)
-        obj.u = u
-        return obj
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (SampledAction, (int(self), self.u))
-
-
-class SlotSpace(spaces.Discrete):
-    """``Discrete(52)`` action space whose :meth:`sample` respects the current mask.
-
-    ``sample()`` without a mask draws uniformly among the actions that are valid at the
-    owning environment's current node (so the usual random-agent loop
-    ``env.step(env.action_space.sample())`` never hits a masked action), and returns a
-    :class:`SampledAction` that stays valid if the environment moves to another node
-    before it is stepped; with a ``mask`` or ``probability`` argument it is
-    :meth:`gymnasium.spaces.Discrete.sample`.
-    A copy made without its environment (pickled alone, as vector environments do with
-    spaces) samples uniformly from all 52 actions. Equal to ``Discrete(52)``. A vector
-    environment that reuses its first environment's space (SB3's ``DummyVecEnv``) would
-    sample from that environment's mask only: take vectorised random actions from the
-    masks (``get_action_masks`` / ``info["action_mask"]``) instead.
-    """
-
-    def __init__(self, seed: int | np.random.Generator | None = None) -> None:
-        super().__init__(N_SLOTS, seed=seed)
-        self._live_mask: NDArray[np.int8] | None = None
-
-    def sample(  # type: ignore[override]
-        self, mask: MaskNDArray | None = None, probability: MaskNDArray | None = None
-    ) -> np.int64 | SampledAction:
-        """Random action; valid at the current node unless ``mask``/``probability`` is given."""
-        live = self._live_mask
-        if mask is None and probability is None and live is not None:
-            valid = np.flatnonzero(live)
-            if valid.size:
-                # Uniform index from one double (Generator.integers is ~10x slower here).
-                u = float(self.np_random.random())
-                k = min(int(u * valid.size), valid.size - 1)
-                return SampledAction(int(self.start + valid[k]), u)
-        return super().sample(mask=mask, probability=probability)
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_live_mask"] = None  # the environment re-links its own copy
-        return state
-
-
-@njit(cache=True)
-def _link_length(sigma: FloatArray, i: int, j: int) -> float:  # pragma: no cover - compiled
-    """Shadow-aware distance d (docs/design.md §3) between nodes ``i`` and ``j``."""
-    return kernels.mrp_dist(sigma[i], sigma[j])
-
 
 #: Stand-in cone arrays for the compiled rollout block of a scenario without constraints.
 _NO_CONES = PackedCones(
@@ -176,323 +96,6 @@ _NO_CONES = PackedCones(
     np.zeros(1, dtype=np.int64),
 )
 
-
-def clear_instance_cache() -> None:
-    """Empty the process-wide instance cache."""
-    _CACHE.clear()
-
-
-@dataclass(frozen=True)
-class _Layout:
-    """Index ranges of the observation vector."""
-
-    max_cones: int
-    turns: bool = False
-    rollout: bool = False
-    feasible: bool = False  # v1's feasibility_features (needs rollout)
-
-    sigma: ClassVar[slice] = slice(0, 3)
-    sigma_rel: ClassVar[slice] = slice(3, 6)
-    sigma_goal: ClassVar[slice] = slice(6, 9)
-    omega: ClassVar[slice] = slice(9, 12)
-    wheel_speed: ClassVar[slice] = slice(12, 16)
-    omega_goal: ClassVar[slice] = slice(16, 19)
-    wheel_present: ClassVar[slice] = slice(19, 23)
-    spin_axes: ClassVar[slice] = slice(23, 35)
-    inertia: ClassVar[slice] = slice(35, 41)
-    grid_step: ClassVar[slice] = slice(41, 42)
-    mask: ClassVar[slice] = slice(42, 94)
-
-    @functools.cached_property  # read on every step: computed once
-    def cones(self) -> slice:
-        return slice(94, 94 + CONE_FIELDS * self.max_cones)
-
-    @functools.cached_property
-    def progress(self) -> slice:
-        a = 94 + CONE_FIELDS * self.max_cones
-        return slice(a, a + 3)
-
-    @functools.cached_property
-    def slot_progress(self) -> slice:
-        a = 97 + CONE_FIELDS * self.max_cones
-        return slice(a, a + N_SLOTS)
-
-    @functools.cached_property
-    def slot_turn(self) -> slice:
-        a = self.slot_progress.stop
-        return slice(a, a + (N_SLOTS if self.turns else 0))
-
-    @functools.cached_property
-    def slot_goal_turn(self) -> slice:
-        a = self.slot_turn.stop
-        return slice(a, a + (N_SLOTS if self.turns else 0))
-
-    @functools.cached_property
-    def slot_rollout(self) -> slice:
-        a = self.slot_goal_turn.stop
-        return slice(a, a + (N_SLOTS if self.rollout else 0))
-
-    @functools.cached_property
-    def slot_rollout_rank(self) -> slice:
-        a = self.slot_rollout.stop
-        return slice(a, a + (N_SLOTS if self.rollout else 0))
-
-    @functools.cached_property
-    def slot_rollout_best(self) -> slice:
-        a = self.slot_rollout_rank.stop
-        return slice(a, a + (N_SLOTS if self.rollout else 0))
-
-    @functools.cached_property
-    def slot_rollout_feasible_best(self) -> slice:
-        a = self.slot_rollout_best.stop
-        return slice(a, a + (N_SLOTS if self.feasible else 0))
-
-    @functools.cached_property
-    def size(self) -> int:
-        return self.slot_rollout_feasible_best.stop
-
-
-def observation_layout(
-    max_cones: int = 8,
-    turn_features: bool = False,
-    rollout_features: bool = False,
-    feasibility_features: bool = False,
-) -> dict[str, slice]:
-    """Name to index range of the observation vector (the Observation Space table).
-
-    Parameters
-    ----------
-    max_cones : int
-        The environment's ``max_cones``.
-    turn_features : bool
-        The environment's ``turn_features``.
-    rollout_features : bool
-        The environment's ``rollout_features``.
-    feasibility_features : bool
-        ``attgym/ConstrainedSlew-v1``'s ``feasibility_features`` (v0: False).
-
-    Returns
-    -------
-    dict of str to slice
-        Keys ``sigma_BN``, ``sigma_GB``, ``sigma_BN_goal``, ``omega_BN_B``, ``Omega``,
-        ``omega_BN_B_goal``, ``wheel_present``, ``Gs_B``, ``inertia``, ``grid_step``,
-        ``action_mask``, ``cones``, ``progress``, ``slot_progress``, ``slot_turn``,
-        ``slot_goal_turn`` (these two empty without ``turn_features``), ``slot_rollout``,
-        ``slot_rollout_rank`` and ``slot_rollout_best`` (empty without
-        ``rollout_features``) and ``slot_rollout_feasible_best`` (empty without
-        ``feasibility_features``); the cone rows are
-        ``cones.start + 10 r + (0..9)``.
-    """
-    lay = _Layout(
-        max_cones, bool(turn_features), bool(rollout_features), bool(feasibility_features)
-    )
-    return {
-        "sigma_BN": lay.sigma, "sigma_GB": lay.sigma_rel, "sigma_BN_goal": lay.sigma_goal,
-        "omega_BN_B": lay.omega, "Omega": lay.wheel_speed, "omega_BN_B_goal": lay.omega_goal,
-        "wheel_present": lay.wheel_present, "Gs_B": lay.spin_axes, "inertia": lay.inertia,
-        "grid_step": lay.grid_step, "action_mask": lay.mask, "cones": lay.cones,
-        "progress": lay.progress, "slot_progress": lay.slot_progress,
-        "slot_turn": lay.slot_turn, "slot_goal_turn": lay.slot_goal_turn,
-        "slot_rollout": lay.slot_rollout, "slot_rollout_rank": lay.slot_rollout_rank,
-        "slot_rollout_best": lay.slot_rollout_best,
-        "slot_rollout_feasible_best": lay.slot_rollout_feasible_best,
-    }  # fmt: skip
-
-
-def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    low = np.full(lay.size, -1.0, dtype=np.float32)
-    high = np.full(lay.size, 1.0, dtype=np.float32)
-    for s in (lay.omega, lay.wheel_speed, lay.omega_goal):
-        low[s], high[s] = -RATE_BOUND, RATE_BOUND
-    for s in (lay.wheel_present, lay.grid_step, lay.mask):
-        low[s] = 0.0
-    rows = np.arange(lay.max_cones) * CONE_FIELDS + lay.cones.start
-    for k in (7, 8, 9):  # keep-in, extra boresight, valid flags
-        low[rows + k] = 0.0
-    p = lay.progress.start
-    low[p], high[p] = 0.0, 1.0
-    low[p + 1], high[p + 1] = 0.0, 2.0
-    low[p + 2], high[p + 2] = -COST_BOUND, COST_BOUND
-    low[lay.slot_progress], high[lay.slot_progress] = -SLOT_PROGRESS_BOUND, SLOT_PROGRESS_BOUND
-    low[lay.slot_rollout], high[lay.slot_rollout] = -COST_BOUND, COST_BOUND
-    low[lay.slot_rollout_rank] = 0.0
-    low[lay.slot_rollout_feasible_best] = 0.0
-    return low, high
-
-
-class _Instance:
-    """Per-scenario constants of the environment (cached; read-only after set-up)."""
-
-    def __init__(self, scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> None:
-        sc = scenario.spacecraft
-        self.scenario_constraints = tuple(scenario.constraints)
-        self.key_hash = key_hash
-        if sc.M > MAX_WHEELS:
-            raise ValueError(
-                f"the observation holds at most {MAX_WHEELS} wheels; this spacecraft has {sc.M}"
-            )
-        rows: list[
-            tuple[tuple[float, float, float], tuple[float, float, float], float, bool, bool]
-        ] = []
-        for c in scenario.constraints:
-            if isinstance(c, KeepOut):
-                rows.append((c.boresight_B, c.direction_N, c.half_angle, False, False))
-            else:
-                for m, b in enumerate(c.boresights_B):
-                    rows.append((b, c.direction_N, c.half_angle, True, m > 0))
-        if len(rows) > lay.max_cones:
-            raise ValueError(
-                f"scenario {scenario.name or scenario.hash!r} has {len(rows)} cone rows (one per "
-                f"keep-out cone and per keep-in boresight); the observation holds "
-                f"max_cones={lay.max_cones}: pass a larger max_cones"
-            )
-        grid, i0, i1 = endpoint_grid(scenario)
-        _, labels = scipy.sparse.csgraph.connected_components(link_graph(grid), directed=False)
-        if labels[i0] != labels[i1]:
-            raise ValueError(
-                f"scenario {scenario.name or scenario.hash!r}: the goal node is not reachable from "
-                f"the start node in the constrained grid (N={scenario.N}); the episode could "
-                "never succeed (relax the constraints or change N)"
-            )
-        K = len(grid)
-        self.scenario = scenario
-        self.i_start, self.i_goal = int(i0), int(i1)
-        self.sigma: FloatArray = np.ascontiguousarray(grid.sigma, dtype=np.float64)
-        self.sigma_goal: FloatArray = self.sigma[i1].copy()
-        self.keys = grid.keys
-        src = np.repeat(np.arange(K), np.diff(grid.indptr))
-        tdtype = np.int16 if K < np.iinfo(np.int16).max else np.int32
-        targets = np.full((K, N_SLOTS), -1, dtype=tdtype)
-        targets[src, grid.slots] = grid.indices
-        self.targets = targets
-        self.d_goal: FloatArray = mrp_distance(self.sigma, self.sigma_goal)
-        self.d_direct = float(self.d_goal[i0])
-        self.inv_step = float(scenario.N - 1)  # 1 / grid_step
-        self.N = scenario.N
-        self.max_steps_default = 4 * (scenario.N - 1)
-
-        # References: hub momentum and wheel energy of a slew at omega_avg.
-        lam = float(np.linalg.eigvalsh(sc.I_RW).max())
-        self.omega_avg = scenario.omega_avg
-        self.H_ref = lam * scenario.omega_avg
-        self.E_ref = self.H_ref**2 / sc.I_ws
-        self.Omega_ref = self.H_ref / sc.I_ws
-        self.eta = eta
-        self.cost_model = CostModel(scenario, eta=eta)
-        #: The step's model for a C1 reward: C1 and the state alone (the same bits).
-        self.c1_model = CostModel(scenario, eta=eta, c1_only=True)
-        direct = np.ascontiguousarray(self.sigma[[i0, i1]])
-        self.parts_direct, _ = self.cost_model.parts(direct, 0)
-        self.M = sc.M
-        self.state0: FloatArray = np.array(
-            list(scenario.omega_BN_B_start) + list(scenario.Omega_start or ())
-        )
-        #: Observation units of the state [omega_BN_B (3), Omega (M)]: 1/omega_avg, 1/Omega_ref.
-        self.state_scale: FloatArray = np.array(
-            [1.0 / scenario.omega_avg] * 3 + [sc.I_ws / (lam * scenario.omega_avg)] * sc.M
-        )
-
-        # Per-node observation block: sigma_BN, sigma_GB, then d_B of every cone row.
-        C_BN = mrp_to_dcm(self.sigma)
-        C_GN = mrp_to_dcm(self.sigma_goal)
-        sigma_GB = mrp_switch(dcm_to_mrp(np.einsum("ij,kjl->kil", C_GN, np.swapaxes(C_BN, 1, 2))))
-        d_N = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 3)
-        d_B = np.einsum("kij,rj->kri", C_BN, d_N).reshape(K, -1)
-        node_obs = np.concatenate([self.sigma, sigma_GB, d_B], axis=1)
-        self.node_obs = np.ascontiguousarray(np.clip(node_obs, -1.0, 1.0), dtype=np.float32)
-        self.n_rows = len(rows)
-
-        # Scenario-constant part of the observation (dynamic fields left at zero).
-        t = np.zeros(lay.size, dtype=np.float64)
-        t[lay.sigma_goal] = self.sigma_goal
-        t[lay.omega_goal] = np.array(scenario.omega_BN_B_goal) / scenario.omega_avg
-        t[lay.wheel_present.start : lay.wheel_present.start + sc.M] = 1.0
-        Gs = sc.Gs_B_array
-        for m in range(sc.M):
-            t[lay.spin_axes.start + 3 * m : lay.spin_axes.start + 3 * m + 3] = Gs[:, m]
-        J = sc.I_RW / lam
-        t[lay.inertia] = (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2])
-        t[lay.grid_step] = 1.0 / (scenario.N - 1)
-        for r, (b_B, _, beta, keep_in, extra) in enumerate(rows):
-            a = lay.cones.start + CONE_FIELDS * r
-            t[a : a + 3] = b_B
-            t[a + 6] = math.cos(beta)
-            t[a + 7] = float(keep_in)
-            t[a + 8] = float(extra)
-            t[a + 9] = 1.0
-        low, high = _bounds(lay)
-        self.template = np.clip(t, low, high).astype(np.float32)
-        self.rows_cols = np.array(
-            [lay.cones.start + CONE_FIELDS * r + k for r in range(len(rows)) for k in (3, 4, 5)],
-            dtype=np.intp,
-        )
-
-        # rollout_features: the metric shortest-path tree towards the goal (next hop and
-        # graph distance of every node) and a cheaper cost model for the completions.
-        self.next_hop = np.zeros(0, dtype=np.int64)
-        self.d_graph = np.zeros(0)
-        self.d_graph_key = np.zeros(0)  # tie keys of d_graph, for "nearer" (no float ==)
-        self.rollout_model: CostModel | None = None
-        #: The same model integrating one cost alone (same bits), by ``_cost_col``
-        #: (0 C0, 1 C1); C2 (-1) uses :attr:`rollout_model`.
-        self.rollout_models: dict[int, CostModel] = {}
-        #: Certified check of the rollout completions (v1's feasibility_features), or None.
-        self.rollout_checker: CurveChecker | None = None
-        self._curve_checker: CurveChecker | None = None
-        if lay.feasible and scenario.constraints:
-            self.rollout_checker = self.curve_checker
-        if lay.rollout:
-            dist, pred = scipy.sparse.csgraph.dijkstra(
-                grid.adjacency(), directed=False, indices=i1, return_predecessors=True
-            )
-            pred[i1] = i1
-            self.next_hop = np.ascontiguousarray(pred, dtype=np.int64)
-            self.d_graph = np.ascontiguousarray(dist, dtype=np.float64)
-            self.d_graph_key = tie_round_array(self.d_graph)
-            fast = scenario.replace(samples=min(scenario.samples, ROLLOUT_SAMPLES))
-            self.rollout_model = CostModel(fast, eta=eta)
-            self.rollout_models = {
-                0: CostModel(fast, eta=eta, c0_only=True),
-                1: CostModel(fast, eta=eta, c1_only=True),
-                -1: self.rollout_model,
-            }
-
-    @property
-    def curve_checker(self) -> CurveChecker:
-        """Certified check of this instance's curves (built once, on first use)."""
-        if self._curve_checker is None:
-            cm = self.cost_model
-            self._curve_checker = CurveChecker(cm._w0, cm._wq, cm.par, self.scenario_constraints)
-        return self._curve_checker
-
-    def p_direct(self, cost: str) -> float:
-        """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""
-        if cost == "metric":
-            return self.d_direct
-        return float(self.cost_model.select(self.parts_direct, cost))
-
-    def scale(self, cost: str) -> float:
-        """Reward scale: ``max(|p_direct|, SCALE_FLOOR * reference)``."""
-        ref = {"C0": self.H_ref, "C1": self.H_ref, "C2": self.E_ref, "metric": 1.0}[cost]
-        return max(abs(self.p_direct(cost)), SCALE_FLOOR * ref)
-
-
-_CACHE: OrderedDict[tuple[str, float, _Layout], _Instance] = OrderedDict()
-
-
-def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _Instance:
-    key = (key_hash, eta, lay)
-    inst = _CACHE.get(key)
-    if inst is None:
-        inst = _Instance(scenario, key_hash, eta, lay)
-        _CACHE[key] = inst
-        while len(_CACHE) > INSTANCE_CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    else:
-        _CACHE.move_to_end(key)
-    return inst
-
-
 def _check_eta(eta: float, cost: str, where: str) -> None:
     if cost == "C2" and eta >= 1.0:
         raise ValueError(
@@ -501,7 +104,6 @@ def _check_eta(eta: float, cost: str, where: str) -> None:
             "the same cost and every reward is 0. Use eta < 1 (all eta < 1 rank paths alike), "
             "or cost='C1'."
         )
-
 
 class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     r"""Constrained spacecraft slew on the MRP grid graph (Calaon & Schaub, IAC-22).
@@ -1016,7 +618,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             p = (
                 float(parts[c])
                 if c >= 0
-                else float((1.0 - inst.eta) * parts[2] + inst.eta * parts[3])
+                else float(c2_from_parts(parts[2], parts[3], inst.eta))
             )
         reward = (self._p - p) / self._scale
         self._p = p
@@ -1200,7 +802,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         info["path_costs"] = {
             "C0": float(parts[0]),
             "C1": float(parts[1]),
-            "C2": float((1.0 - inst.eta) * parts[2] + inst.eta * parts[3]),
+            "C2": float(c2_from_parts(parts[2], parts[3], inst.eta)),
             "length": length,
         }
         info["path_cost"] = self._p
@@ -1286,7 +888,6 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.__dict__.update(state)
         self.action_space._live_mask = self._mask.view(np.int8)
 
-
 def _action_index(action: Any) -> int:
     """An action as an int: Python and NumPy integers (and 0-d integer arrays) only."""
     if type(action) is int or type(action) is SampledAction:
@@ -1300,15 +901,12 @@ def _action_index(action: Any) -> int:
         f"{type(action).__name__} {action!r}"
     )
 
-
 def _slot_description(a: int) -> str:
     """Target of action ``a`` in words: ``key + (dx, dy, dz)`` or ``-key + (dx, dy, dz)``."""
     return ("key + " if a < 26 else "-key + ") + str(_SLOT_OFFSETS[a % 26])
 
-
 #: What a violation does in ``attgym/ConstrainedSlew-v1`` (argument ``violation``).
 VIOLATIONS = ("fail", "penalty")
-
 
 class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     """``attgym/ConstrainedSlew-v1``: v0 with feasible success and a constraint signal.

@@ -1,0 +1,229 @@
+"""The per-instance set-up of the environment, cached by scenario hash.
+
+Per-instance constants (the link table, the per-node observation block, the compiled
+:class:`~attgym.evaluation.CostModel`, the direct cost) are kept in a process-wide LRU
+cache keyed by scenario hash (:data:`INSTANCE_CACHE_SIZE` entries), so resets on the
+instances of a suite are cheap after their first use. The grid, its endpoints and its
+reachability come from the scenario's problem graph (:func:`attgym.problem.problem_graph`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+import scipy.sparse.csgraph
+from numba import njit
+from numpy.typing import NDArray
+
+from attgym.constraints import KeepOut
+from attgym.core import kernels
+from attgym.core.grid import N_SLOTS
+from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
+from attgym.core.ties import tie_round_array
+from attgym.envs.observation import (
+    CONE_FIELDS,
+    MAX_WHEELS,
+    _bounds,
+    _Layout,
+)
+from attgym.evaluation import CostModel
+from attgym.feasibility import CurveChecker
+from attgym.problem import problem_graph
+from attgym.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+#: Instances kept by the process-wide set-up cache (about 0.3 MB each for N = 7).
+INSTANCE_CACHE_SIZE = 1024
+
+#: Relative floor of the reward scale (times the reference cost, see the Rewards section).
+SCALE_FLOOR = 0.01
+
+#: Quadrature samples of the trajectories behind the ``rollout_features`` block (the
+#: reward keeps the scenario's own ``samples``). Measured: a candidate's evaluation takes
+#: about 20 us at 100 samples and 8-10 us at 20-30, and a greedy one-step lookahead on C1
+#: chose paths of the same median cost on ``test`` at 12, 30 and 100 samples.
+ROLLOUT_SAMPLES = 20
+
+@njit(cache=True)
+def _link_length(sigma: FloatArray, i: int, j: int) -> float:  # pragma: no cover - compiled
+    """Shadow-aware distance d (docs/design.md §3) between nodes ``i`` and ``j``."""
+    return kernels.mrp_dist(sigma[i], sigma[j])
+
+class _Instance:
+    """Per-scenario constants of the environment (cached; read-only after set-up)."""
+
+    def __init__(self, scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> None:
+        sc = scenario.spacecraft
+        self.scenario_constraints = tuple(scenario.constraints)
+        self.key_hash = key_hash
+        if sc.M > MAX_WHEELS:
+            raise ValueError(
+                f"the observation holds at most {MAX_WHEELS} wheels; this spacecraft has {sc.M}"
+            )
+        rows: list[
+            tuple[tuple[float, float, float], tuple[float, float, float], float, bool, bool]
+        ] = []
+        for c in scenario.constraints:
+            if isinstance(c, KeepOut):
+                rows.append((c.boresight_B, c.direction_N, c.half_angle, False, False))
+            else:
+                for m, b in enumerate(c.boresights_B):
+                    rows.append((b, c.direction_N, c.half_angle, True, m > 0))
+        if len(rows) > lay.max_cones:
+            raise ValueError(
+                f"scenario {scenario.name or scenario.hash!r} has {len(rows)} cone rows (one per "
+                f"keep-out cone and per keep-in boresight); the observation holds "
+                f"max_cones={lay.max_cones}: pass a larger max_cones"
+            )
+        pg = problem_graph(scenario)
+        grid, i0, i1 = pg.grid, pg.i_start, pg.i_goal
+        if not pg.reachable:
+            raise ValueError(
+                f"scenario {scenario.name or scenario.hash!r}: the goal node is not reachable from "
+                f"the start node in the constrained grid (N={scenario.N}); the episode could "
+                "never succeed (relax the constraints or change N)"
+            )
+        K = len(grid)
+        self.scenario = scenario
+        self.i_start, self.i_goal = int(i0), int(i1)
+        self.sigma: FloatArray = np.ascontiguousarray(grid.sigma, dtype=np.float64)
+        self.sigma_goal: FloatArray = self.sigma[i1].copy()
+        self.keys = grid.keys
+        src = np.repeat(np.arange(K), np.diff(grid.indptr))
+        tdtype = np.int16 if K < np.iinfo(np.int16).max else np.int32
+        targets = np.full((K, N_SLOTS), -1, dtype=tdtype)
+        targets[src, grid.slots] = grid.indices
+        self.targets = targets
+        self.d_goal: FloatArray = mrp_distance(self.sigma, self.sigma_goal)
+        self.d_direct = float(self.d_goal[i0])
+        self.inv_step = float(scenario.N - 1)  # 1 / grid_step
+        self.N = scenario.N
+        self.max_steps_default = 4 * (scenario.N - 1)
+
+        # References: hub momentum and wheel energy of a slew at omega_avg.
+        lam = float(np.linalg.eigvalsh(sc.I_RW).max())
+        self.omega_avg = scenario.omega_avg
+        self.H_ref = lam * scenario.omega_avg
+        self.E_ref = self.H_ref**2 / sc.I_ws
+        self.Omega_ref = self.H_ref / sc.I_ws
+        self.eta = eta
+        self.cost_model = CostModel(scenario, eta=eta)
+        #: The step's model for a C1 reward: C1 and the state alone (the same bits).
+        self.c1_model = CostModel(scenario, eta=eta, c1_only=True)
+        direct = np.ascontiguousarray(self.sigma[[i0, i1]])
+        self.parts_direct, _ = self.cost_model.parts(direct, 0)
+        self.M = sc.M
+        self.state0: FloatArray = np.array(
+            list(scenario.omega_BN_B_start) + list(scenario.Omega_start or ())
+        )
+        #: Observation units of the state [omega_BN_B (3), Omega (M)]: 1/omega_avg, 1/Omega_ref.
+        self.state_scale: FloatArray = np.array(
+            [1.0 / scenario.omega_avg] * 3 + [sc.I_ws / (lam * scenario.omega_avg)] * sc.M
+        )
+
+        # Per-node observation block: sigma_BN, sigma_GB, then d_B of every cone row.
+        C_BN = mrp_to_dcm(self.sigma)
+        C_GN = mrp_to_dcm(self.sigma_goal)
+        sigma_GB = mrp_switch(dcm_to_mrp(np.einsum("ij,kjl->kil", C_GN, np.swapaxes(C_BN, 1, 2))))
+        d_N = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 3)
+        d_B = np.einsum("kij,rj->kri", C_BN, d_N).reshape(K, -1)
+        node_obs = np.concatenate([self.sigma, sigma_GB, d_B], axis=1)
+        self.node_obs = np.ascontiguousarray(np.clip(node_obs, -1.0, 1.0), dtype=np.float32)
+        self.n_rows = len(rows)
+
+        # Scenario-constant part of the observation (dynamic fields left at zero).
+        t = np.zeros(lay.size, dtype=np.float64)
+        t[lay.sigma_goal] = self.sigma_goal
+        t[lay.omega_goal] = np.array(scenario.omega_BN_B_goal) / scenario.omega_avg
+        t[lay.wheel_present.start : lay.wheel_present.start + sc.M] = 1.0
+        Gs = sc.Gs_B_array
+        for m in range(sc.M):
+            t[lay.spin_axes.start + 3 * m : lay.spin_axes.start + 3 * m + 3] = Gs[:, m]
+        J = sc.I_RW / lam
+        t[lay.inertia] = (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2])
+        t[lay.grid_step] = 1.0 / (scenario.N - 1)
+        for r, (b_B, _, beta, keep_in, extra) in enumerate(rows):
+            a = lay.cones.start + CONE_FIELDS * r
+            t[a : a + 3] = b_B
+            t[a + 6] = math.cos(beta)
+            t[a + 7] = float(keep_in)
+            t[a + 8] = float(extra)
+            t[a + 9] = 1.0
+        low, high = _bounds(lay)
+        self.template = np.clip(t, low, high).astype(np.float32)
+        self.rows_cols = np.array(
+            [lay.cones.start + CONE_FIELDS * r + k for r in range(len(rows)) for k in (3, 4, 5)],
+            dtype=np.intp,
+        )
+
+        # rollout_features: the metric shortest-path tree towards the goal (next hop and
+        # graph distance of every node) and a cheaper cost model for the completions.
+        self.next_hop = np.zeros(0, dtype=np.int64)
+        self.d_graph = np.zeros(0)
+        self.d_graph_key = np.zeros(0)  # tie keys of d_graph, for "nearer" (no float ==)
+        self.rollout_model: CostModel | None = None
+        #: The same model integrating one cost alone (same bits), by ``_cost_col``
+        #: (0 C0, 1 C1); C2 (-1) uses :attr:`rollout_model`.
+        self.rollout_models: dict[int, CostModel] = {}
+        #: Certified check of the rollout completions (v1's feasibility_features), or None.
+        self.rollout_checker: CurveChecker | None = None
+        self._curve_checker: CurveChecker | None = None
+        if lay.feasible and scenario.constraints:
+            self.rollout_checker = self.curve_checker
+        if lay.rollout:
+            dist, pred = scipy.sparse.csgraph.dijkstra(
+                grid.adjacency(), directed=False, indices=i1, return_predecessors=True
+            )
+            pred[i1] = i1
+            self.next_hop = np.ascontiguousarray(pred, dtype=np.int64)
+            self.d_graph = np.ascontiguousarray(dist, dtype=np.float64)
+            self.d_graph_key = tie_round_array(self.d_graph)
+            fast = scenario.replace(samples=min(scenario.samples, ROLLOUT_SAMPLES))
+            self.rollout_model = CostModel(fast, eta=eta)
+            self.rollout_models = {
+                0: CostModel(fast, eta=eta, c0_only=True),
+                1: CostModel(fast, eta=eta, c1_only=True),
+                -1: self.rollout_model,
+            }
+
+    @property
+    def curve_checker(self) -> CurveChecker:
+        """Certified check of this instance's curves (built once, on first use)."""
+        if self._curve_checker is None:
+            cm = self.cost_model
+            self._curve_checker = CurveChecker(cm._w0, cm._wq, cm.par, self.scenario_constraints)
+        return self._curve_checker
+
+    def p_direct(self, cost: str) -> float:
+        """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""
+        if cost == "metric":
+            return self.d_direct
+        return float(self.cost_model.select(self.parts_direct, cost))
+
+    def scale(self, cost: str) -> float:
+        """Reward scale: ``max(|p_direct|, SCALE_FLOOR * reference)``."""
+        ref = {"C0": self.H_ref, "C1": self.H_ref, "C2": self.E_ref, "metric": 1.0}[cost]
+        return max(abs(self.p_direct(cost)), SCALE_FLOOR * ref)
+
+_CACHE: OrderedDict[tuple[str, float, _Layout], _Instance] = OrderedDict()
+
+def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _Instance:
+    key = (key_hash, eta, lay)
+    inst = _CACHE.get(key)
+    if inst is None:
+        inst = _Instance(scenario, key_hash, eta, lay)
+        _CACHE[key] = inst
+        while len(_CACHE) > INSTANCE_CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return inst
+
+def clear_instance_cache() -> None:
+    """Empty the process-wide instance cache."""
+    _CACHE.clear()

@@ -1,0 +1,340 @@
+"""The actor MLP in NumPy (:class:`MLPPolicy`): the one forward pass of a learned policy."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from attgym.constants import ENV_ID, ENV_ID_V1
+from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, FloatArray, Policy, PolicyError
+from attgym.policies.npz import read_npz, write_npz
+
+#: Hidden-layer activations of :class:`MLPPolicy`.
+ACTIVATIONS: dict[str, Callable[[FloatArray], FloatArray]] = {
+    "tanh": np.tanh,
+    "relu": lambda x: np.maximum(x, 0.0),
+}
+
+
+def _env_id_of(env: Any) -> str:
+    """The id of an environment built directly (no ``spec``): v1 for its class, else v0."""
+    from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+
+    v1 = isinstance(getattr(env, "unwrapped", env), ConstrainedSlewEnvV1)
+    return ENV_ID_V1 if v1 else ENV_ID
+
+
+def _infer_max_cones(obs_dim: int, env_kwargs: Mapping[str, Any] | None = None) -> int | None:
+    """``max_cones`` that gives ``obs_dim`` with the feature blocks of ``env_kwargs``."""
+    from attgym.envs.observation import CONE_FIELDS, observation_layout
+
+    kw = env_kwargs or {}
+    lay = observation_layout(
+        0,
+        bool(kw.get("turn_features", False)),
+        bool(kw.get("rollout_features", False)),
+        bool(kw.get("feasibility_features", False)),
+    )
+    n, r = divmod(obs_dim - lay["slot_rollout_feasible_best"].stop, CONE_FIELDS)
+    return n if r == 0 and n >= 0 else None
+
+
+class MLPPolicy(Policy):
+    """A deterministic actor MLP evaluated in NumPy (masked argmax of the outputs).
+
+    Parameters
+    ----------
+    weights : sequence of ndarray
+        ``W`` of each layer, hidden layers then the action head, shaped (out, in) as
+        torch ``Linear`` weights.
+    biases : sequence of ndarray
+        ``b`` of each layer, shaped (out,).
+    activation : str or sequence of str
+        ``"tanh"`` or ``"relu"``, for all hidden layers or one per hidden layer.
+    name : str
+    env_id : str
+        Environment id the policy was trained in.
+    env_kwargs : mapping, optional
+        Observation-shaping environment arguments (:data:`OBSERVATION_ENV_KWARGS`);
+        ``max_cones`` is inferred from the input size when absent.
+    obs_mean, obs_var : ndarray, optional
+        Observation normalisation (VecNormalize statistics).
+    obs_clip, obs_epsilon : float
+        Clip bound and variance offset of the normalisation.
+    algo : str
+    output : {"logits", "q_values"}
+        What the last layer gives (the action is its masked argmax either way).
+    meta : dict, optional
+        Free metadata (training run, seed, ...).
+    training_env_kwargs : dict, optional
+        All arguments of the training environment, for the record.
+
+    Notes
+    -----
+    The arithmetic runs in the weights' dtype (float32 for exported networks), as
+    ``h = act(h @ W.T + b)`` with ``W.T`` stored contiguously: ``training.export.NpzPolicy``
+    is this class (one forward pass).
+
+    Raises
+    ------
+    PolicyError
+        If the layer shapes do not chain, or an activation is unknown.
+    """
+
+    def __init__(
+        self,
+        weights: list[NDArray[Any]],
+        biases: list[NDArray[Any]],
+        activation: str | list[str] = "tanh",
+        *,
+        name: str = "mlp",
+        env_id: str = ENV_ID,
+        env_kwargs: Mapping[str, Any] | None = None,
+        obs_mean: NDArray[Any] | None = None,
+        obs_var: NDArray[Any] | None = None,
+        obs_clip: float = 10.0,
+        obs_epsilon: float = 1e-8,
+        algo: str = "",
+        output: str = "logits",
+        meta: dict[str, Any] | None = None,
+        training_env_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__()
+        where = f"policy {name!r}"
+        if len(weights) != len(biases) or not weights:
+            raise PolicyError(
+                f"{where}: needs as many biases as weights and at least one layer, got "
+                f"{len(weights)} weights and {len(biases)} biases"
+            )
+        Ws = [np.asarray(w) for w in weights]
+        bs = [np.asarray(b) for b in biases]
+        for m, (W, b) in enumerate(zip(Ws, bs, strict=True)):
+            if W.dtype.kind != "f" or b.dtype.kind != "f":
+                raise PolicyError(
+                    f"{where}: layer {m}: weights must be floating point, got {W.dtype}, {b.dtype}"
+                )
+            if W.ndim != 2 or b.shape != (W.shape[0],):
+                raise PolicyError(
+                    f"{where}: layer {m}: W must be 2-D (out, in) and b (out,), got W "
+                    f"{W.shape} and b {b.shape}"
+                )
+            if not (np.all(np.isfinite(W)) and np.all(np.isfinite(b))):
+                raise PolicyError(f"{where}: layer {m} has non-finite weights")
+            if m > 0 and W.shape[1] != Ws[m - 1].shape[0]:
+                raise PolicyError(
+                    f"{where}: layer {m} takes {W.shape[1]} inputs but layer {m - 1} gives "
+                    f"{Ws[m - 1].shape[0]} (W is shaped (out, in), as torch Linear weights)"
+                )
+        n_hidden = len(Ws) - 1
+        acts = [activation] * n_hidden if isinstance(activation, str) else list(activation)
+        if len(acts) != n_hidden:
+            raise PolicyError(
+                f"{where}: {len(acts)} activations for {n_hidden} hidden layers; give one "
+                "for all or one per hidden layer"
+            )
+        for a in acts:
+            if a not in ACTIVATIONS:
+                raise PolicyError(f"{where}: activation {a!r} is not one of {sorted(ACTIVATIONS)}")
+        if output not in ("logits", "q_values"):
+            raise PolicyError(f"{where}: output {output!r} is not 'logits' or 'q_values'")
+        self.dtype = np.result_type(*Ws, *bs)
+        #: Layers as (W.T contiguous (in, out), b), in the compute dtype.
+        self._layers = [
+            (np.ascontiguousarray(W.T, dtype=self.dtype), np.asarray(b, dtype=self.dtype))
+            for W, b in zip(Ws, bs, strict=True)
+        ]
+        self.activations = acts
+        self.name = name
+        self.env_id = env_id
+        self.obs_dim = int(Ws[0].shape[1])
+        self.n_actions = int(Ws[-1].shape[0])
+        self.algo = algo
+        self.output = output
+        self.meta = dict(meta or {})
+        self.training_env_kwargs = dict(training_env_kwargs or {})
+        kw = {k: v for k, v in dict(env_kwargs or {}).items() if k in OBSERVATION_ENV_KWARGS}
+        if "max_cones" not in kw:
+            mc = _infer_max_cones(self.obs_dim, kw)
+            if mc is not None and mc != 8:
+                kw["max_cones"] = mc
+        self.env_kwargs = kw
+        self.obs_clip = float(obs_clip)
+        self.obs_epsilon = float(obs_epsilon)
+        self._norm: tuple[NDArray[Any], NDArray[Any], NDArray[Any]] | None = None
+        if (obs_mean is None) != (obs_var is None):
+            raise PolicyError(f"{where}: give both obs_mean and obs_var, or neither")
+        if obs_mean is not None and obs_var is not None:
+            mean, var = np.asarray(obs_mean), np.asarray(obs_var)
+            for nm, arr in (("obs_mean", mean), ("obs_var", var)):
+                if arr.shape != (self.obs_dim,) or arr.dtype.kind != "f":
+                    raise PolicyError(
+                        f"{where}: {nm} must be floats of shape ({self.obs_dim},), got "
+                        f"{arr.dtype} {arr.shape}"
+                    )
+            if np.any(var < 0) or not (np.all(np.isfinite(var)) and np.all(np.isfinite(mean))):
+                raise PolicyError(f"{where}: obs_mean and obs_var must be finite, obs_var >= 0")
+            eps = np.asarray(obs_epsilon, dtype=var.dtype)
+            self._norm = (mean, var, np.sqrt(var + eps))
+
+    @property
+    def weights(self) -> list[NDArray[Any]]:
+        """``W`` of each layer, (out, in) as torch ``Linear`` weights."""
+        return [W.T for W, _ in self._layers]
+
+    @property
+    def biases(self) -> list[NDArray[Any]]:
+        """``b`` of each layer."""
+        return [b for _, b in self._layers]
+
+    # -- loading -----------------------------------------------------------------------------
+    @classmethod
+    def from_npz(cls, path: str | os.PathLike[str], name: str | None = None) -> MLPPolicy:
+        """Read a weights-only ``.npz`` policy (format in :mod:`attgym.policies`).
+
+        Parameters
+        ----------
+        path : path-like
+        name : str, optional
+            Solver label; default ``"mlp:<file stem>"``.
+
+        Returns
+        -------
+        MLPPolicy
+
+        Raises
+        ------
+        PolicyError
+            If the file is missing, not an ``.npz``, holds pickled objects, or an array
+            is missing or malformed (:func:`attgym.policies.npz.read_npz`); the message
+            names the file and the array.
+        """
+        p = Path(path)
+        f = read_npz(p)
+        pol = cls(
+            f.weights,
+            f.biases,
+            f.activation,
+            name=name or f"mlp:{p.stem}",
+            env_id=f.env_id,
+            env_kwargs=f.env_kwargs,
+            obs_mean=f.obs_mean,
+            obs_var=f.obs_var,
+            obs_clip=f.obs_clip,
+            obs_epsilon=f.obs_epsilon,
+            algo=f.algo,
+            output=f.output,
+            meta=f.meta,
+            training_env_kwargs=f.env_kwargs,
+        )
+        if pol.obs_dim != f.obs_dim or pol.n_actions != f.n_actions:
+            raise PolicyError(
+                f"policy file {str(p)!r}: the layers map {pol.obs_dim} inputs to "
+                f"{pol.n_actions} actions, but obs_dim={f.obs_dim} and "
+                f"n_actions={f.n_actions} are recorded"
+            )
+        return pol
+
+    def to_npz(self, path: str | os.PathLike[str]) -> Path:
+        """Write the policy as an ``attgym-mlp-policy`` v1 ``.npz`` (:func:`write_npz`)."""
+        if len(set(self.activations)) > 1:
+            raise PolicyError(
+                f"{self.name}: the npz format has one activation for all hidden layers, this "
+                f"network has {self.activations}"
+            )
+        normalisation = None
+        if self._norm is not None:
+            mean, var, _ = self._norm
+            normalisation = {
+                "obs_mean": mean,
+                "obs_var": var,
+                "obs_clip": np.array(self.obs_clip, dtype=var.dtype),
+                "obs_epsilon": np.array(self.obs_epsilon, dtype=var.dtype),
+            }
+        return write_npz(
+            path,
+            self._layers,
+            activation=self.activations[0] if self.activations else "tanh",
+            output=self.output,
+            algo=self.algo,
+            env_id=self.env_id,
+            env_kwargs={**self.training_env_kwargs, **self.env_kwargs},
+            meta=self.meta,
+            normalisation=normalisation,
+        )
+
+    # -- acting ------------------------------------------------------------------------------
+    def logits(self, observation: NDArray[Any]) -> NDArray[Any]:
+        """The last layer's output for one observation (or a batch, leading axis)."""
+        h = np.asarray(observation, dtype=self.dtype)
+        if h.shape[-1] != self.obs_dim:
+            raise PolicyError(
+                f"{self.name}: observation of size {h.shape[-1]}, the network takes {self.obs_dim}"
+            )
+        if self._norm is not None:
+            mean, _, std = self._norm
+            h = np.clip((h - mean) / std, -self.obs_clip, self.obs_clip).astype(self.dtype)
+        for (Wt, b), a in zip(self._layers[:-1], self.activations, strict=True):
+            h = ACTIVATIONS[a](h @ Wt + b)
+        Wt, b = self._layers[-1]
+        return np.asarray(h @ Wt + b)
+
+    def act(self, observation: NDArray[Any], action_mask: BoolArray, env: Any) -> int:
+        """Masked argmax of the outputs (ties to the lower action index)."""
+        z = self.logits(observation)
+        mask = np.asarray(action_mask, dtype=bool)
+        if mask.shape != z.shape:
+            raise PolicyError(
+                f"{self.name}: action mask of shape {mask.shape} for {self.n_actions} actions"
+            )
+        a = _masked_argmax(z, mask)  # argmax(where(mask, z, -inf)), compiled: one call a step
+        if a < 0:
+            raise PolicyError(f"{self.name}: the action mask allows no action")
+        return a
+
+    def check_env(self, env: Any) -> None:
+        """Check the input and output sizes against ``env``'s spaces.
+
+        Raises
+        ------
+        PolicyError
+            Naming the sizes and the environment argument that would fix them.
+        """
+        env_id = getattr(getattr(env, "spec", None), "id", None) or _env_id_of(env)
+        if self.env_id != env_id and self.env_id != ENV_ID:
+            raise PolicyError(
+                f"{self.name}: trained in environment {self.env_id!r}, evaluated in {env_id!r}"
+            )
+        shape = getattr(env.observation_space, "shape", None)
+        if shape is None or len(shape) != 1:
+            raise PolicyError(f"{self.name}: needs a flat Box observation space, got {shape}")
+        if int(shape[0]) != self.obs_dim:
+            hint = ""
+            mc = _infer_max_cones(self.obs_dim, self.env_kwargs)
+            if mc is not None:
+                hint = f" (the network's input fits max_cones={mc})"
+            raise PolicyError(
+                f"{self.name}: the network takes observations of size {self.obs_dim}, the "
+                f"environment gives {int(shape[0])}{hint}"
+            )
+        n = getattr(env.action_space, "n", None)
+        if n is None or int(n) != self.n_actions:
+            raise PolicyError(
+                f"{self.name}: the network has {self.n_actions} actions, the environment's "
+                f"action space is {env.action_space}"
+            )
+
+
+@njit(cache=True)
+def _masked_argmax(z: NDArray[Any], mask: BoolArray) -> int:  # pragma: no cover - compiled
+    """``argmax(where(mask, z, -inf))`` (the first of equal maxima); -1 if nothing is valid."""
+    best = -1
+    for a in range(z.shape[0]):
+        if mask[a] and (best < 0 or z[a] > z[best]):
+            best = a
+    return best

@@ -1,0 +1,295 @@
+"""The ``.npz`` policy format: the one reader (:func:`read_npz`) and writer (:func:`write_npz`).
+
+The format is described in :mod:`attgym.policies`. :meth:`attgym.policies.MLPPolicy.from_npz`
+and :meth:`~attgym.policies.MLPPolicy.to_npz` use these, and so does the training
+export (``training.export.export_npz``). The reader infers the layout of a file
+without ``format`` (weights shaped (out, in)) and refuses an ambiguous one.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import zipfile
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from attgym.constants import ENV_ID
+from attgym.io import atomic_write_bytes
+from attgym.policies.base import PolicyError
+
+#: The ``format`` entry of policy files (``training/export.py`` writes them).
+NPZ_FORMAT = "attgym-mlp-policy"
+
+
+NPZ_FORMAT_VERSION = 1
+
+
+#: Largest total of the (uncompressed) arrays of a policy ``.npz``, bytes: the same
+#: guard, checked on the zip's directory before anything is decompressed.
+_MAX_NPZ_BYTES = 1 << 30
+
+
+def _as_str(a: NDArray[Any], name: str, where: str) -> str:
+    if a.dtype.kind not in "US":
+        raise PolicyError(f"{where}: array {name!r} must be a string, got dtype {a.dtype}")
+    if a.size != 1:
+        raise PolicyError(f"{where}: array {name!r} must hold one string, got shape {a.shape}")
+    v = a.reshape(()).item()
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def _as_int(a: NDArray[Any], name: str, where: str) -> int:
+    if a.size != 1 or a.dtype.kind not in "iu":
+        raise PolicyError(
+            f"{where}: array {name!r} must be one integer, got dtype {a.dtype} shape {a.shape}"
+        )
+    return int(a.reshape(()).item())
+
+
+def _infer_in_out(Ws: list[NDArray[Any]], obs_dim: int, n_actions: int, where: str) -> bool:
+    """Layout of a file without a ``format`` entry: True for (in, out), False for (out, in)."""
+
+    def chains(shapes: list[tuple[int, int]]) -> bool:
+        n = obs_dim
+        for a, b in shapes:
+            if a != n:
+                return False
+            n = b
+        return n == n_actions
+
+    io_ok = chains([(int(W.shape[0]), int(W.shape[1])) for W in Ws])
+    oi_ok = chains([(int(W.shape[1]), int(W.shape[0])) for W in Ws])
+    if io_ok and oi_ok:
+        raise PolicyError(
+            f"{where}: the layer shapes fit both (in, out) and (out, in); add "
+            f"format={NPZ_FORMAT!r}, format_version={NPZ_FORMAT_VERSION} ((in, out) layout)"
+        )
+    if not (io_ok or oi_ok):
+        shapes = [tuple(W.shape) for W in Ws]
+        raise PolicyError(
+            f"{where}: the layer shapes {shapes} do not chain from obs_dim={obs_dim} to "
+            f"n_actions={n_actions}"
+        )
+    return io_ok
+
+
+@dataclass(frozen=True)
+class NpzPolicyFile:
+    """What a policy ``.npz`` holds, read and checked (:func:`read_npz`).
+
+    Attributes
+    ----------
+    weights, biases : list of ndarray
+        Hidden layers then the action head; ``W`` shaped (out, in) as torch ``Linear``
+        weights (whatever the file's layout).
+    activation : str or list of str
+    obs_dim, n_actions : int
+        As recorded in the file.
+    env_id : str
+    env_kwargs, meta : dict
+    algo, output : str
+    obs_mean, obs_var : ndarray or None
+    obs_clip, obs_epsilon : float
+    """
+
+    weights: list[NDArray[Any]]
+    biases: list[NDArray[Any]]
+    activation: str | list[str]
+    obs_dim: int
+    n_actions: int
+    env_id: str
+    env_kwargs: dict[str, Any]
+    meta: dict[str, Any]
+    algo: str
+    output: str
+    obs_mean: NDArray[Any] | None
+    obs_var: NDArray[Any] | None
+    obs_clip: float
+    obs_epsilon: float
+
+
+def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
+    """Read a weights-only policy ``.npz`` (the one reader; format in :mod:`attgym.policies`).
+
+    A file without ``format`` may store ``W`` shaped (out, in); the layout is then
+    inferred from ``obs_dim`` and ``n_actions`` (an ambiguous file is refused).
+
+    Raises
+    ------
+    PolicyError
+        If the file is missing, not an ``.npz``, holds pickled objects, or an array
+        is missing or malformed; the message names the file and the array.
+    """
+    p = Path(path)
+    where = f"policy file {str(p)!r}"
+    if not p.is_file():
+        raise PolicyError(f"{where} does not exist")
+    try:
+        with zipfile.ZipFile(p) as zf:
+            total = sum(info.file_size for info in zf.infolist())
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise PolicyError(f"{where}: not a readable .npz file: {exc}") from None
+    if total > _MAX_NPZ_BYTES:
+        raise PolicyError(
+            f"{where}: its arrays hold {total} bytes uncompressed, more than the "
+            f"{_MAX_NPZ_BYTES} bytes (1 GiB) a policy may have; not loaded"
+        )
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except ValueError as exc:
+        raise PolicyError(
+            f"{where}: cannot read it without unpickling ({exc}); a policy .npz holds "
+            "only numeric and string arrays"
+        ) from None
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise PolicyError(f"{where}: not a readable .npz file: {exc}") from None
+    for k in ("Wout", "bout", "activation", "obs_dim", "n_actions"):
+        if k not in arrays:
+            raise PolicyError(
+                f"{where}: missing array {k!r} (has {sorted(arrays)}); expected W0, b0, "
+                "..., Wout, bout, activation, obs_dim, n_actions, env_id, env_kwargs_json"
+            )
+    fmt = _as_str(arrays["format"], "format", where) if "format" in arrays else None
+    if fmt is not None:
+        version = _as_int(arrays.get("format_version", np.array(-1)), "format_version", where)
+        if fmt != NPZ_FORMAT or version != NPZ_FORMAT_VERSION:
+            raise PolicyError(
+                f"{where}: format {fmt!r} version {version}; this attgym reads "
+                f"{NPZ_FORMAT!r} version {NPZ_FORMAT_VERSION}"
+            )
+    n_hidden = 0
+    while f"W{n_hidden}" in arrays:
+        if f"b{n_hidden}" not in arrays:
+            raise PolicyError(f"{where}: has W{n_hidden} but no b{n_hidden}")
+        n_hidden += 1
+    stray = sorted(k for k in arrays if re.fullmatch(r"[Wb]\d+", k) and int(k[1:]) >= n_hidden)
+    if stray:
+        raise PolicyError(
+            f"{where}: layer arrays {stray} do not follow W0..W{n_hidden - 1} consecutively"
+        )
+    if "n_hidden" in arrays and _as_int(arrays["n_hidden"], "n_hidden", where) != n_hidden:
+        raise PolicyError(
+            f"{where}: n_hidden={int(arrays['n_hidden'])} but {n_hidden} hidden layers stored"
+        )
+    obs_dim = _as_int(arrays["obs_dim"], "obs_dim", where)
+    n_actions = _as_int(arrays["n_actions"], "n_actions", where)
+    Ws = [arrays[f"W{m}"] for m in range(n_hidden)] + [arrays["Wout"]]
+    bs = [arrays[f"b{m}"] for m in range(n_hidden)] + [arrays["bout"]]
+    for m, W in enumerate(Ws):
+        if W.ndim != 2:
+            raise PolicyError(f"{where}: layer {m} weights must be 2-D, got {W.shape}")
+    if fmt is not None:
+        in_out = True  # the attgym-mlp-policy layout: h @ W + b
+    else:
+        in_out = _infer_in_out(Ws, obs_dim, n_actions, where)
+    if in_out:
+        Ws = [W.T for W in Ws]
+    act = arrays["activation"]
+    if act.dtype.kind not in "US":
+        raise PolicyError(f"{where}: array 'activation' must hold strings, got {act.dtype}")
+    acts = [a.decode() if isinstance(a, bytes) else str(a) for a in act.reshape(-1).tolist()]
+    activation: str | list[str] = acts[0] if len(acts) == 1 else acts
+    env_id = _as_str(arrays["env_id"], "env_id", where) if "env_id" in arrays else ENV_ID
+    env_kwargs: dict[str, Any] = {}
+    meta: dict[str, Any] = {}
+    for key, target in (("env_kwargs_json", env_kwargs), ("meta_json", meta)):
+        if key in arrays:
+            text = _as_str(arrays[key], key, where)
+            try:
+                val = json.loads(text) if text else {}
+            except json.JSONDecodeError as exc:
+                raise PolicyError(f"{where}: {key} is not valid JSON: {exc}") from None
+            if not isinstance(val, dict):
+                raise PolicyError(f"{where}: {key} must be a JSON object")
+            target.update(val)
+
+    def scalar(k: str, default: float) -> float:
+        return float(arrays[k].reshape(()).item()) if k in arrays else default
+
+    return NpzPolicyFile(
+        weights=Ws,
+        biases=bs,
+        activation=activation,
+        obs_dim=obs_dim,
+        n_actions=n_actions,
+        env_id=env_id,
+        env_kwargs=env_kwargs,
+        meta=meta,
+        algo=_as_str(arrays["algo"], "algo", where) if "algo" in arrays else "",
+        output=_as_str(arrays["output"], "output", where) if "output" in arrays else "logits",
+        obs_mean=arrays.get("obs_mean"),
+        obs_var=arrays.get("obs_var"),
+        obs_clip=scalar("obs_clip", 10.0),
+        obs_epsilon=scalar("obs_epsilon", 1e-8),
+    )
+
+
+def write_npz(
+    path: str | os.PathLike[str],
+    layers: Sequence[tuple[NDArray[Any], NDArray[Any]]],
+    *,
+    activation: str,
+    output: str,
+    algo: str,
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+    meta: Mapping[str, Any],
+    normalisation: Mapping[str, NDArray[Any]] | None = None,
+    json_default: Callable[[Any], Any] | None = None,
+) -> Path:
+    """Write an ``attgym-mlp-policy`` v1 ``.npz`` atomically (the one writer).
+
+    Parameters
+    ----------
+    path : path-like
+        Destination (used as given: no suffix is added).
+    layers : sequence of (W, b)
+        Hidden layers then the action head, ``W`` shaped (in, out): ``h = act(h @ W + b)``.
+    activation : str
+        Of all hidden layers.
+    output : {"logits", "q_values"}
+    algo, env_id : str
+    env_kwargs, meta : mapping
+        Stored as sorted JSON (``env_kwargs_json``, ``meta_json``).
+    normalisation : mapping, optional
+        ``obs_mean``, ``obs_var``, ``obs_clip``, ``obs_epsilon`` arrays.
+    json_default : callable, optional
+        ``default`` of :func:`json.dumps` for ``meta``.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    arrays: dict[str, NDArray[Any]] = {}
+    for m, (W, b) in enumerate(layers[:-1]):
+        arrays[f"W{m}"], arrays[f"b{m}"] = W, b
+    arrays["Wout"], arrays["bout"] = layers[-1]
+    arrays.update(
+        {
+            "activation": np.array(activation),
+            "n_hidden": np.array(len(layers) - 1, dtype=np.int64),
+            "obs_dim": np.array(int(layers[0][0].shape[0]), dtype=np.int64),
+            "n_actions": np.array(int(layers[-1][0].shape[1]), dtype=np.int64),
+            "output": np.array(output),
+            "algo": np.array(algo),
+            "env_id": np.array(env_id),
+            "env_kwargs_json": np.array(json.dumps(dict(env_kwargs), sort_keys=True)),
+            "meta_json": np.array(json.dumps(dict(meta), sort_keys=True, default=json_default)),
+            "format": np.array(NPZ_FORMAT),
+            "format_version": np.array(NPZ_FORMAT_VERSION, dtype=np.int64),
+        }
+    )
+    arrays.update(dict(normalisation or {}))
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)  # type: ignore[arg-type]
+    return atomic_write_bytes(path, buf.getvalue())

@@ -67,6 +67,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from attgym.constants import ENV_ID
 from attgym.io import package_versions as _package_versions
 from attgym.policies import MLPPolicy
 from attgym.policies.npz import NPZ_FORMAT as FORMAT
@@ -176,7 +177,7 @@ def export_npz(
     model: Any,
     path: str | os.PathLike[str],
     *,
-    env_id: str = "attgym/ConstrainedSlew-v0",
+    env_id: str = ENV_ID,
     env_kwargs: Mapping[str, Any] | None = None,
     algo: str | None = None,
     meta: Mapping[str, Any] | None = None,

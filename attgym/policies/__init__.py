@@ -78,15 +78,16 @@ deterministic policy; ties go to the lower action index). Files are read with
 
 Modules
 -------
-=============================  ==========================================================
-:mod:`attgym.policies.base`    :class:`Policy`, :class:`PlannerPolicy`, :class:`CallablePolicy`
-:mod:`attgym.policies.heuristics`  greedy, rollout, rollout-feasible, random
-:mod:`attgym.policies.planner`  :class:`AStarPolicy`, :func:`astar_solver_name`
-:mod:`attgym.policies.mlp`     :class:`MLPPolicy` (the NumPy forward pass)
-:mod:`attgym.policies.npz`     the ``.npz`` format: :func:`read_npz`, :func:`write_npz`
-:mod:`attgym.policies.sb3`     SB3 ``.zip`` files (weights only, or SB3's own loader)
-this package              the registry: :func:`load_policy`, :data:`BUILTIN_POLICIES`
-=============================  ==========================================================
+* :mod:`attgym.policies.base` - :class:`Policy`, :class:`PlannerPolicy`,
+  :class:`CallablePolicy`, :class:`PolicyError`;
+* :mod:`attgym.policies.heuristics` - greedy, rollout, rollout-feasible, random;
+* :mod:`attgym.policies.planner` - :class:`AStarPolicy` and :func:`astar_solver_name`,
+  the one name of each A* solver;
+* :mod:`attgym.policies.mlp` - :class:`MLPPolicy`, the NumPy forward pass;
+* :mod:`attgym.policies.npz` - the ``.npz`` format: :func:`read_npz`, :func:`write_npz`;
+* :mod:`attgym.policies.sb3` - SB3 ``.zip`` files (weights only, or SB3's own loader);
+* this package - the registry: :func:`load_policy`, :data:`BUILTIN_POLICIES`, and every
+  name above.
 """
 
 from __future__ import annotations
@@ -117,7 +118,6 @@ from attgym.policies.mlp import (
     ACTIVATIONS,
     MLPPolicy,
 )
-from attgym.policies.npz import _MAX_NPZ_BYTES as _MAX_NPZ_BYTES
 from attgym.policies.npz import (
     NPZ_FORMAT,
     NPZ_FORMAT_VERSION,

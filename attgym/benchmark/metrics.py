@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats as sps
 
 from attgym.benchmark.results import COST_NAMES, InstanceKey, InstanceResult, RunResult
+from attgym.core.ties import TIE_RTOL
 
 __all__ = [
     "TIE_RTOL",
@@ -54,9 +55,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Relative tolerance of a tie: ``|ratio - 1| <= TIE_RTOL``; the policy beats A* when
-#: ``ratio < 1 - TIE_RTOL``.
-TIE_RTOL = 1e-9
+# A tie is ``|ratio - 1| <= TIE_RTOL`` (attgym.core.ties's tolerance, re-exported here);
+# the policy beats A* when ``ratio < 1 - TIE_RTOL``.
 
 Statistic = Literal["mean", "median", "iqm"] | Callable[..., Any]
 Strata = Mapping[InstanceKey, Hashable] | Callable[[InstanceResult], Hashable]

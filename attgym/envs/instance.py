@@ -23,7 +23,13 @@ from attgym.core.grid import N_SLOTS
 from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
 from attgym.core.ties import tie_round_array
 from attgym.envs.observation import (
+    CONE_BORESIGHT,
+    CONE_COS,
+    CONE_DIRECTION,
+    CONE_EXTRA,
     CONE_FIELDS,
+    CONE_KEEP_IN,
+    CONE_VALID,
     MAX_WHEELS,
     _bounds,
     _Layout,
@@ -149,15 +155,20 @@ class _Instance:
         t[lay.grid_step] = 1.0 / (scenario.N - 1)
         for r, (b_B, _, beta, keep_in, extra) in enumerate(rows):
             a = lay.cones.start + CONE_FIELDS * r
-            t[a : a + 3] = b_B
-            t[a + 6] = math.cos(beta)
-            t[a + 7] = float(keep_in)
-            t[a + 8] = float(extra)
-            t[a + 9] = 1.0
+            row = t[a : a + CONE_FIELDS]  # a view
+            row[CONE_BORESIGHT] = b_B
+            row[CONE_COS] = math.cos(beta)
+            row[CONE_KEEP_IN] = float(keep_in)
+            row[CONE_EXTRA] = float(extra)
+            row[CONE_VALID] = 1.0
         low, high = _bounds(lay)
         self.template = np.clip(t, low, high).astype(np.float32)
         self.rows_cols = np.array(
-            [lay.cones.start + CONE_FIELDS * r + k for r in range(len(rows)) for k in (3, 4, 5)],
+            [
+                lay.cones.start + CONE_FIELDS * r + k
+                for r in range(len(rows))
+                for k in range(CONE_DIRECTION.start, CONE_DIRECTION.stop)
+            ],
             dtype=np.intp,
         )
 

@@ -35,6 +35,13 @@ COST_BOUND = 100.0
 #: Fields per constraint row of the observation.
 CONE_FIELDS = 10
 
+#: The fields of a cone row (entries ``cones.start + CONE_FIELDS * r + field``): the
+#: boresight in B, the object direction in B (per node), cos(half-angle), and the
+#: keep-in, extra-boresight and valid flags.
+CONE_BORESIGHT, CONE_DIRECTION = slice(0, 3), slice(3, 6)
+CONE_COS, CONE_KEEP_IN, CONE_EXTRA, CONE_VALID = 6, 7, 8, 9
+
+
 @dataclass(frozen=True)
 class _Layout:
     """Index ranges of the observation vector."""
@@ -159,7 +166,7 @@ def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     for s in (lay.wheel_present, lay.grid_step, lay.mask):
         low[s] = 0.0
     rows = np.arange(lay.max_cones) * CONE_FIELDS + lay.cones.start
-    for k in (7, 8, 9):  # keep-in, extra boresight, valid flags
+    for k in (CONE_KEEP_IN, CONE_EXTRA, CONE_VALID):
         low[rows + k] = 0.0
     p = lay.progress.start
     low[p], high[p] = 0.0, 1.0

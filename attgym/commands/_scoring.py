@@ -12,11 +12,10 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from attgym import cli
 from attgym.benchmark.results import InstanceKey, RunResult
+from attgym.commands import _common as common
 
 __all__ = [
-    "COSTS",
     "examples_for",
     "progress_enabled",
     "restrict",
@@ -27,7 +26,6 @@ __all__ = [
 ]
 
 #: Costs that runs are compared on.
-COSTS = ("C0", "C1", "C2")
 
 
 def progress_enabled(quiet: bool) -> bool:
@@ -40,11 +38,11 @@ def suite_from_args(name: str, limit: int | None) -> Any:
     from attgym.scenarios import get_suite
 
     if limit is not None and limit < 1:
-        raise cli.CLIError(f"--limit {limit} must be >= 1")
+        raise common.CLIError(f"--limit {limit} must be >= 1")
     try:
         return get_suite(name, limit)
     except ValueError as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
 
 
 def check_against_stored(run: RunResult, suite: Any) -> list[str]:
@@ -93,7 +91,7 @@ def restrict(run: RunResult, keys: Iterable[InstanceKey]) -> RunResult:
     missing = sorted(want - set(have))
     if missing:
         shown = ", ".join(f"{k[0]}[{k[1]}]" for k in missing[:5])
-        raise cli.CLIError(
+        raise common.CLIError(
             f"the reference {run.solver!r} has no result for {shown}"
             + (f" ... ({len(missing)} in all)" if len(missing) > 5 else "")
         )

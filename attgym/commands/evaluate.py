@@ -27,9 +27,10 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from attgym import cli
 from attgym.benchmark import distributed
+from attgym.commands import _common as common
 from attgym.commands import _scoring
+from attgym.constants import COST_NAMES
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import RunResult
@@ -81,7 +82,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--limit", type=int, default=None, metavar="N", help="only the first N instances"
     )
     p.add_argument(
-        "--cost", choices=_scoring.COSTS, default="C1", help="cost compared (default C1)"
+        "--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)"
     )
     p.add_argument(
         "--out", metavar="DIR", default="attgym-eval", help="output folder (default ./attgym-eval)"
@@ -125,23 +126,24 @@ def load_reference_arg(
 ) -> tuple[RunResult, str]:
     """The reference run: ``--reference`` or the stored one (computed if it does not fit)."""
     from attgym.benchmark.results import RunResult
+    from attgym.benchmark.runner import astar_solver_name
 
     keys = [(suite.name, i) for i in range(len(suite))]
     if path is not None:
         p = Path(path)
         if not p.is_file():
-            raise cli.CLIError(f"--reference {path!r} does not exist")
+            raise common.CLIError(f"--reference {path!r} does not exist")
         try:
             ref = RunResult.load(p)
         except (ValueError, TypeError, KeyError) as exc:
-            raise cli.CLIError(f"--reference {path!r}: not a run file: {exc}") from None
+            raise common.CLIError(f"--reference {path!r}: not a run file: {exc}") from None
         if ref.suite != suite.name or ref.suite_version != suite.version:
-            raise cli.CLIError(
+            raise common.CLIError(
                 f"--reference {path!r} is on {ref.suite}-v{ref.suite_version}, the policy runs "
                 f"on {suite.name}-v{suite.version}"
             )
         return _scoring.restrict(ref, keys), f"file {p}"
-    solver = f"astar-effort-{cost}"
+    solver = astar_solver_name("effort", cost)
     return stored_or_computed(suite, solver, out, workers, progress, ray)
 
 
@@ -155,32 +157,27 @@ def stored_or_computed(
 ) -> tuple[RunResult, str]:
     """The stored reference ``solver`` of ``suite``; if it does not fit, A* is run.
 
-    A computed reference goes to ``out/reference/`` (resumable); the reason is printed
-    on stderr first.
+    :func:`attgym.benchmark.runner.get_reference`: a computed reference goes to
+    ``out/reference/`` (resumable); the reason is printed on stderr first.
     """
-    from attgym.benchmark.runner import (
-        REFERENCE_SOLVERS,
-        ReferenceNotFoundError,
-        ResultsMismatchError,
-        load_reference,
-        reference_path,
-        run_astar,
-    )
+    from attgym.benchmark.runner import ResultsMismatchError, get_reference
 
-    try:
-        return load_reference(suite, solver), f"stored {reference_path(suite, solver)}"
-    except (ReferenceNotFoundError, ResultsMismatchError) as exc:
-        why = str(exc)
-    method, cost, eta = REFERENCE_SOLVERS[solver]
+    def announce(why: str, compute_to: Path | None) -> None:
+        print(f"attgym: {why}\nattgym: running {solver} now (into {compute_to})", file=sys.stderr)
+
     compute_to = out / "reference" / f"{solver}-{suite.name}-v{suite.version}.json"
-    print(f"attgym: {why}\nattgym: running {solver} now (into {compute_to})", file=sys.stderr)
     try:
-        ref = run_astar(
-            suite, method, cost, eta, workers=workers, progress=progress, out=compute_to, ray=ray
+        return get_reference(
+            suite,
+            solver,
+            compute_to=compute_to,
+            workers=workers,
+            progress=progress,
+            ray=ray,
+            announce=announce,
         )
     except ResultsMismatchError as exc:
-        raise cli.CLIError(str(exc)) from None
-    return ref, f"computed now ({compute_to})"
+        raise common.CLIError(str(exc)) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -192,18 +189,18 @@ def run(args: argparse.Namespace) -> int:
 
     suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
-    out = cli.output_folder(args.out)  # before the work, not after the whole run
+    out = common.output_folder(args.out)  # before the work, not after the whole run
     try:
         policy = load_policy(args.policy, trust=args.trust, activation=args.activation)
         policy_env(policy, suite, cost=args.cost, eta=REFERENCE_ETA)  # its arguments fit
     except PolicyError as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     try:
         ray = distributed.options_from_args(args, args.workers)
         if ray is not None:
             distributed.ensure_connected(ray)
     except (ValueError, distributed.RayUnavailableError, distributed.RayConnectError) as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     ref, source = load_reference_arg(
         args.reference, suite, args.cost, out, args.workers, progress, ray
     )
@@ -235,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
             result = runs[0]
             timed = None if args.no_timing else runs[-1]
     except (PolicyError, ValueError) as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
     strata = _scoring.strata_for(suite)
     cmp = compare(result, ref, args.cost, strata, seed=args.seed, timing_reference=timed)
     stem = f"{_scoring.safe_name(result.solver)}-{suite.name}-v{suite.version}"
@@ -247,8 +244,8 @@ def run(args: argparse.Namespace) -> int:
                 timed, out / f"{timed.solver}-timed-{suite.name}-v{suite.version}.json"
             )
         )
-    cmp_file = cli.atomic_write_text(
-        out / f"{stem}-compare.json", json.dumps(cmp, indent=1, allow_nan=False) + "\n"
+    cmp_file = common.atomic_write_text(
+        out / f"{stem}-compare.json", json.dumps(cmp.to_dict(), indent=1, allow_nan=False) + "\n"
     )
     written.append(cmp_file)
     print(format_table(cmp))

@@ -17,8 +17,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from attgym import cli
+from attgym.commands import _common as common
 from attgym.commands import _scoring
+from attgym.constants import COST_NAMES
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import RunResult
@@ -53,7 +54,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument(
-        "--cost", choices=_scoring.COSTS, default="C1", help="cost compared (default C1)"
+        "--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)"
     )
     p.add_argument(
         "--examples", type=int, default=3, metavar="K", help="instances drawn (default 3; 0: none)"
@@ -68,11 +69,11 @@ def _load(path: str, what: str) -> RunResult:
 
     p = Path(path)
     if not p.is_file():
-        raise cli.CLIError(f"{what} {path!r} does not exist")
+        raise common.CLIError(f"{what} {path!r} does not exist")
     try:
         return RunResult.load(p)
     except (ValueError, TypeError, KeyError) as exc:
-        raise cli.CLIError(f"{what} {path!r}: not a run file: {exc}") from None
+        raise common.CLIError(f"{what} {path!r}: not a run file: {exc}") from None
 
 
 def write(
@@ -108,7 +109,7 @@ def write(
             timing_references=timing_references,
         )
     except ValueError as exc:
-        raise cli.CLIError(str(exc)) from None
+        raise common.CLIError(str(exc)) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -117,37 +118,40 @@ def run(args: argparse.Namespace) -> int:
     from attgym.benchmark.runner import (
         ReferenceNotFoundError,
         ResultsMismatchError,
+        astar_solver_name,
         load_reference,
     )
     from attgym.scenarios.suites import SUITE_VERSIONS, get_suite
 
     if args.examples < 0:
-        raise cli.CLIError(f"--examples {args.examples} must be >= 0")
-    out = cli.output_folder(args.out)
+        raise common.CLIError(f"--examples {args.examples} must be >= 0")
+    out = common.output_folder(args.out)
     runs = [_load(p, "--runs file") for p in args.runs]
     suites = {(r.suite, r.suite_version) for r in runs}
     if len(suites) > 1:
-        raise cli.CLIError(f"the runs are on different suites {sorted(suites)}; report one suite")
+        raise common.CLIError(
+            f"the runs are on different suites {sorted(suites)}; report one suite"
+        )
     if args.reference is not None:
         reference = _load(args.reference, "--reference")
     else:
         name, version = runs[0].suite, runs[0].suite_version
         if f"{name}-v{version}" not in SUITE_VERSIONS:
-            raise cli.CLIError(
+            raise common.CLIError(
                 f"no stored reference for suite {name}-v{version}; pass --reference REF.json"
             )
         try:
             reference = load_reference(
-                get_suite(name, version=version), f"astar-effort-{args.cost}"
+                get_suite(name, version=version), astar_solver_name("effort", args.cost)
             )
         except (ReferenceNotFoundError, ResultsMismatchError) as exc:
-            raise cli.CLIError(f"{exc}; or pass --reference REF.json") from None
+            raise common.CLIError(f"{exc}; or pass --reference REF.json") from None
     # runs of the reference's own solver that were timed beside the others (the
     # '-timed-' files of attgym evaluate) give the speed-ups; they are not scored
     timing = [r for r in runs if r.solver == reference.solver and r.timing is not None]
     runs = [r for r in runs if not any(r is t for t in timing)]
     if not runs:
-        raise cli.CLIError("--runs holds only A* timing runs: give the policies' run files too")
+        raise common.CLIError("--runs holds only A* timing runs: give the policies' run files too")
     files = write(
         out,
         runs,

@@ -9,23 +9,43 @@ mirrors a readable reference in :mod:`attgym.core.bspline` and
 No input checks happen here: callers validate at the public edge (scipy's
 ``construct_fast`` idea). Arrays are float64 and C-contiguous.
 
-Parameter vector ``par`` (float64) shared by all entry points, see :func:`pack_params`:
-``[omega_avg, law, lsq, n_ctrl, method, samples, I_ws, eta, only]`` with ``law`` 0 = chord,
-1 = rate; ``lsq`` 0/1; ``n_ctrl`` <= 0 for the default; ``method`` 0 = exact wheel
+The scalar settings shared by all entry points are one :class:`PathParams` (a named
+tuple, passed to the compiled functions as a struct): ``omega_avg``; ``time_law`` 0 =
+chord, 1 = rate; ``lsq`` 0/1; ``n_ctrl`` <= 0 for the default; ``rk4`` 0 = exact wheel
 speeds with composite Gauss-Legendre quadrature at ``max(samples, 3 panels)`` nodes
 (the rule of :func:`attgym.evaluation.quadrature_panels` and
 :func:`attgym.evaluation.panel_integrals`), 1 = RK4 with the trapezoid rule at
-``samples`` uniform samples. :func:`extension_costs` and :func:`completion_costs` call
-the same :func:`path_costs`, so every cost here uses the same rule. ``only`` picks the
-parts integrated (:func:`trajectory_costs`): 0 all, 1 C0 alone, 2 C1 alone.
+``samples`` uniform samples; ``I_ws`` the wheels' spin inertia; ``only`` the parts
+integrated (:func:`trajectory_costs`): 0 all, 1 C0 alone, 2 C1 alone.
+:func:`extension_costs` and :func:`completion_costs` call the same :func:`path_costs`,
+so every cost here uses the same rule.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 _SHADOW_EPS2 = 1e-16
+
+
+class PathParams(NamedTuple):
+    """Scalar settings of the hot path, by name (module docstring).
+
+    Build it with :class:`attgym.evaluation.CostModel` (its ``par``); the field types must
+    stay ``float`` and ``int`` so that every call compiles to the same specialisation.
+    """
+
+    omega_avg: float
+    time_law: int
+    lsq: int
+    n_ctrl: int
+    rk4: int
+    samples: int
+    I_ws: float
+    only: int
 
 #: Largest Gauss-Legendre order of one panel; a knot span that gets more nodes is split
 #: into equal panels (docs/design.md §5).
@@ -148,7 +168,7 @@ FINE, FINE_OFF, BRK, BRK_OFF, LEG, LEG_OFF = interpolation_tables()
 
 
 @njit(cache=True, fastmath=False)
-def _dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
+def mrp_dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
     """Shadow-aware MRP distance (docs/design.md §3)."""
     a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
     b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
@@ -175,7 +195,7 @@ def _dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
 def pair_distances(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
     """``out[e] = d(a[e], b[e])``, the shadow-aware distance of many pairs."""
     for e in range(a.shape[0]):
-        out[e] = _dist(a[e], b[e])
+        out[e] = mrp_dist(a[e], b[e])
 
 
 @njit(cache=True)
@@ -218,7 +238,7 @@ def waypoint_times(
     t[0] = 0.0
     for m in range(stored.shape[0] - 1):
         if law == 0:
-            d = _dist(stored[m], stored[m + 1])
+            d = mrp_dist(stored[m], stored[m + 1])
             dt = 4.0 * d / omega_avg
         else:
             d2 = 0.0
@@ -503,7 +523,7 @@ def _point(
 
 
 @njit(cache=True)
-def _dcm(s: np.ndarray, C: np.ndarray, S: np.ndarray) -> None:  # pragma: no cover
+def mrp_dcm(s: np.ndarray, C: np.ndarray, S: np.ndarray) -> None:  # pragma: no cover
     """[BN] of an MRP into C (3, 3); S is a (3, 3) work array."""
     ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
     den = (1.0 + ss) ** 2
@@ -837,7 +857,7 @@ def trajectory_costs(
         # Exact wheel speeds from momentum conservation, composite Gauss-Legendre.
         wheels = only != 1
         n_comp = 6 + M if wheels else 3
-        _dcm(pt[0:3], C, Sk)
+        mrp_dcm(pt[0:3], C, Sk)
         hb0, hb1, hb2 = _mv(I_RW, pt[3], pt[4], pt[5])
         for m in range(M):
             hs = I_ws * (Gs[0, m] * pt[3] + Gs[1, m] * pt[4] + Gs[2, m] * pt[5] + Omega0[m])
@@ -905,7 +925,7 @@ def trajectory_costs(
                 F[e, 2] = l2 + w0 * i1 - w1 * i0
                 if not wheels:
                     continue
-                _dcm(pt[0:3], C, Sk)
+                mrp_dcm(pt[0:3], C, Sk)
                 H0, H1, H2 = _mv(C, HN0, HN1, HN2)
                 # Lr = I_RW w' + w x H_B ; us = -Gs^+ Lr
                 l0, l1, l2 = _mv(I_RW, a0, a1, a2)
@@ -1055,19 +1075,19 @@ def _end_rate(s: np.ndarray, w: np.ndarray, sd: np.ndarray) -> None:  # pragma: 
 
 @njit(cache=True)
 def fit_path(
-    raw: np.ndarray, omega_0: np.ndarray, omega_q: np.ndarray, par: np.ndarray
+    raw: np.ndarray, omega_0: np.ndarray, omega_q: np.ndarray, par: PathParams
 ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:  # pragma: no cover
     """Store, time and fit one waypoint path: ``(knots, ctrl, p, t)`` (``t`` the tags, s)."""
     n_pts = raw.shape[0]
     stored = np.empty((n_pts, 3))
     store_waypoints(raw, stored)
     t = np.empty(n_pts)
-    waypoint_times(stored, par[0], int(par[1]), t)
+    waypoint_times(stored, par.omega_avg, par.time_law, t)
     sd0 = np.empty(3)
     sdq = np.empty(3)
     _end_rate(stored[0], omega_0, sd0)
     _end_rate(stored[n_pts - 1], omega_q, sdq)
-    U, ctrl, p = fit(stored, t, sd0, sdq, int(par[2]), int(par[3]))
+    U, ctrl, p = fit(stored, t, sd0, sdq, par.lsq, par.n_ctrl)
     return U, ctrl, p, t
 
 
@@ -1081,7 +1101,7 @@ def path_costs(
     Gs: np.ndarray,
     Gp: np.ndarray,
     Omega0: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     i_state: int,
     out: np.ndarray,
     state: np.ndarray,
@@ -1102,15 +1122,32 @@ def path_costs(
         I_RW,
         Gs,
         Gp,
-        par[6],
+        par.I_ws,
         Omega0,
-        int(par[4]),
-        int(par[5]),
+        par.rk4,
+        par.samples,
         t[i_state],
-        int(par[8]),
+        par.only,
         out,
         state,
     )
+
+
+@njit(cache=True, inline="always")
+def c2_mix(E_plus: float, W_net: float, eta: float) -> float:  # pragma: no cover - compiled
+    """``C2(eta) = (1 - eta) E_plus + eta W_net``: :func:`attgym.core.dynamics.c2_from_parts`."""
+    return (1.0 - eta) * E_plus + eta * W_net
+
+
+@njit(cache=True)
+def prefix_buffer(prefix: np.ndarray, extra: int) -> np.ndarray:  # pragma: no cover
+    """A (L + extra, 3) path buffer whose first L rows are ``prefix`` (L, 3)."""
+    L = prefix.shape[0]
+    buf = np.empty((L + extra, 3))
+    for i in range(L):
+        for c in range(3):
+            buf[i, c] = prefix[i, c]
+    return buf
 
 
 @njit(cache=True)
@@ -1126,7 +1163,7 @@ def extension_costs(
     Gs: np.ndarray,
     Gp: np.ndarray,
     Omega0: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     out: np.ndarray,
 ) -> None:  # pragma: no cover
     """Costs of ``prefix + [cand] + [goal]`` for every candidate (effort A*'s batch).
@@ -1135,10 +1172,7 @@ def extension_costs(
     """
     L = prefix.shape[0]
     M = Gs.shape[1]
-    buf = np.empty((L + 2, 3))
-    for i in range(L):
-        for c in range(3):
-            buf[i, c] = prefix[i, c]
+    buf = prefix_buffer(prefix, 2)
     state = np.empty(3 + M)
     res = np.empty(4)
     for k in range(cands.shape[0]):
@@ -1185,7 +1219,7 @@ def completion_costs(
     Gs: np.ndarray,
     Gp: np.ndarray,
     Omega0: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     out: np.ndarray,
 ) -> None:  # pragma: no cover
     """Costs of ``prefix + [cand] + completion(cand)`` for every candidate node.
@@ -1195,12 +1229,8 @@ def completion_costs(
     every candidate must lead to the goal). ``out`` has shape (C, 4).
     """
     L = prefix.shape[0]
-    K = sigma.shape[0]
     M = Gs.shape[1]
-    buf = np.empty((L + K, 3))
-    for i in range(L):
-        for c in range(3):
-            buf[i, c] = prefix[i, c]
+    buf = prefix_buffer(prefix, sigma.shape[0])
     state = np.empty(3 + M)
     res = np.empty(4)
     for k in range(cands.shape[0]):

@@ -20,6 +20,8 @@ from numba import njit
 
 from attgym.core import feasibility as fk
 from attgym.core import kernels
+from attgym.core.feasibility import PackedCones
+from attgym.core.kernels import PathParams
 
 __all__ = [
     "base_observation",
@@ -87,12 +89,8 @@ def feasible_best(
     checked: bool,
     omega_0: np.ndarray,
     omega_q: np.ndarray,
-    par: np.ndarray,
-    dirs: np.ndarray,
-    beta: np.ndarray,
-    keep_in: np.ndarray,
-    bores: np.ndarray,
-    bstart: np.ndarray,
+    par: PathParams,
+    cones: PackedCones,
     mu: float,
     tol: float,
     rtol: float,
@@ -138,9 +136,8 @@ def feasible_best(
                 break
         if not hit:
             m = fk.completion_margin(
-                prefix, j, sigma, next_hop, goal, omega_0, omega_q, par,
-                dirs, beta, keep_in, bores, bstart, mu, tol,
-            )  # fmt: skip
+                prefix, j, sigma, next_hop, goal, omega_0, omega_q, par, cones, mu, tol
+            )
             known_j[n_known] = j
             known_m[n_known] = m
             n_known += 1
@@ -166,7 +163,7 @@ def _rated_costs(
     Gs: np.ndarray,
     Gp: np.ndarray,
     Omega0: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     col: int,
     eta: float,
     inh_j: int,
@@ -199,7 +196,7 @@ def _rated_costs(
         if col >= 0:
             c[k] = parts[i, col]
         else:
-            c[k] = (1.0 - eta) * parts[i, 2] + eta * parts[i, 3]
+            c[k] = kernels.c2_mix(parts[i, 2], parts[i, 3], eta)
         i += 1
     return c
 
@@ -222,7 +219,7 @@ def rollout_block(
     Gs: np.ndarray,
     Gp: np.ndarray,
     Omega0: np.ndarray,
-    par: np.ndarray,
+    par: PathParams,
     col: int,
     eta: float,
     p: float,
@@ -234,12 +231,8 @@ def rollout_block(
     fb: int,
     rtol: float,
     checked: bool,
-    check_par: np.ndarray,
-    dirs: np.ndarray,
-    beta: np.ndarray,
-    keep_in: np.ndarray,
-    bores: np.ndarray,
-    bstart: np.ndarray,
+    check_par: PathParams,
+    cones: PackedCones,
     mu: float,
     tol: float,
     known_j: np.ndarray,
@@ -315,7 +308,7 @@ def rollout_block(
     found = np.empty(n_all, dtype=np.int64)
     nf, n_known = feasible_best(
         valid, cands, c, prefix, sigma, next_hop, goal, checked, omega_0, omega_q,
-        check_par, dirs, beta, keep_in, bores, bstart, mu, tol, rtol, known_j, known_m,
+        check_par, cones, mu, tol, rtol, known_j, known_m,
         n_known, found,
     )  # fmt: skip
     if nf == 0 and n_near > 0 and n_near < n_all:
@@ -335,7 +328,7 @@ def rollout_block(
         )  # fmt: skip
         nf, n_known = feasible_best(
             valid, cands, c, prefix, sigma, next_hop, goal, checked, omega_0, omega_q,
-            check_par, dirs, beta, keep_in, bores, bstart, mu, tol, rtol, known_j,
+            check_par, cones, mu, tol, rtol, known_j,
             known_m, n_known, found,
         )  # fmt: skip
     for i in range(nf):
@@ -446,6 +439,8 @@ def base_observation(
     turn_start: int,
     sigma: np.ndarray,
     sigma_goal: np.ndarray,
+    node_cols: int,
+    state_start: int,
 ) -> np.ndarray:  # pragma: no cover - compiled
     """The observation without the rollout blocks (see the environment's table).
 
@@ -453,19 +448,21 @@ def base_observation(
     sigma_rel, then the cone rows at ``rows_cols``), the clipped scaled state (fitted
     costs), the mask, the progress entries (``step_frac``, the clipped graph distance
     to the goal, the clipped ``cost_frac``), ``slot_progress`` and, with ``turn_start``
-    >= 0, the two turn blocks (0 where masked).
+    >= 0, the two turn blocks (0 where masked). ``node_cols`` and ``state_start`` are
+    the layout's: the node row's entries before the cone rows (``sigma_BN``,
+    ``sigma_GB``) and where the state (``omega_BN_B``, ``Omega``) starts.
     """
     obs = template.copy()
-    for i in range(6):
+    for i in range(node_cols):
         obs[i] = node_row[i]
     for i in range(rows_cols.shape[0]):
-        obs[rows_cols[i]] = node_row[6 + i]
+        obs[rows_cols[i]] = node_row[node_cols + i]
     if fitted:
         for i in range(state.shape[0]):
             x = state[i] * state_scale[i]
             x = min(x, rate_bound)
             x = max(x, -rate_bound)
-            obs[9 + i] = x
+            obs[state_start + i] = x
     n = mask.shape[0]
     for a in range(n):
         obs[mask_start + a] = 1.0 if mask[a] else 0.0

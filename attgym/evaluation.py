@@ -466,10 +466,10 @@ class CostModel:
         )
         self.c0_only = c0_only
         self.c1_only = c1_only
-        #: The kernels' scenario arguments, in their order.
-        self._model = (
+        #: The kernels' scenario arguments (:class:`attgym.core.kernels.CostArgs`).
+        self.args = kernels.CostArgs(
             self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp, self._Om0, self.par
-        )  # fmt: skip
+        )
         self._out = np.empty(4)
         self._state = np.empty(3 + self.M)
 
@@ -491,7 +491,7 @@ class CostModel:
         """
         kernels.path_costs(
             waypoints,
-            *self._model,
+            self.args,
             i_state,
             self._out,
             self._state,
@@ -517,7 +517,7 @@ class CostModel:
             cands,
             goal,
             cand_is_goal,
-            *self._model,
+            self.args,
             out,
         )
         return out
@@ -553,7 +553,7 @@ class CostModel:
             sigma,
             next_hop,
             goal,
-            *self._model,
+            self.args,
             out,
         )
         return out

@@ -75,12 +75,15 @@ def main() -> None:
     for craft in (Spacecraft.three_wheel(), Spacecraft.four_wheel()):
         s = scenario_for(craft, wp)
         for what, c0_only in (("C0, C1, C2", False), ("C0 only", True)):
-            model = CostModel(s, c0_only=c0_only)._model
+            model = tuple(CostModel(s, c0_only=c0_only).args)
             out = np.empty(4)
             st = np.empty(3 + craft.M)
 
             def run(mod: ModuleType, model: tuple = model, out=out, st=st) -> None:
-                mod.path_costs(wp, *model, 0, out, st)
+                if hasattr(mod, "CostArgs"):  # one struct (this checkout)
+                    mod.path_costs(wp, mod.CostArgs(*model), 0, out, st)
+                else:  # an older revision: the arguments one by one
+                    mod.path_costs(wp, *model, 0, out, st)
 
             ta, tb = abba(
                 lambda run=run: run(old), lambda run=run: run(kernels), args.n, args.rounds

@@ -138,4 +138,3 @@ class SaveBestCallback(BaseCallback):
             },
         )
         return True
-

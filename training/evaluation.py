@@ -156,4 +156,3 @@ def evaluate_npz(
         "wall_time_s": wall,
     }
     return {"summary": summary, "episodes": episodes}
-

@@ -512,5 +512,3 @@ class _Session:
         for env in (getattr(self, "venv", None), getattr(self.eval_cb, "eval_env", None)):
             if env is not None:
                 env.close()
-
-

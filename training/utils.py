@@ -387,7 +387,6 @@ def load_policy_weights(model: BaseAlgorithm, path: str | os.PathLike[str]) -> s
     return digest
 
 
-
 # --------------------------------------------------------------------------- RNG
 
 
@@ -416,5 +415,3 @@ def _restore_rng(state: Mapping[str, Any], model: BaseAlgorithm) -> None:
 def _derived_seed(seed: int, num_timesteps: int) -> int:
     """Environment seed after a resume at ``num_timesteps`` (distinct from the run seed)."""
     return int(np.random.SeedSequence([int(seed), int(num_timesteps)]).generate_state(1)[0])
-
-

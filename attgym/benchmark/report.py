@@ -256,10 +256,7 @@ def format_table(
     title = ""
     if results:
         c0 = results[0]
-        title = (
-            f"{c0.cost} cost ratio vs {c0.reference_solver} on "
-            f"{c0.suite}-v{c0.suite_version}\n"
-        )
+        title = f"{c0.cost} cost ratio vs {c0.reference_solver} on {c0.suite}-v{c0.suite_version}\n"
     return title + "\n".join(
         [line(header), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
     )

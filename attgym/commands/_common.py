@@ -57,6 +57,7 @@ Example (TOML)::
     direction_N = [0.309, 0.911, 0.273]
     half_angle_deg = 20.0
 """
+
 from __future__ import annotations
 
 import json

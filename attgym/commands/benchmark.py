@@ -70,9 +70,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default="attgym-benchmark",
         help="output folder (default ./attgym-benchmark)",
     )
-    p.add_argument(
-        "--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)"
-    )
+    p.add_argument("--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)")
     p.add_argument(
         "--policy",
         action="append",

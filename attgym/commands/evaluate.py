@@ -81,9 +81,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument(
         "--limit", type=int, default=None, metavar="N", help="only the first N instances"
     )
-    p.add_argument(
-        "--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)"
-    )
+    p.add_argument("--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)")
     p.add_argument(
         "--out", metavar="DIR", default="attgym-eval", help="output folder (default ./attgym-eval)"
     )

@@ -53,9 +53,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="A* reference run (default: the stored one for the runs' suite and --cost)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)"
-    )
+    p.add_argument("--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)")
     p.add_argument(
         "--examples", type=int, default=3, metavar="K", help="instances drawn (default 3; 0: none)"
     )

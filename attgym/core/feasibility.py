@@ -62,6 +62,7 @@ class PackedCones(NamedTuple):
     bores: np.ndarray
     bstart: np.ndarray
 
+
 #: Pieces per knot span before refinement.
 INITIAL_PIECES = 4
 

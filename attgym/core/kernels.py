@@ -47,6 +47,26 @@ class PathParams(NamedTuple):
     I_ws: float
     only: int
 
+
+class CostArgs(NamedTuple):
+    """A scenario's arguments of the cost kernels, in one struct.
+
+    Built by :class:`attgym.evaluation.CostModel` (its ``args``).
+    ``omega_0``, ``omega_q`` (3,) end rates in B, rad/s; ``I_B``, ``I_RW`` (3, 3) hub and
+    total inertia, kg m^2; ``Gs`` (3, M) spin axes in B and ``Gp`` (M, 3) its
+    pseudo-inverse; ``Omega0`` (M,) initial wheel speeds, rad/s; ``par`` the settings.
+    """
+
+    omega_0: np.ndarray
+    omega_q: np.ndarray
+    I_B: np.ndarray
+    I_RW: np.ndarray
+    Gs: np.ndarray
+    Gp: np.ndarray
+    Omega0: np.ndarray
+    par: PathParams
+
+
 #: Largest Gauss-Legendre order of one panel; a knot span that gets more nodes is split
 #: into equal panels (docs/design.md §5).
 GL_MAX = 48
@@ -1094,36 +1114,30 @@ def fit_path(
 @njit(cache=True)
 def path_costs(
     raw: np.ndarray,
-    omega_0: np.ndarray,
-    omega_q: np.ndarray,
-    I_B: np.ndarray,
-    I_RW: np.ndarray,
-    Gs: np.ndarray,
-    Gp: np.ndarray,
-    Omega0: np.ndarray,
-    par: PathParams,
+    m: CostArgs,
     i_state: int,
     out: np.ndarray,
     state: np.ndarray,
 ) -> None:  # pragma: no cover
     """Store, time, fit and cost one waypoint path (the whole hot path).
 
-    ``raw`` (q+1, 3) waypoints as on the grid; ``omega_0``/``omega_q`` end rates in B;
+    ``raw`` (q+1, 3) waypoints as on the grid; ``m`` the scenario (:class:`CostArgs`);
     ``i_state`` the waypoint whose time the ``state`` output refers to.
     """
-    U, ctrl, p, t = fit_path(raw, omega_0, omega_q, par)
+    par = m.par
+    U, ctrl, p, t = fit_path(raw, m.omega_0, m.omega_q, par)
     T = t[raw.shape[0] - 1]
     trajectory_costs(
         U,
         ctrl,
         p,
         T,
-        I_B,
-        I_RW,
-        Gs,
-        Gp,
+        m.I_B,
+        m.I_RW,
+        m.Gs,
+        m.Gp,
         par.I_ws,
-        Omega0,
+        m.Omega0,
         par.rk4,
         par.samples,
         t[i_state],
@@ -1156,14 +1170,7 @@ def extension_costs(
     cands: np.ndarray,
     goal: np.ndarray,
     cand_is_goal: np.ndarray,
-    omega_0: np.ndarray,
-    omega_q: np.ndarray,
-    I_B: np.ndarray,
-    I_RW: np.ndarray,
-    Gs: np.ndarray,
-    Gp: np.ndarray,
-    Omega0: np.ndarray,
-    par: PathParams,
+    m: CostArgs,
     out: np.ndarray,
 ) -> None:  # pragma: no cover
     """Costs of ``prefix + [cand] + [goal]`` for every candidate (effort A*'s batch).
@@ -1171,7 +1178,7 @@ def extension_costs(
     ``out`` has shape (C, 4). Where ``cand_is_goal[c]`` the goal is not appended twice.
     """
     L = prefix.shape[0]
-    M = Gs.shape[1]
+    M = m.Gs.shape[1]
     buf = prefix_buffer(prefix, 2)
     state = np.empty(3 + M)
     res = np.empty(4)
@@ -1180,7 +1187,7 @@ def extension_costs(
             buf[L, c] = cands[k, c]
             buf[L + 1, c] = goal[c]
         n_pts = L + 1 if cand_is_goal[k] else L + 2
-        path_costs(buf[:n_pts], omega_0, omega_q, I_B, I_RW, Gs, Gp, Omega0, par, 0, res, state)
+        path_costs(buf[:n_pts], m, 0, res, state)
         for j in range(4):
             out[k, j] = res[j]
 
@@ -1212,14 +1219,7 @@ def completion_costs(
     sigma: np.ndarray,
     next_hop: np.ndarray,
     goal: int,
-    omega_0: np.ndarray,
-    omega_q: np.ndarray,
-    I_B: np.ndarray,
-    I_RW: np.ndarray,
-    Gs: np.ndarray,
-    Gp: np.ndarray,
-    Omega0: np.ndarray,
-    par: PathParams,
+    m: CostArgs,
     out: np.ndarray,
 ) -> None:  # pragma: no cover
     """Costs of ``prefix + [cand] + completion(cand)`` for every candidate node.
@@ -1229,12 +1229,12 @@ def completion_costs(
     every candidate must lead to the goal). ``out`` has shape (C, 4).
     """
     L = prefix.shape[0]
-    M = Gs.shape[1]
+    M = m.Gs.shape[1]
     buf = prefix_buffer(prefix, sigma.shape[0])
     state = np.empty(3 + M)
     res = np.empty(4)
     for k in range(cands.shape[0]):
         n_pts = completion_path(buf, L, cands[k], sigma, next_hop, goal)
-        path_costs(buf[:n_pts], omega_0, omega_q, I_B, I_RW, Gs, Gp, Omega0, par, 0, res, state)
+        path_costs(buf[:n_pts], m, 0, res, state)
         for j in range(4):
             out[k, j] = res[j]

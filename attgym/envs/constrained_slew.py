@@ -84,8 +84,10 @@ _SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
     (int(o[0]), int(o[1]), int(o[2])) for o in OFFSETS.tolist()
 )
 
+
 class InvalidActionError(ValueError):
     """A masked action (not a link of the current node) with ``invalid_action="raise"``."""
+
 
 #: Stand-in cone arrays for the compiled rollout block of a scenario without constraints.
 _NO_CONES = PackedCones(
@@ -96,6 +98,7 @@ _NO_CONES = PackedCones(
     np.zeros(1, dtype=np.int64),
 )
 
+
 def _check_eta(eta: float, cost: str, where: str) -> None:
     if cost == "C2" and eta >= 1.0:
         raise ValueError(
@@ -104,6 +107,7 @@ def _check_eta(eta: float, cost: str, where: str) -> None:
             "the same cost and every reward is 0. Use eta < 1 (all eta < 1 rank paths alike), "
             "or cost='C1'."
         )
+
 
 class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     r"""Constrained spacecraft slew on the MRP grid graph (Calaon & Schaub, IAC-22).
@@ -615,11 +619,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             else:  # every part (at the goal: the final trajectory's, for info)
                 parts, self._state = inst.cost_model.parts(wp[:n], L)
                 self._parts = parts
-            p = (
-                float(parts[c])
-                if c >= 0
-                else float(c2_from_parts(parts[2], parts[3], inst.eta))
-            )
+            p = float(parts[c]) if c >= 0 else float(c2_from_parts(parts[2], parts[3], inst.eta))
         reward = (self._p - p) / self._scale
         self._p = p
         self._node = target
@@ -731,11 +731,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         lay = self._layout
         col = self._cost_col
         model = inst.rollout_models[col]  # the rated cost alone: the same bits, faster
-        w0, wq, I_B, I_RW, Gs, Gp, Om0, par = model._model
         fb = -1
         n_known = 0
         checker = inst.rollout_checker
-        cones, check_par, mu, tol = _NO_CONES, par, 0.0, 0.0
+        cones, check_par, mu, tol = _NO_CONES, model.par, 0.0, 0.0
         if lay.feasible:  # v1's feasibility_features (never metric)
             fb = lay.slot_rollout_feasible_best.start
             m_prev = self._known_margin(self._node, self._n_path - 1)
@@ -751,7 +750,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         n_new, self._n_rated = ok.rollout_block(
             obs, self._mask, self._targets_row, self._node, inst.d_graph_key,
             self._wp[: self._n_path], inst.sigma, inst.next_hop, inst.i_goal,
-            w0, wq, I_B, I_RW, Gs, Gp, Om0, par, col, model.eta, self._p, self._scale,
+            model.args, col, model.eta, self._p, self._scale,
             COST_BOUND, lay.slot_rollout.start, lay.slot_rollout_rank.start,
             lay.slot_rollout_best.start, fb, TIE_RTOL, checker is not None, check_par,
             cones, mu, tol, self._known_j, self._known_m, n_known, self._rated_j,
@@ -891,6 +890,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.__dict__.update(state)
         self.action_space._live_mask = self._mask.view(np.int8)
 
+
 def _action_index(action: Any) -> int:
     """An action as an int: Python and NumPy integers (and 0-d integer arrays) only."""
     if type(action) is int or type(action) is SampledAction:
@@ -904,12 +904,15 @@ def _action_index(action: Any) -> int:
         f"{type(action).__name__} {action!r}"
     )
 
+
 def _slot_description(a: int) -> str:
     """Target of action ``a`` in words: ``key + (dx, dy, dz)`` or ``-key + (dx, dy, dz)``."""
     return ("key + " if a < 26 else "-key + ") + str(_SLOT_OFFSETS[a % 26])
 
+
 #: What a violation does in ``attgym/ConstrainedSlew-v1`` (argument ``violation``).
 VIOLATIONS = ("fail", "penalty")
+
 
 class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     """``attgym/ConstrainedSlew-v1``: v0 with feasible success and a constraint signal.

@@ -55,10 +55,12 @@ SCALE_FLOOR = 0.01
 #: chose paths of the same median cost on ``test`` at 12, 30 and 100 samples.
 ROLLOUT_SAMPLES = 20
 
+
 @njit(cache=True)
 def _link_length(sigma: FloatArray, i: int, j: int) -> float:  # pragma: no cover - compiled
     """Shadow-aware distance d (docs/design.md §3) between nodes ``i`` and ``j``."""
     return kernels.mrp_dist(sigma[i], sigma[j])
+
 
 class _Instance:
     """Per-scenario constants of the environment (cached; read-only after set-up)."""
@@ -221,7 +223,9 @@ class _Instance:
         ref = {"C0": self.H_ref, "C1": self.H_ref, "C2": self.E_ref, "metric": 1.0}[cost]
         return max(abs(self.p_direct(cost)), SCALE_FLOOR * ref)
 
+
 _CACHE: OrderedDict[tuple[str, float, _Layout], _Instance] = OrderedDict()
+
 
 def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _Instance:
     key = (key_hash, eta, lay)
@@ -234,6 +238,7 @@ def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _I
     else:
         _CACHE.move_to_end(key)
     return inst
+
 
 def clear_instance_cache() -> None:
     """Empty the process-wide instance cache."""

@@ -112,6 +112,7 @@ class _Layout:
     def size(self) -> int:
         return self.slot_rollout_feasible_best.stop
 
+
 def observation_layout(
     max_cones: int = 8,
     turn_features: bool = False,
@@ -157,6 +158,7 @@ def observation_layout(
         "slot_rollout_best": lay.slot_rollout_best,
         "slot_rollout_feasible_best": lay.slot_rollout_feasible_best,
     }  # fmt: skip
+
 
 def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     low = np.full(lay.size, -1.0, dtype=np.float32)

@@ -21,7 +21,7 @@ from numba import njit
 from attgym.core import feasibility as fk
 from attgym.core import kernels
 from attgym.core.feasibility import PackedCones
-from attgym.core.kernels import PathParams
+from attgym.core.kernels import CostArgs, PathParams
 
 __all__ = [
     "base_observation",
@@ -156,14 +156,7 @@ def _rated_costs(
     sigma: np.ndarray,
     next_hop: np.ndarray,
     goal: int,
-    omega_0: np.ndarray,
-    omega_q: np.ndarray,
-    I_B: np.ndarray,
-    I_RW: np.ndarray,
-    Gs: np.ndarray,
-    Gp: np.ndarray,
-    Omega0: np.ndarray,
-    par: PathParams,
+    model: CostArgs,
     col: int,
     eta: float,
     inh_j: int,
@@ -184,8 +177,7 @@ def _rated_costs(
             m += 1
     parts = np.empty((m, 4))
     kernels.completion_costs(
-        prefix, todo[:m], sigma, next_hop, goal, omega_0, omega_q, I_B, I_RW, Gs, Gp,
-        Omega0, par, parts,
+        prefix, todo[:m], sigma, next_hop, goal, model, parts,
     )  # fmt: skip
     c = np.empty(n)
     i = 0
@@ -212,14 +204,7 @@ def rollout_block(
     sigma: np.ndarray,
     next_hop: np.ndarray,
     goal: int,
-    omega_0: np.ndarray,
-    omega_q: np.ndarray,
-    I_B: np.ndarray,
-    I_RW: np.ndarray,
-    Gs: np.ndarray,
-    Gp: np.ndarray,
-    Omega0: np.ndarray,
-    par: PathParams,
+    model: CostArgs,
     col: int,
     eta: float,
     p: float,
@@ -250,7 +235,8 @@ def rollout_block(
     The rated links are the valid ones whose target is nearer to the goal by the graph
     distance's tie key (all valid ones if none is). For the feasibility block, when no
     rated completion is feasible, the links away from the goal are rated for that block
-    alone. ``par`` is the rollout cost model's, ``check_par`` the certified check's.
+    alone. ``model`` is the rollout cost model's arguments, ``check_par`` the certified
+    check's settings.
     ``rated_j[:n_rated]`` / ``rated_c`` hold the previous step's rated candidates and
     costs (``n_rated`` 0 if that was not the step before); the completion through
     ``next_hop[node]`` is the previous one through ``node``, and its cost is reused. They
@@ -295,8 +281,7 @@ def rollout_block(
         valid = all_valid
         cands = all_cands
     c = _rated_costs(
-        prefix, cands, sigma, next_hop, goal, omega_0, omega_q, I_B, I_RW, Gs, Gp, Omega0,
-        par, col, eta, inh_j, inh_c,
+        prefix, cands, sigma, next_hop, goal, model, col, eta, inh_j, inh_c,
     )  # fmt: skip
     n_rated = cands.shape[0]
     for k in range(n_rated):
@@ -307,7 +292,7 @@ def rollout_block(
         return n_known, n_rated
     found = np.empty(n_all, dtype=np.int64)
     nf, n_known = feasible_best(
-        valid, cands, c, prefix, sigma, next_hop, goal, checked, omega_0, omega_q,
+        valid, cands, c, prefix, sigma, next_hop, goal, checked, model.omega_0, model.omega_q,
         check_par, cones, mu, tol, rtol, known_j, known_m,
         n_known, found,
     )  # fmt: skip
@@ -323,12 +308,11 @@ def rollout_block(
                 cands[k] = all_cands[i]
                 k += 1
         c = _rated_costs(
-            prefix, cands, sigma, next_hop, goal, omega_0, omega_q, I_B, I_RW, Gs, Gp,
-            Omega0, par, col, eta, -1, 0.0,
+            prefix, cands, sigma, next_hop, goal, model, col, eta, -1, 0.0,
         )  # fmt: skip
         nf, n_known = feasible_best(
-            valid, cands, c, prefix, sigma, next_hop, goal, checked, omega_0, omega_q,
-            check_par, cones, mu, tol, rtol, known_j,
+            valid, cands, c, prefix, sigma, next_hop, goal, checked, model.omega_0,
+            model.omega_q, check_par, cones, mu, tol, rtol, known_j,
             known_m, n_known, found,
         )  # fmt: skip
     for i in range(nf):

@@ -33,6 +33,7 @@ class SampledAction(int):
     def __reduce__(self) -> tuple[Any, ...]:
         return (SampledAction, (int(self), self.u))
 
+
 class SlotSpace(spaces.Discrete):
     """``Discrete(52)`` action space whose :meth:`sample` respects the current mask.
 

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import zipfile
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -544,3 +545,29 @@ def test_v1_policy_with_feasibility_features_runs_in_v1(tmp_path, suite3):
     # a v0 environment cannot host it (nor its observation, which lacks the v1 block)
     with pytest.raises(PolicyError, match="trained in environment"):
         pol.check_env(ConstrainedSlewEnv(suite=suite3, rollout_features=True, mask_visited=True))
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("activation", ["tanh", "relu", ["relu", "tanh", "tanh"]])
+def test_compiled_forward_matches_its_numpy_definition(dtype, activation):
+    """The compiled forward pass is act(h @ W.T + b) per layer; a batch row is one call."""
+    rng = np.random.default_rng(7)
+    sizes = [OBS, 32, 16, 8, NA]
+    Ws = [(rng.normal(size=(o, i)) / np.sqrt(i)).astype(dtype) for i, o in pairwise(sizes)]
+    bs = [rng.normal(size=o).astype(dtype) for o in sizes[1:]]
+    pol = MLPPolicy(Ws, bs, activation)
+    acts = [activation] * 3 if isinstance(activation, str) else activation
+    fns = {"tanh": np.tanh, "relu": lambda v: np.maximum(v, 0)}
+    x = rng.normal(size=(20, OBS)).astype(dtype)
+    x[rng.random(x.shape) < 0.5] = 0.0  # sparse, as the observations are
+    h = x
+    for W, b, a in zip(Ws[:-1], bs[:-1], acts, strict=True):
+        h = fns[a](h @ W.T + b)
+    want = h @ Ws[-1].T + bs[-1]
+    got = pol.logits(x)
+    assert got.dtype == dtype and got.shape == (20, NA)
+    tol = 1e-5 if dtype == np.float32 else 1e-12
+    np.testing.assert_allclose(got, want, rtol=tol, atol=tol)
+    for r in (0, 7, 19):  # a batch row has the bits of the single observation
+        np.testing.assert_array_equal(pol.logits(x[r]), got[r])
+    assert pol.logits(x.reshape(4, 5, OBS)).shape == (4, 5, NA)

@@ -15,11 +15,15 @@ from attgym.constants import ENV_ID, ENV_ID_V1
 from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, FloatArray, Policy, PolicyError
 from attgym.policies.npz import read_npz, write_npz
 
-#: Hidden-layer activations of :class:`MLPPolicy`.
+#: Hidden-layer activations of :class:`MLPPolicy` (their definition; the forward pass is
+#: the compiled :func:`_dense`, equal to these to the rounding of the sum).
 ACTIVATIONS: dict[str, Callable[[FloatArray], FloatArray]] = {
     "tanh": np.tanh,
     "relu": lambda x: np.maximum(x, 0.0),
 }
+
+#: :func:`_dense`'s code of each activation (0: identity, the action head).
+_ACT_CODES = {"tanh": 1, "relu": 2}
 
 
 def _env_id_of(env: Any) -> str:
@@ -150,6 +154,11 @@ class MLPPolicy(Policy):
             for W, b in zip(Ws, bs, strict=True)
         ]
         self.activations = acts
+        #: :func:`_dense`'s activation code of each layer (the action head: identity).
+        self._codes = np.array([_ACT_CODES[a] for a in acts] + [0], dtype=np.int64)
+        self._Wts = tuple(Wt for Wt, _ in self._layers)  # homogeneous: one compiled call
+        self._bs = tuple(b for _, b in self._layers)
+        self._width = max(Wt.shape[1] for Wt in self._Wts)
         self.name = name
         self.env_id = env_id
         self.obs_dim = int(Ws[0].shape[1])
@@ -270,19 +279,26 @@ class MLPPolicy(Policy):
 
     # -- acting ------------------------------------------------------------------------------
     def logits(self, observation: NDArray[Any]) -> NDArray[Any]:
-        """The last layer's output for one observation (or a batch, leading axis)."""
+        """The last layer's output for one observation (or a batch, leading axis).
+
+        Compiled (:func:`_dense`), one call a layer: each output is the bias plus the
+        products summed in input order, in the weights' dtype, so the bits do not depend
+        on the BLAS build or the CPU's vector width.
+        """
         h = np.asarray(observation, dtype=self.dtype)
         if h.shape[-1] != self.obs_dim:
             raise PolicyError(
                 f"{self.name}: observation of size {h.shape[-1]}, the network takes {self.obs_dim}"
             )
+        lead = h.shape[:-1]
+        h = np.ascontiguousarray(h.reshape(-1, self.obs_dim))
         if self._norm is not None:
             mean, _, std = self._norm
             h = np.clip((h - mean) / std, -self.obs_clip, self.obs_clip).astype(self.dtype)
-        for (Wt, b), a in zip(self._layers[:-1], self.activations, strict=True):
-            h = ACTIVATIONS[a](h @ Wt + b)
-        Wt, b = self._layers[-1]
-        return np.asarray(h @ Wt + b)
+        out = np.empty((h.shape[0], self.n_actions), dtype=self.dtype)
+        _forward(h, self._Wts, self._bs, self._codes, self._width, out)
+        h = out
+        return h.reshape(*lead, self.n_actions)
 
     def act(self, observation: NDArray[Any], action_mask: BoolArray, env: Any) -> int:
         """Masked argmax of the outputs (ties to the lower action index)."""
@@ -338,3 +354,51 @@ def _masked_argmax(z: NDArray[Any], mask: BoolArray) -> int:  # pragma: no cover
         if mask[a] and (best < 0 or z[a] > z[best]):
             best = a
     return best
+
+
+@njit(cache=True)
+def _forward(
+    x: NDArray[Any],
+    Wts: tuple[NDArray[Any], ...],
+    bs: tuple[NDArray[Any], ...],
+    codes: NDArray[np.int64],
+    width: int,
+    out: NDArray[Any],
+) -> None:  # pragma: no cover - compiled
+    """``out`` = the network's output for a batch ``x`` (n, in): every layer in one call.
+
+    Layer ``m`` is ``h = act_m(h @ Wts[m] + bs[m])`` (``Wts[m]`` shaped (in, out)), with
+    ``codes[m]`` 0 identity, 1 tanh, 2 relu; ``width`` is the widest layer. Each output
+    starts at the bias and adds ``h[i] * W[i, o]`` in the order of ``i`` (the loop over
+    ``o`` is the inner one, so it vectorises without reordering a sum): the bits do not
+    depend on a BLAS build or the CPU's vector width.
+    """
+    n_layers = len(Wts)
+    a = np.empty(width, dtype=out.dtype)
+    z = np.empty(width, dtype=out.dtype)
+    for r in range(x.shape[0]):
+        h = x[r]
+        for m in range(n_layers):
+            Wt = Wts[m]
+            b = bs[m]
+            n_in, n_out = Wt.shape
+            for o in range(n_out):
+                z[o] = b[o]
+            for i in range(n_in):
+                v = h[i]
+                if v != 0:
+                    for o in range(n_out):
+                        z[o] += v * Wt[i, o]
+            code = codes[m]
+            if m == n_layers - 1:
+                for o in range(n_out):
+                    out[r, o] = z[o]
+            else:
+                for o in range(n_out):
+                    if code == 1:
+                        a[o] = np.tanh(z[o])
+                    elif code == 2:
+                        a[o] = max(z[o], 0)
+                    else:
+                        a[o] = z[o]
+                h = a[:n_out]

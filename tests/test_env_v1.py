@@ -211,7 +211,7 @@ def _numpy_rollout_blocks(env, obs_len: int):  # the NumPy formulation of the bl
     import numpy as np
 
     from attgym.core.ties import TIE_RTOL, within_rtol_of_min
-    from attgym.envs.constrained_slew import COST_BOUND, observation_layout
+    from attgym.envs.observation import COST_BOUND, observation_layout
 
     inst = env._inst
     lay = observation_layout(env.max_cones, env.turn_features, True, True)

@@ -12,7 +12,7 @@ from sb3_contrib.common.maskable.utils import get_action_masks
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import attgym.envs
-from attgym.envs import ENV_ID, ConstrainedSlewEnv
+from attgym.envs import ENV_ID, ConstrainedSlewEnv, ConstrainedSlewEnvV1
 
 attgym.envs.register_envs()
 
@@ -95,9 +95,14 @@ def test_maskable_ppo_learns_a_few_steps():
     vec.close()
 
 
+V1_REF = {"turn_features": True, "rollout_features": True, "feasibility_features": True}
+
+
 @pytest.mark.parametrize("dumps", [pickle.dumps, cloudpickle.dumps], ids=["pickle", "cloudpickle"])
-def test_env_pickles_mid_episode(dumps):
-    env = ConstrainedSlewEnv(**KW)
+@pytest.mark.parametrize("v1", [False, True], ids=["v0", "v1-features"])
+def test_env_pickles_mid_episode(dumps, v1):
+    """A clone continues with the original's bits (its compiled structures are rebuilt)."""
+    env = ConstrainedSlewEnvV1(**KW, **V1_REF) if v1 else ConstrainedSlewEnv(**KW)
     _, info = env.reset(seed=4)
     rng = np.random.default_rng(1)
     for _ in range(3):
@@ -115,6 +120,7 @@ def test_env_pickles_mid_episode(dumps):
         np.testing.assert_array_equal(o1, o2)
         assert (r1, t1, u1) == (r2, t2, u2)
         np.testing.assert_array_equal(i1["action_mask"], i2["action_mask"])
+        assert repr(i1) == repr(i2)
         info = i1
         if t1 or u1:
             break

@@ -7,8 +7,10 @@ its trajectory over the direct start-goal trajectory, the quantity A* minimises.
 See :class:`ConstrainedSlewEnv` for the full specification.
 
 This module holds the environments; beside it, :mod:`attgym.envs.instance` holds the
-per-instance set-up (cached by scenario hash), :mod:`attgym.envs.observation` the
-observation's layout and compiled kernels, and :mod:`attgym.envs.spaces` the action
+per-instance set-up (cached by scenario hash), :mod:`attgym.envs.transition` the
+compiled transition that every step calls (move, cost, reward, mask, observation),
+:mod:`attgym.envs.observation` and :mod:`attgym.envs.observation_kernels` the
+observation's layout and compiled blocks, and :mod:`attgym.envs.spaces` the action
 space. Their public names are re-exported here.
 """
 
@@ -27,25 +29,18 @@ from numpy.typing import NDArray
 from attgym.constants import ENV_ID
 from attgym.core import kernels
 from attgym.core.dynamics import c2_from_parts
-from attgym.core.feasibility import PackedCones
 from attgym.core.grid import N_SLOTS, OFFSETS
-from attgym.core.mrp import mrp_distance
-from attgym.core.ties import TIE_RTOL
-from attgym.envs import observation_kernels as ok
+from attgym.envs import transition as tr
 from attgym.envs.instance import (
     INSTANCE_CACHE_SIZE,
     ROLLOUT_SAMPLES,
     _Instance,
     _instance,
-    _link_length,
     clear_instance_cache,
 )
 from attgym.envs.observation import (
     CONE_FIELDS,
-    COST_BOUND,
     MAX_WHEELS,
-    RATE_BOUND,
-    SLOT_PROGRESS_BOUND,
     _bounds,
     _Layout,
     observation_layout,
@@ -87,16 +82,6 @@ _SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
 
 class InvalidActionError(ValueError):
     """A masked action (not a link of the current node) with ``invalid_action="raise"``."""
-
-
-#: Stand-in cone arrays for the compiled rollout block of a scenario without constraints.
-_NO_CONES = PackedCones(
-    np.zeros((0, 3)),
-    np.zeros(0),
-    np.zeros(0, dtype=np.int64),
-    np.zeros((0, 3)),
-    np.zeros(1, dtype=np.int64),
-)
 
 
 def _check_eta(eta: float, cost: str, where: str) -> None:
@@ -332,24 +317,27 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     _visited: BoolArray
     _targets_row: NDArray[np.integer[Any]]
     _state: FloatArray
-    _parts: FloatArray | None
     _scenario: Scenario
     _fixed_hash: str
-    _dead_end: bool
     _p0: int
+    #: The episode's scalars (:mod:`attgym.envs.transition`'s ``IV_``/``FV_``/``CFG_``
+    #: slots), read through the ``_node``, ``_p``, ... properties.
+    _iv: NDArray[np.int64]
+    _fv: FloatArray
+    _cfg: NDArray[np.int64]
+    _parts_buf: FloatArray
+    #: The compiled transition's per-instance and per-episode structures.
+    _I: tr.InstanceData
+    _E: tr.EpisodeData | None
     #: v1's feasibility features (never set in v0): decision margins (rad) of the
     #: completions checked at the observation of path length ``_checks_at``, by link
     #: target: ``_known_m[:_n_known]`` for the nodes ``_known_j[:_n_known]``.
     _known_j: NDArray[np.int64]
     _known_m: FloatArray
-    _n_known: int
-    _checks_at: int
     #: The rated candidates and rollout costs of the observation at path length
-    #: ``_rated_at`` (fitted costs): ``_rated_c[:_n_rated]`` of ``_rated_j[:_n_rated]``.
+    #: ``IV_RATED_AT`` (fitted costs): ``_rated_c[:n]`` of ``_rated_j[:n]``.
     _rated_j: NDArray[np.int64]
     _rated_c: FloatArray
-    _n_rated: int
-    _rated_at: int
 
     def __init__(
         self,
@@ -465,18 +453,26 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._mask = np.zeros(N_SLOTS, dtype=bool)
         self._known_j = np.zeros(2 * N_SLOTS + 1, dtype=np.int64)
         self._known_m = np.zeros(2 * N_SLOTS + 1)
-        self._n_known, self._checks_at = 0, -1
         self._rated_j = np.zeros(N_SLOTS, dtype=np.int64)
         self._rated_c = np.zeros(N_SLOTS)
-        self._n_rated, self._rated_at = 0, -1
+        self._parts_buf = np.zeros(4)
         self.action_space._live_mask = self._mask.view(np.int8)
         self._metric = cost == "metric"
         self._cost_col = {"C0": 0, "C1": 1}.get(cost, -1)
+        # The episode's scalars (attgym.envs.transition's IV_/FV_/CFG_ slots).
+        self._iv = np.zeros(tr.IV_SIZE, dtype=np.int64)
+        self._iv[[tr.IV_CHECKS_AT, tr.IV_RATED_AT]] = -1
+        self._fv = np.zeros(tr.FV_SIZE)
+        self._cfg = _config(self._layout, self._metric, self._cost_col, self.mask_visited)
         self._inst: _Instance | None = None
         self._inst_index = -1
         self._source: tuple[str, int] | str = ""
         self._wp = np.empty((0, 3))
         self._nodes = np.empty(0, dtype=np.int64)
+        self._visited = np.zeros(0, dtype=bool)
+        self._state = np.zeros(0)
+        self._E = None
+        self._targets_row = np.full(N_SLOTS, -1, dtype=np.int16)
         self._ended: bool = True  # until the first reset
         self._started: bool = False
         if self._fixed is not None:
@@ -498,13 +494,71 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._scenario = scenario
         self._source = source
         self._inst_index = index
-        self._limit = inst.max_steps_default if self.max_steps is None else self.max_steps
-        if self._wp.shape[0] < self._limit + 2:
-            self._wp = np.empty((self._limit + 2, 3))
-            self._nodes = np.empty(self._limit + 1, dtype=np.int64)
-        self._p_direct = inst.p_direct(self.cost)
-        self._scale = inst.scale(self.cost)
+        limit = inst.max_steps_default if self.max_steps is None else self.max_steps
+        self._iv[tr.IV_LIMIT] = limit
+        if self._wp.shape[0] < limit + 2:
+            self._wp = np.empty((limit + 2, 3))
+            self._nodes = np.empty(limit + 1, dtype=np.int64)
+        self._fv[tr.FV_P_DIRECT] = inst.p_direct(self.cost)
+        self._fv[tr.FV_SCALE] = inst.scale(self.cost)
         self._visited = np.zeros(len(inst.sigma), dtype=bool)
+        self._state = np.zeros(inst.state0.shape[0])
+        self._I = inst.data
+        self._E = self._episode_data()
+
+    def _episode_data(self) -> tr.EpisodeData:
+        """The compiled transition's view of this environment's episode arrays."""
+        return tr.new_episode_data(
+            self._wp, self._nodes, self._visited, self._mask, self._known_j, self._known_m,
+            self._rated_j, self._rated_c, self._state, self._parts_buf, self._iv, self._fv,
+            self._cfg,
+        )  # fmt: skip
+
+    # -- the episode's scalars (views of the compiled transition's arrays) -------------------
+    @property
+    def _node(self) -> int:
+        return int(self._iv[tr.IV_NODE])
+
+    @property
+    def _n_path(self) -> int:
+        return int(self._iv[tr.IV_N_PATH])
+
+    @property
+    def _steps(self) -> int:
+        return int(self._iv[tr.IV_STEPS])
+
+    @property
+    def _limit(self) -> int:
+        return int(self._iv[tr.IV_LIMIT])
+
+    @property
+    def _dead_end(self) -> bool:
+        return bool(self._iv[tr.IV_DEAD_END])
+
+    @property
+    def _n_known(self) -> int:
+        return int(self._iv[tr.IV_N_KNOWN])
+
+    @property
+    def _checks_at(self) -> int:
+        return int(self._iv[tr.IV_CHECKS_AT])
+
+    @property
+    def _p(self) -> float:
+        return float(self._fv[tr.FV_P])
+
+    @property
+    def _p_direct(self) -> float:
+        return float(self._fv[tr.FV_P_DIRECT])
+
+    @property
+    def _scale(self) -> float:
+        return float(self._fv[tr.FV_SCALE])
+
+    @property
+    def _parts(self) -> FloatArray | None:
+        """The last fitted trajectory's full parts (None if only C1 was integrated)."""
+        return self._parts_buf.copy() if self._iv[tr.IV_HAS_PARTS] else None
 
     def _choose(self, options: dict[str, Any] | None) -> None:
         if options:
@@ -549,24 +603,14 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         assert inst is not None
         self._ended = False
         self._started = True
-        self._node = inst.i_start
-        self._nodes[0] = inst.i_start
-        self._n_path = 1
-        self._steps = 0
-        self._length = 0.0
-        self._p = self._p_direct
-        self._wp[0] = inst.sigma[inst.i_start]
-        self._visited[:] = False
-        self._visited[inst.i_start] = True
-        self._state = inst.state0
-        self._parts: FloatArray | None = None
-        self._n_rated, self._rated_at = 0, -1
-        dead_end = self._update_mask(inst.i_start)
+        self._count_checks()
+        obs, dead_end = tr.reset_episode(self._I, self._E)
+        self._targets_row = inst.targets[inst.i_start]
         info = self._info(dead_end, False, False)
         info["scenario_hash"] = inst.key_hash
         info["instance"] = self._inst_index
         info["max_steps"] = self._limit
-        return self._observe(), info
+        return obs, info
 
     def step(
         self, action: SupportsInt
@@ -593,44 +637,18 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     def _transition(
         self, target: int
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        """Advance to ``target`` (a valid link): the one transition of every execution path."""
-        inst = self._inst
-        assert inst is not None
-        L = self._n_path
-        self._nodes[L] = target
-        self._n_path = L + 1
-        self._steps += 1
-        at_goal = target == inst.i_goal
-        if self._metric:
-            self._length += _link_length(inst.sigma, self._node, target)
-            p = self._length + float(inst.d_goal[target])
-        else:
-            wp = self._wp
-            wp[L] = inst.sigma[target]
-            if at_goal:
-                n = L + 1
-            else:
-                wp[L + 1] = inst.sigma_goal
-                n = L + 2
-            c = self._cost_col
-            if c == 1 and not at_goal:  # C1 and the state alone (the same bits)
-                parts, self._state = inst.c1_model.parts(wp[:n], L)
-                self._parts = None
-            else:  # every part (at the goal: the final trajectory's, for info)
-                parts, self._state = inst.cost_model.parts(wp[:n], L)
-                self._parts = parts
-            p = float(parts[c]) if c >= 0 else float(c2_from_parts(parts[2], parts[3], inst.eta))
-        reward = (self._p - p) / self._scale
-        self._p = p
-        self._node = target
-        self._visited[target] = True
-        truncated = (not at_goal) and self._steps >= self._limit
-        dead_end = self._update_mask(target)
+        """Advance to ``target`` (a valid link): the one transition of every execution path.
+
+        :func:`attgym.envs.transition.transition` (compiled) moves, costs, masks and
+        observes; this adds ``info`` and the episode-end entries.
+        """
+        obs, reward, at_goal, truncated, dead_end = tr.transition(self._I, self._E, target)
+        self._targets_row = self._inst.targets[target]  # type: ignore[union-attr]
         info = self._info(dead_end, False, at_goal)
         if at_goal or truncated:
             self._ended = True
             self._finish(info, at_goal)
-        return self._observe(), reward, at_goal, truncated, info
+        return obs, reward, at_goal, truncated, info
 
     def _invalid(self, a: int) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         inst = self._inst
@@ -652,7 +670,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
                 "env.action_masks() (MaskablePPO), or pass invalid_action='noop' to make masked "
                 "actions a penalised no-op."
             )
-        self._steps += 1
+        self._iv[tr.IV_STEPS] += 1
         truncated = self._steps >= self._limit
         info = self._info(self._dead_end, True, False)
         if truncated:
@@ -660,106 +678,16 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             self._finish(info, False)
         return self._observe(), -self.invalid_action_penalty, False, truncated, info
 
-    def _update_mask(self, node: int) -> bool:
-        """Set the mask of ``node``; return (and keep) whether it is a dead end."""
-        inst = self._inst
-        assert inst is not None
-        row = inst.targets[node]
-        self._targets_row = row
-        dead_end = ok.update_mask(row, self._visited, self._mask, self.mask_visited)
-        self._dead_end = dead_end
-        return dead_end
-
     def _observe(self) -> NDArray[np.float32]:
-        inst = self._inst
-        assert inst is not None
-        lay = self._layout
-        obs = ok.base_observation(
-            inst.template, inst.node_obs[self._node], inst.rows_cols, not self._metric,
-            self._state, inst.state_scale, RATE_BOUND, self._mask, lay.mask.start, self._p0,
-            self._steps / self._limit, inst.d_goal, self._node,
-            (self._p - self._p_direct) / self._scale, COST_BOUND, self._targets_row,
-            inst.inv_step, lay.slot_progress.start, SLOT_PROGRESS_BOUND,
-            lay.slot_turn.start if lay.turns else -1, inst.sigma, inst.sigma_goal,
-            lay.sigma_rel.stop, lay.omega.start,
-        )  # fmt: skip
-        if lay.rollout:
-            self._observe_rollout(obs)
-        return obs
+        """The observation of the current node (:func:`attgym.envs.transition.observe`)."""
+        return tr.observe(self._I, self._E)
 
-    def _observe_rollout(self, obs: NDArray[np.float32]) -> None:
-        """Fill the ``slot_rollout`` and ``slot_rollout_rank`` blocks (see the table)."""
-        inst = self._inst
-        assert inst is not None
-        lay = self._layout
-        a0, r0 = lay.slot_rollout.start, lay.slot_rollout_rank.start
-        b0 = lay.slot_rollout_best.start
-        obs[lay.slot_rollout_rank] = 1.0
-        if self._node == inst.i_goal:
-            return
-        if not self._metric:
-            self._observe_rollout_fitted(obs)
-            return
-        all_valid = np.flatnonzero(self._mask)
-        cands = self._targets_row[all_valid].astype(np.int64)
-        valid = all_valid
-        d_graph = inst.d_graph_key
-        nearer = d_graph[cands] < d_graph[self._node]
-        if nearer.any():
-            valid, cands = valid[nearer], cands[nearer]
-        links = mrp_distance(inst.sigma[self._node], inst.sigma[cands])
-        c = self._length + links + inst.d_graph[cands]
-        ok.rollout_fill(obs, valid, c, self._p, self._scale, COST_BOUND, a0, r0, b0, TIE_RTOL)
-
-    def _observe_rollout_fitted(self, obs: NDArray[np.float32]) -> None:
-        """The rollout blocks of a fitted cost, and v1's feasibility block (compiled).
-
-        The rated links are the valid ones whose target is nearer to the goal (all valid
-        ones if none is); the costs are those of :meth:`attgym.evaluation.CostModel.completions`
-        of the rated cost. ``slot_rollout_feasible_best`` marks the actions of least
-        rollout cost whose completion is certified feasible
-        (:func:`attgym.envs.observation_kernels.feasible_best`: checked in ascending order
-        of cost, stopping past the ties of the first feasible one); when no rated
-        completion is feasible, the links away from the goal are rated for that block.
-        The decision margins are kept for one step (``_known_j``, ``_known_m``): the next
-        hop of the completion of the link taken has the same curve, so an agent that
-        follows the marked action checks few new ones, and the end-of-episode check
-        reuses the last.
-        """
-        inst = self._inst
-        assert inst is not None
-        lay = self._layout
-        col = self._cost_col
-        model = inst.rollout_models[col]  # the rated cost alone: the same bits, faster
-        fb = -1
-        n_known = 0
-        checker = inst.rollout_checker
-        cones, check_par, mu, tol = _NO_CONES, model.par, 0.0, 0.0
-        if lay.feasible:  # v1's feasibility_features (never metric)
-            fb = lay.slot_rollout_feasible_best.start
-            m_prev = self._known_margin(self._node, self._n_path - 1)
-            if m_prev is not None:  # the link taken: its completion's check, one hop on
-                self._known_j[0] = inst.next_hop[self._node]
-                self._known_m[0] = m_prev
-                n_known = 1
-            self._checks_at = self._n_path
-            if checker is not None:
-                cones, check_par, mu, tol = checker.cones, checker._par, checker.mu, checker.tol
-        n_rated = self._n_rated if self._rated_at == self._n_path - 1 else 0
-        self._rated_at = self._n_path
-        n_new, self._n_rated = ok.rollout_block(
-            obs, self._mask, self._targets_row, self._node, inst.d_graph_key,
-            self._wp[: self._n_path], inst.sigma, inst.next_hop, inst.i_goal,
-            model.args, col, model.eta, self._p, self._scale,
-            COST_BOUND, lay.slot_rollout.start, lay.slot_rollout_rank.start,
-            lay.slot_rollout_best.start, fb, TIE_RTOL, checker is not None, check_par,
-            cones, mu, tol, self._known_j, self._known_m, n_known, self._rated_j,
-            self._rated_c, n_rated,
-        )  # fmt: skip
-        if fb >= 0:
-            if checker is not None:
-                checker.checks += n_new - n_known
-            self._n_known = n_new
+    def _count_checks(self) -> None:
+        """Add the episode's certified curve checks to the instance checker's count."""
+        n = int(self._iv[tr.IV_CHECKS])
+        if n and self._inst is not None and self._inst.rollout_checker is not None:
+            self._inst.rollout_checker.checks += n
+        self._iv[tr.IV_CHECKS] = 0
 
     def _known_margin(self, node: int, at: int) -> float | None:
         """The kept decision margin of the completion through ``node`` (or None).
@@ -791,6 +719,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         """Episode-end entries of ``info``."""
         inst = self._inst
         assert inst is not None
+        self._count_checks()
         nodes = self._nodes[: self._n_path].copy()
         info["node_path"] = nodes
         if not success:
@@ -886,9 +815,37 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         )
 
     # -- pickling ----------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_E"] = state["_I"] = None  # numba structures: rebuilt from the arrays
+        return state
+
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self.action_space._live_mask = self._mask.view(np.int8)
+        if self._inst is not None:
+            self._I = self._inst.data
+            self._E = self._episode_data()
+
+
+def _config(lay: _Layout, metric: bool, col: int, mask_visited: bool) -> NDArray[np.int64]:
+    """The ``cfg`` slots of :mod:`attgym.envs.transition`: arguments and layout offsets."""
+    cfg = np.zeros(tr.CFG_SIZE, dtype=np.int64)
+    cfg[tr.CFG_METRIC] = metric
+    cfg[tr.CFG_COL] = col
+    cfg[tr.CFG_MASK_VISITED] = mask_visited
+    cfg[tr.CFG_MASK_START] = lay.mask.start
+    cfg[tr.CFG_P0] = lay.progress.start
+    cfg[tr.CFG_PROGRESS_START] = lay.slot_progress.start
+    cfg[tr.CFG_TURN_START] = lay.slot_turn.start if lay.turns else -1
+    cfg[tr.CFG_NODE_COLS] = lay.sigma_rel.stop
+    cfg[tr.CFG_STATE_START] = lay.omega.start
+    cfg[tr.CFG_ROLLOUT] = lay.rollout
+    cfg[tr.CFG_A0] = lay.slot_rollout.start
+    cfg[tr.CFG_R0] = lay.slot_rollout_rank.start
+    cfg[tr.CFG_B0] = lay.slot_rollout_best.start
+    cfg[tr.CFG_FB] = lay.slot_rollout_feasible_best.start if lay.feasible else -1
+    return cfg
 
 
 def _action_index(action: Any) -> int:
@@ -1082,13 +1039,6 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
 
     def _feasibility_obs(self) -> bool:
         return self.feasibility_features
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """Start an episode (as v0); forgets the last episode's curve checks."""
-        self._n_known, self._checks_at = 0, -1
-        return super().reset(seed=seed, options=options)
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         info = super()._info(dead_end, invalid, success)

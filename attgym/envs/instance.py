@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from attgym.constraints import KeepOut
 from attgym.core import kernels
+from attgym.core.feasibility import PackedCones
 from attgym.core.grid import N_SLOTS
 from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
 from attgym.core.ties import tie_round_array
@@ -34,6 +35,7 @@ from attgym.envs.observation import (
     _bounds,
     _Layout,
 )
+from attgym.envs.transition import InstanceData, new_instance_data
 from attgym.evaluation import CostModel
 from attgym.feasibility import CurveChecker
 from attgym.problem import problem_graph
@@ -42,6 +44,15 @@ from attgym.scenario import Scenario
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
+
+#: Stand-in cone arrays for the compiled rollout block of a scenario without constraints.
+NO_CONES = PackedCones(
+    np.zeros((0, 3)),
+    np.zeros(0),
+    np.zeros(0, dtype=np.int64),
+    np.zeros((0, 3)),
+    np.zeros(1, dtype=np.int64),
+)
 
 #: Instances kept by the process-wide set-up cache (about 0.3 MB each for N = 7).
 INSTANCE_CACHE_SIZE = 1024
@@ -186,6 +197,7 @@ class _Instance:
         #: Certified check of the rollout completions (v1's feasibility_features), or None.
         self.rollout_checker: CurveChecker | None = None
         self._curve_checker: CurveChecker | None = None
+        self._data: InstanceData | None = None
         if lay.feasible and scenario.constraints:
             self.rollout_checker = self.curve_checker
         if lay.rollout:
@@ -211,6 +223,36 @@ class _Instance:
             cm = self.cost_model
             self._curve_checker = CurveChecker(cm._w0, cm._wq, cm.par, self.scenario_constraints)
         return self._curve_checker
+
+    @property
+    def data(self) -> InstanceData:
+        """The arrays of the compiled transition (:mod:`attgym.envs.transition`), built once."""
+        if self._data is None:
+            c1 = self.c1_model.args
+            roll = self.rollout_models
+            chk = self.rollout_checker
+
+            def f64(a: FloatArray) -> FloatArray:
+                return np.ascontiguousarray(a, dtype=np.float64)
+
+            self._data = new_instance_data(
+                self.sigma, self.sigma_goal, self.targets, self.d_goal, f64(self.d_graph),
+                f64(self.d_graph_key), self.next_hop, self.template, self.node_obs,
+                self.rows_cols, f64(self.state0), f64(self.state_scale),
+                self.i_start, self.i_goal, self.inv_step, float(self.eta),
+                self.cost_model.args, c1,
+                roll[0].args if roll else c1, roll[1].args if roll else c1,
+                roll[-1].args if roll else c1,
+                chk is not None, chk._par if chk is not None else c1.par,
+                chk.cones if chk is not None else NO_CONES,
+                chk.mu if chk is not None else 0.0, chk.tol if chk is not None else 0.0,
+            )  # fmt: skip
+        return self._data
+
+    def __getstate__(self) -> dict[str, object]:
+        state = self.__dict__.copy()
+        state["_data"] = None  # a numba structure: rebuilt on first use
+        return state
 
     def p_direct(self, cost: str) -> float:
         """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""

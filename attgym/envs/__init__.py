@@ -1,7 +1,9 @@
 """Gymnasium environments of attgym (docs/design.md §7).
 
 ``attgym/ConstrainedSlew-v0`` (:class:`~attgym.envs.constrained_slew.ConstrainedSlewEnv`)
-is registered by :func:`register_envs`, which ``import attgym`` calls. Registering
+and ``-v1`` are registered by :func:`register_envs`, which ``import attgym`` calls, with
+their batched environments (:mod:`attgym.envs.vector`) as ``vector_entry_point``:
+``gymnasium.make_vec(ENV_ID_V1, num_envs=B)`` steps B instances in one compiled call. Registering
 imports only Gymnasium; the environment module is imported on first use
 (``gymnasium.make`` or attribute access here).
 
@@ -29,14 +31,19 @@ if TYPE_CHECKING:
         ConstrainedSlewEnvV1,
         InvalidActionError,
     )
+    from attgym.envs.vector import ConstrainedSlewVectorEnv, ConstrainedSlewVectorEnvV1
 
 __all__ = [
     "ENTRY_POINT",
     "ENTRY_POINT_V1",
     "ENV_ID",
     "ENV_ID_V1",
+    "VECTOR_ENTRY_POINT",
+    "VECTOR_ENTRY_POINT_V1",
     "ConstrainedSlewEnv",
     "ConstrainedSlewEnvV1",
+    "ConstrainedSlewVectorEnv",
+    "ConstrainedSlewVectorEnvV1",
     "InvalidActionError",
     "register_envs",
 ]
@@ -47,18 +54,32 @@ ENTRY_POINT = "attgym.envs.constrained_slew:ConstrainedSlewEnv"
 #: Its entry point.
 ENTRY_POINT_V1 = "attgym.envs.constrained_slew:ConstrainedSlewEnvV1"
 
+#: The batched environments' entry points (``gymnasium.make_vec``).
+VECTOR_ENTRY_POINT = "attgym.envs.vector:ConstrainedSlewVectorEnv"
+VECTOR_ENTRY_POINT_V1 = "attgym.envs.vector:ConstrainedSlewVectorEnvV1"
+
 _LAZY = {"ConstrainedSlewEnv", "ConstrainedSlewEnvV1", "InvalidActionError"}
+_LAZY_VECTOR = {"ConstrainedSlewVectorEnv", "ConstrainedSlewVectorEnvV1"}
 
 
 def register_envs() -> None:
     """Register ``attgym/ConstrainedSlew-v0`` and ``-v1`` with Gymnasium (idempotent)."""
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point=ENTRY_POINT, max_episode_steps=None)
-    if ENV_ID_V1 not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID_V1, entry_point=ENTRY_POINT_V1, max_episode_steps=None)
+    for env_id, entry, vector_entry in (
+        (ENV_ID, ENTRY_POINT, VECTOR_ENTRY_POINT),
+        (ENV_ID_V1, ENTRY_POINT_V1, VECTOR_ENTRY_POINT_V1),
+    ):
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point=entry,
+                vector_entry_point=vector_entry,
+                max_episode_steps=None,
+            )
 
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return getattr(importlib.import_module("attgym.envs.constrained_slew"), name)
+    if name in _LAZY_VECTOR:
+        return getattr(importlib.import_module("attgym.envs.vector"), name)
     raise AttributeError(f"module 'attgym.envs' has no attribute {name!r}")

@@ -472,7 +472,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._visited = np.zeros(0, dtype=bool)
         self._state = np.zeros(0)
         self._E = None
-        self._targets_row = np.full(N_SLOTS, -1, dtype=np.int16)
+        self._targets_row = np.full(N_SLOTS, -1, dtype=np.int32)
         self._ended: bool = True  # until the first reset
         self._started: bool = False
         if self._fixed is not None:
@@ -496,15 +496,23 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._inst_index = index
         limit = inst.max_steps_default if self.max_steps is None else self.max_steps
         self._iv[tr.IV_LIMIT] = limit
+        self._fv[tr.FV_P_DIRECT] = inst.p_direct(self.cost)
+        self._fv[tr.FV_SCALE] = inst.scale(self.cost)
+        self._I = inst.data
+        # The episode arrays grow to the largest instance seen and are kept.
+        grown = self._E is None
         if self._wp.shape[0] < limit + 2:
             self._wp = np.empty((limit + 2, 3))
             self._nodes = np.empty(limit + 1, dtype=np.int64)
-        self._fv[tr.FV_P_DIRECT] = inst.p_direct(self.cost)
-        self._fv[tr.FV_SCALE] = inst.scale(self.cost)
-        self._visited = np.zeros(len(inst.sigma), dtype=bool)
-        self._state = np.zeros(inst.state0.shape[0])
-        self._I = inst.data
-        self._E = self._episode_data()
+            grown = True
+        if self._visited.shape[0] < len(inst.sigma):
+            self._visited = np.zeros(len(inst.sigma), dtype=bool)
+            grown = True
+        if self._state.shape[0] != inst.state0.shape[0]:
+            self._state = np.zeros(inst.state0.shape[0])
+            grown = True
+        if grown:
+            self._E = self._episode_data()
 
     def _episode_data(self) -> tr.EpisodeData:
         """The compiled transition's view of this environment's episode arrays."""
@@ -646,8 +654,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._targets_row = self._inst.targets[target]  # type: ignore[union-attr]
         info = self._info(dead_end, False, at_goal)
         if at_goal or truncated:
-            self._ended = True
-            self._finish(info, at_goal)
+            reward = self._episode_end(info, reward, at_goal)
         return obs, reward, at_goal, truncated, info
 
     def _invalid(self, a: int) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -673,10 +680,16 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._iv[tr.IV_STEPS] += 1
         truncated = self._steps >= self._limit
         info = self._info(self._dead_end, True, False)
+        reward = -self.invalid_action_penalty
         if truncated:
-            self._ended = True
-            self._finish(info, False)
-        return self._observe(), -self.invalid_action_penalty, False, truncated, info
+            reward = self._episode_end(info, reward, False)
+        return self._observe(), reward, False, truncated, info
+
+    def _episode_end(self, info: dict[str, Any], reward: float, at_goal: bool) -> float:
+        """End the episode: add the episode-end entries to ``info``; return the reward."""
+        self._ended = True
+        self._finish(info, at_goal)
+        return reward
 
     def _observe(self) -> NDArray[np.float32]:
         """The observation of the current node (:func:`attgym.envs.transition.observe`)."""
@@ -1046,20 +1059,17 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
         info["reached_goal"] = success
         return info
 
-    def step(
-        self, action: SupportsInt
-    ) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
-        """Move along the link ``action``; at the episode's end, score the constraints."""
-        obs, reward, terminated, truncated, info = super().step(action)
-        if terminated or truncated:
-            margin = self._final_margin(bool(terminated))
-            depth = max(0.0, -margin) if math.isfinite(margin) else 0.0
-            info["constraint_margin_deg"] = margin
-            info["constraint_cost"] = depth
-            info["is_success"] = bool(terminated) and margin > 0.0
-            if self.violation == "penalty" and depth > 0.0:
-                reward = float(reward) - self.violation_penalty * depth
-        return obs, reward, terminated, truncated, info
+    def _episode_end(self, info: dict[str, Any], reward: float, at_goal: bool) -> float:
+        """End the episode (as v0) and score the final trajectory's constraints."""
+        reward = super()._episode_end(info, reward, at_goal)
+        margin = self._final_margin(at_goal)
+        depth = max(0.0, -margin) if math.isfinite(margin) else 0.0
+        info["constraint_margin_deg"] = margin
+        info["constraint_cost"] = depth
+        info["is_success"] = at_goal and margin > 0.0
+        if self.violation == "penalty" and depth > 0.0:
+            reward = float(reward) - self.violation_penalty * depth
+        return reward
 
     def _final_margin(self, at_goal: bool) -> float:
         """Certified worst margin (deg) of the episode's final trajectory."""

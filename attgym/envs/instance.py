@@ -114,8 +114,7 @@ class _Instance:
         self.sigma_goal: FloatArray = self.sigma[i1].copy()
         self.keys = grid.keys
         src = np.repeat(np.arange(K), np.diff(grid.indptr))
-        tdtype = np.int16 if K < np.iinfo(np.int16).max else np.int32
-        targets = np.full((K, N_SLOTS), -1, dtype=tdtype)
+        targets = np.full((K, N_SLOTS), -1, dtype=np.int32)  # one type for every instance
         targets[src, grid.slots] = grid.indices
         self.targets = targets
         self.d_goal: FloatArray = mrp_distance(self.sigma, self.sigma_goal)

@@ -24,7 +24,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit, types
+from numba import njit, prange, types
 from numba.experimental import structref
 
 from attgym.core import kernels
@@ -35,6 +35,9 @@ from attgym.envs.observation import COST_BOUND, RATE_BOUND, SLOT_PROGRESS_BOUND
 __all__ = [
     "EpisodeData",
     "InstanceData",
+    "batch_gather",
+    "batch_targets",
+    "batch_transition",
     "observe",
     "reset_episode",
     "transition",
@@ -326,3 +329,60 @@ def _rollout(I: Any, E: Any, obs: np.ndarray) -> None:  # pragma: no cover - com
         if I.has_checker:
             iv[IV_CHECKS] += n_new - n_known
         iv[IV_N_KNOWN] = n_new
+
+
+# -- the batched path: the same functions, one call for many instances -----------------------
+@njit(cache=True)
+def batch_targets(
+    Is: Any, Es: Any, idx: np.ndarray, actions: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """``out[k]`` = the target of action ``actions[k]`` of sub-environment ``idx[k]``.
+
+    -1 where the action is masked (no link, or a visited target with ``mask_visited``).
+    The actions are in ``[0, 52)`` (checked by the caller).
+    """
+    for k in range(idx.shape[0]):
+        b = idx[k]
+        E = Es[b]
+        a = actions[k]
+        j = Is[b].targets[E.iv[IV_NODE], a]
+        out[k] = j if (j >= 0 and E.mask[a]) else -1
+
+
+@njit(cache=True, parallel=True)
+def batch_transition(
+    Is: Any,
+    Es: Any,
+    idx: np.ndarray,
+    targets: np.ndarray,
+    obs: np.ndarray,
+    rewards: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    dead_end: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`transition` of sub-environment ``idx[k]`` to ``targets[k]``, for every ``k``.
+
+    The sub-environments run in parallel (numba ``prange``, the machine's threads); each
+    writes only its own episode arrays and its row of the outputs.
+    """
+    for k in prange(idx.shape[0]):
+        b = idx[k]
+        o, r, g, t, d = transition(Is[b], Es[b], targets[k])
+        obs[b, :] = o
+        rewards[b] = r
+        terminated[b] = g
+        truncated[b] = t
+        dead_end[b] = d
+
+
+@njit(cache=True)
+def batch_gather(
+    Es: Any, iv: np.ndarray, fv: np.ndarray, mask: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Copy every sub-environment's ``iv``, ``fv`` and ``mask`` into row ``b`` of the outputs."""
+    for b in range(len(Es)):
+        E = Es[b]
+        iv[b, :] = E.iv
+        fv[b, :] = E.fv
+        mask[b, :] = E.mask

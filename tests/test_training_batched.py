@@ -1,0 +1,73 @@
+"""training.batched.BatchedVecEnv: SB3's VecEnv over the batched environment."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+sb3c = pytest.importorskip("sb3_contrib")
+
+from sb3_contrib.common.maskable.utils import get_action_masks, is_masking_supported  # noqa: E402
+from stable_baselines3 import DQN, PPO  # noqa: E402
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor  # noqa: E402
+
+from attgym.envs import ENV_ID, ENV_ID_V1  # noqa: E402
+from training.batched import BatchedVecEnv  # noqa: E402
+from training.envs import make_env  # noqa: E402
+
+KW = {"suite": "train", "suite_size": 6}
+
+
+def test_batched_vec_env_equals_dummy_vec_env():
+    """Same seeds and actions: DummyVecEnv's observations, rewards, dones and final infos."""
+    kw = {**KW, "rollout_features": True, "feasibility_features": True, "max_steps": 8}
+    n = 3
+    bat = BatchedVecEnv(ENV_ID_V1, kw, n)
+    dum = DummyVecEnv([lambda: make_env(ENV_ID_V1, kw) for _ in range(n)])
+    bat.seed(7)
+    dum.seed(7)
+    o1, o2 = bat.reset(), dum.reset()
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    n_done = 0
+    for _ in range(40):
+        m1, m2 = get_action_masks(bat), get_action_masks(dum)
+        np.testing.assert_array_equal(m1, m2)
+        a = np.array([rng.choice(np.flatnonzero(m)) for m in m1])
+        o1, r1, d1, i1 = bat.step(a)
+        o2, r2, d2, i2 = dum.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        assert r1.dtype == r2.dtype
+        np.testing.assert_array_equal(d1, d2)
+        for b in np.flatnonzero(d1):
+            n_done += 1
+            t1, t2 = i1[b]["terminal_observation"], i2[b]["terminal_observation"]
+            np.testing.assert_array_equal(t1, t2)
+            for k in ("is_success", "TimeLimit.truncated", "constraint_cost", "path_cost"):
+                assert (k in i1[b]) == (k in i2[b]) and i1[b].get(k) == i2[b].get(k), k
+    assert n_done > 0
+    bat.close()
+
+
+def test_maskable_ppo_trains_on_it():
+    venv = VecMonitor(BatchedVecEnv(ENV_ID_V1, KW, 4))
+    assert is_masking_supported(venv)
+    model = sb3c.MaskablePPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0)
+    model.learn(128)
+    assert model.num_timesteps >= 128
+    obs = venv.reset()
+    a, _ = model.predict(obs, action_masks=get_action_masks(venv), deterministic=True)
+    assert a.shape == (4,) and get_action_masks(venv)[np.arange(4), a].all()
+
+
+@pytest.mark.parametrize("algo", [PPO, DQN])
+def test_ppo_and_dqn_train_on_the_noop_variant(algo):
+    """Without masks a masked action is the single environment's penalised no-op."""
+    venv = VecMonitor(BatchedVecEnv(ENV_ID, {**KW, "invalid_action": "noop"}, 2))
+    ppo = {"n_steps": 16, "batch_size": 16, "n_epochs": 1}
+    kw = ppo if algo is PPO else {"learning_starts": 16}
+    model = algo("MlpPolicy", venv, seed=0, **kw)
+    model.learn(64)
+    assert model.num_timesteps >= 64

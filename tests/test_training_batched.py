@@ -71,3 +71,22 @@ def test_ppo_and_dqn_train_on_the_noop_variant(algo):
     model = algo("MlpPolicy", venv, seed=0, **kw)
     model.learn(64)
     assert model.num_timesteps >= 64
+
+
+def test_train_runs_on_the_batched_env(tmp_path):
+    """``python -m training.train --vec batched``: a short MaskablePPO run, monitored."""
+    from training import train as T
+
+    args = [
+        "--algo", "maskable_ppo", "--env", ENV_ID_V1, "--log-dir", str(tmp_path), "-n", "256",
+        "--n-envs", "4", "--vec", "batched",
+        "--hyperparams", "n_steps:32", "batch_size:64", "n_epochs:1", "env_wrapper:null",
+        "policy_kwargs:dict(net_arch=[32, 32])", "--env-kwargs", "suite_size:8",
+        "--eval-episodes", "4", "--save-freq", "128", "--eval-freq", "128",
+        "--no-progress", "--no-tensorboard", "-v", "0",
+    ]  # fmt: skip
+    assert T.main(args) == 0
+    logs = list((tmp_path / "monitor").glob("train_batched*.monitor.csv"))
+    assert len(logs) == 1 and len(logs[0].read_text().splitlines()) > 2  # header + episodes
+    with pytest.raises(ValueError, match="env_wrapper"):
+        T.main([a for a in args if a != "env_wrapper:null"] + ["--log-dir", str(tmp_path / "w")])

@@ -195,6 +195,30 @@ def _make_vec(
         )
         for i in range(n_envs)
     ]
+    if vec == "batched":
+        if wrappers:
+            names = ", ".join(name for name, _ in wrappers)
+            raise ValueError(
+                f"--vec batched steps the environments in one compiled call and cannot apply "
+                f"the per-environment env_wrapper ({names}); pass --vec dummy or --vec "
+                "subproc, or drop env_wrapper from the hyperparameters"
+            )
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from training.batched import BatchedVecEnv
+        from training.envs import _fit_instance_cache
+
+        _fit_instance_cache(env_kwargs)
+        venv: VecEnv = BatchedVecEnv(env_id, env_kwargs, n_envs)
+        if monitor_dir is None:
+            return VecMonitor(venv, info_keywords=("is_success",))
+        monitor_dir.mkdir(parents=True, exist_ok=True)
+        name = "train_batched.monitor.csv"
+        k = 1
+        while append and (monitor_dir / name).exists():  # a resumed run: a new file
+            k += 1
+            name = f"train_batched_{k}.monitor.csv"
+        return VecMonitor(venv, str(monitor_dir / name), info_keywords=("is_success",))
     if vec == "subproc" and n_envs > 1:
         return SubprocVecEnv(fns)
     return DummyVecEnv(fns)

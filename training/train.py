@@ -129,9 +129,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--n-envs", type=int, default=None, help="parallel environments")
     p.add_argument(
         "--vec",
-        choices=("subproc", "dummy"),
+        choices=("subproc", "dummy", "batched"),
         default="subproc",
-        help="vectorised env: SubprocVecEnv (default) or DummyVecEnv (one process)",
+        help="vectorised env: SubprocVecEnv (default), DummyVecEnv (one process) or "
+        "batched (attgym's batched environment: all envs in one compiled, threaded call; "
+        "no env_wrapper)",
     )
     p.add_argument(
         "--log-dir", "-f", default=None, help="run directory (default runs/<algo>_<seed>)"

@@ -14,11 +14,9 @@ from collections import OrderedDict
 
 import numpy as np
 import scipy.sparse.csgraph
-from numba import njit
 from numpy.typing import NDArray
 
 from attgym.constraints import KeepOut
-from attgym.core import kernels
 from attgym.core.feasibility import PackedCones
 from attgym.core.grid import N_SLOTS
 from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
@@ -65,12 +63,6 @@ SCALE_FLOOR = 0.01
 #: about 20 us at 100 samples and 8-10 us at 20-30, and a greedy one-step lookahead on C1
 #: chose paths of the same median cost on ``test`` at 12, 30 and 100 samples.
 ROLLOUT_SAMPLES = 20
-
-
-@njit(cache=True)
-def _link_length(sigma: FloatArray, i: int, j: int) -> float:  # pragma: no cover - compiled
-    """Shadow-aware distance d (docs/design.md §3) between nodes ``i`` and ``j``."""
-    return kernels.mrp_dist(sigma[i], sigma[j])
 
 
 class _Instance:

@@ -292,7 +292,7 @@ class ConstrainedSlewVectorEnv(VectorEnv):
                 self._obs[b], info = envs[b].reset()
                 extra.append((b, info))
         if resetting.size or ended.any():
-            self._bind()
+            self._bind(np.flatnonzero(ended).tolist() + resetting.tolist())
         infos = self._step_infos(infos)
         for b, info in extra:
             infos = self._add_info(infos, info, b)
@@ -308,14 +308,20 @@ class ConstrainedSlewVectorEnv(VectorEnv):
             env.close()
 
     # -- internals ---------------------------------------------------------------------------
-    def _bind(self) -> None:
-        """(Re)build the typed lists of the sub-environments' compiled structures."""
+    def _bind(self, which: list[int] | None = None) -> None:
+        """Point the typed lists at the sub-environments' compiled structures.
+
+        ``which``: the sub-environments that were reset (default all); a reset may draw
+        a new instance (a new :class:`~attgym.envs.transition.InstanceData`) or grow the
+        episode arrays (a new :class:`~attgym.envs.transition.EpisodeData`).
+        """
         if self._Is is None:
             self._Is = List([env._I for env in self.envs])
             self._Es = List([env._E for env in self.envs])
             self._bound = [(env._I, env._E) for env in self.envs]
             return
-        for b, env in enumerate(self.envs):
+        for b in range(self.num_envs) if which is None else which:
+            env = self.envs[b]
             I_, E_ = self._bound[b]
             if I_ is not env._I:
                 self._Is[b] = env._I

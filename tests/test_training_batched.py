@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -88,5 +90,57 @@ def test_train_runs_on_the_batched_env(tmp_path):
     assert T.main(args) == 0
     logs = list((tmp_path / "monitor").glob("train_batched*.monitor.csv"))
     assert len(logs) == 1 and len(logs[0].read_text().splitlines()) > 2  # header + episodes
-    with pytest.raises(ValueError, match="env_wrapper"):
-        T.main([a for a in args if a != "env_wrapper:null"] + ["--log-dir", str(tmp_path / "w")])
+    record = json.loads((tmp_path / "run.json").read_text())
+    assert record["vec"] == "batched" and record["num_timesteps"] >= 256
+    wrapper = "env_wrapper:training.lagrangian.LagrangianPenalty"
+    lagrangian = [wrapper if a == "env_wrapper:null" else a for a in args]
+    lagrangian[lagrangian.index("--log-dir") + 1] = str(tmp_path / "w")
+    with pytest.raises(ValueError, match="LagrangianPenalty"):
+        T.main(lagrangian)
+
+
+def test_auto_vec_is_batched_unless_a_wrapper_needs_single_envs():
+    from training.exp_manager import resolve_vec
+
+    shaping = [("training.shaping.ProgressShaping", {"k": 0.3})]
+    lagrangian = [("training.lagrangian.LagrangianPenalty", {})]
+    assert resolve_vec("auto", []) == "batched"
+    assert resolve_vec("auto", shaping) == "batched"  # the shipped YAML's wrapper
+    assert resolve_vec("auto", shaping + lagrangian) == "subproc"
+    assert resolve_vec("dummy", []) == "dummy"
+
+
+def test_vec_progress_shaping_equals_the_single_wrapper():
+    """The batched shaping gives DummyVecEnv(ProgressShaping)'s rewards, truncations too."""
+    from training.shaping import VecProgressShaping
+
+    kw = {**KW, "max_steps": 9}
+    shaping = {"k": 0.3, "truncation_penalty": 1.0, "gamma": 0.995}
+    n = 3
+    bat = VecProgressShaping(VecMonitor(BatchedVecEnv(ENV_ID_V1, kw, n)), **shaping)
+    wrappers = [("training.shaping.ProgressShaping", shaping)]
+    dum = DummyVecEnv([lambda: make_env(ENV_ID_V1, kw, wrappers=wrappers) for _ in range(n)])
+    bat.seed(3)
+    dum.seed(3)
+    bat.reset()
+    dum.reset()
+    rng = np.random.default_rng(1)
+    ends = {"truncated": 0, "terminated": 0}
+    for _ in range(60):
+        m = get_action_masks(dum)
+        a = np.zeros(n, dtype=np.int64)
+        for b in range(n):
+            valid = np.flatnonzero(m[b])
+            e = dum.envs[b].unwrapped
+            d = e._inst.d_goal[e._inst.targets[e.node][valid]]
+            a[b] = valid[np.argmin(d)] if rng.random() < 0.7 else rng.choice(valid)
+        o1, r1, d1, _ = bat.step(a)
+        o2, r2, d2, i2 = dum.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)  # float32 of the same float64 sums
+        np.testing.assert_array_equal(d1, d2)
+        for b in np.flatnonzero(d1):
+            ends["truncated" if i2[b]["TimeLimit.truncated"] else "terminated"] += 1
+    assert ends["truncated"] > 0 and ends["terminated"] > 0
+    with pytest.raises(TypeError, match="BatchedVecEnv"):
+        VecProgressShaping(dum)

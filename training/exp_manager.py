@@ -174,6 +174,19 @@ def _load_state(run_dir: Path, algo: str) -> dict[str, Any]:
     return state
 
 
+_VEC_KINDS = {"BatchedVecEnv": "batched", "SubprocVecEnv": "subproc", "DummyVecEnv": "dummy"}
+
+#: env_wrapper entries the batched environment applies for the whole batch.
+VECTORISED_WRAPPERS = frozenset({"training.shaping.ProgressShaping"})
+
+
+def resolve_vec(vec: str, wrappers: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
+    """``--vec``: ``auto`` is ``batched`` unless a wrapper needs single envs (``subproc``)."""
+    if vec != "auto":
+        return vec
+    return "batched" if all(name in VECTORISED_WRAPPERS for name, _ in wrappers) else "subproc"
+
+
 def _make_vec(
     env_id: str,
     env_kwargs: Mapping[str, Any],
@@ -195,30 +208,37 @@ def _make_vec(
         )
         for i in range(n_envs)
     ]
+    vec = resolve_vec(vec, wrappers)
     if vec == "batched":
-        if wrappers:
-            names = ", ".join(name for name, _ in wrappers)
+        other = [name for name, _ in wrappers if name not in VECTORISED_WRAPPERS]
+        if other:
             raise ValueError(
                 f"--vec batched steps the environments in one compiled call and cannot apply "
-                f"the per-environment env_wrapper ({names}); pass --vec dummy or --vec "
-                "subproc, or drop env_wrapper from the hyperparameters"
+                f"the per-environment env_wrapper {', '.join(other)} (it applies "
+                f"{', '.join(sorted(VECTORISED_WRAPPERS))} for the batch); pass --vec dummy or "
+                "--vec subproc, or train without it (-params env_wrapper:null)"
             )
         from stable_baselines3.common.vec_env import VecMonitor
 
         from training.batched import BatchedVecEnv
         from training.envs import _fit_instance_cache
+        from training.shaping import VecProgressShaping
 
         _fit_instance_cache(env_kwargs)
         venv: VecEnv = BatchedVecEnv(env_id, env_kwargs, n_envs)
         if monitor_dir is None:
-            return VecMonitor(venv, info_keywords=("is_success",))
-        monitor_dir.mkdir(parents=True, exist_ok=True)
-        name = "train_batched.monitor.csv"
-        k = 1
-        while append and (monitor_dir / name).exists():  # a resumed run: a new file
-            k += 1
-            name = f"train_batched_{k}.monitor.csv"
-        return VecMonitor(venv, str(monitor_dir / name), info_keywords=("is_success",))
+            venv = VecMonitor(venv, info_keywords=("is_success",))
+        else:
+            monitor_dir.mkdir(parents=True, exist_ok=True)
+            name = "train_batched.monitor.csv"
+            k = 1
+            while append and (monitor_dir / name).exists():  # a resumed run: a new file
+                k += 1
+                name = f"train_batched_{k}.monitor.csv"
+            venv = VecMonitor(venv, str(monitor_dir / name), info_keywords=("is_success",))
+        for _, kwargs in wrappers:  # outside the monitor, as the single envs' wrappers
+            venv = VecProgressShaping(venv, **kwargs)
+        return venv
     if vec == "subproc" and n_envs > 1:
         return SubprocVecEnv(fns)
     return DummyVecEnv(fns)
@@ -295,6 +315,8 @@ class _Session:
             append=resumed,
             wrappers=self.settings["env_wrapper"],
         )
+        #: The vectorised env used (``--vec auto`` resolved), for the state file.
+        self.vec_kind = _VEC_KINDS.get(type(venv.unwrapped).__name__, self.args.vec)
         norm = self.settings["normalize"]
         if norm is not None:
             if resumed:
@@ -512,7 +534,7 @@ class _Session:
             "hyperparams": cfg["hyperparams"],
             "init_from": cfg.get("init_from"),
             "n_envs": cfg["n_envs"],
-            "vec": self.args.vec,
+            "vec": self.vec_kind,
             "torch_threads": torch.get_num_threads(),
             "total_timesteps": self.budget,
             "num_timesteps": int(model.num_timesteps),

@@ -23,10 +23,22 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from attgym.core.mrp import mrp_distance
 
-__all__ = ["ProgressShaping"]
+__all__ = ["ProgressShaping", "VecProgressShaping"]
+
+
+def _check_shaping(k: float, truncation_penalty: float, gamma: float) -> None:
+    """Refuse shaping weights outside their ranges, naming the value."""
+    if not (np.isfinite(k) and k >= 0.0):
+        raise ValueError(f"k must be a finite weight >= 0, got {k!r}")
+    if not (np.isfinite(truncation_penalty) and truncation_penalty >= 0.0):
+        raise ValueError(f"truncation_penalty must be finite and >= 0, got {truncation_penalty!r}")
+    if not 0.0 < gamma <= 1.0:
+        raise ValueError(f"gamma must lie in (0, 1], got {gamma!r}")
 
 
 class ProgressShaping(gym.Wrapper[Any, Any, Any, Any]):
@@ -52,14 +64,7 @@ class ProgressShaping(gym.Wrapper[Any, Any, Any, Any]):
         gamma: float = 1.0,
     ) -> None:
         super().__init__(env)
-        if not (np.isfinite(k) and k >= 0.0):
-            raise ValueError(f"k must be a finite weight >= 0, got {k!r}")
-        if not (np.isfinite(truncation_penalty) and truncation_penalty >= 0.0):
-            raise ValueError(
-                f"truncation_penalty must be finite and >= 0, got {truncation_penalty!r}"
-            )
-        if not 0.0 < gamma <= 1.0:
-            raise ValueError(f"gamma must lie in (0, 1], got {gamma!r}")
+        _check_shaping(k, truncation_penalty, gamma)
         self.k = float(k)
         self.truncation_penalty = float(truncation_penalty)
         self.gamma = float(gamma)
@@ -90,3 +95,78 @@ class ProgressShaping(gym.Wrapper[Any, Any, Any, Any]):
         if truncated and not terminated:
             shaped -= self.truncation_penalty
         return obs, shaped, terminated, truncated, info
+
+
+class VecProgressShaping(VecEnvWrapper):  # type: ignore[misc]
+    """:class:`ProgressShaping` for the batched environment, computed for the whole batch.
+
+    The same terms per environment: ``gamma Phi(n') - Phi(n)`` with ``Phi(n) = -k d(n,
+    goal) / d(start, goal)`` (0 at the goal) and the truncation penalty, added to the
+    environment's float64 reward before SB3's float32 batch. ``d`` comes from each
+    instance's table of node distances to the goal
+    (:meth:`attgym.envs.vector.ConstrainedSlewVectorEnv.goal_distances`).
+
+    Parameters
+    ----------
+    venv : VecEnv
+        A :class:`training.batched.BatchedVecEnv`, possibly under ``VecMonitor`` (which
+        then records the environment's own reward, as ``Monitor`` does under
+        :class:`ProgressShaping`).
+    k, truncation_penalty, gamma : float
+        As :class:`ProgressShaping`.
+    """
+
+    def __init__(
+        self, venv: VecEnv, k: float = 1.0, truncation_penalty: float = 1.0, gamma: float = 1.0
+    ) -> None:
+        from training.batched import BatchedVecEnv
+
+        super().__init__(venv)
+        _check_shaping(k, truncation_penalty, gamma)
+        base = venv.unwrapped
+        if not isinstance(base, BatchedVecEnv):
+            raise TypeError(
+                f"VecProgressShaping shapes training.batched.BatchedVecEnv, got "
+                f"{type(base).__name__}; wrap single environments in ProgressShaping"
+            )
+        self._vec = base.venv  # attgym's batched environment
+        self.k = float(k)
+        self.truncation_penalty = float(truncation_penalty)
+        self.gamma = float(gamma)
+        n = self.num_envs
+        self._phi = np.zeros(n)
+        self._d0 = np.ones(n)
+        self._insts: list[Any] = [None] * n
+
+    def _start(self, idx: np.ndarray) -> None:
+        """Potentials of the episodes that just started in the environments ``idx``."""
+        d = self._vec.goal_distances()
+        self._d0[idx] = np.maximum(d[idx], 1e-9)
+        self._phi[idx] = -self.k * d[idx] / self._d0[idx]
+        for b in idx.tolist():
+            self._insts[b] = self._vec.envs[b]._inst
+
+    def reset(self) -> Any:
+        """Reset every environment and set the potentials of their start nodes."""
+        obs = self.venv.reset()
+        self._start(np.arange(self.num_envs))
+        return obs
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step and add the shaping terms (and the truncation penalty)."""
+        obs, _, dones, infos = self.venv.step_wait()
+        reward = self._vec._rew.copy()  # the float64 rewards of this step
+        phi = -self.k * self._vec.goal_distances() / self._d0
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        ended = np.flatnonzero(dones)
+        for b in ended.tolist():  # the final node, on the instance before the reset
+            info = infos[b]
+            truncated[b] = bool(info.get("TimeLimit.truncated", False))
+            node = int(info["node"])
+            phi[b] = -self.k * self._insts[b].d_goal[node] / self._d0[b] if truncated[b] else 0.0
+        shaped = reward + self.gamma * phi - self._phi
+        shaped[truncated] -= self.truncation_penalty
+        self._phi = phi
+        if ended.size:
+            self._start(ended)
+        return obs, shaped.astype(np.float32), dones, infos

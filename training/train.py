@@ -129,11 +129,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--n-envs", type=int, default=None, help="parallel environments")
     p.add_argument(
         "--vec",
-        choices=("subproc", "dummy", "batched"),
-        default="subproc",
-        help="vectorised env: SubprocVecEnv (default), DummyVecEnv (one process) or "
-        "batched (attgym's batched environment: all envs in one compiled, threaded call; "
-        "no env_wrapper)",
+        choices=("auto", "batched", "subproc", "dummy"),
+        default="auto",
+        help="vectorised env: batched (attgym's batched environment: all envs in one "
+        "compiled, threaded call), SubprocVecEnv or DummyVecEnv (one process); auto "
+        "(default): batched unless an env_wrapper needs single environments, then subproc",
     )
     p.add_argument(
         "--log-dir", "-f", default=None, help="run directory (default runs/<algo>_<seed>)"

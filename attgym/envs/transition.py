@@ -36,6 +36,7 @@ __all__ = [
     "EpisodeData",
     "InstanceData",
     "batch_gather",
+    "batch_goal_distances",
     "batch_targets",
     "batch_transition",
     "observe",
@@ -386,3 +387,10 @@ def batch_gather(
         iv[b, :] = E.iv
         fv[b, :] = E.fv
         mask[b, :] = E.mask
+
+
+@njit(cache=True)
+def batch_goal_distances(Is: Any, Es: Any, out: np.ndarray) -> None:  # pragma: no cover
+    """``out[b]`` = the distance d of sub-environment ``b``'s current node to its goal."""
+    for b in range(len(Es)):
+        out[b] = Is[b].d_goal[Es[b].iv[IV_NODE]]

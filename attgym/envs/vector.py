@@ -302,6 +302,16 @@ class ConstrainedSlewVectorEnv(VectorEnv):
         """Valid actions of every sub-environment, bool (B, 52) (sb3-contrib MaskablePPO)."""
         return np.stack([env._mask for env in self.envs])
 
+    def goal_distances(self) -> NDArray[np.float64]:
+        """Distance ``d`` (docs/design.md §3) of every sub-environment's node to its goal, (B,).
+
+        From each instance's table of node distances (``d_goal``, computed once per
+        instance by :func:`attgym.core.mrp.mrp_distance`); for reward shaping.
+        """
+        out = np.empty(self.num_envs)
+        tr.batch_goal_distances(self._Is, self._Es, out)
+        return out
+
     def close_extras(self, **kwargs: Any) -> None:
         """Close the sub-environments."""
         for env in self.envs:

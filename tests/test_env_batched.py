@@ -202,3 +202,27 @@ def test_bad_arguments():
         vec.step(np.zeros(2, dtype=np.int64))
     with pytest.raises(ValueError, match="seed"):
         vec.reset(seed=[1, 2, 3])
+
+
+@pytest.mark.parametrize("cls", [ConstrainedSlewVectorEnv, ConstrainedSlewVectorEnvV1])
+def test_docstring_is_the_spec(cls):
+    """Gymnasium's sections in order; the Arguments table equals the signature."""
+    import inspect
+    import re
+
+    doc = inspect.getdoc(ConstrainedSlewVectorEnv)
+    assert doc is not None
+    sections = ["Description", "Action Space", "Observation Space", "Rewards", "Starting State",
+                "Episode End", "Arguments", "Version History"]  # fmt: skip
+    positions = [doc.index(f"\n{s}\n" + "-" * len(s) + "\n") for s in sections]
+    assert positions == sorted(positions)
+    block = doc[positions[6] : positions[7]]
+    table = dict(re.findall(r"^``(\w+)``\s+``(.+?)``\s", block, flags=re.M))
+    sig = inspect.signature(cls.__init__)
+    params = {
+        k: repr(p.default)
+        for k, p in sig.parameters.items()
+        if k != "self" and p.kind is not inspect.Parameter.VAR_KEYWORD
+    }
+    assert table == params
+    assert "``**kwargs``" in block

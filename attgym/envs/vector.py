@@ -95,14 +95,14 @@ class ConstrainedSlewVectorEnv(VectorEnv):
 
     Arguments
     ---------
-    ===========================  ============  ================================================
-    Argument                     Default       Meaning
-    ===========================  ============  ================================================
-    ``num_envs``                 ``1``         sub-environments (B >= 1)
-    ``autoreset_mode``           ``NextStep``  ``"NextStep"`` or ``"SameStep"`` (or the enum)
-    ``**kwargs``                               the single environment's arguments, except
-                                               ``render_mode``
-    ===========================  ============  ================================================
+    ======================  ================  ==============================================
+    Argument                Default           Meaning
+    ======================  ================  ==============================================
+    ``num_envs``            ``1``             sub-environments (B >= 1)
+    ``autoreset_mode``      ``'NextStep'``    ``"NextStep"`` or ``"SameStep"`` (or the enum)
+    ``**kwargs``                              the single environment's arguments, except
+                                              ``render_mode``
+    ======================  ================  ==============================================
 
     Raises
     ------
@@ -148,7 +148,7 @@ class ConstrainedSlewVectorEnv(VectorEnv):
         self,
         num_envs: int = 1,
         *,
-        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        autoreset_mode: str | AutoresetMode = "NextStep",
         **kwargs: Any,
     ) -> None:
         if (

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import inspect
 import itertools
-import re
 import warnings
 
 import gymnasium as gym
@@ -529,22 +527,6 @@ def test_too_many_cones_is_an_error(paper_like):
 
 
 # -- arguments ----------------------------------------------------------------------------------
-
-
-def test_docstring_arguments_table_equals_signature():
-    doc = inspect.getdoc(ConstrainedSlewEnv)
-    assert doc is not None
-    sections = ["Description", "Action Space", "Observation Space", "Rewards", "Starting State",
-                "Episode End", "Arguments", "Version History"]  # fmt: skip
-    positions = [doc.index(f"\n{s}\n" + "-" * len(s) + "\n") for s in sections]
-    assert positions == sorted(positions), "sections must follow Gymnasium's order"
-    start = positions[sections.index("Arguments")]
-    block = doc[start : positions[sections.index("Arguments") + 1]]
-    rows = re.findall(r"^``(\w+)``\s+``(.+?)``\s", block, flags=re.M)
-    table = dict(rows)
-    sig = inspect.signature(ConstrainedSlewEnv.__init__)
-    params = {k: repr(p.default) for k, p in sig.parameters.items() if k != "self"}
-    assert table == params
 
 
 @pytest.mark.parametrize(

@@ -9,6 +9,7 @@ dead ends and truncation, for v0 and v1 and every feature block.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import gymnasium as gym
@@ -20,6 +21,7 @@ import attgym.envs
 from attgym.envs import ENV_ID, ENV_ID_V1, InvalidActionError
 from attgym.envs.constrained_slew import ConstrainedSlewEnv, ConstrainedSlewEnvV1
 from attgym.envs.vector import ConstrainedSlewVectorEnv, ConstrainedSlewVectorEnvV1, sub_info
+from tests.spec import arguments_table, signature_defaults
 
 attgym.envs.register_envs()
 
@@ -207,22 +209,8 @@ def test_bad_arguments():
 @pytest.mark.parametrize("cls", [ConstrainedSlewVectorEnv, ConstrainedSlewVectorEnvV1])
 def test_docstring_is_the_spec(cls):
     """Gymnasium's sections in order; the Arguments table equals the signature."""
-    import inspect
-    import re
-
-    doc = inspect.getdoc(ConstrainedSlewVectorEnv)
+    doc = inspect.getdoc(ConstrainedSlewVectorEnv)  # V1's says "as ConstrainedSlewVectorEnv"
     assert doc is not None
-    sections = ["Description", "Action Space", "Observation Space", "Rewards", "Starting State",
-                "Episode End", "Arguments", "Version History"]  # fmt: skip
-    positions = [doc.index(f"\n{s}\n" + "-" * len(s) + "\n") for s in sections]
-    assert positions == sorted(positions)
-    block = doc[positions[6] : positions[7]]
-    table = dict(re.findall(r"^``(\w+)``\s+``(.+?)``\s", block, flags=re.M))
-    sig = inspect.signature(cls.__init__)
-    params = {
-        k: repr(p.default)
-        for k, p in sig.parameters.items()
-        if k != "self" and p.kind is not inspect.Parameter.VAR_KEYWORD
-    }
-    assert table == params
+    block, table = arguments_table(doc)
+    assert table == signature_defaults(cls)
     assert "``**kwargs``" in block

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import inspect
-import re
 import warnings
 
 import gymnasium as gym
@@ -14,6 +13,7 @@ import attgym  # noqa: F401  (registers the ids)
 from attgym.envs import ENV_ID_V1
 from attgym.envs.constrained_slew import ConstrainedSlewEnv, ConstrainedSlewEnvV1
 from attgym.policies import AStarPolicy
+from tests.spec import arguments_table, signature_defaults
 
 
 def _episode(env: gym.Env, feasibility: str, index: int) -> tuple[float, float, dict]:
@@ -93,15 +93,8 @@ def test_bad_arguments(kwargs: dict, match: str) -> None:
 def test_arguments_table_matches_the_signature(cls: type) -> None:
     doc = inspect.getdoc(cls)
     assert doc is not None
-    sections = ["Description", "Action Space", "Observation Space", "Rewards", "Starting State",
-                "Episode End", "Arguments", "Version History"]  # fmt: skip
-    positions = [doc.index(f"\n{s}\n" + "-" * len(s) + "\n") for s in sections]
-    assert positions == sorted(positions)
-    a = sections.index("Arguments")
-    block = doc[positions[a] : positions[a + 1]]
-    table = dict(re.findall(r"^``(\w+)``\s+``(.+?)``\s", block, flags=re.M))
-    sig = inspect.signature(cls.__init__)
-    assert table == {k: repr(p.default) for k, p in sig.parameters.items() if k != "self"}
+    _, table = arguments_table(doc)
+    assert table == signature_defaults(cls)
 
 
 def _rate_completions(env, grid, D, fast, targets, actions, i_goal):  # type: ignore[no-untyped-def]

@@ -100,7 +100,7 @@ def test_sub_environments_equal_the_single_environment(name, mode):
         _assert_same(sub_info(infos, b), want[b][1], f"reset[{b}]")
     rng = np.random.default_rng(5)
     ended = np.zeros(B, dtype=bool)
-    seen = {"term": 0, "trunc": 0, "invalid": 0, "dead_end": 0}
+    seen = {"term": 0, "trunc": 0, "invalid": 0, "dead_end": 0, "violation": 0}
     noop = kw.get("invalid_action") == "noop"
     for t in range(n_steps):
         masks = vec.action_masks()
@@ -129,12 +129,15 @@ def test_sub_environments_equal_the_single_environment(name, mode):
             seen["trunc"] += bool(tu)
             seen["invalid"] += bool(info.get("invalid_action"))
             seen["dead_end"] += bool(info.get("dead_end"))
+            seen["violation"] += (final or (None, info))[1].get("constraint_cost", 0.0) > 0.0
         ended = term | trunc
     assert seen["term"] > 0  # the greedy half reaches goals: autoresets were compared
     if "max_steps" in kw:
         assert seen["trunc"] > 0
     if noop:
         assert seen["invalid"] > 0
+    if v1:  # violating final curves: their depths were compared (v1's end check)
+        assert seen["violation"] > 0
 
 
 def test_make_vec_returns_the_batched_environment():

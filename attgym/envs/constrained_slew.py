@@ -685,8 +685,15 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             reward = self._episode_end(info, reward, False)
         return self._observe(), reward, False, truncated, info
 
-    def _episode_end(self, info: dict[str, Any], reward: float, at_goal: bool) -> float:
-        """End the episode: add the episode-end entries to ``info``; return the reward."""
+    def _episode_end(
+        self, info: dict[str, Any], reward: float, at_goal: bool, margin: float | None = None
+    ) -> float:
+        """End the episode: add the episode-end entries to ``info``; return the reward.
+
+        ``margin``: v1's certified margin (rad) of the final trajectory if the caller
+        computed it (the batched environment,
+        :func:`attgym.envs.transition.batch_final_margins`).
+        """
         self._ended = True
         self._finish(info, at_goal)
         return reward
@@ -698,8 +705,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     def _count_checks(self) -> None:
         """Add the episode's certified curve checks to the instance checker's count."""
         n = int(self._iv[tr.IV_CHECKS])
-        if n and self._inst is not None and self._inst.rollout_checker is not None:
-            self._inst.rollout_checker.checks += n
+        if n and self._inst is not None:
+            self._inst.curve_checker.checks += n
         self._iv[tr.IV_CHECKS] = 0
 
     def _known_margin(self, node: int, at: int) -> float | None:
@@ -1059,10 +1066,12 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
         info["reached_goal"] = success
         return info
 
-    def _episode_end(self, info: dict[str, Any], reward: float, at_goal: bool) -> float:
+    def _episode_end(
+        self, info: dict[str, Any], reward: float, at_goal: bool, margin: float | None = None
+    ) -> float:
         """End the episode (as v0) and score the final trajectory's constraints."""
         reward = super()._episode_end(info, reward, at_goal)
-        margin = self._final_margin(at_goal)
+        margin = self._final_margin(at_goal) if margin is None else math.degrees(margin)
         depth = max(0.0, -margin) if math.isfinite(margin) else 0.0
         info["constraint_margin_deg"] = margin
         info["constraint_cost"] = depth

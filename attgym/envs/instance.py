@@ -221,7 +221,10 @@ class _Instance:
         if self._data is None:
             c1 = self.c1_model.args
             roll = self.rollout_models
-            chk = self.rollout_checker
+            # The certified checker of the instance's curves (None without constraints):
+            # the rollout block checks with it when the layout has feasibility_features
+            # (rollout_checker), the batched episode end always.
+            chk = self.curve_checker if self.scenario_constraints else None
 
             def f64(a: FloatArray) -> FloatArray:
                 return np.ascontiguousarray(a, dtype=np.float64)
@@ -234,7 +237,8 @@ class _Instance:
                 self.cost_model.args, c1,
                 roll[0].args if roll else c1, roll[1].args if roll else c1,
                 roll[-1].args if roll else c1,
-                chk is not None, chk._par if chk is not None else c1.par,
+                self.rollout_checker is not None, chk is not None,
+                chk._par if chk is not None else c1.par,
                 chk.cones if chk is not None else NO_CONES,
                 chk.mu if chk is not None else 0.0, chk.tol if chk is not None else 0.0,
             )  # fmt: skip

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit, prange, types
 from numba.experimental import structref
 
+from attgym.core import feasibility as fk
 from attgym.core import kernels
 from attgym.core.ties import TIE_RTOL
 from attgym.envs import observation_kernels as ok
@@ -35,6 +36,7 @@ from attgym.envs.observation import COST_BOUND, RATE_BOUND, SLOT_PROGRESS_BOUND
 __all__ = [
     "EpisodeData",
     "InstanceData",
+    "batch_final_margins",
     "batch_gather",
     "batch_goal_distances",
     "batch_targets",
@@ -102,16 +104,17 @@ class InstanceData(structref.StructRefProxy):
     scalars ``i_start``, ``i_goal``, ``inv_step``, ``eta``; the cost models' kernel
     arguments ``full`` and ``c1`` (:class:`attgym.core.kernels.CostArgs`, all parts and
     C1 alone), ``roll0``/``roll1``/``roll2`` (the rollout models of C0, C1 and all
-    parts); the certified checker's ``has_checker``, ``check_par``, ``cones``, ``mu``,
-    ``tol``.
+    parts); ``has_checker`` (the rollout block certifies its completions: v1's
+    ``feasibility_features`` and constraints), ``end_check`` (the scenario has
+    constraints) and the certified checker's ``check_par``, ``cones``, ``mu``, ``tol``.
     """
 
 
 INSTANCE_FIELDS = (
     "sigma", "sigma_goal", "targets", "d_goal", "d_graph", "d_graph_key", "next_hop",
     "template", "node_obs", "rows_cols", "state0", "state_scale", "i_start", "i_goal",
-    "inv_step", "eta", "full", "c1", "roll0", "roll1", "roll2", "has_checker", "check_par",
-    "cones", "mu", "tol",
+    "inv_step", "eta", "full", "c1", "roll0", "roll1", "roll2", "has_checker", "end_check",
+    "check_par", "cones", "mu", "tol",
 )  # fmt: skip
 structref.define_proxy(InstanceData, InstanceDataType, list(INSTANCE_FIELDS))
 
@@ -394,3 +397,66 @@ def batch_goal_distances(Is: Any, Es: Any, out: np.ndarray) -> None:  # pragma: 
     """``out[b]`` = the distance d of sub-environment ``b``'s current node to its goal."""
     for b in range(len(Es)):
         out[b] = Is[b].d_goal[Es[b].iv[IV_NODE]]
+
+
+@njit(cache=True)
+def _final_path(I: Any, E: Any, at_goal: bool) -> np.ndarray:  # pragma: no cover - compiled
+    """The waypoints of the final trajectory: the path, then the goal if it was truncated."""
+    n = E.iv[IV_N_PATH]
+    raw = np.empty((n if at_goal else n + 1, 3))
+    for i in range(n):
+        for c in range(3):
+            raw[i, c] = I.sigma[E.nodes[i], c]
+    if not at_goal:
+        for c in range(3):
+            raw[n, c] = I.sigma_goal[c]
+    return raw
+
+
+@njit(cache=True, parallel=True)
+def batch_final_margins(
+    Is: Any, Es: Any, idx: np.ndarray, at_goal: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """The certified worst margin (rad) of each ended episode's final trajectory.
+
+    ``out[k]`` for sub-environment ``idx[k]``, whose episode reached the goal if
+    ``at_goal[k]`` (the path) or was truncated (the path, then the goal), computed as
+    v1's ``_final_margin`` computes it, in parallel over the episodes: the decision
+    margin at 0 (kept from the last observation's check of the completion through the
+    goal, else :func:`attgym.core.feasibility.path_margin`, stopping early) where it is
+    positive, else the depth as :meth:`attgym.feasibility.CurveChecker.reported_margin_deg`
+    brackets it (in rad); ``inf`` without constraints.
+    """
+    for k in prange(idx.shape[0]):
+        b = idx[k]
+        I = Is[b]
+        E = Es[b]
+        if not I.end_check:
+            out[k] = np.inf
+            continue
+        n = E.iv[IV_N_PATH]
+        found = False
+        q = 0.0
+        if at_goal[k] and E.iv[IV_CHECKS_AT] == n - 1:
+            for j in range(E.iv[IV_N_KNOWN]):
+                if E.known_j[j] == I.i_goal:
+                    q = E.known_m[j]
+                    found = True
+                    break
+        w0, wq, par = I.full.omega_0, I.full.omega_q, I.check_par
+        res = np.empty(5)
+        raw = _final_path(I, E, at_goal[k])
+        if not found:
+            fk.path_margin(raw, w0, wq, par, -1, I.cones, I.mu, I.tol, 1, res)
+            q = res[fk.RES_LO] if res[fk.RES_HI] > I.mu else res[fk.RES_HI]
+            E.iv[IV_CHECKS] += 1
+        if q > 0.0:
+            out[k] = q
+            continue
+        fk.path_margin(raw, w0, wq, par, -1, I.cones, np.inf, I.tol, 0, res)
+        hi, lo = res[fk.RES_HI], res[fk.RES_LO]
+        out[k] = lo
+        if lo <= 0.0 < hi:  # straddles 0: decide at 0
+            fk.path_margin(raw, w0, wq, par, -1, I.cones, 0.0, I.tol, 1, res)
+            if res[fk.RES_HI] > 0.0 and res[fk.RES_LO] > 0.0:
+                out[k] = hi

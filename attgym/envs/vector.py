@@ -270,10 +270,17 @@ class ConstrainedSlewVectorEnv(VectorEnv):
             self._obs[b], r, term, trunc, info = env._invalid(int(a[b]))
             self._rew[b], self._term[b], self._trunc[b] = r, term, trunc
             extra.append((b, info))
-        for b in good[self._term[good] | self._trunc[good]].tolist():
+        done = good[self._term[good] | self._trunc[good]]
+        margins: list[float | None] = [None] * done.size
+        if self._v1 and done.size:  # the final trajectories' certified checks, in parallel
+            m = np.empty(done.size)
+            tr.batch_final_margins(self._Is, self._Es, done, self._term[done], m)
+            margins = list(m.tolist())
+        for k, b in enumerate(done.tolist()):
             env = envs[b]
-            info = env._info(bool(self._dead[b]), False, bool(self._term[b]))
-            self._rew[b] = env._episode_end(info, float(self._rew[b]), bool(self._term[b]))
+            at_goal = bool(self._term[b])
+            info = env._info(bool(self._dead[b]), False, at_goal)
+            self._rew[b] = env._episode_end(info, float(self._rew[b]), at_goal, margins[k])
             extra.append((b, info))
         ended = self._term | self._trunc
         if next_step:

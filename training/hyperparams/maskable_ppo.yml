@@ -3,8 +3,8 @@
 # From scratch these settings learn slowly (see training/README.md, "Reference policy"); the
 # shipped policy is a behaviour-cloned start (training.pretrain) fine-tuned with --init-from.
 attgym/ConstrainedSlew-v0:
-  n_envs: 8                 # DummyVecEnv: the policy forward is batched over 8 envs
-  n_timesteps: !!float 2e6  # ~70 min at ~500 steps/s with rollout_features (--vec dummy)
+  n_envs: 8                 # the policy forward is batched over the 8 envs (batched env by default)
+  n_timesteps: !!float 2e6  # ~70 min at ~500 steps/s with rollout_features (--vec dummy, earlier code)
   policy: 'MlpPolicy'
   n_steps: 256              # rollout = n_envs * n_steps = 2048 steps (~100 episodes)
   batch_size: 256

@@ -26,8 +26,6 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from attgym.core.mrp import mrp_distance
-
 __all__ = ["ProgressShaping", "VecProgressShaping"]
 
 
@@ -74,7 +72,7 @@ class ProgressShaping(gym.Wrapper[Any, Any, Any, Any]):
     def _potential(self) -> float:
         base = self.env.unwrapped
         inst = base._inst  # the per-instance constants of ConstrainedSlewEnv
-        d = float(mrp_distance(inst.sigma[base.node], inst.sigma_goal))
+        d = float(inst.d_goal[base.node])  # the instance's table, as VecProgressShaping
         return -self.k * d / self._d0
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
@@ -82,7 +80,7 @@ class ProgressShaping(gym.Wrapper[Any, Any, Any, Any]):
         obs, info = self.env.reset(**kwargs)
         base = self.env.unwrapped
         inst = base._inst
-        self._d0 = max(float(mrp_distance(inst.sigma[base.node], inst.sigma_goal)), 1e-9)
+        self._d0 = max(float(inst.d_goal[base.node]), 1e-9)
         self._phi = self._potential()
         return obs, info
 

@@ -12,8 +12,14 @@ process, the env-steps per second of
   (a valid action per sub-environment drawn with NumPy from ``info["action_mask"]``;
   next-step autoreset; the steps counted are transitions, not the autoreset steps),
 
-and their ratio. Then the resident memory: after set-up for B = 16, 64 and 256, and
-along a ``--long``-step run at B = 64 (metric reward), sampled every tenth of it.
+and their ratio. Then the bound that the compiled work puts on that ratio: the
+seconds per transition spent in the compiled kernels (``transition.batch_transition``,
+``batch_final_margins`` and the resets' ``reset_episode``), timed on one thread, give the
+fastest the batched environment could be on ``T`` threads with no Python at all
+(``T`` / that time), and so the largest ratio to the single environment (Amdahl's law:
+the kernels are the single environment's own, shared by both paths). Then the resident
+memory: after set-up for B = 16, 64 and 256, and along a ``--long``-step run at B = 64
+(metric reward), sampled every tenth of it.
 
 The instances are those of the chosen suite (default ``train``, 200 instances), warmed
 into the instance cache first. Threads: numba's default (the machine's cores), or
@@ -36,6 +42,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from attgym.envs import transition as tr
 from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
 from attgym.envs.vector import ConstrainedSlewVectorEnvV1
 
@@ -84,8 +91,8 @@ def single(kw: dict[str, Any], steps: int, suite: str, size: int, seed: int) -> 
 
 def batched(
     kw: dict[str, Any], steps: int, B: int, suite: str, size: int, seed: int
-) -> tuple[float, Any]:
-    """Transitions per second of the batched environment, and the environment."""
+) -> tuple[float, Any, int]:
+    """Transitions per second of the batched environment, the environment, the transitions."""
     vec = ConstrainedSlewVectorEnvV1(B, suite=suite, suite_size=size, **kw)
     rng = np.random.default_rng(seed)
     _, info = vec.reset(seed=seed)
@@ -95,7 +102,34 @@ def batched(
         u = rng.random((B, 52)) * info["action_mask"]
         _, _, term, trunc, info = vec.step(np.argmax(u, axis=1))
         done += B - int(np.count_nonzero(vec._ended & ~(term | trunc)))
-    return done / (time.perf_counter() - t), vec
+    return done / (time.perf_counter() - t), vec, done
+
+
+def compiled_seconds(
+    kw: dict[str, Any], steps: int, B: int, suite: str, size: int, seed: int
+) -> float:
+    """Seconds per transition in the compiled kernels of a batched run, on one thread."""
+    spent = [0.0]
+
+    def timed(f: Any) -> Any:
+        def g(*a: Any) -> Any:
+            t = time.perf_counter()
+            out = f(*a)
+            spent[0] += time.perf_counter() - t
+            return out
+
+        return g
+
+    saved = tr.batch_transition, tr.batch_final_margins, tr.reset_episode
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    tr.batch_transition, tr.batch_final_margins, tr.reset_episode = map(timed, saved)
+    try:
+        _, _, done = batched(kw, steps, B, suite, size, seed)
+    finally:
+        tr.batch_transition, tr.batch_final_margins, tr.reset_episode = saved
+        numba.set_num_threads(threads)
+    return spent[0] / done
 
 
 def main() -> None:
@@ -116,7 +150,11 @@ def main() -> None:
         f"{numba.get_num_threads()}; suite {args.suite} ({args.size}), B = {args.batch}, "
         f"{args.steps} steps a run, median of {args.repeats} interleaved runs"
     )
-    print(f"{'setting':38s} {'single steps/s':>15s} {'batched steps/s':>16s} {'ratio':>7s}")
+    T = numba.get_num_threads()
+    print(
+        f"{'setting':38s} {'single steps/s':>15s} {'batched steps/s':>16s} {'ratio':>7s}   "
+        f"compiled us/step (1 thread) -> bound on {T} threads: steps/s, ratio"
+    )
     for name, kw in SETTINGS.items():
         warm(args.suite, args.size, kw)
         batched(kw, args.batch * 4, args.batch, args.suite, args.size, args.seed)  # compile
@@ -127,7 +165,14 @@ def main() -> None:
                 batched(kw, args.steps, args.batch, args.suite, args.size, args.seed + r)[0]
             )
         s, b = statistics.median(s_rates), statistics.median(b_rates)
-        print(f"{name:38s} {s:15,.0f} {b:16,.0f} {b / s:6.2f}x")
+        c = statistics.median(
+            compiled_seconds(kw, args.steps, args.batch, args.suite, args.size, args.seed + r)
+            for r in range(args.repeats)
+        )
+        print(
+            f"{name:38s} {s:15,.0f} {b:16,.0f} {b / s:6.2f}x   {c * 1e6:8.1f} us -> "
+            f"{T / c:9,.0f} {T / c / s:6.2f}x"
+        )
 
     print("\nresident memory (MiB), C1 reward, default observation:")
     kw = SETTINGS["C1 reward, default observation"]
@@ -135,7 +180,7 @@ def main() -> None:
     keep = []
     for B in (16, 64, 256):
         before = rss_mib()
-        _, vec = batched(kw, B * 8, B, args.suite, args.size, args.seed)
+        _, vec, _ = batched(kw, B * 8, B, args.suite, args.size, args.seed)
         keep.append(vec)
         print(f"  B = {B:4d}: +{rss_mib() - before:6.1f} MiB for the environment and a few steps")
     del keep

@@ -1,4 +1,4 @@
-"""Graph search planners on the MRP grid (docs/design.md §6): metric A* and effort A*.
+"""Graph search planners on the MRP grid (docs/design.md §6): metric A*, effort A*, beam search.
 
 Public entry point: :func:`plan`, also exported as ``attgym.plan``.
 """
@@ -14,7 +14,10 @@ from attgym.planning.astar import (
     effort_astar,
     metric_astar,
 )
+from attgym.planning.beam import beam_search, improve_path
 from attgym.planning.plan import (
+    BEST_KNOWN_BEAM_WIDTH,
+    DEFAULT_BEAM_WIDTH,
     DEFAULT_MAX_EXPANSIONS_EFFORT,
     ConstraintViolationWarning,
     Plan,
@@ -23,6 +26,8 @@ from attgym.planning.plan import (
 )
 
 __all__ = [
+    "BEST_KNOWN_BEAM_WIDTH",
+    "DEFAULT_BEAM_WIDTH",
     "DEFAULT_MAX_EXPANSIONS_EFFORT",
     "ConstraintViolationWarning",
     "ExpansionLimitError",
@@ -32,9 +37,11 @@ __all__ = [
     "SearchResult",
     "UnreachableGoalError",
     "angle_heuristic",
+    "beam_search",
     "check_reachable",
     "clear_grid_cache",
     "effort_astar",
+    "improve_path",
     "metric_astar",
     "plan",
 ]

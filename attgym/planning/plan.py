@@ -1,4 +1,4 @@
-"""`plan`: constraint-compliant slews by metric A* or effort A* (docs/design.md §6 and §9).
+"""`plan`: constraint-compliant slews by A* or beam search (docs/design.md §6 and §9).
 
 ``plan(scenario)`` builds the MRP grid of the scenario (``N`` and the constraints,
 docs/design.md §3), puts the exact start and goal attitudes on their nearest free nodes, checks
@@ -24,9 +24,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from attgym.constants import COST_NAMES
+from attgym.constants import BEST_KNOWN_BEAM_WIDTH, COST_NAMES, DEFAULT_BEAM_WIDTH
 from attgym.constraints import require_compliant
 from attgym.core.mrp import mrp_distance
+from attgym.core.ties import tie_round
 from attgym.evaluation import (
     CostModel,
     Evaluation,
@@ -47,10 +48,13 @@ from attgym.grid import MRPGrid
 from attgym.planning.astar import (
     HEURISTICS,
     InfeasibleTrajectoryError,
+    PlanningError,
+    SearchResult,
     check_reachable,
     effort_astar,
     metric_astar,
 )
+from attgym.planning.beam import beam_search, improve_path
 from attgym.problem import ProblemGraph, clear_caches
 from attgym.scenario import Scenario
 from attgym.trajectory import Trajectory
@@ -58,8 +62,9 @@ from attgym.trajectory import Trajectory
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-#: Planning methods.
-METHODS = ("metric", "effort")
+#: Planning methods: metric A*, effort A*, beam search, and the best-known search
+#: (effort A* and a wide beam, each path then improved locally; the cheapest).
+METHODS = ("metric", "effort", "beam", "best")
 
 #: Default expansion cap of effort A*. The paper's cases need 20-200 expansions at N = 7;
 #: every expansion costs about 0.3-1 ms, so the cap bounds a search to about 1-2 s.
@@ -243,6 +248,7 @@ def plan(
     heuristic: str = "angle",
     feasibility: str = "continuous",
     margin_deg: float = 0.0,
+    beam_width: int | None = None,
     _prune: bool | None = None,
 ) -> Plan:
     """Plan a constraint-compliant slew on the MRP grid (docs/design.md §6 and §9).
@@ -251,9 +257,15 @@ def plan(
     ----------
     scenario : Scenario
         The instance: spacecraft, constraints, boundary states, ``N``, trajectory settings.
-    method : {"metric", "effort"}
+    method : {"metric", "effort", "beam", "best"}
         ``"metric"``: A* on the distance ``d``, the shortest path of the graph.
         ``"effort"``: effort A* (paper section 4) with priority ``cost``.
+        ``"beam"``: beam search with effort A*'s priority, ``beam_width`` paths a layer,
+        paths of at most ``4 (N - 1)`` links (:func:`attgym.planning.beam.beam_search`).
+        ``"best"``: the best-known search: effort A* and a beam of width
+        ``beam_width`` (default :data:`BEST_KNOWN_BEAM_WIDTH`), each path then improved
+        by :func:`attgym.planning.beam.improve_path`; the cheapest (slow; for the
+        stored best-known costs).
     cost : {"C0", "C1", "C2"}
         Effort A*'s priority: eq. 26 (hub torque), eq. 27 (wheel torque), eq. 29 (motor
         energy at ``eta``). Ignored by metric A* (``Plan.cost`` is then ``"distance"``).
@@ -282,6 +294,9 @@ def plan(
         Margin, deg (finite, >= 0), that the waypoints (and, with ``"continuous"``, the
         whole curve) keep from every cone: keep-out cones are widened and keep-in cones
         narrowed by it on the grid.
+    beam_width : int, optional
+        Paths per layer of ``"beam"`` (default :data:`DEFAULT_BEAM_WIDTH`) and
+        ``"best"`` (default :data:`BEST_KNOWN_BEAM_WIDTH`); ignored by A*.
 
     Returns
     -------
@@ -331,6 +346,12 @@ def plan(
         or max_expansions < 1
     ):
         raise ValueError(f"max_expansions={max_expansions!r} must be a positive integer or None")
+    if beam_width is not None and (
+        isinstance(beam_width, bool)
+        or not isinstance(beam_width, numbers.Integral)
+        or beam_width < 1
+    ):
+        raise ValueError(f"beam_width={beam_width!r} must be a positive integer or None")
     if eta is not None and (isinstance(eta, bool) or not isinstance(eta, numbers.Real)):
         raise ValueError(f"eta={eta!r} must be a real number in [0, 1] or None")
     overrides = {
@@ -339,9 +360,9 @@ def plan(
         if v is not None
     }
     sc = scenario.replace(**overrides) if overrides else scenario
-    if method == "effort" and cost == "C2" and sc.eta == 1.0:
+    if method != "metric" and cost == "C2" and sc.eta == 1.0:
         raise ValueError(
-            "cost='C2' with eta=1 (perfect regeneration) gives effort A* no signal: then "
+            f"cost='C2' with eta=1 (perfect regeneration) gives {method} search no signal: then "
             "C2 = K(T) - K(0), the change in kinetic energy, which the end states fix "
             "(docs/design.md §5), so every path has the same priority. Use eta < 1 (every "
             "eta < 1 ranks paths as eta = 0 does) or cost='C1'"
@@ -378,7 +399,6 @@ def plan(
         evaluations = 1
         cost_label = "distance"
     else:
-        cap = DEFAULT_MAX_EXPANSIONS_EFFORT if max_expansions is None else int(max_expansions)
         # the search ranks by one cost: integrate it alone (the same bits, faster)
         if cost == "C0":
             search_model = CostModel(sc, c0_only=True)
@@ -386,6 +406,18 @@ def plan(
             search_model = CostModel(sc, c1_only=True)
         else:
             search_model = model
+    if method in ("beam", "best"):
+        width = beam_width or (DEFAULT_BEAM_WIDTH if method == "beam" else BEST_KNOWN_BEAM_WIDTH)
+        links = 4 * (sc.N - 1)
+        cap = width * links if max_expansions is None else int(max_expansions)
+        if method == "beam":
+            res = beam_search(grid, i_start, i_goal, search_model, cost, width, links, cap, checker)
+        else:
+            res = _best_search(grid, i_start, i_goal, search_model, cost, width, links, checker)
+        evaluations = res.evaluations + 1
+        cost_label = cost
+    elif method == "effort":
+        cap = DEFAULT_MAX_EXPANSIONS_EFFORT if max_expansions is None else int(max_expansions)
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -485,3 +517,45 @@ def _effort_search(
         return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, False)
     except InfeasibleTrajectoryError:
         return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, True)
+
+
+def _best_search(
+    grid: MRPGrid,
+    i_start: int,
+    i_goal: int,
+    model: CostModel,
+    cost: str,
+    width: int,
+    links: int,
+    checker: CurveChecker | None,
+) -> SearchResult:
+    """The best-known search: effort A* and a beam, each improved locally; the cheapest.
+
+    Ties go to effort A*'s path. Raises the beam's error when neither finds a path.
+    """
+    found: list[SearchResult] = []
+    expansions = evaluations = 0
+    error: PlanningError | None = None
+    for run in ("effort", "beam"):
+        try:
+            if run == "effort":
+                r = _effort_search(
+                    grid, i_start, i_goal, model, cost, DEFAULT_MAX_EXPANSIONS_EFFORT, None,
+                    checker, None,
+                )  # fmt: skip
+            else:
+                r = beam_search(
+                    grid, i_start, i_goal, model, cost, width, links, width * links, checker
+                )
+        except PlanningError as exc:
+            error = exc
+            continue
+        better = improve_path(grid, r.node_path, model, cost, checker)
+        expansions += r.expansions + better.expansions
+        evaluations += r.evaluations + better.evaluations
+        found.append(better)
+    if not found:
+        assert error is not None
+        raise error
+    best = min(found, key=lambda r: tie_round(r.search_cost))  # the first of equal keys
+    return SearchResult(best.node_path, expansions, evaluations, best.search_cost)

@@ -37,6 +37,10 @@ spec                       policy
 ``"rollout"``              :class:`RolloutPolicy` (greedy on the rollout cost features)
 ``"rollout-feasible"``     :class:`FeasibleRolloutPolicy` (greedy on v1's certified-feasible
                            rollout hint; runs in ``attgym/ConstrainedSlew-v1``)
+``"beam"``                 beam search of width 16 with effort A*'s C1 priority
+                           (:class:`AStarPolicy` with ``method="beam"``, ``beam-C1``)
+``"best-known"``           the best-known search (effort A* and a beam of width 64, both
+                           improved locally; ``best-known-C1``; slow)
 ``"astar"``                effort A* with C1 (:class:`AStarPolicy`, solver name
                            ``"astar-effort-C1"``, that of the stored reference);
                            ``"astar-effort-C0"``, ``"astar-effort-C2"``, ``"astar-metric"``
@@ -182,6 +186,8 @@ BUILTIN_POLICIES = (
     "rollout",
     "rollout-feasible",
     "random",
+    "beam",
+    "best-known",
     "astar",
     "astar-effort-C0",
     "astar-effort-C1",
@@ -279,6 +285,10 @@ def load_policy(
         return FeasibleRolloutPolicy()
     if spec == "random":
         return RandomPolicy(seed)
+    if spec == "beam":
+        return AStarPolicy("beam", "C1")
+    if spec == "best-known":
+        return AStarPolicy("best", "C1")
     if spec in ("astar", "astar-C1", "astar-effort-C1"):
         return AStarPolicy("effort", "C1")
     if spec in ("astar-C0", "astar-C2", "astar-effort-C0", "astar-effort-C2"):

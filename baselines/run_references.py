@@ -4,10 +4,13 @@ For each suite, four solvers (:data:`attgym.benchmark.runner.REFERENCE_SOLVERS`)
 ``astar-metric``, ``astar-effort-C0``, ``astar-effort-C1`` and ``astar-effort-C2``
 (eta = 0), all with ``feasibility="continuous"`` (every success is a feasible trajectory,
 docs/design.md §6.5), and the paper's waypoint-only ``astar-effort-C1-waypoints``
-(:data:`~attgym.benchmark.runner.WAYPOINT_SOLVERS`, for the cost of feasibility). Each
-is written to ``<root>/<suite>-v<version>/<solver>.json`` (a
-:class:`attgym.benchmark.RunResult`: attgym version, environment id, suite version,
-machine, and per instance its hash, costs, search time, expansions and waypoints), and
+(:data:`~attgym.benchmark.runner.WAYPOINT_SOLVERS`, for the cost of feasibility), and
+the best-known costs ``best-known-C1`` (:data:`~attgym.benchmark.runner.BEST_KNOWN_SOLVERS`:
+effort A* and a beam of width 64 over the same graph, each path improved by local
+search, the cheapest feasible one; about 10x effort A*'s time). Each is written to
+``<root>/<suite>-v<version>/<solver>.json`` (a :class:`attgym.benchmark.RunResult`:
+attgym version, environment id, suite version, machine, and per instance its hash,
+costs, search time, expansions and waypoints), and
 ``manifest.json`` beside them records the suite's seeds and instance hashes.
 
 Existing results are reused: a solver whose file matches this attgym, environment and
@@ -39,6 +42,7 @@ from typing import Any
 from attgym.benchmark import distributed
 from attgym.benchmark.results import RunResult, atomic_write_text
 from attgym.benchmark.runner import (
+    BEST_KNOWN_SOLVERS,
     ENV_ID,
     PARTIAL_SUFFIX,
     REFERENCE_ETA,
@@ -55,7 +59,7 @@ from attgym.scenarios import SUITES, get_suite
 from attgym.scenarios.suites import SUITE_VERSIONS
 
 #: Every stored solver, references first.
-ALL_SOLVERS = (*REFERENCE_SOLVERS, *WAYPOINT_SOLVERS)
+ALL_SOLVERS = (*REFERENCE_SOLVERS, *WAYPOINT_SOLVERS, *BEST_KNOWN_SOLVERS)
 
 #: Layout version of ``manifest.json``.
 MANIFEST_SCHEMA = 1
@@ -75,7 +79,7 @@ def manifest(suite_name: str, size: int | None, runs: dict[str, RunResult]) -> d
         "solvers": {
             name: {
                 "method": solver_setting(name)[0],
-                "cost": solver_setting(name)[1] if solver_setting(name)[0] == "effort" else None,
+                "cost": None if solver_setting(name)[0] == "metric" else solver_setting(name)[1],
                 "eta": solver_setting(name)[2],
                 "feasibility": solver_setting(name)[3],
                 "file": f"{name}.json",

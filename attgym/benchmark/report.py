@@ -143,7 +143,23 @@ def _conf(results: Comparison) -> str:
     return f"{100.0 * (1.0 - alpha):g}% CI"
 
 
-def _table_rows(results: Sequence[Comparison]) -> tuple[list[str], list[list[str]]]:
+def _gap(c: Comparison | None) -> str:
+    """``median / mean`` gap (%) to the best-known cost, from a comparison against it."""
+    if c is None:
+        return "n/a"
+    med, mean = c.ratio.median.value, c.ratio.mean.value
+    if med is None or mean is None:
+        return "n/a"
+    return f"{100.0 * (med - 1.0):+.1f}% / {100.0 * (mean - 1.0):+.1f}%"
+
+
+def _as_comparison(c: Comparison | Mapping[str, Any] | None) -> Comparison | None:
+    return None if c is None or isinstance(c, Comparison) else Comparison.from_dict(c)
+
+
+def _table_rows(
+    results: Sequence[Comparison], gaps: Sequence[Comparison | None] | None = None
+) -> tuple[list[str], list[list[str]]]:
     conf = _conf(results[0]) if results else "95% CI"
     header = [
         "solver",
@@ -156,8 +172,10 @@ def _table_rows(results: Sequence[Comparison]) -> tuple[list[str], list[list[str
         "speed-up vs A*",
         "violations (worst margin)",
     ]
+    if gaps is not None:
+        header.append("gap to best known (median / mean)")
     rows = []
-    for c in results:
+    for k, c in enumerate(results):
         r = c.ratio
         rows.append(
             [
@@ -172,6 +190,8 @@ def _table_rows(results: Sequence[Comparison]) -> tuple[list[str], list[list[str
                 _violations(c.violations_policy),
             ]
         )
+        if gaps is not None:
+            rows[-1].append(_gap(gaps[k]))
     return header, rows
 
 
@@ -192,7 +212,11 @@ def _timing_for(run: RunResult, timing_references: Sequence[RunResult]) -> RunRe
 
 
 def _reference_row(
-    reference: RunResult, cost: str, timing_reference: RunResult | None = None
+    reference: RunResult,
+    cost: str,
+    timing_reference: RunResult | None = None,
+    gap_column: bool = False,
+    gap: Comparison | None = None,
 ) -> list[str]:
     n = len(reference.results)
     ok = [r for r in reference.results if feasible_success(r)]
@@ -211,7 +235,7 @@ def _reference_row(
         _duration(float(np.median(t)) if t.size else None),
         "1x" if t.size else "n/a",
         str(bad),
-    ]
+    ] + ([_gap(gap)] if gap_column else [])
 
 
 def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
@@ -223,6 +247,7 @@ def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
 
 def format_table(
     compare_results: Comparison | Mapping[str, Any] | Sequence[Comparison | Mapping[str, Any]],
+    gaps: Sequence[Comparison | Mapping[str, Any] | None] | None = None,
 ) -> str:
     """The summary table as aligned plain text, for the console.
 
@@ -232,6 +257,10 @@ def format_table(
         Output(s) of :func:`attgym.benchmark.metrics.compare`, or their
         :meth:`~attgym.benchmark.metrics.Comparison.to_dict` (a report's
         ``runs[*].compare``).
+    gaps : sequence of Comparison, optional
+        Each solver's comparison against the best-known costs (a report's
+        ``runs[*].best_known_compare``; None where there is none): adds the column of
+        the median and mean gap to the best known.
 
     Returns
     -------
@@ -244,7 +273,8 @@ def format_table(
         else list(compare_results)
     )
     results = [c if isinstance(c, Comparison) else Comparison.from_dict(c) for c in items]
-    header, rows = _table_rows(results)
+    gap_list = None if gaps is None else [_as_comparison(g) for g in gaps]
+    header, rows = _table_rows(results, gap_list)
     widths = [max(len(x) for x in col) for col in zip(header, *rows, strict=True)]
 
     def line(cells: list[str]) -> str:
@@ -557,12 +587,23 @@ def _markdown(
     files: Mapping[str, Path],
     n_strata: int | None,
     timing_references: Sequence[RunResult] = (),
+    gaps: Sequence[Comparison | None] | None = None,
+    reference_gap: Comparison | None = None,
+    best_known: RunResult | None = None,
 ) -> str:
     c0 = compares[0]
     b = c0.bootstrap
     conf = _conf(c0)
-    header, rows = _table_rows(compares)
-    rows.append(_reference_row(reference, cost, _timing_for(runs[0], timing_references)))
+    header, rows = _table_rows(compares, gaps)
+    rows.append(
+        _reference_row(
+            reference,
+            cost,
+            _timing_for(runs[0], timing_references),
+            gaps is not None,
+            reference_gap,
+        )
+    )
     n_inst = c0.n_instances
     lines = [
         f"# attgym benchmark: {reference.suite}-v{reference.suite_version}, cost {cost}",
@@ -600,6 +641,18 @@ def _markdown(
         "margin is their depth.",
         "",
     ]
+    if best_known is not None:
+        lines += [
+            f"*Gap to best known* is C(solver) / C(best known) - 1 per instance (median / "
+            f"mean over the instances both solved), against `{_md_escape(best_known.solver)}`:"
+            " the cheapest feasible trajectory found by an expensive search over the same "
+            "graph (effort A* and a beam of width 64, each path then improved by local "
+            "moves of its waypoints; stored with the suite), as combinatorial-optimisation "
+            "benchmarks report the gap to the best known tour. It is an upper bound on the "
+            "optimum, not the optimum; a negative gap means the solver found a cheaper "
+            "path than every stored search.",
+            "",
+        ]
     lines += ["- " + _reads(c) for c in compares]
     lines.append("")
     m = re.search(r"\bC[012]\b", reference.solver)
@@ -669,8 +722,8 @@ def _markdown(
         "| run | suite | env | attgym | seed | created | machine |",
         "|---|---|---|---|---:|---|---|",
     ]
-    for run in (reference, *runs):
-        tag = " (reference)" if run is reference else ""
+    for run in (reference, *runs, *([] if best_known is None else [best_known])):
+        tag = " (reference)" if run is reference else (" (best known)" if run is best_known else "")
         lines.append(
             f"| {_md_escape(run.solver)}{tag} | {run.suite}-v{run.suite_version} | {run.env_id} | "
             f"{run.package_version} | {run.seed if run.seed is not None else '-'} | "
@@ -695,6 +748,7 @@ def write_report(
     alpha: float = 0.05,
     seed: int = 0,
     timing_references: Sequence[RunResult] = (),
+    best_known: RunResult | None = None,
 ) -> dict[str, Path]:
     """Score runs against the reference and write the report files.
 
@@ -723,6 +777,12 @@ def write_report(
         (:func:`attgym.benchmark.runner.run_side_by_side`): a run's speed-up divides the
         times of the one that shares its timing session; a run with none shows n/a
         (a stored reference's times are never divided by fresh ones).
+    best_known : RunResult, optional
+        The stored best-known costs of the instances
+        (:data:`attgym.benchmark.runner.BEST_KNOWN_SOLVERS`): the table then gives every
+        solver's, the reference's included, gap to them, and ``report.json`` each run's
+        ``best_known_compare`` (a comparison against them, without the per-instance
+        list) and ``reference_best_known_compare``.
 
     Returns
     -------
@@ -761,6 +821,11 @@ def write_report(
         )
         for r in runs
     ]
+    gaps: list[Comparison | None] | None = None
+    reference_gap: Comparison | None = None
+    if best_known is not None:
+        gaps = [compare(r, best_known, cost, n_boot=n_boot, alpha=alpha, seed=seed) for r in runs]
+        reference_gap = compare(reference, best_known, cost, n_boot=n_boot, alpha=alpha, seed=seed)
     ratios = {
         c.solver: np.array(
             [np.inf if i.ratio is None else i.ratio for i in c.instances], dtype=float
@@ -791,6 +856,13 @@ def write_report(
         d.pop("results")
         return d
 
+    def brief(c: Comparison | None) -> dict[str, Any] | None:
+        if c is None:
+            return None
+        d = c.to_dict()
+        d["instances"] = []
+        return d
+
     doc = {
         "schema": REPORT_SCHEMA_VERSION,
         "cost": cost,
@@ -799,7 +871,12 @@ def write_report(
         "reference": prov(reference),
         "timing_references": [prov(t) for t in timing_references],
         "runs": [
-            {**prov(run), "compare": c.to_dict()} for run, c in zip(runs, compares, strict=True)
+            {
+                **prov(run),
+                "compare": c.to_dict(),
+                **({} if gaps is None else {"best_known_compare": brief(gaps[k])}),
+            }
+            for k, (run, c) in enumerate(zip(runs, compares, strict=True))
         ],
         "performance_profile": {
             "taus": [float(t) for t in taus],
@@ -807,12 +884,26 @@ def write_report(
         },
         "files": {k: p.name for k, p in files.items()},
     }
+    if best_known is not None:
+        doc["best_known"] = prov(best_known)
+        doc["reference_best_known_compare"] = brief(reference_gap)
     files["json"] = atomic_write_text(
         out / "report.json", json.dumps(_jsonable(doc), indent=1, allow_nan=False) + "\n"
     )
     files["markdown"] = atomic_write_text(
         out / "report.md",
-        _markdown(compares, runs, reference, cost, files, n_strata, timing_references),
+        _markdown(
+            compares,
+            runs,
+            reference,
+            cost,
+            files,
+            n_strata,
+            timing_references,
+            gaps,
+            reference_gap,
+            best_known,
+        ),
     )
     return files
 

@@ -68,6 +68,7 @@ if TYPE_CHECKING:
     from attgym.benchmark.distributed import RayOptions
 
 __all__ = [
+    "BEST_KNOWN_SOLVERS",
     "ENV_ID",
     "PARTIAL_SUFFIX",
     "REFERENCES_ROOT",
@@ -117,20 +118,32 @@ WAYPOINT_SOLVERS: Mapping[str, tuple[str, str, float]] = {
 }
 
 
+#: The stored best-known costs (:func:`attgym.planning.plan` with ``method="best"``:
+#: effort A* and a beam of width 64, each improved locally; the cheapest feasible path):
+#: name -> (method, cost, eta). Reports give every solver's gap to them.
+BEST_KNOWN_SOLVERS: Mapping[str, tuple[str, str, float]] = {
+    "best-known-C1": ("best", "C1", REFERENCE_ETA),
+}
+
+
 def solver_setting(name: str) -> tuple[str, str, float, str]:
-    """``(method, cost, eta, feasibility)`` of a stored A* solver name.
+    """``(method, cost, eta, feasibility)`` of a stored solver name.
 
     Raises
     ------
     KeyError
-        For a name in neither :data:`REFERENCE_SOLVERS` nor :data:`WAYPOINT_SOLVERS`.
+        For a name in none of :data:`REFERENCE_SOLVERS`, :data:`WAYPOINT_SOLVERS` and
+        :data:`BEST_KNOWN_SOLVERS`.
     """
     if name in REFERENCE_SOLVERS:
         return (*REFERENCE_SOLVERS[name], "continuous")
     if name in WAYPOINT_SOLVERS:
         return (*WAYPOINT_SOLVERS[name], "waypoints")
+    if name in BEST_KNOWN_SOLVERS:
+        return (*BEST_KNOWN_SOLVERS[name], "continuous")
     raise KeyError(
-        f"{name!r} is not a stored A* solver; choose from {[*REFERENCE_SOLVERS, *WAYPOINT_SOLVERS]}"
+        f"{name!r} is not a stored solver; choose from "
+        f"{[*REFERENCE_SOLVERS, *WAYPOINT_SOLVERS, *BEST_KNOWN_SOLVERS]}"
     )
 
 
@@ -428,7 +441,7 @@ def _header(
         "env_id": ENV_ID,
         "package_version": _package_version(),
         "method": method,
-        "cost": cost if method == "effort" else None,
+        "cost": None if method == "metric" else cost,
         "eta": float(eta),
         "feasibility": feasibility,
     }
@@ -574,9 +587,10 @@ def run_astar(
     Parameters
     ----------
     suite : Suite or str
-    method : {"metric", "effort"}
+    method : {"metric", "effort", "beam", "best"}
+        :func:`attgym.planning.plan`'s method (``"best"``: the best-known search).
     cost : {"C0", "C1", "C2"}
-        Effort A*'s priority (ignored by metric A*).
+        The searched priority (ignored by metric A*).
     eta : float
         C2's regeneration efficiency, for the search (``cost="C2"``) and the recorded C2.
     workers : int, optional
@@ -614,7 +628,7 @@ def run_astar(
     """
     s = as_suite(suite)
     solver = astar_solver_name(method, cost, eta, feasibility)
-    if method == "effort" and cost == "C2" and eta >= 1.0:
+    if method != "metric" and cost == "C2" and eta >= 1.0:
         raise ValueError("cost='C2' with eta=1 gives effort A* no signal (docs/design.md §5)")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
         raise ValueError(f"workers={workers!r} must be a positive integer or None")
@@ -864,9 +878,10 @@ def get_reference(
         return load_reference(s, solver, root=root), f"stored {reference_path(s, solver, root)}"
     except (ReferenceNotFoundError, ResultsMismatchError) as exc:
         why = str(exc)
-    if solver not in REFERENCE_SOLVERS and solver not in WAYPOINT_SOLVERS:
-        raise ReferenceNotFoundError(why)
-    method, cost, eta, feas = solver_setting(solver)
+    try:
+        method, cost, eta, feas = solver_setting(solver)
+    except KeyError:
+        raise ReferenceNotFoundError(why) from None
     out = None if compute_to is None else Path(compute_to)
     if announce is None:
         warnings.warn(f"computing the A* reference: {why}", stacklevel=2)

@@ -127,3 +127,32 @@ def examples_for(suite: Any, keys: Iterable[InstanceKey], k: int) -> dict[Instan
         return None
     chosen = sorted(keys)[:k]
     return {key: suite[key[1]] for key in chosen if key[1] < len(suite)}
+
+
+def best_known_for(suite: Any, keys: Iterable[InstanceKey], cost: str) -> RunResult | None:
+    """The stored best-known run of ``suite`` on ``keys`` for ``cost``, or None.
+
+    None where the suite is not a stored one, no best-known costs are stored for
+    ``cost`` (only C1 is), or the file does not fit this attgym (stale).
+    """
+    from attgym.benchmark.runner import (
+        BEST_KNOWN_SOLVERS,
+        ReferenceNotFoundError,
+        ResultsMismatchError,
+        load_reference,
+    )
+
+    name = f"best-known-{cost}"
+    if suite is None or name not in BEST_KNOWN_SOLVERS:
+        return None
+    try:
+        return restrict(load_reference(suite, name), keys)
+    except (ReferenceNotFoundError, ResultsMismatchError, ValueError):
+        return None
+
+
+def report_gaps(doc: dict[str, Any]) -> list[Any] | None:
+    """The runs' comparisons against the best known in a report.json, if it has them."""
+    if "best_known" not in doc:
+        return None
+    return [r.get("best_known_compare") for r in doc["runs"]]

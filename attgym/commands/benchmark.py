@@ -3,13 +3,14 @@
 Scores, against effort A* with ``--cost`` (the stored reference):
 
 * the shipped reference policy (``attgym/data/policies/reference.npz``), if present;
-* the built-in baselines ``greedy``, ``rollout``, ``rollout-feasible`` and ``random``
-  (seeded);
+* the built-in baselines ``greedy``, ``rollout``, ``rollout-feasible``, ``beam`` (beam
+  search of width 16 with effort A*'s priority) and ``random`` (seeded);
 * metric A* and effort A* under every cost;
 * any further ``--policy`` given.
 
 Costs and paths of the A* reference come from the stored runs in
-``attgym/data/references/``. Times never do: every solver, A* included, is timed in
+``attgym/data/references/``; so do the best-known costs (``best-known-C1``), against
+which the table gives every solver's gap. Times never do: every solver, A* included, is timed in
 this run, side by side and interleaved (:func:`attgym.benchmark.runner.run_side_by_side`),
 and every speed-up divides two of those timings (docs/design.md §8). The fresh A*
 paths are checked against the stored ones (a note names any instance that differs).
@@ -40,9 +41,10 @@ ORDER = 25
 
 _DESCRIPTION = """\
 Run the benchmark on a suite: the shipped reference policy (if present), the greedy,
-rollout and random baselines, and the stored A* runs, each scored against effort A* with
---cost (docs/design.md §8). Prints the summary table and writes the report
-(Markdown + JSON + PNG) and the runs into --out.
+rollout, beam and random baselines, and the stored A* runs, each scored against effort
+A* with --cost (docs/design.md §8), with their gap to the stored best-known costs (C1).
+Prints the summary table and writes the report (Markdown + JSON + PNG) and the runs
+into --out.
 
 examples:
   attgym benchmark
@@ -81,7 +83,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument(
         "--no-baselines",
         action="store_true",
-        help="skip greedy, rollout, rollout-feasible and random (only --policy)",
+        help="skip greedy, rollout, rollout-feasible, beam and random (only --policy)",
     )
     p.add_argument("--seed", type=int, default=0, help="run and bootstrap seed (default 0)")
     p.add_argument("--examples", type=int, default=3, metavar="K", help="instances drawn")
@@ -122,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
             "in training/ and export it as .npz); scored the baselines only"
         )
     if not args.no_baselines:
-        specs += ["greedy", "rollout", "rollout-feasible", "random"]
+        specs += ["greedy", "rollout", "rollout-feasible", "beam", "random"]
     specs += list(args.policy)
     if not specs:
         raise common.CLIError("nothing to score: pass --policy or drop --no-baselines")
@@ -179,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
             timing_references=[timing_reference],
         )
     doc = json.loads(files["json"].read_text(encoding="utf-8"))
-    print(format_table([r["compare"] for r in doc["runs"]]))
+    print(format_table([r["compare"] for r in doc["runs"]], _scoring.report_gaps(doc)))
     print(f"\nsuite {suite.name}-v{suite.version}, {len(suite)} instances; reference: {source}")
     for n in notes:
         print(f"note: {n}", file=sys.stderr)

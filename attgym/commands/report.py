@@ -88,7 +88,8 @@ def write(
     """Write the report of ``runs`` against ``reference`` (restricted to the runs' instances).
 
     ``timing_references`` are runs of the reference solver timed beside the runs (see
-    :func:`attgym.benchmark.report.write_report`).
+    :func:`attgym.benchmark.report.write_report`). The suite's stored best-known costs,
+    where they exist for ``cost`` and fit, add every solver's gap to them.
     """
     from attgym.benchmark.report import write_report
 
@@ -105,6 +106,7 @@ def write(
             _scoring.examples_for(suite, keys, examples),
             seed=seed,
             timing_references=timing_references,
+            best_known=_scoring.best_known_for(suite, keys, cost),
         )
     except ValueError as exc:
         raise common.CLIError(str(exc)) from None
@@ -161,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
         timing_references=timing,
     )
     doc = json.loads(files["json"].read_text(encoding="utf-8"))
-    print(format_table([r["compare"] for r in doc["runs"]]))
+    print(format_table([r["compare"] for r in doc["runs"]], _scoring.report_gaps(doc)))
     print("\nwritten:")
     for p in files.values():
         print(f"  {p}")

@@ -13,6 +13,8 @@ Policies
                        ``reset(env, seed)`` at the start of each episode
 :class:`MLPPolicy`     actor MLP in NumPy, masked argmax; from a weights-only ``.npz``
                        (:meth:`MLPPolicy.from_npz`) or the weights of an SB3 ``.zip``
+:class:`SlotPolicy`    action-scoring network (shared weights over the 52 links), compiled;
+                       from a weights-only ``.npz`` (:meth:`SlotPolicy.from_npz`)
 :class:`GreedyPolicy`  the valid neighbour nearest to the goal (docs/design.md §3 distance),
                        avoiding revisits when it can
 :class:`RandomPolicy`  uniform over the valid actions, seeded
@@ -28,7 +30,9 @@ Policies
 spec                       policy
 =========================  ==================================================================
 ``"reference"``            the shipped ``attgym/data/policies/reference.npz``
-``path/to/policy.npz``     :meth:`MLPPolicy.from_npz` (safe: arrays only, no code runs)
+``path/to/policy.npz``     :meth:`MLPPolicy.from_npz`, or :meth:`SlotPolicy.from_npz` for a
+                           file of format ``attgym-slot-policy`` (safe: arrays only, no
+                           code runs)
 ``path/to/model.zip``      an SB3 model: only the weights (``policy.pth``, read with
                            ``torch.load(weights_only=True)``); ``trust=True`` uses SB3's full
                            ``load`` instead, which unpickles the file (runs its code)
@@ -88,6 +92,7 @@ Modules
 * :mod:`attgym.policies.planner` - :class:`AStarPolicy` and :func:`astar_solver_name`,
   the one name of each A* solver;
 * :mod:`attgym.policies.mlp` - :class:`MLPPolicy`, the NumPy forward pass;
+* :mod:`attgym.policies.slot` - :class:`SlotPolicy`, the action-scoring network;
 * :mod:`attgym.policies.npz` - the ``.npz`` format: :func:`read_npz`, :func:`write_npz`;
 * :mod:`attgym.policies.sb3` - SB3 ``.zip`` files (weights only, or SB3's own loader);
 * this package - the registry: :func:`load_policy`, :data:`BUILTIN_POLICIES`, and every
@@ -126,6 +131,7 @@ from attgym.policies.npz import (
     NPZ_FORMAT,
     NPZ_FORMAT_VERSION,
     NpzPolicyFile,
+    npz_format,
     read_npz,
     write_npz,
 )
@@ -141,6 +147,7 @@ from attgym.policies.sb3 import (
     mlp_from_state_dict,
     torch_is_safe,
 )
+from attgym.policies.slot import SLOT_NPZ_FORMAT, SlotPolicy
 
 __all__ = [
     "ACTIVATIONS",
@@ -150,6 +157,7 @@ __all__ = [
     "NPZ_FORMAT_VERSION",
     "OBSERVATION_ENV_KWARGS",
     "REFERENCE_POLICY_PATH",
+    "SLOT_NPZ_FORMAT",
     "AStarPolicy",
     "CallablePolicy",
     "ExternalModelWarning",
@@ -164,6 +172,7 @@ __all__ = [
     "RandomPolicy",
     "RolloutPolicy",
     "SB3Policy",
+    "SlotPolicy",
     "astar_solver_name",
     "load_policy",
     "load_sb3_zip_trusted",
@@ -300,6 +309,8 @@ def load_policy(
             warnings.warn(
                 "trust=True has no effect on .npz files (they hold no code)", stacklevel=2
             )
+        if npz_format(spec) == SLOT_NPZ_FORMAT:
+            return SlotPolicy.from_npz(spec)
         return MLPPolicy.from_npz(spec)
     if low.endswith(".zip"):
         if trust:

@@ -116,17 +116,16 @@ class NpzPolicyFile:
     obs_epsilon: float
 
 
-def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
-    """Read a weights-only policy ``.npz`` (the one reader; format in :mod:`attgym.policies`).
+def load_arrays(path: str | os.PathLike[str]) -> tuple[dict[str, NDArray[Any]], str]:
+    """The arrays of a policy ``.npz``, read safely, and the file's name for messages.
 
-    A file without ``format`` may store ``W`` shaped (out, in); the layout is then
-    inferred from ``obs_dim`` and ``n_actions`` (an ambiguous file is refused).
+    No pickled object is read (``allow_pickle=False``) and a file whose arrays would
+    decompress to more than 1 GiB is refused before anything is decompressed.
 
     Raises
     ------
     PolicyError
-        If the file is missing, not an ``.npz``, holds pickled objects, or an array
-        is missing or malformed; the message names the file and the array.
+        If the file is missing, not an ``.npz``, too large or holds pickled objects.
     """
     p = Path(path)
     where = f"policy file {str(p)!r}"
@@ -144,7 +143,7 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
         )
     try:
         with np.load(p, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+            return {k: z[k] for k in z.files}, where
     except ValueError as exc:
         raise PolicyError(
             f"{where}: cannot read it without unpickling ({exc}); a policy .npz holds "
@@ -152,6 +151,27 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
         ) from None
     except (OSError, zipfile.BadZipFile, EOFError) as exc:
         raise PolicyError(f"{where}: not a readable .npz file: {exc}") from None
+
+
+def npz_format(path: str | os.PathLike[str]) -> str | None:
+    """The ``format`` entry of a policy ``.npz`` (None without one), read safely."""
+    arrays, where = load_arrays(path)
+    return _as_str(arrays["format"], "format", where) if "format" in arrays else None
+
+
+def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
+    """Read a weights-only policy ``.npz`` (the one reader; format in :mod:`attgym.policies`).
+
+    A file without ``format`` may store ``W`` shaped (out, in); the layout is then
+    inferred from ``obs_dim`` and ``n_actions`` (an ambiguous file is refused).
+
+    Raises
+    ------
+    PolicyError
+        If the file is missing, not an ``.npz``, holds pickled objects, or an array
+        is missing or malformed; the message names the file and the array.
+    """
+    arrays, where = load_arrays(path)
     for k in ("Wout", "bout", "activation", "obs_dim", "n_actions"):
         if k not in arrays:
             raise PolicyError(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -28,7 +30,7 @@ def _assert_valid_path(pg, path, checker):
     path = [int(x) for x in path]
     assert path[0] == pg.i_start and path[-1] == pg.i_goal
     assert len(set(path)) == len(path), "a node visited twice"
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    for a, b in itertools.pairwise(path):
         assert b in g.indices[g.indptr[a] : g.indptr[a + 1]], f"{a} -> {b} is not a link"
     assert checker.path_margin(g.sigma[path]) > checker.mu, "the curve is not certified"
 
@@ -49,7 +51,7 @@ def test_beam_path_is_a_feasible_simple_path_with_its_cost(i):
 
 
 def test_beam_respects_its_link_budget():
-    sc, model, checker, pg = _setup(0)
+    _, model, checker, pg = _setup(0)
     hops = pg.hops()
     with pytest.raises(InfeasibleTrajectoryError, match="within"):
         beam_search(pg.grid, pg.i_start, pg.i_goal, model, "C1", 4, hops - 1, 10**6, checker)
@@ -66,9 +68,7 @@ def test_improve_path_reaches_a_local_optimum_and_never_worsens(i):
     assert r.search_cost == path_cost(pg.grid, list(r.node_path), model, "C1")
     # no delete / replace / insert move is both cheaper (by tie key) and feasible
     g = pg.grid
-    nbr = {
-        m: set(g.indices[g.indptr[m] : g.indptr[m + 1]].tolist()) for m in range(len(g.sigma))
-    }
+    nbr = {m: set(g.indices[g.indptr[m] : g.indptr[m + 1]].tolist()) for m in range(len(g.sigma))}
     key = tie_round(r.search_cost)
     for mv in _moves([int(x) for x in r.node_path], nbr):
         if tie_round(path_cost(g, mv, model, "C1")) < key:
@@ -76,7 +76,7 @@ def test_improve_path_reaches_a_local_optimum_and_never_worsens(i):
 
 
 def test_moves_are_paths_of_the_graph():
-    sc, model, checker, pg = _setup(2)
+    sc, _, _, pg = _setup(2)
     g = pg.grid
     nbr = {m: set(g.indices[g.indptr[m] : g.indptr[m + 1]].tolist()) for m in range(len(g.sigma))}
     path = [int(x) for x in plan(sc, method="effort", cost="C1").node_path]
@@ -85,7 +85,7 @@ def test_moves_are_paths_of_the_graph():
     for mv in moves:
         assert mv[0] == path[0] and mv[-1] == path[-1] and abs(len(mv) - len(path)) <= 1
         assert len(set(mv)) == len(mv)
-        assert all(b in nbr[a] for a, b in zip(mv[:-1], mv[1:], strict=True))
+        assert all(b in nbr[a] for a, b in itertools.pairwise(mv))
 
 
 @pytest.mark.parametrize("i", [0, 1, 2, 4])

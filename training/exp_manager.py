@@ -352,6 +352,7 @@ class _Session:
                 device=args.device,
                 tensorboard_log=tb,
                 verbose=args.verbose,
+                env_kwargs=self.settings["env_kwargs"],
             )
             self._init_weights(model)
             atomic_write_json(self.run_dir / CONFIG, cfg)

@@ -218,6 +218,10 @@ def export_npz(
     from gymnasium import spaces
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
+    from training.slot_policy import SlotScorer
+
+    if isinstance(getattr(model.policy, "mlp_extractor", None), SlotScorer):
+        return _export_slot(model, path, env_id, env_kwargs, algo, meta, vec_normalize)
     obs_space, act_space = model.observation_space, model.action_space
     if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
         raise ValueError(f"the npz format needs a 1-D Box observation space, got {obs_space}")
@@ -272,6 +276,40 @@ def export_npz(
         normalisation=_obs_normalisation(vec_normalize),
         json_default=str,
     )
+
+
+def _export_slot(
+    model: Any,
+    path: str | os.PathLike[str],
+    env_id: str,
+    env_kwargs: Mapping[str, Any] | None,
+    algo: str | None,
+    meta: Mapping[str, Any] | None,
+    vec_normalize: Any,
+) -> Path:
+    """:func:`export_npz` of an action-scoring policy (format ``attgym-slot-policy``)."""
+    from attgym.policies.slot import SlotPolicy
+
+    if vec_normalize is not None:
+        raise ValueError("the slot policy format stores no observation normalisation")
+    scorer = model.policy.mlp_extractor
+    info: dict[str, Any] = {
+        "seed": getattr(model, "seed", None),
+        "num_timesteps": int(getattr(model, "num_timesteps", 0)),
+        "policy_class": type(model.policy).__name__,
+        "versions": package_versions(),
+        **dict(meta or {}),
+    }
+    kw = dict(env_kwargs or {})
+    kw.update(model.policy._slot_kwargs["observation"])
+    pol = SlotPolicy(
+        scorer.numpy_weights(),
+        kw,
+        env_id=env_id,
+        algo=algo or _ALGO_NAMES.get(type(model).__name__, ""),
+        meta=info,
+    )
+    return pol.to_npz(path)
 
 
 class NpzPolicy:

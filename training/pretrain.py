@@ -678,7 +678,10 @@ def _make_model(
 ) -> MaskablePPO:
     """The model a new ``train.py`` run would build (a DummyVecEnv of one env suffices)."""
     venv = DummyVecEnv([functools.partial(make_env, spec.env_id, dict(spec.env_kwargs))])
-    model = build_model(ALGO, venv, settings["policy"], algo_kwargs, seed=seed, device="cpu")
+    model = build_model(
+        ALGO, venv, settings["policy"], algo_kwargs, seed=seed, device="cpu",
+        env_kwargs=spec.env_kwargs,
+    )  # fmt: skip
     assert isinstance(model, MaskablePPO)
     return model
 

@@ -254,6 +254,7 @@ def build_model(
     device: str = "cpu",
     tensorboard_log: str | None = None,
     verbose: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> BaseAlgorithm:
     """A new, untrained model, as a new run of :func:`main` builds it.
 
@@ -265,7 +266,8 @@ def build_model(
         Training environments (their spaces shape the networks).
     policy : str
         Policy name, e.g. ``"MlpPolicy"`` (``settings["policy"]`` of
-        :func:`prepare_hyperparams`).
+        :func:`prepare_hyperparams`), or ``"SlotPolicy"``: the action-scoring policy
+        (:class:`training.slot_policy.SlotActorCriticPolicy`, MaskablePPO only).
     algo_kwargs : mapping
         The algorithm's keyword arguments (first output of :func:`prepare_hyperparams`).
     seed : int
@@ -273,13 +275,29 @@ def build_model(
     device : str
     tensorboard_log : str, optional
     verbose : int
+    env_kwargs : mapping, optional
+        The environment's arguments: ``"SlotPolicy"`` reads the observation's layout
+        from them (unless ``policy_kwargs`` has ``observation``).
 
     Returns
     -------
     BaseAlgorithm
     """
+    policy_obj: Any = policy
+    if policy == "SlotPolicy":
+        if algo != "maskable_ppo":
+            raise ValueError(f"policy 'SlotPolicy' is for maskable_ppo, not {algo!r}")
+        from training.slot_policy import SlotActorCriticPolicy, with_observation
+
+        policy_obj = SlotActorCriticPolicy
+        algo_kwargs = {
+            **algo_kwargs,
+            "policy_kwargs": with_observation(
+                algo_kwargs.get("policy_kwargs") or {}, env_kwargs or {}
+            ),
+        }
     return ALGOS[algo](
-        policy,
+        policy_obj,
         env,
         seed=seed,
         device=device,

@@ -87,13 +87,26 @@ class CheckpointCallback(BaseCallback):
 
 
 class AfterEvalCallback(BaseCallback):
-    """Append each evaluation to ``evaluations.jsonl`` (child of an ``EvalCallback``)."""
+    """Append each evaluation to ``evaluations.jsonl`` (child of an ``EvalCallback``).
 
-    def __init__(self, path: Path, t_start: float, wall_before: float) -> None:
+    With ``export``, also write the evaluated policy as ``<checkpoints>/policy_<steps>.npz``
+    (weights only), the checkpoints of the learning curves (``training.curves``).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        t_start: float,
+        wall_before: float,
+        export: Callable[[BaseAlgorithm, Path], None] | None = None,
+        checkpoints: Path | None = None,
+    ) -> None:
         super().__init__()
         self.path = path
         self.t_start = t_start
         self.wall_before = wall_before
+        self.export = export
+        self.checkpoints = checkpoints
 
     def _on_step(self) -> bool:
         parent = self.parent
@@ -111,6 +124,9 @@ class AfterEvalCallback(BaseCallback):
             "n_episodes": int(rewards.size),
             "wall_time_s": self.wall_before + time.time() - self.t_start,
         }
+        if self.export is not None and self.checkpoints is not None:
+            self.checkpoints.mkdir(parents=True, exist_ok=True)
+            self.export(self.model, self.checkpoints / f"policy_{self.num_timesteps:09d}.npz")
         with open(self.path, "a", encoding="utf-8") as f:
             f.write(json.dumps(rec) + "\n")
             f.flush()

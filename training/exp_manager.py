@@ -47,6 +47,7 @@ from training.evaluation import (
 from training.export import export_npz, package_versions
 from training.utils import (
     ALGOS,
+    CHECKPOINT_POLICIES,
     CHECKPOINT_VERSION,
     CONFIG,
     DEFAULT_EVAL_FREQ,
@@ -397,7 +398,11 @@ class _Session:
             "warn": False,
             "callback_on_new_best": SaveBestCallback(self.run_dir, _export_fn(cfg)),
             "callback_after_eval": AfterEvalCallback(
-                self.run_dir / EVALS, self.t_start, self.wall_before
+                self.run_dir / EVALS,
+                self.t_start,
+                self.wall_before,
+                _export_fn(cfg),
+                self.run_dir / CHECKPOINT_POLICIES,
             ),
         }
         cb: EvalCallback

@@ -23,7 +23,10 @@ Demonstrations
       feasible by default in ``attgym/ConstrainedSlew-v1`` and waypoint-compliant in v0;
     - ``rollout-feasible``: :class:`attgym.policies.FeasibleRolloutPolicy`, greedy on
       v1's certified-feasible rollout hint (needs ``attgym/ConstrainedSlew-v1`` with
-      ``feasibility_features=True``); it reads only the observation.
+      ``feasibility_features=True``); it reads only the observation;
+    - ``beam``, ``best-known``: the beam search and the best-known search of
+      :func:`attgym.planning.plan` (``method="beam"``, ``"best"``; docs/design.md §6.6)
+      with the environment's cost: cheaper paths than effort A*'s, at 5-30x its time.
 
     Each step gives a sample: the float32 observation, the action, the action mask, the
     instance index and the reward. Instances where the expert fails
@@ -115,7 +118,10 @@ PRETRAINED, PRETRAINED_POLICY, RECORD = "pretrained.zip", "pretrained_policy.npz
 DEMOS_FORMAT, DEMOS_VERSION = "attgym-bc-demos", 1
 
 #: Names of the ``--expert`` choices.
-EXPERTS = ("astar", "rollout-feasible")
+EXPERTS = ("astar", "rollout-feasible", "beam", "best-known")
+
+#: :func:`attgym.planning.plan` method of each planner expert.
+_PLANNER_METHODS = {"astar": "effort", "beam": "beam", "best-known": "best"}
 
 #: Most instances per task of the collection pool.
 CHUNK_SIZE = 25
@@ -138,7 +144,7 @@ class DemoSpec:
         The training environment's arguments (suite mode).
     wrappers : list of (str, dict)
         The training-only wrappers (``env_wrapper``), e.g. reward shaping.
-    expert : {"astar", "rollout-feasible"}
+    expert : {"astar", "rollout-feasible", "beam", "best-known"}
         Who demonstrates (:data:`EXPERTS`, see the module doc).
     """
 
@@ -192,7 +198,8 @@ class DemoSpec:
         """The expert: effort A* with the environment's cost and ``eta``, or the hint."""
         if self.expert_name == "rollout-feasible":
             return FeasibleRolloutPolicy()
-        return AStarPolicy("effort", self.cost, eta=self.env_kwargs.get("eta"))
+        method = _PLANNER_METHODS[self.expert_name]
+        return AStarPolicy(method, self.cost, eta=self.env_kwargs.get("eta"))
 
     def expert_key(self) -> dict[str, Any]:
         """JSON description of the expert (part of :meth:`key`)."""
@@ -200,7 +207,7 @@ class DemoSpec:
             return {"policy": "FeasibleRolloutPolicy"}
         return {
             "policy": "AStarPolicy",
-            "method": "effort",
+            "method": _PLANNER_METHODS[self.expert_name],
             "cost": self.cost,
             "eta": self.env_kwargs.get("eta"),
         }
@@ -608,9 +615,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "--expert",
         choices=EXPERTS,
         default="astar",
-        help="who demonstrates: effort A* with the env's cost (default), or "
+        help="who demonstrates: effort A* with the env's cost (default), "
         "'rollout-feasible' (greedy on the feasibility hint; needs "
-        f"{ENV_ID_V1} with feasibility_features)",
+        f"{ENV_ID_V1} with feasibility_features), or the slower and cheaper planners "
+        "'beam' and 'best-known' (docs/design.md §6.6)",
     )
     p.add_argument(
         "--conf-file",

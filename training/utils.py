@@ -43,6 +43,9 @@ LATEST, REPLAY, VECNORM, STATE = "latest.zip", "replay_buffer.pkl", "vecnormaliz
 CONFIG, RUN, POLICY, FINAL = "config.json", "run.json", "policy.npz", "final_model.zip"
 BEST, BEST_POLICY, EVALS = "best_model.zip", "best_policy.npz", "evaluations.jsonl"
 
+#: Folder of the policy evaluated at each evaluation (``policy_<steps>.npz``).
+CHECKPOINT_POLICIES = "eval/policies"
+
 CHECKPOINT_VERSION = 1
 
 #: Defaults of ``--save-freq`` and ``--eval-freq`` (timesteps) for a new run.

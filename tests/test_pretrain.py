@@ -279,3 +279,25 @@ def test_train_init_from_refuses_another_network(pre: dict[str, Path], tmp_path:
     model = MaskablePPO.load(src, device="cpu")
     with pytest.raises(ValueError, match="not a zip file"):
         T.load_policy_weights(model, not_zip)
+
+
+@pytest.mark.parametrize(("name", "method"), [("beam", "beam"), ("best-known", "best")])
+def test_search_experts_demonstrate_their_plans(name: str, method: str) -> None:
+    """``--expert beam|best-known``: the demonstrated path is the planner's, node for node."""
+    from attgym.envs import ENV_ID_V1
+    from attgym.planning import plan
+    from attgym.scenarios import get_suite
+
+    kw = {"suite": "train", "suite_size": 3, "mask_visited": True, "cost": "C1"}
+    spec = P.DemoSpec(ENV_ID_V1, kw, expert_name=name)
+    assert spec.key()["expert"]["method"] == method
+    assert spec.key() != P.DemoSpec(ENV_ID_V1, kw).key()
+    expert = spec.expert()
+    assert isinstance(expert, AStarPolicy) and expert.method == method
+    demos = P.collect_demonstrations(spec, workers=1)
+    suite = get_suite("train", 3)
+    done = sorted(set(demos.instance.tolist()))
+    assert done, "no demonstration"
+    for i in done:
+        n_steps = int(np.count_nonzero(demos.instance == i))
+        assert n_steps == len(plan(suite[i], method=method, cost="C1").node_path) - 1

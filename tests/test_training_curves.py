@@ -63,11 +63,15 @@ def test_curves_command_writes_table_json_and_png(tmp_path):
     dirs = _run(tmp_path, "x", [0, 1])
     out = tmp_path / "out"
     args = ["--group", "x=" + ",".join(map(str, dirs)), "--suite", "val", "--size", "2",
-            "--out", str(out)]  # fmt: skip
+            "--out", str(out), "--baseline", "greedy=greedy"]  # fmt: skip
     assert curves.main(args) == 0
     md = (out / "curves.md").read_text()
     assert "| x | 2 | 2,000 |" in md
     assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "x" in json.loads((out / "curves.json").read_text())["groups"]
+    doc = json.loads((out / "curves.json").read_text())
+    assert "x" in doc["groups"]
+    assert set(doc["baselines"]["greedy"]) == set(curves.STATS)
+    assert "| greedy (fixed) | - | - |" in md
+    assert (out / "greedy.val-v1.json").is_file()  # the baseline's run, cached
     with pytest.raises(SystemExit):
         curves.main(["--group", "nodir", "--out", str(out)])

@@ -63,17 +63,25 @@ def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
     return sorted(out)
 
 
-def score(policy_path: Path, suite: Any, reference: RunResult) -> dict[str, float | None]:
-    """Feasible success, median and IQM ratio of one policy on ``suite`` (cached)."""
-    cache = policy_path.with_name(f"{policy_path.stem}.{suite.name}-v{suite.version}.json")
+def score(
+    policy_path: Path | str, suite: Any, reference: RunResult, cache: Path | None = None
+) -> dict[str, float | None]:
+    """Feasible success, median and IQM ratio of one policy on ``suite`` (cached).
+
+    ``policy_path``: a checkpoint (cached beside it) or a policy spec of
+    :func:`attgym.policies.load_policy` (cached at ``cache``, if given).
+    """
+    if isinstance(policy_path, Path):
+        cache = policy_path.with_name(f"{policy_path.stem}.{suite.name}-v{suite.version}.json")
     run = None
-    if cache.is_file():
+    if cache is not None and cache.is_file():
         run = RunResult.load(cache)
         if len(run) != len(suite):
             run = None
     if run is None:
         run = run_policy(load_policy(str(policy_path)), suite, progress=False)
-        run.save(cache)
+        if cache is not None:
+            run.save(cache)
     c = compare(run, reference, "C1", n_boot=10)
     return {
         "success": c.success_rate.value,
@@ -115,15 +123,28 @@ def build(
     suite_name: str = "val",
     seed: int = 0,
     size: int | None = None,
+    baselines: dict[str, str] | None = None,
+    cache_dir: Path | None = None,
 ) -> dict[str, Any]:
     """Score every checkpoint of every run; the curves, bands and selections.
 
-    ``size``: the suite's first ``size`` instances (default all).
+    ``size``: the suite's first ``size`` instances (default all). ``baselines``: name ->
+    policy spec of fixed policies scored once (the lines the curves are read against),
+    cached in ``cache_dir``.
     """
     suite = get_suite(suite_name, size)
     reference = load_reference(suite, "astar-effort-C1")
     rng = np.random.default_rng(seed)
     doc: dict[str, Any] = {"suite": f"{suite.name}-v{suite.version}", "groups": {}}
+    doc["baselines"] = {
+        name: score(
+            spec,
+            suite,
+            reference,
+            None if cache_dir is None else cache_dir / f"{name}.{suite.name}-v{suite.version}.json",
+        )
+        for name, spec in (baselines or {}).items()
+    }
     for name, runs in groups.items():
         scores: dict[str, dict[int, dict[str, float | None]]] = {}
         for run_dir in runs:
@@ -196,6 +217,12 @@ def markdown(doc: dict[str, Any], seed: int = 0) -> str:
         lines.append(
             f"| {name} | {g['n_seeds']} | {c['steps'][-1]:,} | " + " | ".join(last + sel) + " |"
         )
+    for name, b in doc.get("baselines", {}).items():
+        cells = [
+            "n/a" if b[k] is None else (f"{100 * b[k]:.1f}%" if k == "success" else f"{b[k]:.3f}")
+            for k in STATS
+        ]
+        lines.append(f"| {name} (fixed) | - | - | " + " | ".join(cells) + " | | |")
     lines += ["", "![learning curves](curves.png)", ""]
     return "\n".join(lines)
 
@@ -216,6 +243,11 @@ def plot(doc: dict[str, Any], path: Path) -> Path:
             ).T
             (ln,) = ax.plot(x, y, marker="o", ms=3, label=f"{name} ({g['n_seeds']} seeds)")
             ax.fill_between(x, lo, hi, color=ln.get_color(), alpha=0.2, lw=0)
+        for name, b in doc.get("baselines", {}).items():
+            if b[key] is not None:
+                ax.axhline(b[key], lw=1.0, ls="--", color="0.4")
+                ax.annotate(name, (0.01, b[key]), xycoords=("axes fraction", "data"),
+                            fontsize=7, color="0.3", va="bottom")  # fmt: skip
         ax.set_xlabel("env steps")
         ax.set_title(label)
         ax.grid(alpha=0.3)
@@ -252,10 +284,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--suite", default="val", help="suite scored (default val)")
     ap.add_argument("--out", type=Path, required=True, help="output folder")
     ap.add_argument("--size", type=int, default=None, help="first N instances (default all)")
+    ap.add_argument(
+        "--baseline",
+        action="append",
+        default=[],
+        metavar="NAME=SPEC",
+        help="a fixed policy drawn as a line, e.g. rollout-feasible=rollout-feasible",
+    )
     ap.add_argument("--seed", type=int, default=0, help="bootstrap seed")
     args = ap.parse_args(argv)
-    doc = build(dict(args.group), args.suite, args.seed, args.size)
+    bases = dict(b.partition("=")[::2] for b in args.baseline)
     args.out.mkdir(parents=True, exist_ok=True)
+    doc = build(dict(args.group), args.suite, args.seed, args.size, bases, args.out)
     atomic_write_text(args.out / "curves.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
     md = markdown(doc, args.seed)
     atomic_write_text(args.out / "curves.md", md)

@@ -125,3 +125,22 @@ def test_slot_policy_needs_maskable_ppo_and_its_observation():
             "maskable_ppo", venv, "SlotPolicy",
             {"policy_kwargs": {"observation": {"max_cones": 0}}}, seed=0,
         )  # fmt: skip
+
+
+def test_train_cli_runs_the_slot_policy_end_to_end(tmp_path):
+    """``policy: SlotPolicy`` through ``python -m training.train``: checkpoints, final eval."""
+    from training import train as T
+
+    args = [
+        "--algo", "maskable_ppo", "--env", ENV_ID_V1, "--log-dir", str(tmp_path), "-n", "128",
+        "--conf-file", "training/hyperparams/maskable_ppo_slot.yml", "--n-envs", "4",
+        "--hyperparams", "n_steps:32", "batch_size:64", "n_epochs:1", "env_wrapper:null",
+        "--env-kwargs", "suite_size:6", "--eval-suite", "val", "--eval-episodes", "3",
+        "--save-freq", "128", "--eval-freq", "64", "--no-progress", "--no-tensorboard", "-v", "0",
+    ]  # fmt: skip
+    assert T.main(args) == 0
+    record = json.loads((tmp_path / "run.json").read_text())
+    assert record["final_eval"]["n_episodes"] == 3 and record["final_eval"]["use_masks"]
+    assert isinstance(load_policy(str(tmp_path / "policy.npz")), SlotPolicy)
+    ckpts = sorted((tmp_path / "eval" / "policies").glob("policy_*.npz"))
+    assert [p.name for p in ckpts] == ["policy_000000064.npz", "policy_000000128.npz"]

@@ -14,7 +14,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from attgym.core.grid import N_SLOTS
 from attgym.envs import register_envs
+from attgym.policies import SLOT_NPZ_FORMAT, SlotPolicy, npz_format
 from attgym.rollout import play_episode
 from attgym.scenarios.suites import suite_spec
 from training.export import NpzPolicy
@@ -76,7 +78,7 @@ class EvalSpec:
 class _Greedy:
     """An exported policy as a rollout policy: its greedy (masked) action."""
 
-    def __init__(self, policy: NpzPolicy, use_masks: bool) -> None:
+    def __init__(self, policy: NpzPolicy | SlotPolicy, use_masks: bool) -> None:
         self.policy, self.use_masks = policy, use_masks
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -84,11 +86,14 @@ class _Greedy:
 
     def act(self, observation: Any, action_mask: Any, env: Any) -> int:
         """``predict(obs, mask)`` (all actions valid without ``use_masks``)."""
+        if isinstance(self.policy, SlotPolicy):
+            mask = action_mask if self.use_masks else np.ones(N_SLOTS, dtype=bool)
+            return self.policy.act(observation, mask, env)
         return int(self.policy.predict(observation, action_mask if self.use_masks else None))
 
 
 def evaluate_npz(
-    policy: NpzPolicy | str | os.PathLike[str],
+    policy: NpzPolicy | SlotPolicy | str | os.PathLike[str],
     env_id: str,
     env_kwargs: Mapping[str, Any],
     indices: Sequence[int],
@@ -98,7 +103,8 @@ def evaluate_npz(
 
     Parameters
     ----------
-    policy : NpzPolicy or path-like
+    policy : NpzPolicy, SlotPolicy or path-like
+        An MLP export, or an action-scoring one (format ``attgym-slot-policy``).
     env_id : str
     env_kwargs : mapping
         Environment arguments in suite mode (``suite``, ``suite_size``, ...).
@@ -112,8 +118,11 @@ def evaluate_npz(
         ``summary`` (success rate, returns, lengths, cost relative to the direct
         trajectory, invalid actions) and ``episodes`` (one record per instance).
     """
-    if not isinstance(policy, NpzPolicy):
-        policy = NpzPolicy(policy)
+    if not isinstance(policy, NpzPolicy | SlotPolicy):
+        if npz_format(policy) == SLOT_NPZ_FORMAT:
+            policy = SlotPolicy.from_npz(policy)
+        else:
+            policy = NpzPolicy(policy)
     register_envs()
     env = gym.make(env_id, **dict(env_kwargs))
     actor = _Greedy(policy, use_masks)

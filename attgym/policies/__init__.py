@@ -178,6 +178,7 @@ __all__ = [
     "load_sb3_zip_trusted",
     "load_sb3_zip_weights",
     "mlp_from_state_dict",
+    "npz_format",
     "read_npz",
     "torch_is_safe",
     "write_npz",

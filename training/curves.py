@@ -231,8 +231,9 @@ def plot(doc: dict[str, Any], path: Path) -> Path:
     """``curves.png``: one panel per statistic, a line and a band per group."""
     from attgym.benchmark.report import _new_figure, _save_png
 
-    fig = _new_figure((13.0, 3.8))
+    fig = _new_figure((13.0, 4.6))
     axes = fig.subplots(1, len(STATS))
+    handles = []
     for ax, (key, label) in zip(axes, STATS.items(), strict=True):
         for name, g in doc["groups"].items():
             c = g["curve"]
@@ -243,17 +244,24 @@ def plot(doc: dict[str, Any], path: Path) -> Path:
             ).T
             (ln,) = ax.plot(x, y, marker="o", ms=3, label=f"{name} ({g['n_seeds']} seeds)")
             ax.fill_between(x, lo, hi, color=ln.get_color(), alpha=0.2, lw=0)
+            if ax is axes[0]:
+                handles.append(ln)
+        lines: dict[float, list[str]] = {}  # fixed baselines with equal values share a line
         for name, b in doc.get("baselines", {}).items():
             if b[key] is not None:
-                ax.axhline(b[key], lw=1.0, ls="--", color="0.4")
-                ax.annotate(name, (0.01, b[key]), xycoords=("axes fraction", "data"),
-                            fontsize=7, color="0.3", va="bottom")  # fmt: skip
+                lines.setdefault(round(float(b[key]), 4), []).append(name)
+        for v, names in lines.items():
+            ax.axhline(v, lw=1.0, ls="--", color="0.4")
+            ax.annotate(" = ".join(names), (0.02, v), xycoords=("axes fraction", "data"),
+                        fontsize=7, color="0.3", va="bottom")  # fmt: skip
+        if key != "success":
+            ax.set_yscale("log")
+            ax.axhline(1.0, color="k", lw=0.8, ls=":")
         ax.set_xlabel("env steps")
         ax.set_title(label)
-        ax.grid(alpha=0.3)
-    axes[1].axhline(1.0, color="k", lw=0.8, ls=":")
-    axes[2].axhline(1.0, color="k", lw=0.8, ls=":")
-    axes[0].legend(fontsize=7, loc="lower right")
+        ax.grid(alpha=0.3, which="both")
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.subplots_adjust(bottom=0.28, wspace=0.25)
     return _save_png(fig, path)
 
 

@@ -53,6 +53,11 @@ STATS = {
 }
 
 
+def _safe(name: str) -> str:
+    """``name`` as a file name: runs of other characters than ``[A-Za-z0-9._-]`` become ``-``."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-") or "baseline"
+
+
 def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
     """``(steps, path)`` of a run's checkpoint policies, by steps."""
     out = []
@@ -141,7 +146,9 @@ def build(
             spec,
             suite,
             reference,
-            None if cache_dir is None else cache_dir / f"{name}.{suite.name}-v{suite.version}.json",
+            None
+            if cache_dir is None
+            else cache_dir / f"{_safe(name)}.{suite.name}-v{suite.version}.json",
         )
         for name, spec in (baselines or {}).items()
     }

@@ -133,7 +133,7 @@ class Plan:
         Time series (``t, sigma, omega, omega_dot, Omega, u_s, W``) and energy terms by
         :func:`~attgym.evaluation.evaluate_path`, computed on first access (it costs a few
         ms; :attr:`costs` come from the compiled evaluator and equal its costs to 1e-12).
-    method : {"metric", "effort"}
+    method : {"metric", "effort", "beam", "best"}
     cost : {"distance", "C0", "C1", "C2"}
         What the search minimised: the path length ``sum d`` for metric A*.
     eta : float

@@ -60,6 +60,29 @@ def test_plan_json_writes_csv_json_png(tmp_path: Path, capsys: pytest.CaptureFix
     assert not list(out.glob(".*tmp"))  # atomic writes leave no temporaries
 
 
+@pytest.mark.parametrize(("method", "title"), [("beam", "beam"), ("best", "best-known")])
+def test_plan_beam_and_best(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], method: str, title: str
+) -> None:
+    """``--method beam|best``: the search's files, no more costly than effort A*'s path."""
+    from attgym.planning import plan
+
+    f = tmp_path / "case_a.json"
+    f.write_text(json.dumps(paper_case("a").to_dict()))
+    out = tmp_path / method
+    args = ["plan", str(f), "--method", method, "--cost", "C1", "--beam-width", "8", "--out",
+            str(out), "--no-plots"]  # fmt: skip
+    assert cli.main(args) == 0
+    assert f"{title} search (C1)" in capsys.readouterr().out
+    doc = json.loads((out / f"case_a_{method}-C1_plan.json").read_text())
+    assert doc["method"] == method
+    direct = plan(paper_case("a"), method=method, cost="C1", beam_width=8)
+    assert doc["costs"]["C1"] == pytest.approx(direct.costs["C1"], rel=1e-12)
+    if method == "best":
+        effort = plan(paper_case("a"), method="effort", cost="C1")
+        assert doc["costs"]["C1"] <= effort.costs["C1"] * (1 + 1e-12)
+
+
 def test_plan_toml_metric_no_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "demo.toml"
     f.write_text(TOML)
@@ -127,6 +150,8 @@ def test_missing_file_and_bad_options_exit_2(
     assert "--cost applies to --method effort" in capsys.readouterr().err
     assert cli.main(["plan", str(f), "--eta", "2"]) == 2
     assert cli.main(["plan", str(f), "--method", "astar"]) == 2  # argparse choice
+    assert cli.main(["plan", str(f), "--method", "effort", "--beam-width", "8"]) == 2
+    assert "--beam-width 8" in capsys.readouterr().err
 
 
 def test_help_documents_the_schema(capsys: pytest.CaptureFixture[str]) -> None:

@@ -63,15 +63,24 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("scenario_file", metavar="SCENARIO_FILE", help="scenario, .json or .toml")
     p.add_argument(
         "--method",
-        choices=("metric", "effort"),
+        choices=("metric", "effort", "beam", "best"),
         default=None,
-        help="search: 'metric' (default) or 'effort' (default when --cost is given)",
+        help="search: 'metric' (default), 'effort' (default when --cost is given), 'beam' "
+        "(beam search with effort A*'s priority) or 'best' (the best-known search: effort A* "
+        "and a wide beam, improved locally; slow)",
     )
     p.add_argument(
         "--cost",
         choices=("C0", "C1", "C2"),
         default=None,
         help="effort A* priority (default C0); implies --method effort",
+    )
+    p.add_argument(
+        "--beam-width",
+        type=int,
+        default=None,
+        metavar="W",
+        help="paths per layer of --method beam (default 16) and best (default 64)",
     )
     p.add_argument(
         "--eta",
@@ -114,7 +123,11 @@ def run(args: argparse.Namespace) -> int:
     method: str = args.method or ("effort" if args.cost else "metric")
     if method == "metric" and args.cost is not None:
         raise common.CLIError(
-            "--cost applies to --method effort only (metric A* minimises distance)"
+            "--cost applies to --method effort, beam or best only (metric A* minimises distance)"
+        )
+    if args.beam_width is not None and (method not in ("beam", "best") or args.beam_width < 1):
+        raise common.CLIError(
+            f"--beam-width {args.beam_width}: a positive width, for --method beam or best only"
         )
     cost: str = args.cost or "C0"
     if args.eta is not None and not 0.0 <= args.eta <= 1.0:
@@ -147,7 +160,7 @@ def _plan_into(
     from attgym.planning import plan
 
     progress = not args.quiet and sys.stderr.isatty()
-    prefix = f"{path.stem}_{'metric' if method == 'metric' else 'effort-' + cost}"
+    prefix = f"{path.stem}_{'metric' if method == 'metric' else method + '-' + cost}"
     try:
         p = plan(
             scenario,  # type: ignore[arg-type]
@@ -156,6 +169,7 @@ def _plan_into(
             eta=args.eta,
             max_expansions=args.max_expansions,
             progress=progress,
+            beam_width=args.beam_width,
         )
         series = evaluate_path(p.scenario, p.waypoints, samples=args.csv_samples)
         csv_text = common.trajectory_csv_text(series)
@@ -180,7 +194,12 @@ def summary(p: object, name: str) -> str:
     from attgym.planning import Plan
 
     assert isinstance(p, Plan)
-    search = "metric A* (distance)" if p.method == "metric" else f"effort A* ({p.cost})"
+    search = {
+        "metric": "metric A* (distance)",
+        "effort": f"effort A* ({p.cost})",
+        "beam": f"beam search ({p.cost})",
+        "best": f"best-known search ({p.cost})",
+    }.get(p.method, p.method)
     keys = " ".join("(" + ",".join(str(int(v)) for v in k) + ")" for k in p.node_keys)
     margin = (
         "inf (no constraints)" if p.min_margin_deg == float("inf") else f"{p.min_margin_deg:.3f}"

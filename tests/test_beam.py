@@ -121,3 +121,30 @@ def test_beam_names_and_policies():
     sc = get_suite("test")[0]
     sol = AStarPolicy("beam", "C1", beam_width=4).solve(sc)
     assert sol.node_path[0] != sol.node_path[-1] and sol.search_time_s > 0
+
+
+@pytest.mark.parametrize("i", [0, 1, 5])
+def test_beam_from_a_prefix_keeps_it_and_prices_the_whole_path(i):
+    sc, model, checker, pg = _setup(i)
+    links = 4 * (sc.N - 1)
+    full = beam_search(pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, links, 10**6, checker)
+    default = beam_search(
+        pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, links, 10**6, checker, prefix=[pg.i_start]
+    )
+    assert np.array_equal(default.node_path, full.node_path)
+    path = [int(n) for n in full.node_path]
+    if len(path) < 3:
+        pytest.skip("a one-link path has no interior prefix")  # pragma: no cover
+    prefix = path[:2]
+    r = beam_search(
+        pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, links, 10**6, checker, prefix=prefix
+    )
+    got = [int(n) for n in r.node_path]
+    assert got[:2] == prefix
+    _assert_valid_path(pg, got, checker)
+    assert r.search_cost == pytest.approx(path_cost(pg.grid, got, model, "C1"), rel=1e-12)
+    # the link budget counts the prefix: a budget of the prefix's links alone finds nothing
+    with pytest.raises(InfeasibleTrajectoryError):
+        beam_search(
+            pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, 1, 10**6, checker, prefix=prefix
+        )

@@ -73,6 +73,7 @@ def beam_search(
     max_links: int,
     max_expansions: int,
     checker: CurveChecker | None = None,
+    prefix: list[int] | None = None,
 ) -> SearchResult:
     """Beam search with effort A*'s priority (module docstring).
 
@@ -96,6 +97,10 @@ def beam_search(
     checker : CurveChecker, optional
         With a checker, a complete path counts only when its whole curve is certified
         (docs/design.md §6.5).
+    prefix : list of int, optional
+        A path already taken, from ``i_start`` (its first node) to the node the search
+        continues from; it is kept, costs count the whole trajectory, and ``max_links``
+        counts its links too. Default: ``[i_start]``.
 
     Returns
     -------
@@ -113,12 +118,12 @@ def beam_search(
     sig = grid.sigma
     goal = np.ascontiguousarray(sig[i_goal])
     indptr, indices = grid.indptr, grid.indices
-    beam: list[list[int]] = [[i_start]]
+    beam: list[list[int]] = [list(prefix) if prefix else [i_start]]
     best_key, best_cost = math.inf, math.inf
     best_path: list[int] | None = None
     best_rejected = -math.inf
     expansions = evaluations = 0
-    depth = 0
+    depth = len(beam[0]) - 1
     while beam and expansions < max_expansions and depth < max_links:
         depth += 1
         cands: list[tuple[float, int, int, int]] = []  # (key, beam rank, slot order, node)
@@ -133,17 +138,19 @@ def beam_search(
                 continue
             expansions += 1
             evaluations += int(js.size)
-            prefix = np.ascontiguousarray(sig[path])
+            sig_path = np.ascontiguousarray(sig[path])
             cj = np.ascontiguousarray(sig[js])
             is_goal = js == i_goal
-            p = model.select(model.extensions(prefix, cj, goal, is_goal), cost)
+            p = model.select(model.extensions(sig_path, cj, goal, is_goal), cost)
             if is_goal.any():
                 k = int(np.flatnonzero(is_goal)[0])
                 key = tie_round(float(p[k]))
                 if key < best_key:
                     ok = True
                     if checker is not None:
-                        mg = float(checker.extension_margins(prefix, cj, goal, is_goal, is_goal)[k])
+                        mg = float(
+                            checker.extension_margins(sig_path, cj, goal, is_goal, is_goal)[k]
+                        )
                         ok = mg > checker.mu
                         if not ok:
                             best_rejected = max(best_rejected, mg)

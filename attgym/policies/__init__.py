@@ -89,8 +89,9 @@ Modules
 * :mod:`attgym.policies.base` - :class:`Policy`, :class:`PlannerPolicy`,
   :class:`CallablePolicy`, :class:`PolicyError`;
 * :mod:`attgym.policies.heuristics` - greedy, rollout, rollout-feasible, random;
-* :mod:`attgym.policies.planner` - :class:`AStarPolicy` and :func:`astar_solver_name`,
-  the one name of each A* solver;
+* :mod:`attgym.policies.planner` - :class:`AStarPolicy`, :class:`RecedingBeamPolicy`
+  (beam search replanned at each step) and :func:`astar_solver_name`, the one name of
+  each A* solver;
 * :mod:`attgym.policies.mlp` - :class:`MLPPolicy`, the NumPy forward pass;
 * :mod:`attgym.policies.slot` - :class:`SlotPolicy`, the action-scoring network;
 * :mod:`attgym.policies.npz` - the ``.npz`` format: :func:`read_npz`, :func:`write_npz`;
@@ -137,6 +138,7 @@ from attgym.policies.npz import (
 )
 from attgym.policies.planner import (
     AStarPolicy,
+    RecedingBeamPolicy,
     astar_solver_name,
 )
 from attgym.policies.sb3 import (
@@ -170,6 +172,7 @@ __all__ = [
     "Policy",
     "PolicyError",
     "RandomPolicy",
+    "RecedingBeamPolicy",
     "RolloutPolicy",
     "SB3Policy",
     "SlotPolicy",

@@ -1,4 +1,8 @@
-"""The graph planners as a policy (:class:`AStarPolicy`) and the one name of each solver."""
+"""The graph planners as policies, and the one name of each solver.
+
+:class:`AStarPolicy` plans the whole path at the first step; :class:`RecedingBeamPolicy`
+replans a beam search from the path taken at every step.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from attgym.constants import BEST_KNOWN_BEAM_WIDTH, DEFAULT_BEAM_WIDTH, REFERENCE_ETA
+from attgym.constants import BEST_KNOWN_BEAM_WIDTH, DEFAULT_BEAM_WIDTH, ENV_ID_V1, REFERENCE_ETA
+from attgym.core.ties import tie_round
 from attgym.feasibility import check_feasibility
-from attgym.policies.base import PlannerPolicy, PlannerSolution, PolicyError
+from attgym.policies.base import BoolArray, PlannerPolicy, PlannerSolution, Policy, PolicyError
 
 
 class AStarPolicy(PlannerPolicy):
@@ -82,6 +87,146 @@ class AStarPolicy(PlannerPolicy):
             search_time_s=float(p.timings["search_s"]),
             expansions=int(p.expansions),
         )
+
+
+class RecedingBeamPolicy(Policy):
+    """Beam search from the path taken so far, replanned at every step; its first link.
+
+    At each step, :func:`attgym.planning.beam.beam_search` continues the episode's path
+    (``prefix`` = the nodes visited, the environment's ``node_path``) with width
+    ``width``, paths of at most the episode limit ``4 (N - 1)`` links, and the certified
+    continuous-feasibility rule; the action is the link to the next node of the path it
+    returns. Where no feasible completion is found, the valid action of lowest index.
+    Deterministic (the search decides by tie keys). Model-predictive control over the
+    graph: the expert that :mod:`training.dagger` labels the states of a learned policy
+    with, at about 10x effort A*'s planning time (width 8).
+
+    Parameters
+    ----------
+    width : int
+        Beam width (>= 1).
+    cost : {"C0", "C1", "C2"}
+        The ranked cost; ``None``: the environment's ``cost``.
+    with_astar : bool
+        At the first step, also plan the instance with feasible effort A* and start from
+        the cheaper of its path and the beam's: the episode then costs no more than
+        effort A*'s plan and fails only where A* does (``-astar`` in the name).
+    """
+
+    def __init__(self, width: int = 8, cost: str | None = None, with_astar: bool = False) -> None:
+        super().__init__()
+        if isinstance(width, bool) or not isinstance(width, int | np.integer) or width < 1:
+            raise PolicyError(f"width={width!r} must be an integer >= 1")
+        if cost not in (None, "C0", "C1", "C2"):
+            raise PolicyError(f"cost={cost!r} is not None or one of ['C0', 'C1', 'C2']")
+        self.width = int(width)
+        self.cost = cost
+        self.with_astar = bool(with_astar)
+        self.name = (
+            f"receding-beam{self.width}"
+            + (f"-{cost}" if cost else "")
+            + ("-astar" if with_astar else "")
+        )
+        self.env_id = ENV_ID_V1
+        self.fallbacks = 0  # steps where the search found no feasible completion
+        self._key: Any = None
+        self._ep: tuple[Any, Any, Any, str] | None = None
+        self._plan: tuple[list[int], float] | None = None  # the incumbent: path, cost
+
+    def _episode(self, env: Any) -> tuple[Any, Any, Any, str]:
+        from attgym.evaluation import CostModel
+        from attgym.feasibility import CurveChecker
+        from attgym.problem import problem_graph
+
+        sc = env.scenario
+        cost = self.cost or str(env.cost)
+        eta = sc.eta if env.eta is None else env.eta
+        key = (sc.hash, cost, eta)
+        if self._ep is None or self._key != key:
+            if cost not in ("C0", "C1", "C2"):
+                raise PolicyError(
+                    f"{self.name}: the environment's cost {cost!r} is not C0, C1 or C2; "
+                    "pass cost='C1' (the search ranks fitted trajectories)"
+                )
+            model = CostModel(sc, eta=eta, c0_only=cost == "C0", c1_only=cost == "C1")
+            checker = (
+                CurveChecker(model._w0, model._wq, model.par, sc.constraints)
+                if sc.constraints
+                else None
+            )
+            self._key, self._ep = key, (problem_graph(sc), model, checker, cost)
+            self._plan = None
+        return self._ep
+
+    def act(self, observation: Any, action_mask: BoolArray, env: Any) -> int:
+        """The first link of the beam's best feasible completion of the path so far."""
+        from attgym.planning import PlanningError
+        from attgym.planning.beam import beam_search
+
+        u = getattr(env, "unwrapped", env)
+        pg, model, checker, cost = self._episode(u)
+        mask = np.asarray(action_mask, dtype=bool)
+        valid = np.flatnonzero(mask)
+        if valid.size == 0:
+            raise PolicyError(f"{self.name}: the action mask allows no action")
+        prefix = [int(n) for n in u.node_path]
+        links = 4 * (u.scenario.N - 1)
+        plan = self._plan
+        if plan is None or len(prefix) == 1 or plan[0][: len(prefix)] != prefix:
+            plan = None  # a new episode, or the path left the incumbent
+        try:
+            res = beam_search(
+                pg.grid, pg.i_start, pg.i_goal, model, cost, self.width, links,
+                self.width * links, checker, prefix=prefix,
+            )  # fmt: skip
+            if plan is None or tie_round(res.search_cost) < tie_round(plan[1]):
+                plan = ([int(n) for n in res.node_path], float(res.search_cost))
+        except PlanningError:
+            pass
+        if self.with_astar and len(prefix) == 1:
+            a_star = self._astar(pg, model, checker, cost)
+            if a_star is not None and (plan is None or tie_round(a_star[1]) <= tie_round(plan[1])):
+                plan = a_star  # ties to A*'s path, as the best-known search
+        if plan is None:
+            self.fallbacks += 1
+            self._plan = None
+            return self._greedy(pg, prefix, valid)
+        self._plan = plan
+        nxt = plan[0][len(prefix)]
+        slots = np.flatnonzero(pg.grid.slot_targets(prefix[-1]) == nxt)
+        hit = slots[mask[slots]]
+        if hit.size == 0:  # the search's link is masked (not expected): be safe
+            self.fallbacks += 1
+            return self._greedy(pg, prefix, valid)
+        return int(hit[0])
+
+    @staticmethod
+    def _astar(pg: Any, model: Any, checker: Any, cost: str) -> tuple[list[int], float] | None:
+        """Feasible effort A*'s path and cost, or None where it finds none."""
+        from attgym.planning import PlanningError
+        from attgym.planning.plan import DEFAULT_MAX_EXPANSIONS_EFFORT, _effort_search
+
+        try:
+            r = _effort_search(
+                pg.grid, pg.i_start, pg.i_goal, model, cost, DEFAULT_MAX_EXPANSIONS_EFFORT,
+                None, checker, None,
+            )  # fmt: skip
+        except PlanningError:
+            return None
+        return [int(n) for n in r.node_path], float(r.search_cost)
+
+    @staticmethod
+    def _greedy(pg: Any, prefix: list[int], valid: Any) -> int:
+        """The valid link nearest to the goal, unvisited first (GreedyPolicy's rule)."""
+        from attgym.core.mrp import mrp_distance
+
+        targets = pg.grid.slot_targets(prefix[-1])[valid]
+        fresh = ~np.isin(targets, prefix)
+        pick = valid[fresh] if fresh.any() else valid
+        d = mrp_distance(
+            pg.grid.sigma[targets[fresh] if fresh.any() else targets], pg.grid.sigma[pg.i_goal]
+        )
+        return int(pick[int(np.argmin(d))])
 
 
 def astar_solver_name(

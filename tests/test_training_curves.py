@@ -16,12 +16,12 @@ from training import curves
 KW = {"max_cones": 8, "turn_features": True, "rollout_features": True, "mask_visited": True}
 
 
-def _run(tmp_path, name: str, seeds: list[int]) -> list:
+def _run(tmp_path, name: str, seeds: list[int], steps=lambda s: (1000, 2000)) -> list:
     dirs = []
     for s in seeds:
         d = tmp_path / f"{name}_{s}"
         (d / "eval" / "policies").mkdir(parents=True)
-        for step in (1000, 2000):
+        for step in steps(s):
             p = random_policy(KW, seed=100 * s + step)
             w = SlotPolicy(p.weights, KW, env_id="attgym/ConstrainedSlew-v1")
             w.to_npz(d / "eval" / "policies" / f"policy_{step:09d}.npz")
@@ -57,6 +57,25 @@ def test_curves_score_every_checkpoint_and_band_over_seeds(tmp_path):
     again = curves.build(groups, "val", seed=0, size=3)
     assert [c.stat().st_mtime_ns for c in cache] == before
     assert again["groups"]["a"]["runs"] == a["runs"]
+
+
+def test_runs_checkpointed_at_other_steps_are_aligned_in_order(tmp_path):
+    # DAgger rounds: each seed's checkpoints at its own steps; the shortest run decides
+    groups = {
+        "d": _run(tmp_path, "d", [0, 1], steps=lambda s: (900 + s, 1800 + 2 * s, 2700)[: 3 - s])
+    }
+    doc = curves.build(groups, "val", seed=0, size=3)
+    d = doc["groups"]["d"]
+    assert d["curve"]["steps"] == [round((900 + 901) / 2), round((1800 + 1802) / 2)]
+    runs = [str(x) for x in groups["d"]]
+    for j, own in enumerate([(900, 901), (1800, 1802)]):
+        vals = [d["runs"][r][str(st)]["success"] for r, st in zip(runs, own, strict=True)]
+        assert d["curve"]["success"]["mean"][j] == pytest.approx(np.mean(vals))
+    # runs sharing their steps keep them
+    assert curves._aligned({"a": {1: 0, 2: 0, 3: 0}, "b": {1: 0, 2: 0}}) == {
+        "a": [1, 2],
+        "b": [1, 2],
+    }
 
 
 def test_curves_command_writes_table_json_and_png(tmp_path):

@@ -123,6 +123,22 @@ def _selected(per_step: dict[int, dict[str, float | None]]) -> int:
     return min(per_step, key=lambda st: (*key(st), st))
 
 
+def _aligned(scores: dict[str, dict[int, Any]]) -> dict[str, list[int]]:
+    """The checkpoints of each run that the curve puts side by side, run -> steps.
+
+    Runs that checkpoint at the same steps (``training.train`` runs) are compared at the
+    steps they share. Runs whose checkpoints fall at other steps in each run (DAgger
+    rounds, whose episodes are the student's: :mod:`training.dagger`) are compared
+    checkpoint by checkpoint, in order, up to the shortest run; the curve then plots each
+    at the mean of the runs' steps.
+    """
+    common = sorted(set.intersection(*(set(s) for s in scores.values())))
+    n = min(len(s) for s in scores.values())
+    if len(common) >= n:
+        return {r: common for r in scores}
+    return {r: sorted(s)[:n] for r, s in scores.items()}
+
+
 def build(
     groups: dict[str, list[Path]],
     suite_name: str = "val",
@@ -160,12 +176,13 @@ def build(
                 raise SystemExit(f"curves: {run_dir} has no eval/policies/policy_*.npz")
             scores[str(run_dir)] = {st: score(p, suite, reference) for st, p in ck}
             print(f"  {name}: {run_dir} ({len(ck)} checkpoints)", file=sys.stderr)
-        steps = sorted(set.intersection(*(set(s) for s in scores.values())))
+        at = _aligned(scores)
+        steps = [round(float(np.mean(row))) for row in zip(*at.values(), strict=True)]
         curve: dict[str, Any] = {"steps": steps}
         for key in STATS:
             vals = np.array(
-                [[np.nan if s[st][key] is None else s[st][key] for st in steps]
-                 for s in scores.values()],
+                [[np.nan if scores[r][st][key] is None else scores[r][st][key] for st in at[r]]
+                 for r in scores],
                 dtype=float,
             )  # fmt: skip
             curve[key] = {

@@ -95,9 +95,13 @@ class RecedingBeamPolicy(Policy):
     At each step, :func:`attgym.planning.beam.beam_search` continues the episode's path
     (``prefix`` = the nodes visited, the environment's ``node_path``) with width
     ``width``, paths of at most the episode limit ``4 (N - 1)`` links, and the certified
-    continuous-feasibility rule; the action is the link to the next node of the path it
-    returns. Where no feasible completion is found, the valid action of lowest index.
-    Deterministic (the search decides by tie keys). Model-predictive control over the
+    continuous-feasibility rule. The incumbent, the best path found at an earlier step of
+    the episode, is kept while the episode follows it unless the new search returns a
+    cheaper one (by tie key), so the planned cost never rises and a search that loses the
+    incumbent from its beam costs nothing; the action is the link to the incumbent's next
+    node. Where no feasible completion is known, the valid link nearest to the goal
+    (unvisited first), as :class:`~attgym.policies.GreedyPolicy`; ``fallbacks`` counts
+    those steps. Deterministic (the search decides by tie keys). Model-predictive control over the
     graph: the expert that :mod:`training.dagger` labels the states of a learned policy
     with, at about 10x effort A*'s planning time (width 8).
 

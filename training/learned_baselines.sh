@@ -3,8 +3,9 @@
 # agent (SlotPolicy: behaviour cloning of the best-known search, then MaskablePPO on
 # attgym/ConstrainedSlew-v1 with the shipped policy's observation; 5 seeds) and the
 # ablations (MLP MaskablePPO from the default observation, PPO and DQN on the penalised
-# no-op variant; 3 seeds each), each 40k env steps with a checkpoint every 10k, then the
-# learning curves on val. About 60 min on the 2-core development machine.
+# no-op variant; 3 seeds each), each 40k env steps with a checkpoint every 10k; DAgger of
+# the SlotPolicy with the receding-beam expert (3 seeds, 7 rounds, about 26k env steps
+# each); then the learning curves on val. About 100 min on the 2-core development machine.
 # Run from the repository root: sh training/learned_baselines.sh
 set -e
 PY=${PY:-.venv/bin/python}
@@ -35,10 +36,15 @@ for S in 0 1 2; do
   [ -f runs/abl_dqn_$S/run.json ] || $PY -m training.train --algo dqn --env $ENV --seed $S \
     $EVAL --log-dir runs/abl_dqn_$S
 done
+for S in 0 1 2; do  # resumes a run cut short; a finished one is read back
+  $PY -m training.dagger --conf-file $SLOT --env-kwargs suite_size:6000 --seed $S \
+    --rounds 6 --first 1500 --per-round 750 --log-dir runs/dagger_$S
+done
 $PY -m training.curves \
   --group "SlotPolicy, BC of best-known + MaskablePPO (v1, shipped observation)=runs/slot_ft_0,runs/slot_ft_1,runs/slot_ft_2,runs/slot_ft_3,runs/slot_ft_4" \
   --group "MaskablePPO, MLP, default observation=runs/abl_mppo_0,runs/abl_mppo_1,runs/abl_mppo_2" \
   --group "PPO, MLP, no-op variant=runs/abl_ppo_0,runs/abl_ppo_1,runs/abl_ppo_2" \
   --group "DQN, MLP, no-op variant=runs/abl_dqn_0,runs/abl_dqn_1,runs/abl_dqn_2" \
+  --group "SlotPolicy, DAgger of the receding-beam expert (v1, shipped observation)=runs/dagger_0,runs/dagger_1,runs/dagger_2" \
   --baseline "shipped policy=reference" --baseline "rollout-feasible=rollout-feasible" \
   --out docs/results/learning

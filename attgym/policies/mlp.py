@@ -357,6 +357,27 @@ def _masked_argmax(z: NDArray[Any], mask: BoolArray) -> int:  # pragma: no cover
 
 
 @njit(cache=True)
+def affine_into(
+    h: NDArray[Any], Wt: NDArray[Any], b: NDArray[Any], z: NDArray[Any]
+) -> None:  # pragma: no cover - compiled
+    """``z[:n_out] = h @ Wt + b`` (``Wt`` shaped (in, out)), each sum in the order of ``i``.
+
+    Each output starts at the bias and adds ``h[i] * Wt[i, o]`` for ``i`` in order (the
+    loop over ``o`` is the inner one, so it vectorises without reordering a sum): the
+    bits do not depend on a BLAS build or the CPU's vector width. The one dense layer of
+    the NumPy policies (:class:`MLPPolicy`, :class:`~attgym.policies.SlotPolicy`).
+    """
+    n_in, n_out = Wt.shape
+    for o in range(n_out):
+        z[o] = b[o]
+    for i in range(n_in):
+        v = h[i]
+        if v != 0:
+            for o in range(n_out):
+                z[o] += v * Wt[i, o]
+
+
+@njit(cache=True)
 def _forward(
     x: NDArray[Any],
     Wts: tuple[NDArray[Any], ...],
@@ -368,10 +389,8 @@ def _forward(
     """``out`` = the network's output for a batch ``x`` (n, in): every layer in one call.
 
     Layer ``m`` is ``h = act_m(h @ Wts[m] + bs[m])`` (``Wts[m]`` shaped (in, out)), with
-    ``codes[m]`` 0 identity, 1 tanh, 2 relu; ``width`` is the widest layer. Each output
-    starts at the bias and adds ``h[i] * W[i, o]`` in the order of ``i`` (the loop over
-    ``o`` is the inner one, so it vectorises without reordering a sum): the bits do not
-    depend on a BLAS build or the CPU's vector width.
+    ``codes[m]`` 0 identity, 1 tanh, 2 relu; ``width`` is the widest layer; each layer's
+    sums in a fixed order (:func:`affine_into`).
     """
     n_layers = len(Wts)
     a = np.empty(width, dtype=out.dtype)
@@ -381,14 +400,8 @@ def _forward(
         for m in range(n_layers):
             Wt = Wts[m]
             b = bs[m]
-            n_in, n_out = Wt.shape
-            for o in range(n_out):
-                z[o] = b[o]
-            for i in range(n_in):
-                v = h[i]
-                if v != 0:
-                    for o in range(n_out):
-                        z[o] += v * Wt[i, o]
+            n_out = Wt.shape[1]
+            affine_into(h, Wt, b, z)
             code = codes[m]
             if m == n_layers - 1:
                 for o in range(n_out):

@@ -41,6 +41,7 @@ from attgym.constants import ENV_ID
 from attgym.core.grid import N_SLOTS, OFFSETS
 from attgym.io import atomic_write_bytes
 from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, Policy, PolicyError
+from attgym.policies.mlp import affine_into
 from attgym.policies.npz import _as_int, _as_str, load_arrays
 
 __all__ = [
@@ -143,15 +144,9 @@ def _dense_into(
     out: NDArray[np.float64],
     act: bool,
 ) -> None:  # pragma: no cover - compiled
-    """``out = act(h @ Wt + b)`` (``Wt`` (in, out)), each sum in input order."""
-    n_in, n_out = Wt.shape
-    for o in range(n_out):
-        out[o] = b[o]
-    for i in range(n_in):
-        v = h[i]
-        if v != 0.0:
-            for o in range(n_out):
-                out[o] += v * Wt[i, o]
+    """``out = act(h @ Wt + b)`` (``Wt`` (in, out)), sums in input order (:func:`affine_into`)."""
+    affine_into(h, Wt, b, out)
+    n_out = Wt.shape[1]
     if act:
         for o in range(n_out):
             out[o] = np.tanh(out[o])

@@ -27,6 +27,13 @@ a lighter hub with products of inertia, always-active constraints and larger sle
 default train size of 200 instances follows Procgen's convention; every instance of a
 suite of that size stays in the environment's per-process instance cache.
 
+Suites are data: the instances of ``train`` (3000), ``val`` (300), ``test`` (2000) and
+``hard`` (300) are drawn once and shipped as compressed arrays
+(:mod:`attgym.scenarios.store`), so a process reads them in milliseconds instead of
+drawing each (10-40 ms); the stored rows are checked against the suite's definition
+and their hashes, and the tests compare them with fresh draws. Larger sizes draw the
+instances beyond the stored ones, and custom suites draw all of theirs.
+
 Each instance's :attr:`~attgym.scenario.Scenario.name` is ``"<suite>-v<version>/<i>"``
 (not part of its hash). The version of a suite changes whenever its instances would
 change (generator, arguments or seeds); :meth:`Suite.manifest` records name, version,
@@ -45,6 +52,7 @@ from typing import Any
 
 from attgym.scenario import Scenario
 from attgym.scenarios.sampling import sample
+from attgym.scenarios.store import StoredSuite, load
 
 __all__ = [
     "HARD_KWARGS",
@@ -172,7 +180,12 @@ SUITES: Mapping[str, SuiteSpec] = MappingProxyType(
 
 
 class Suite:
-    """A fixed, versioned list of instances; instances are drawn on first access and kept.
+    """A fixed, versioned list of instances, built on first access and kept.
+
+    Instances of the named suites are read from the package's suite files
+    (:mod:`attgym.scenarios.store`: a few microseconds each, checked against their
+    stored hashes); others, and indices beyond a file's size, are drawn by
+    :func:`~attgym.scenarios.sample`.
 
     Build it with :func:`get_suite`.
 
@@ -204,6 +217,14 @@ class Suite:
             self.labels = tuple(str(s) for s in self.seeds)
         self._scenarios: dict[int, Scenario] = {}
         self._hashes: dict[int, str] = {}
+        self._stored: StoredSuite | bool | None = False  # False: not looked up yet
+
+    def _rows(self) -> StoredSuite | None:
+        """The suite's stored rows (:mod:`attgym.scenarios.store`), looked up once."""
+        if self._stored is False:
+            self._stored = load(self.spec)
+        assert self._stored is not True
+        return self._stored
 
     @property
     def id(self) -> str:
@@ -226,15 +247,19 @@ class Suite:
         return int(i) % n
 
     def __getitem__(self, i: int) -> Scenario:
-        """Instance ``i`` (drawn on first access, then kept)."""
+        """Instance ``i`` (built on first access, then kept)."""
         i = self.check_index(i)
         sc = self._scenarios.get(i)
         if sc is None:
             label = f"{self.id}/{i}"
+            rows = self._rows()
             if self.spec.seed_base is None:
                 from attgym.scenarios.paper import paper_case
 
                 sc = paper_case(self.labels[i]).replace(name=label)
+            elif rows is not None and i < len(rows):
+                sc = rows.scenario(i, label)
+                self._hashes[i] = rows.hashes[i]
             else:
                 sc = sample(self.seeds[i], name=label, **self.spec.sample_kwargs)
             self._scenarios[i] = sc
@@ -249,7 +274,8 @@ class Suite:
         i = self.check_index(i)
         h = self._hashes.get(i)
         if h is None:
-            h = self._hashes[i] = self[i].hash
+            sc = self[i]  # a stored instance records its (checked) hash here
+            h = self._hashes.get(i) or self._hashes.setdefault(i, sc.hash)
         return h
 
     def hashes(self) -> tuple[str, ...]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -275,9 +276,9 @@ class Scenario:
         """Inverse of :meth:`to_json`."""
         return cls.from_dict(json.loads(text))
 
-    @property
+    @functools.cached_property
     def hash(self) -> str:
-        """Stable 16-hex-digit identity of the instance (the ``name`` excluded)."""
+        """Stable 16-hex-digit identity of the instance (the ``name`` excluded; computed once)."""
         d = self.to_dict()
         d.pop("name", None)
         text = json.dumps(d, sort_keys=True, separators=(",", ":"))

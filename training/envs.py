@@ -98,23 +98,6 @@ def parse_wrappers(spec: Any) -> list[tuple[str, dict[str, Any]]]:
     return out
 
 
-#: Largest instance cache :func:`make_env` sets up by itself (about 0.34 MB per instance).
-MAX_AUTO_INSTANCE_CACHE = 20_000
-
-
-def _fit_instance_cache(env_kwargs: Mapping[str, Any]) -> None:
-    """Grow the environment's per-process instance cache to hold the whole training suite.
-
-    A suite larger than :data:`attgym.envs.constrained_slew.INSTANCE_CACHE_SIZE` would
-    rebuild an instance (about 10 ms, several episodes' worth of steps) at most resets.
-    """
-    from attgym.envs import constrained_slew
-
-    size = env_kwargs.get("suite_size")
-    if isinstance(size, int) and size > constrained_slew.INSTANCE_CACHE_SIZE:
-        constrained_slew.INSTANCE_CACHE_SIZE = min(size, MAX_AUTO_INSTANCE_CACHE)
-
-
 def make_env(
     env_id: str,
     env_kwargs: Mapping[str, Any],
@@ -146,19 +129,12 @@ def make_env(
     gymnasium.Env
         The environment, wrapped in ``Monitor`` (episode return, length and
         ``is_success``), then in ``wrappers``.
-
-    Notes
-    -----
-    With a ``suite_size`` above the environment's instance cache size, the process's
-    cache is enlarged to hold the suite (up to :data:`MAX_AUTO_INSTANCE_CACHE`
-    instances), so that large training suites do not rebuild instances at every reset.
     """
     from stable_baselines3.common.monitor import Monitor
 
     from attgym.envs import register_envs
 
     register_envs()  # subprocess workers start without the registration
-    _fit_instance_cache(env_kwargs)
     env = gym.make(env_id, **dict(env_kwargs))
     if indices is not None:
         env = CycleInstances(env, indices)

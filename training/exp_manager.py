@@ -222,10 +222,8 @@ def _make_vec(
         from stable_baselines3.common.vec_env import VecMonitor
 
         from training.batched import BatchedVecEnv
-        from training.envs import _fit_instance_cache
         from training.shaping import VecProgressShaping
 
-        _fit_instance_cache(env_kwargs)
         venv: VecEnv = BatchedVecEnv(env_id, env_kwargs, n_envs)
         if monitor_dir is None:
             venv = VecMonitor(venv, info_keywords=("is_success",))

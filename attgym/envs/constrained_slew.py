@@ -472,7 +472,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._visited = np.zeros(0, dtype=bool)
         self._state = np.zeros(0)
         self._E = None
-        self._targets_row = np.full(N_SLOTS, -1, dtype=np.int32)
+        self._targets_row = np.full(N_SLOTS, -1, dtype=np.int16)
         self._ended: bool = True  # until the first reset
         self._started: bool = False
         if self._fixed is not None:

@@ -2,8 +2,9 @@
 
 Per-instance constants (the link table, the per-node observation block, the compiled
 :class:`~attgym.evaluation.CostModel`, the direct cost) are kept in a process-wide LRU
-cache keyed by scenario hash (:data:`INSTANCE_CACHE_SIZE` entries), so resets on the
-instances of a suite are cheap after their first use. The grid, its endpoints and its
+cache keyed by scenario hash, bounded by :data:`INSTANCE_CACHE_SIZE` instances and
+:data:`INSTANCE_CACHE_MIB` MiB, so resets on the instances of a suite are cheap after
+their first use. The grid, its endpoints and its
 reachability come from the scenario's problem graph (:func:`attgym.problem.problem_graph`).
 """
 
@@ -19,7 +20,6 @@ from numpy.typing import NDArray
 from attgym.constraints import KeepOut
 from attgym.core.feasibility import PackedCones
 from attgym.core.grid import N_SLOTS
-from attgym.core.mrp import dcm_to_mrp, mrp_distance, mrp_switch, mrp_to_dcm
 from attgym.core.ties import tie_round_array
 from attgym.envs.observation import (
     CONE_BORESIGHT,
@@ -33,6 +33,7 @@ from attgym.envs.observation import (
     _bounds,
     _Layout,
 )
+from attgym.envs.observation_kernels import node_block
 from attgym.envs.transition import InstanceData, new_instance_data
 from attgym.evaluation import CostModel
 from attgym.feasibility import CurveChecker
@@ -52,8 +53,14 @@ NO_CONES = PackedCones(
     np.zeros(1, dtype=np.int64),
 )
 
-#: Instances kept by the process-wide set-up cache (about 0.3 MB each for N = 7).
-INSTANCE_CACHE_SIZE = 1024
+#: Most instances the process-wide set-up cache keeps.
+INSTANCE_CACHE_SIZE = 8192
+
+#: Most memory the process-wide set-up cache keeps, MiB (:attr:`_Instance.nbytes`: about
+#: 0.17 MiB an instance of ``train``, so its 3000 instances take about 500 MiB; measured
+#: by ``bench/bench_reset.py``). Past either bound the least recently used instance is
+#: evicted.
+INSTANCE_CACHE_MIB = 1024.0
 
 #: Relative floor of the reward scale (times the reference cost, see the Rewards section).
 SCALE_FLOOR = 0.01
@@ -106,10 +113,18 @@ class _Instance:
         self.sigma_goal: FloatArray = self.sigma[i1].copy()
         self.keys = grid.keys
         src = np.repeat(np.arange(K), np.diff(grid.indptr))
-        targets = np.full((K, N_SLOTS), -1, dtype=np.int32)  # one type for every instance
+        # int16 for every instance (one compiled type): K <= 32399 nodes at N_MAX = 20
+        targets = np.full((K, N_SLOTS), -1, dtype=np.int16)
         targets[src, grid.slots] = grid.indices
         self.targets = targets
-        self.d_goal: FloatArray = mrp_distance(self.sigma, self.sigma_goal)
+        # Per-node observation block [sigma_BN, sigma_GB, d_B of every cone row] and the
+        # distance of every node to the goal, in one compiled pass (the operations of
+        # mrp_to_dcm, dcm_to_mrp, mrp_switch and mrp_distance: the same bits).
+        d_N = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 3)
+        self.node_obs = np.empty((K, 6 + 3 * len(rows)), dtype=np.float32)
+        self.d_goal: FloatArray = np.empty(K)
+        node_block(self.sigma, self.i_goal, d_N, self.node_obs, self.d_goal)
+        self.n_rows = len(rows)
         self.d_direct = float(self.d_goal[i0])
         self.inv_step = float(scenario.N - 1)  # 1 / grid_step
         self.N = scenario.N
@@ -135,16 +150,6 @@ class _Instance:
         self.state_scale: FloatArray = np.array(
             [1.0 / scenario.omega_avg] * 3 + [sc.I_ws / (lam * scenario.omega_avg)] * sc.M
         )
-
-        # Per-node observation block: sigma_BN, sigma_GB, then d_B of every cone row.
-        C_BN = mrp_to_dcm(self.sigma)
-        C_GN = mrp_to_dcm(self.sigma_goal)
-        sigma_GB = mrp_switch(dcm_to_mrp(np.einsum("ij,kjl->kil", C_GN, np.swapaxes(C_BN, 1, 2))))
-        d_N = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 3)
-        d_B = np.einsum("kij,rj->kri", C_BN, d_N).reshape(K, -1)
-        node_obs = np.concatenate([self.sigma, sigma_GB, d_B], axis=1)
-        self.node_obs = np.ascontiguousarray(np.clip(node_obs, -1.0, 1.0), dtype=np.float32)
-        self.n_rows = len(rows)
 
         # Scenario-constant part of the observation (dynamic fields left at zero).
         t = np.zeros(lay.size, dtype=np.float64)
@@ -261,7 +266,16 @@ class _Instance:
         return max(abs(self.p_direct(cost)), SCALE_FLOOR * ref)
 
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the instance's own arrays (those it shares with its grid excluded)."""
+        own = (self.sigma, self.targets, self.d_goal, self.node_obs, self.template)
+        extra = (self.next_hop, self.d_graph, self.d_graph_key)
+        return sum(int(a.nbytes) for a in own + extra)
+
+
 _CACHE: OrderedDict[tuple[str, float, _Layout], _Instance] = OrderedDict()
+_CACHE_BYTES = [0]
 
 
 def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _Instance:
@@ -270,13 +284,27 @@ def _instance(scenario: Scenario, key_hash: str, eta: float, lay: _Layout) -> _I
     if inst is None:
         inst = _Instance(scenario, key_hash, eta, lay)
         _CACHE[key] = inst
-        while len(_CACHE) > INSTANCE_CACHE_SIZE:
-            _CACHE.popitem(last=False)
+        _CACHE_BYTES[0] += inst.nbytes
+        limit = INSTANCE_CACHE_MIB * 2**20
+        while len(_CACHE) > 1 and (len(_CACHE) > INSTANCE_CACHE_SIZE or _CACHE_BYTES[0] > limit):
+            _, old = _CACHE.popitem(last=False)
+            _CACHE_BYTES[0] -= old.nbytes
     else:
         _CACHE.move_to_end(key)
     return inst
 
 
+def instance_cache_info() -> dict[str, float]:
+    """Instances and MiB the process-wide instance cache holds, and its bounds."""
+    return {
+        "instances": len(_CACHE),
+        "mib": _CACHE_BYTES[0] / 2**20,
+        "max_instances": INSTANCE_CACHE_SIZE,
+        "max_mib": INSTANCE_CACHE_MIB,
+    }
+
+
 def clear_instance_cache() -> None:
     """Empty the process-wide instance cache."""
     _CACHE.clear()
+    _CACHE_BYTES[0] = 0

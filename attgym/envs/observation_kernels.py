@@ -22,10 +22,15 @@ from attgym.core import feasibility as fk
 from attgym.core import kernels
 from attgym.core.feasibility import PackedCones
 from attgym.core.kernels import CostArgs, PathParams
+from attgym.core.mrp import SHADOW_EPS
+
+#: ``SHADOW_EPS**2``: below it a shadow term of :func:`node_block`'s distance is skipped.
+SHADOW_EPS2 = SHADOW_EPS**2
 
 __all__ = [
     "base_observation",
     "feasible_best",
+    "node_block",
     "rollout_block",
     "rollout_fill",
     "slot_progress",
@@ -490,3 +495,139 @@ def update_mask(
         if mask[a] and visited[row[a]]:
             mask[a] = False
     return False
+
+
+@njit(cache=True)
+def _mrp_dcm(s0: float, s1: float, s2: float, C: np.ndarray) -> None:
+    """``[BN]`` of one MRP into ``C`` (3, 3): the operations of ``mrp.mrp_to_dcm``."""
+    q = s0 * s0 + s1 * s1 + s2 * s2
+    S = np.empty((3, 3))
+    S[0, 0], S[0, 1], S[0, 2] = 0.0, -s2, s1
+    S[1, 0], S[1, 1], S[1, 2] = s2, 0.0, -s0
+    S[2, 0], S[2, 1], S[2, 2] = -s1, s0, 0.0
+    a = 4.0 * (1.0 - q)
+    den = (1.0 + q) * (1.0 + q)
+    for i in range(3):
+        for j in range(3):
+            ss = S[i, 0] * S[0, j] + S[i, 1] * S[1, j] + S[i, 2] * S[2, j]
+            C[i, j] = (1.0 if i == j else 0.0) + (8.0 * ss - a * S[i, j]) / den
+
+
+@njit(cache=True)
+def _dcm_mrp_short(C: np.ndarray, out: np.ndarray) -> None:
+    """Short MRP of a DCM into ``out`` (3,): Sheppard's quaternion, then the short set.
+
+    The operations of :func:`attgym.core.mrp.dcm_to_mrp` followed by
+    :func:`attgym.core.mrp.mrp_switch`.
+    """
+    tr = C[0, 0] + C[1, 1] + C[2, 2]
+    b2 = np.empty(4)
+    b2[0] = (1.0 + tr) / 4.0
+    b2[1] = (1.0 + 2.0 * C[0, 0] - tr) / 4.0
+    b2[2] = (1.0 + 2.0 * C[1, 1] - tr) / 4.0
+    b2[3] = (1.0 + 2.0 * C[2, 2] - tr) / 4.0
+    k = 0
+    for m in range(1, 4):
+        if b2[m] > b2[k]:
+            k = m
+    c01 = (C[1, 2] - C[2, 1]) / 4.0
+    c02 = (C[2, 0] - C[0, 2]) / 4.0
+    c03 = (C[0, 1] - C[1, 0]) / 4.0
+    c12 = (C[0, 1] + C[1, 0]) / 4.0
+    c13 = (C[2, 0] + C[0, 2]) / 4.0
+    c23 = (C[1, 2] + C[2, 1]) / 4.0
+    bk = np.sqrt(max(b2[k], 0.0))
+    b = np.empty(4)
+    if k == 0:
+        b[0], b[1], b[2], b[3] = bk, c01 / bk, c02 / bk, c03 / bk
+    elif k == 1:
+        b[0], b[1], b[2], b[3] = c01 / bk, bk, c12 / bk, c13 / bk
+    elif k == 2:
+        b[0], b[1], b[2], b[3] = c02 / bk, c12 / bk, bk, c23 / bk
+    else:
+        b[0], b[1], b[2], b[3] = c03 / bk, c13 / bk, c23 / bk, bk
+    if b[0] < 0.0:
+        for m in range(4):
+            b[m] = b[m] * -1.0
+    n = np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + b[3] * b[3])
+    for m in range(4):
+        b[m] = b[m] / n
+    if b[0] < 0.0:
+        for m in range(4):
+            b[m] = b[m] * -1.0
+    for m in range(3):
+        out[m] = b[m + 1] / (1.0 + b[0])
+    q = out[0] * out[0] + out[1] * out[1] + out[2] * out[2]
+    if q > 1.0:
+        d = q if q > 0.0 else 1.0
+        for m in range(3):
+            out[m] = -out[m] / d
+
+
+@njit(cache=True)
+def node_block(
+    sigma: np.ndarray, i_goal: int, d_N: np.ndarray, node_obs: np.ndarray, d_goal: np.ndarray
+) -> None:
+    """Per-node observation block and distance to the goal of every node.
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (K, 3)
+        Node attitudes ``sigma_BN`` (short sets; the endpoints exact).
+    i_goal : int
+        Goal node.
+    d_N : ndarray, shape (R, 3)
+        Inertial direction of every cone row.
+    node_obs : ndarray of float32, shape (K, 6 + 3 R)
+        Out: ``[sigma_BN, sigma_GB (short set), [BN] d_N of every row]``, clipped to
+        ``[-1, 1]``.
+    d_goal : ndarray, shape (K,)
+        Out: shadow-aware distance ``d(sigma_k, sigma_goal)`` (docs/design.md §3).
+
+    Notes
+    -----
+    The operations, and their order, of the NumPy definition in
+    :class:`attgym.envs.instance._Instance` (``mrp_to_dcm``, ``dcm_to_mrp``,
+    ``mrp_switch``, ``mrp_distance``), so the block keeps its bits.
+    """
+    K = sigma.shape[0]
+    R = d_N.shape[0]
+    C_GN = np.empty((3, 3))
+    _mrp_dcm(sigma[i_goal, 0], sigma[i_goal, 1], sigma[i_goal, 2], C_GN)
+    C = np.empty((3, 3))
+    M = np.empty((3, 3))
+    rel = np.empty(3)
+    g = sigma[i_goal]
+    g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2]
+    gS = np.empty(3)
+    for m in range(3):
+        gS[m] = -g[m] / g2 if g2 > SHADOW_EPS2 else g[m]
+    aS = np.empty(3)
+    for k in range(K):
+        s = sigma[k]
+        _mrp_dcm(s[0], s[1], s[2], C)
+        for i in range(3):
+            for j in range(3):
+                M[i, j] = C_GN[i, 0] * C[j, 0] + C_GN[i, 1] * C[j, 1] + C_GN[i, 2] * C[j, 2]
+        _dcm_mrp_short(M, rel)
+        for m in range(3):
+            node_obs[k, m] = min(max(s[m], -1.0), 1.0)
+            node_obs[k, 3 + m] = min(max(rel[m], -1.0), 1.0)
+        for r in range(R):
+            for i in range(3):
+                v = C[i, 0] * d_N[r, 0] + C[i, 1] * d_N[r, 1] + C[i, 2] * d_N[r, 2]
+                node_obs[k, 6 + 3 * r + i] = min(max(v, -1.0), 1.0)
+        # shadow-aware distance, the four terms in mrp_distance's order
+        a2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+        for m in range(3):
+            aS[m] = -s[m] / a2 if a2 > SHADOW_EPS2 else s[m]
+        d = _norm_diff(s, g)
+        d = min(d, _norm_diff(s, gS))
+        d = min(d, _norm_diff(aS, g))
+        d_goal[k] = min(d, _norm_diff(aS, gS))
+
+
+@njit(cache=True)
+def _norm_diff(a: np.ndarray, b: np.ndarray) -> float:
+    x, y, z = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return np.sqrt(x * x + y * y + z * z)

@@ -11,6 +11,7 @@ Layers, bottom up:
 
 from __future__ import annotations
 
+from attgym import threads as _threads  # noqa: F401  (first: the OpenMP wait policy)
 from attgym.constants import __version__
 from attgym.constraints import KeepIn, KeepOut
 from attgym.envs import register_envs as _register_envs

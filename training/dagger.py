@@ -72,6 +72,7 @@ from attgym.io import atomic_path, atomic_write_json, utc_now
 from attgym.policies import Policy, RecedingBeamPolicy, load_policy
 from attgym.scenarios import get_suite
 from attgym.scenarios.suites import SUITES
+from attgym.threads import set_thread_budget
 from training.envs import make_env
 from training.export import export_npz, package_versions
 from training.pretrain import ALGO, DemoSpec, _Data, _make_model, _n_val, fit
@@ -120,7 +121,7 @@ def _collect_chunk(
     """One pool task: label a chunk of instances (one env, one expert, one student)."""
     env_id, env_kwargs, indices, student_path, width = task
     register_envs()
-    torch.set_num_threads(1)
+    set_thread_budget(1)
     env = make_env(env_id, env_kwargs)
     try:
         expert = RecedingBeamPolicy(width, str(env_kwargs.get("cost", "C1")), with_astar=True)
@@ -244,7 +245,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(argv)
     Distribution.set_default_validate_args(False)
-    torch.set_num_threads(1)
+    set_thread_budget(1)
     register_envs()
     raw, _, _ = resolve_hyperparams(
         ALGO, args.env, args.conf_file, args.hyperparams, args.env_kwargs

@@ -33,6 +33,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from attgym.envs import ENV_ID
 from attgym.io import AtomicGroup, atomic_path, atomic_write_json, sha256_file, utc_now
 from attgym.scenarios.suites import SUITES
+from attgym.threads import set_thread_budget
 from training.callbacks import (
     AfterEvalCallback,
     CheckpointCallback,
@@ -303,7 +304,7 @@ class _Session:
     # -- set-up ----------------------------------------------------------------------------
     def build(self) -> None:
         cfg, args = self.config, self.args
-        torch.set_num_threads(int(args.torch_threads or cfg["torch_threads"]))
+        set_thread_budget(int(args.torch_threads or cfg["torch_threads"]))
         resumed = self.state is not None
         venv = _make_vec(
             cfg["env_id"],

@@ -95,6 +95,7 @@ from attgym.planning import PlanningError
 from attgym.policies import AStarPolicy, FeasibleRolloutPolicy, Policy, PolicyError
 from attgym.rollout import play_episode
 from attgym.scenarios.suites import SUITES
+from attgym.threads import set_thread_budget
 from training.envs import make_env
 from training.export import export_npz, package_versions
 from training.utils import HYPERPARAMS_DIR, build_model, prepare_hyperparams, resolve_hyperparams
@@ -747,7 +748,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(argv)
     Distribution.set_default_validate_args(False)
-    torch.set_num_threads(1)
+    set_thread_budget(1)
     register_envs()
     raw, overrides, env_over = resolve_hyperparams(
         ALGO, args.env, args.conf_file, args.hyperparams, args.env_kwargs

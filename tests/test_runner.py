@@ -268,3 +268,43 @@ def test_stored_references_are_current(solver, suite_name):
         assert a.expansions == b.expansions
         for k in ("C0", "C1", "C2"):
             assert a.costs[k] == pytest.approx(b.costs[k], rel=1e-9)
+
+
+def _comparable(run: RunResult) -> list[tuple[object, ...]]:
+    return [
+        (r.index, r.success, r.costs, r.waypoints, r.min_margin_deg, r.steps, r.failure)
+        for r in run.results
+    ]
+
+
+def test_side_by_side_workers_give_the_same_results(capsys: pytest.CaptureFixture[str]) -> None:
+    """Two processes sharing the instances: the same results, in order; progress lines."""
+    s = get_suite("test", 24)
+    pols = ["greedy", "rollout-feasible", AStarPolicy("metric", "C1", 0.0)]
+    one = runner.run_side_by_side(pols, s, progress=False, indices=range(4, 24))
+    two = runner.run_side_by_side(pols, s, progress="lines", indices=range(4, 24), workers=2)
+    assert [r.solver for r in one] == [r.solver for r in two]
+    for a, b in zip(one, two, strict=True):
+        assert _comparable(a) == _comparable(b)
+        assert [r.index for r in b.results] == list(range(4, 24))
+    assert two[0].timing["session"] == two[2].timing["session"]
+    out = capsys.readouterr().out
+    assert "test-v2, 3 solvers: 20/20 instances" in out
+    with pytest.raises(ValueError, match="workers=0 must be a positive integer"):
+        runner.run_side_by_side(pols, s, workers=0)
+
+
+def test_scoring_a_repeated_path_reuses_its_costs() -> None:
+    """Equal paths of one instance are evaluated once, with the same costs."""
+    from attgym.benchmark import tasks
+
+    s = get_suite("test", 3)
+    (run,) = runner.run_side_by_side([AStarPolicy("metric", "C1", 0.0)], s, progress=False)
+    r = run.results[1]
+    wp = np.asarray(r.waypoints)
+    tasks._SCORES.clear()
+    first = tasks._evaluation(s[1], 0.0, wp)
+    assert len(tasks._SCORES) == 1
+    assert tasks._evaluation(s[1], 0.0, wp.copy()) is first
+    assert first[0] == r.costs
+    assert tasks._evaluation(s[1], 0.5, wp) is not first  # another eta: scored anew

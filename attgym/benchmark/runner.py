@@ -42,6 +42,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import multiprocessing
 import os
 import time
 import warnings
@@ -173,17 +174,110 @@ def _as_policy(policy: Any, seed: int) -> Any:
     raise TypeError(f"policy must be a Policy, a spec string or a callable, got {policy!r}")
 
 
+#: Instances per task of a :func:`run_side_by_side` worker.
+_SIDE_CHUNK = 10
+
+#: A side-by-side worker's policies, environments and suite (set by its initializer).
+_SIDE: dict[str, Any] = {}
+
+
+def _side_by_side_instance(
+    pols: Sequence[Any],
+    envs: Sequence[Any],
+    s: Suite,
+    n: int,
+    i: int,
+    seed: int,
+    eta: float | None,
+    store_waypoints: bool,
+) -> list[InstanceResult]:
+    """Every solver on instance ``i``, at position ``n`` of the run (ABBA order).
+
+    Forward on even positions, backward on odd ones.
+    """
+    out: list[InstanceResult | None] = [None] * len(pols)
+    order = range(len(pols)) if n % 2 == 0 else range(len(pols) - 1, -1, -1)
+    for k in order:
+        out[k] = policy_episode(pols[k], envs[k], s, i, seed, eta, store_waypoints)
+    return [r for r in out if r is not None]
+
+
+def _init_side_worker(
+    pols: Sequence[Any],
+    s: Suite,
+    cost: str,
+    eta: float | None,
+    env_kwargs: Mapping[str, Any] | None,
+    first: int,
+) -> None:
+    """Pool initializer of :func:`run_side_by_side`: the environments, warmed."""
+    _detach_worker()
+    envs = [policy_env(p, s, cost=cost, eta=eta, env_kwargs=env_kwargs) for p in pols]
+    for pol, env in zip(pols, envs, strict=True):
+        warm_policy_run(pol, env, s, first)
+    _SIDE.update(pols=pols, envs=envs, suite=s)
+
+
+def _side_chunk(
+    positions: Sequence[tuple[int, int]], seed: int, eta: float | None, store_waypoints: bool
+) -> dict[int, list[InstanceResult]]:
+    """One pool task: the instances at these ``(position, index)`` pairs."""
+    pols, envs, s = _SIDE["pols"], _SIDE["envs"], _SIDE["suite"]
+    return {
+        n: _side_by_side_instance(pols, envs, s, n, i, seed, eta, store_waypoints)
+        for n, i in positions
+    }
+
+
+class _Progress:
+    """A tqdm bar (``mode`` True), a line per tenth of the run on stdout ("lines"), or none."""
+
+    def __init__(self, total: int, desc: str, mode: bool | str) -> None:
+        self.total, self.desc, self.done = total, desc, 0
+        self.lines = mode == "lines"
+        self.bar: Any = None
+        if mode is True:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, desc=desc, unit="inst")
+        self.t0 = time.perf_counter()
+        self.next = max(1, total // 10)
+
+    def __enter__(self) -> _Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def update(self, k: int) -> None:
+        self.done += k
+        if self.bar is not None:
+            self.bar.update(k)
+        if self.lines and (self.done >= self.next or self.done == self.total):
+            el = time.perf_counter() - self.t0
+            left = el / self.done * (self.total - self.done)
+            print(
+                f"{self.desc}: {self.done}/{self.total} instances, {el:.0f} s elapsed, "
+                f"about {left:.0f} s left",
+                flush=True,
+            )
+            while self.next <= self.done:
+                self.next += max(1, self.total // 10)
+
+
 def run_side_by_side(
     policies: Sequence[Any],
     suite: Suite | str,
     *,
     cost: str = "C1",
     seed: int = 0,
-    progress: bool = True,
+    progress: bool | str = True,
     eta: float | None = REFERENCE_ETA,
     env_kwargs: Mapping[str, Any] | None = None,
     store_waypoints: bool = True,
     indices: Iterable[int] | None = None,
+    workers: int = 1,
 ) -> list[RunResult]:
     """Run several solvers on every instance of a suite, timed side by side.
 
@@ -213,8 +307,6 @@ def run_side_by_side(
         three costs of each final path are recorded either way.
     seed : int
         Run seed; instance ``i`` gets :func:`instance_seed` ``(seed, i)``.
-    progress : bool
-        A tqdm bar on stderr.
     eta : float or None
         C2's regeneration efficiency for the environment and the recorded C2 (default
         0, that of the stored references); None: each scenario's own.
@@ -225,6 +317,14 @@ def run_side_by_side(
         Record each solved path's waypoints (for the report's example figures).
     indices : iterable of int, optional
         Run only these instances (default all).
+    workers : int
+        Processes sharing the instances (default 1). Each instance's solvers still run
+        back to back in one process, in the order its position in the run gives (ABBA),
+        so every per-instance ratio of times compares two timings from one process; the
+        results are the same, instance for instance, for any number of workers.
+    progress : bool or "lines"
+        ``True``: a tqdm bar on stderr; ``"lines"``: a line on stdout at every tenth
+        of the run (for logs); ``False``: nothing.
 
     Returns
     -------
@@ -266,20 +366,44 @@ def run_side_by_side(
             )
         envs.append(env)
     idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
-    if idx:
-        for pol, env in zip(pols, envs, strict=True):
-            warm_policy_run(pol, env, s, idx[0])
-    from tqdm.auto import tqdm
-
-    results: list[list[InstanceResult]] = [[] for _ in pols]
-    forward = list(range(len(pols)))
-    desc = names[0] if len(names) == 1 else f"{len(names)} solvers"
-    with tqdm(total=len(idx), desc=desc, unit="inst", disable=not progress) as bar:
-        for n, i in enumerate(idx):
-            for k in forward if n % 2 == 0 else forward[::-1]:
-                r = policy_episode(pols[k], envs[k], s, i, seed, eta, store_waypoints)
-                results[k].append(r)
-            bar.update(1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers={workers!r} must be a positive integer (processes)")
+    n_workers = max(1, min(workers, len(idx) // _SIDE_CHUNK))
+    desc = f"{s.id}, " + (names[0] if len(names) == 1 else f"{len(names)} solvers")
+    bar = _Progress(len(idx), desc, progress)
+    rows: dict[int, list[InstanceResult]] = {}
+    positions = list(enumerate(idx))
+    if n_workers == 1:
+        if idx:
+            for pol, env in zip(pols, envs, strict=True):
+                warm_policy_run(pol, env, s, idx[0])
+        with bar:
+            for n, i in positions:
+                rows[n] = _side_by_side_instance(pols, envs, s, n, i, seed, eta, store_waypoints)
+                bar.update(1)
+    else:
+        ctx = multiprocessing.get_context("spawn")  # numba's and torch's threads: no fork
+        ex = ProcessPoolExecutor(
+            max_workers=n_workers,
+            mp_context=ctx,
+            initializer=_init_side_worker,
+            initargs=(pols, s, cost, eta, env_kwargs, idx[0]),
+        )
+        try:
+            chunks = [positions[a : a + _SIDE_CHUNK] for a in range(0, len(idx), _SIDE_CHUNK)]
+            futs = {ex.submit(_side_chunk, c, seed, eta, store_waypoints) for c in chunks}
+            with bar:
+                while futs:
+                    fin, futs = wait(futs, return_when=FIRST_COMPLETED)
+                    for fut in fin:
+                        got = fut.result()
+                        rows.update(got)
+                        bar.update(len(got))
+        except BaseException:
+            _stop_pool(ex)
+            raise
+        ex.shutdown(wait=True)
+    results = [[rows[n][k] for n in range(len(idx))] for k in range(len(pols))]
     timing = {"session": uuid.uuid4().hex, "protocol": TIMING_PROTOCOL, "solvers": names}
     return [
         RunResult.new(
@@ -393,10 +517,8 @@ class RunInterrupted(KeyboardInterrupt):
 PARENT_POLL_S = 0.25
 
 
-def _init_astar_worker(
-    suite: Suite, method: str, cost: str, eta: float, feasibility: str = "continuous"
-) -> None:
-    """Pool initializer: leave Ctrl-C to the parent, exit with it, warm the kernels.
+def _detach_worker() -> None:
+    """In a pool worker: leave Ctrl-C to the parent, and exit with it.
 
     A worker ignores SIGINT (the parent stops the pool and says how to resume) and
     watches its parent from a daemon thread: when the parent is gone (killed with
@@ -415,6 +537,13 @@ def _init_astar_worker(
         os._exit(1)
 
     threading.Thread(target=watch, name="attgym-watch-parent", daemon=True).start()
+
+
+def _init_astar_worker(
+    suite: Suite, method: str, cost: str, eta: float, feasibility: str = "continuous"
+) -> None:
+    """Pool initializer of :func:`run_astar`: :func:`_detach_worker`, then warm the kernels."""
+    _detach_worker()
     warm_astar(suite, method, cost, eta, feasibility)
 
 

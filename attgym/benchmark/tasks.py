@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
+from collections import OrderedDict
 from collections.abc import Mapping
 from typing import Any
 
@@ -79,6 +80,34 @@ def instance_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0])
 
 
+#: Paths scored recently, by scenario hash, eta and the waypoints' bytes: the solvers of
+#: one instance often return the same path (the shipped policy and its expert, A* for
+#: two costs), and :func:`attgym.evaluate_path` of it is most of a fast solver's work.
+_SCORES: OrderedDict[tuple[str, float | None, bytes], tuple[dict[str, float], float | None]] = (
+    OrderedDict()
+)
+_SCORES_SIZE = 64
+
+
+def _evaluation(
+    scenario: Any, eta: float | None, waypoints: np.ndarray
+) -> tuple[dict[str, float], float | None]:
+    """Costs and margin of a path (:func:`attgym.evaluate_path`), kept for a repeat."""
+    from attgym.evaluation import evaluate_path
+
+    key = (scenario.hash, eta, waypoints.shape[0].to_bytes(4, "little") + waypoints.tobytes())
+    hit = _SCORES.get(key)
+    if hit is not None:
+        _SCORES.move_to_end(key)
+        return hit
+    ev = evaluate_path(scenario if eta is None else scenario.replace(eta=eta), waypoints)
+    out = ({k: float(v) for k, v in ev.costs.items()}, _margin(ev.min_margin_deg))
+    _SCORES[key] = out
+    while len(_SCORES) > _SCORES_SIZE:
+        _SCORES.popitem(last=False)
+    return out
+
+
 def _scored(
     base: Mapping[str, Any],
     scenario: Any,
@@ -91,10 +120,8 @@ def _scored(
     timed_failure: bool,
 ) -> InstanceResult:
     """The result of a path that reached the goal: its costs and margin, or the error."""
-    from attgym.evaluation import evaluate_path
-
     try:
-        ev = evaluate_path(scenario if eta is None else scenario.replace(eta=eta), waypoints)
+        costs, margin = _evaluation(scenario, eta, np.asarray(waypoints, dtype=np.float64))
     except Exception as exc:
         timing: dict[str, Any] = {"wall_time_s": wall, "steps": steps} if timed_failure else {}
         return InstanceResult(
@@ -106,9 +133,9 @@ def _scored(
     return InstanceResult(
         **base,
         success=True,
-        costs={k: float(v) for k, v in ev.costs.items()},
+        costs=dict(costs),
         wall_time_s=wall,
-        min_margin_deg=_margin(ev.min_margin_deg),
+        min_margin_deg=margin,
         steps=steps,
         expansions=expansions,
         waypoints=np.asarray(waypoints).tolist() if store_waypoints else None,

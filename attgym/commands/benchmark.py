@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import warnings
@@ -87,7 +88,18 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--seed", type=int, default=0, help="run and bootstrap seed (default 0)")
     p.add_argument("--examples", type=int, default=3, metavar="K", help="instances drawn")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="W",
+        help="processes sharing the instances (default: the machine's cores); each "
+        "instance's solvers run back to back in one of them, so speed-ups compare "
+        "timings from one process",
+    )
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress (a bar on a terminal, else lines)"
+    )
     p.set_defaults(func=run)
 
 
@@ -109,7 +121,12 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     suite = _scoring.suite_from_args(args.suite, args.limit)
-    progress = _scoring.progress_enabled(args.quiet)
+    progress: bool | str = _scoring.progress_enabled(args.quiet) or (
+        "lines" if not args.quiet else False
+    )
+    workers = (os.cpu_count() or 1) if args.workers is None else args.workers
+    if workers < 1:
+        raise common.CLIError(f"--workers {workers} must be >= 1")
     out = common.output_folder(args.out)
 
     ref_name = astar_solver_name("effort", args.cost)
@@ -142,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             progress=progress,
             eta=REFERENCE_ETA,
+            workers=workers,
         )
     except PolicyError as exc:
         raise common.CLIError(f"--policy: {exc}") from None

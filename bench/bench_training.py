@@ -1,21 +1,24 @@
-"""End-to-end MaskablePPO throughput (collection + updates): DummyVecEnv against the batched env.
+"""MaskablePPO end to end (collection + updates) against the batched env's own speed.
 
-Trains sb3-contrib's MaskablePPO with the v1 hyperparameters of
-``training/hyperparams/maskable_ppo.yml`` (actor [64, 64], critic [256, 256], 5 epochs,
-batch 256, rollouts of 2048 steps) on the shipped reference policy's observation of
-``attgym/ConstrainedSlew-v1`` (turn, rollout and feasibility features, ``mask_visited``;
-no reward-shaping wrapper, which the batched env cannot apply), for ``--rollouts``
-rollouts, and prints the env-steps per second of
+For the v1 block of ``training/hyperparams/maskable_ppo.yml`` (its ``n_envs``,
+``n_steps``, ``batch_size``, ``n_epochs`` and networks; no evaluation, no reward
+wrapper), on ``attgym/ConstrainedSlew-v1`` with the default observation and with the
+shipped policy's observation (turn, rollout and feasibility features), it prints:
 
-* ``DummyVecEnv`` of 8 single environments, ``n_steps`` 256 (the training script's
-  ``--vec dummy``), and
-* :class:`training.batched.BatchedVecEnv` (``--vec batched``) with ``--batch`` environments
-  and ``n_steps = 2048 / batch`` (the same rollout size),
+* the batched environment's random-action env-steps/s (``n_envs`` sub-environments,
+  random valid actions read from the masks: what the environment alone allows),
+* MaskablePPO's env-steps/s (``model.learn`` over ``--rollouts`` rollouts), and the
+  share of its time spent in the updates,
+* their ratio,
 
-as medians of ``--repeats`` interleaved runs in this process, and their ratio, with
-``torch.set_num_threads(--torch-threads)``.
+as medians of ``--repeats`` interleaved runs in this process, after every instance of
+the 3000-instance training suite was set up once (timed and printed apart: a training
+run pays it once per process). The thread budget is attgym's default
+(:mod:`attgym.threads`: numba on the cores, torch on one thread, passive OpenMP waits);
+``--wait-policy-active`` reruns the default observation in a child process with
+``OMP_WAIT_POLICY=ACTIVE`` for comparison.
 
-Usage: ``python bench/bench_training.py [--rollouts 2] [--repeats 3] [--batch 64]``
+Usage: ``python bench/bench_training.py [--rollouts 4] [--repeats 3] [--wait-policy-active]``
 """
 
 from __future__ import annotations
@@ -24,85 +27,138 @@ import argparse
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numba
+import numpy as np
 import torch
-from sb3_contrib import MaskablePPO
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
-
-from attgym.envs import ENV_ID_V1
 
 if str(Path(__file__).resolve().parents[1]) not in sys.path:  # training/ is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from attgym.envs import ENV_ID_V1
+from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+from attgym.threads import set_thread_budget
 from training.batched import BatchedVecEnv
-from training.envs import make_env
+from training.utils import build_model, prepare_hyperparams, resolve_hyperparams
 
-ENV_KWARGS: dict[str, Any] = {
-    "suite": "train",
-    "suite_size": 200,
-    "cost": "C1",
-    "mask_visited": True,
-    "turn_features": True,
-    "rollout_features": True,
-    "feasibility_features": True,
+OBSERVATIONS: dict[str, dict[str, bool]] = {
+    "default observation": {
+        "turn_features": False,
+        "rollout_features": False,
+        "feasibility_features": False,
+    },
+    "shipped observation": {
+        "turn_features": True,
+        "rollout_features": True,
+        "feasibility_features": True,
+    },
 }
-ROLLOUT = 2048
 
 
-def run(venv: VecEnv, n_steps: int, rollouts: int, seed: int) -> float:
-    """Env-steps per second of ``rollouts`` MaskablePPO rollouts with their updates."""
-    model = MaskablePPO(
-        "MlpPolicy",
-        venv,
-        n_steps=n_steps,
-        batch_size=256,
-        n_epochs=5,
-        gamma=0.995,
-        learning_rate=3e-4,
-        ent_coef=0.01,
-        policy_kwargs={
-            "net_arch": {"pi": [64, 64], "vf": [256, 256]},
-            "activation_fn": torch.nn.Tanh,
-        },
-        seed=seed,
-        device="cpu",
-        verbose=0,
+def settings(features: dict[str, bool]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The YAML's v1 block with these observation features (algo kwargs, settings)."""
+    raw, _, _ = resolve_hyperparams(
+        "maskable_ppo", ENV_ID_V1, env_kwargs=[f"{k}:{v}" for k, v in features.items()]
     )
-    model.learn(n_steps * venv.num_envs)  # warm-up rollout (compilation, caches)
+    return prepare_hyperparams(raw)
+
+
+def random_rate(venv: BatchedVecEnv, steps: int, seed: int) -> float:
+    """Env-steps/s of random valid actions (drawn from the masks, vectorised)."""
+    venv.seed(seed)
+    venv.reset()
+    rng = np.random.default_rng(seed)
+    n = venv.num_envs
     t = time.perf_counter()
-    model.learn(rollouts * n_steps * venv.num_envs, reset_num_timesteps=False)
-    return rollouts * n_steps * venv.num_envs / (time.perf_counter() - t)
+    for _ in range(steps // n):
+        c = np.cumsum(venv.action_masks(), axis=1)
+        r = (rng.random(n) * c[:, -1]).astype(np.int64)
+        venv.step((c <= r[:, None]).sum(axis=1))
+    return (steps // n) * n / (time.perf_counter() - t)
+
+
+def ppo_rate(
+    venv: BatchedVecEnv, kwargs: dict[str, Any], rollouts: int, seed: int
+) -> tuple[float, float]:
+    """Env-steps/s of MaskablePPO's ``learn`` and the share of it spent in ``train``."""
+    model = build_model("maskable_ppo", venv, "MlpPolicy", kwargs, seed=seed)
+    spent = [0.0]
+    inner = model.train
+
+    def train() -> None:
+        t = time.perf_counter()
+        inner()
+        spent[0] += time.perf_counter() - t
+
+    model.train = train  # type: ignore[method-assign]
+    roll = int(kwargs["n_steps"]) * venv.num_envs
+    model.learn(roll)  # warm-up rollout and update
+    spent[0] = 0.0
+    t = time.perf_counter()
+    model.learn(rollouts * roll, reset_num_timesteps=False)
+    wall = time.perf_counter() - t
+    return rollouts * roll / wall, spent[0] / wall
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rollouts", type=int, default=2)
+    ap.add_argument("--rollouts", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--batch", type=int, default=64)
-    ap.add_argument("--torch-threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--only", choices=sorted(OBSERVATIONS), default=None)
+    ap.add_argument("--wait-policy-active", action="store_true")
     args = ap.parse_args()
-    torch.set_num_threads(args.torch_threads)
+    budget = set_thread_budget(1)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
-        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, numba threads "
-        f"{numba.get_num_threads()}, torch threads {torch.get_num_threads()}; rollouts of "
-        f"{ROLLOUT} steps, {args.rollouts} timed a run, median of {args.repeats} runs"
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average "
+        f"{load:.2f}; numba threads {numba.get_num_threads()}, torch threads "
+        f"{torch.get_num_threads()} (budget {budget}), OMP_WAIT_POLICY="
+        f"{os.environ.get('OMP_WAIT_POLICY')}; {args.rollouts} rollouts a run, median of "
+        f"{args.repeats} runs",
+        flush=True,
     )
-    dummy = DummyVecEnv([lambda: make_env(ENV_ID_V1, ENV_KWARGS) for _ in range(8)])
-    batched = BatchedVecEnv(ENV_ID_V1, ENV_KWARGS, args.batch)
-    d_rates, b_rates = [], []
-    for r in range(args.repeats):
-        d_rates.append(run(dummy, ROLLOUT // 8, args.rollouts, args.seed + r))
-        b_rates.append(run(batched, ROLLOUT // args.batch, args.rollouts, args.seed + r))
-        print(f"  run {r}: dummy {d_rates[-1]:,.0f}, batched {b_rates[-1]:,.0f} steps/s")
-    d, b = statistics.median(d_rates), statistics.median(b_rates)
-    print(f"DummyVecEnv(8):           {d:8,.0f} env-steps/s")
-    print(f"BatchedVecEnv({args.batch}):       {b:8,.0f} env-steps/s")
-    print(f"ratio batched / dummy:    {b / d:8.2f}x")
+    for what, features in OBSERVATIONS.items():
+        if args.only is not None and what != args.only:
+            continue
+        kwargs, st = settings(features)
+        env_kwargs = st["env_kwargs"]
+        t = time.perf_counter()
+        warm = ConstrainedSlewEnvV1(**env_kwargs)
+        for i in range(int(env_kwargs.get("suite_size", 200))):
+            warm.reset(options={"index": i})
+        setup = time.perf_counter() - t
+        venv = BatchedVecEnv(ENV_ID_V1, env_kwargs, st["n_envs"])
+        rnd, ppo, upd = [], [], []
+        for r in range(args.repeats):
+            rnd.append(random_rate(venv, 8 * int(kwargs["n_steps"]) * venv.num_envs, r))
+            p, u = ppo_rate(venv, kwargs, args.rollouts, args.seed + r)
+            ppo.append(p)
+            upd.append(u)
+        R, P = statistics.median(rnd), statistics.median(ppo)
+        runs_r, runs_p = (", ".join(f"{x:,.0f}" for x in xs) for xs in (rnd, ppo))
+        print(
+            f"{what}: n_envs {st['n_envs']}, n_steps {kwargs['n_steps']}, batch "
+            f"{kwargs['batch_size']}, epochs {kwargs['n_epochs']}, nets "
+            f"{kwargs['policy_kwargs']['net_arch']}; set-up of "
+            f"{env_kwargs.get('suite_size')} instances {setup:.1f} s\n"
+            f"  random actions {R:9,.0f} env-steps/s  (runs {runs_r})\n"
+            f"  MaskablePPO    {P:9,.0f} env-steps/s  (runs {runs_p}; "
+            f"updates {100 * statistics.median(upd):.0f}% of the time)\n"
+            f"  MaskablePPO / random actions: {P / R:.2f}",
+            flush=True,
+        )
+    if args.wait_policy_active:
+        env = {**os.environ, "OMP_WAIT_POLICY": "ACTIVE"}
+        cmd = [sys.executable, __file__, "--only", "default observation"]
+        cmd += ["--rollouts", str(args.rollouts), "--repeats", str(args.repeats)]
+        print("\nthe same with OMP_WAIT_POLICY=ACTIVE (spinning OpenMP threads):", flush=True)
+        subprocess.run(cmd, env=env, check=True)
 
 
 if __name__ == "__main__":

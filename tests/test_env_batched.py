@@ -21,6 +21,7 @@ import attgym.envs
 from attgym.envs import ENV_ID, ENV_ID_V1, InvalidActionError
 from attgym.envs.constrained_slew import ConstrainedSlewEnv, ConstrainedSlewEnvV1
 from attgym.envs.vector import ConstrainedSlewVectorEnv, ConstrainedSlewVectorEnvV1, sub_info
+from attgym.scenarios import get_suite
 from tests.spec import arguments_table, signature_defaults
 
 attgym.envs.register_envs()
@@ -217,3 +218,46 @@ def test_docstring_is_the_spec(cls):
     block, table = arguments_table(doc)
     assert table == signature_defaults(cls)
     assert "``**kwargs``" in block
+
+
+def test_prepare_instances_fills_the_cache_and_changes_no_episode() -> None:
+    """Set-up ahead of time: every instance cached once, the episodes unchanged."""
+    from attgym.envs import instance as inst_mod
+
+    inst_mod.clear_instance_cache()
+    env = ConstrainedSlewEnvV1(suite="train", suite_size=12, mask_visited=True)
+    assert env.prepare_instances() == 12
+    assert inst_mod.instance_cache_info()["instances"] == 12
+    assert env.prepare_instances(range(3)) == 3
+    assert inst_mod.instance_cache_info()["instances"] == 12
+
+    def episode_start(e: ConstrainedSlewEnvV1) -> list[np.ndarray]:
+        obs = e.reset(seed=5)[0]
+        return [obs, e.step(int(np.flatnonzero(e.action_masks())[0]))[0]]
+
+    warm = episode_start(env)  # on the prepared instances
+    inst_mod.clear_instance_cache()
+    cold = episode_start(ConstrainedSlewEnvV1(suite="train", suite_size=12, mask_visited=True))
+    assert all(np.array_equal(x, y) for x, y in zip(warm, cold, strict=True))
+    fixed = ConstrainedSlewEnvV1(scenario=get_suite("train", 1)[0])
+    assert fixed.prepare_instances() == 1
+
+
+def test_cache_is_bounded_by_memory(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Past INSTANCE_CACHE_MIB the least recently used instances go."""
+    from attgym.envs import instance as inst_mod
+
+    inst_mod.clear_instance_cache()
+    monkeypatch.setattr(inst_mod, "INSTANCE_CACHE_MIB", 0.5)
+    env = ConstrainedSlewEnvV1(suite="train", suite_size=30)
+    env.prepare_instances()
+    info = inst_mod.instance_cache_info()
+    assert 1 <= info["instances"] < 30 and info["mib"] <= 0.5
+    monkeypatch.setattr(inst_mod, "INSTANCE_CACHE_MIB", 1024.0)
+    monkeypatch.setattr(inst_mod, "INSTANCE_CACHE_SIZE", 4)
+    env.prepare_instances()
+    assert inst_mod.instance_cache_info()["instances"] == 4
+    inst_mod.clear_instance_cache()
+    assert inst_mod.instance_cache_info() == {
+        "instances": 0, "mib": 0.0, "max_instances": 4, "max_mib": 1024.0
+    }

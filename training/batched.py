@@ -57,6 +57,13 @@ class BatchedVecEnv(VecEnv):  # type: ignore[misc]
         self._seed: int | None = None
         self._actions: np.ndarray = np.zeros(n_envs, dtype=np.int64)
 
+    def prepare_instances(self) -> int:
+        """Set up every instance of the training suite once (the process-wide cache).
+
+        Returns the number of instances (:meth:`attgym.envs.ConstrainedSlewEnv.prepare_instances`).
+        """
+        return int(self.venv.unwrapped.envs[0].prepare_instances())
+
     # -- VecEnv API --------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
         """Reset every environment (environment ``i`` with the pending seed + ``i``)."""

@@ -225,7 +225,9 @@ def _make_vec(
         from training.batched import BatchedVecEnv
         from training.shaping import VecProgressShaping
 
-        venv: VecEnv = BatchedVecEnv(env_id, env_kwargs, n_envs)
+        batched = BatchedVecEnv(env_id, env_kwargs, n_envs)
+        batched.prepare_instances()  # set up the training suite once: no stalls, flat memory
+        venv: VecEnv = batched
         if monitor_dir is None:
             venv = VecMonitor(venv, info_keywords=("is_success",))
         else:
@@ -240,8 +242,12 @@ def _make_vec(
             venv = VecProgressShaping(venv, **kwargs)
         return venv
     if vec == "subproc" and n_envs > 1:
-        return SubprocVecEnv(fns)
-    return DummyVecEnv(fns)
+        sub = SubprocVecEnv(fns)
+        sub.env_method("prepare_instances")  # each worker process has its own cache
+        return sub
+    dummy = DummyVecEnv(fns)
+    dummy.envs[0].unwrapped.prepare_instances()  # the envs of one process share the cache
+    return dummy
 
 
 def _export_fn(config: Mapping[str, Any]) -> Callable[[BaseAlgorithm, Path], None]:

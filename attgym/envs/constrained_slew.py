@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Iterable
 from typing import Any, Literal, SupportsFloat, SupportsInt
 
 import gymnasium as gym
@@ -32,6 +33,7 @@ from attgym.core.dynamics import c2_from_parts
 from attgym.core.grid import N_SLOTS, OFFSETS
 from attgym.envs import transition as tr
 from attgym.envs.instance import (
+    INSTANCE_CACHE_MIB,
     INSTANCE_CACHE_SIZE,
     ROLLOUT_SAMPLES,
     _Instance,
@@ -56,6 +58,7 @@ __all__ = [
     "CONE_FIELDS",
     "COSTS",
     "ENV_ID",
+    "INSTANCE_CACHE_MIB",
     "INSTANCE_CACHE_SIZE",
     "MAX_WHEELS",
     "ROLLOUT_SAMPLES",
@@ -513,6 +516,39 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             grown = True
         if grown:
             self._E = self._episode_data()
+
+    def prepare_instances(self, indices: Iterable[int] | None = None) -> int:
+        """Set up the instances this environment resets to now, so that no reset pays for it.
+
+        Each instance's set-up (its problem graph, observation block and compiled
+        arrays, about a millisecond) is kept in the process-wide instance cache
+        (:data:`INSTANCE_CACHE_SIZE` instances, :data:`INSTANCE_CACHE_MIB` MiB), shared
+        by every environment of the process. Training calls it once, so that its
+        resident memory is flat from the start. Episodes are not affected.
+
+        Parameters
+        ----------
+        indices : iterable of int, optional
+            Suite indices (default the whole suite; an environment of one fixed
+            scenario sets that one up).
+
+        Returns
+        -------
+        int
+            Instances set up (already cached ones included).
+        """
+        if self._suite is None:
+            return 1  # the fixed scenario was set up by the constructor
+        idx = range(len(self._suite)) if indices is None else indices
+        n = 0
+        for i in idx:
+            j = self._suite.check_index(i)
+            sc = self._suite[j]
+            eta = sc.eta if self.eta is None else self.eta
+            _check_eta(eta, self.cost, f"scenario {sc.name!r} has eta={eta}")
+            _instance(sc, self._suite.hash_of(j), eta, self._layout).data  # noqa: B018
+            n += 1
+        return n
 
     def _episode_data(self) -> tr.EpisodeData:
         """The compiled transition's view of this environment's episode arrays."""

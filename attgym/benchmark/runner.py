@@ -35,6 +35,9 @@ at the end the full :class:`~attgym.benchmark.results.RunResult` is written to `
 atomically and the partial file is removed. Files from another attgym version,
 environment version, suite version or solver setting are refused
 (:class:`ResultsMismatchError`): delete them or pass ``resume=False`` (``--fresh``).
+A partial line that is damaged, lies outside the suite or repeats an index is dropped
+with the lines after it (:class:`PartialFileRepairedWarning`), and the final file is
+checked before it is written (indices ``0..m-1`` once each, the suite's hashes).
 """
 
 from __future__ import annotations
@@ -486,13 +489,46 @@ def _check_hashes(results: Iterable[InstanceResult], suite: Suite, path: Path) -
             )
 
 
-def _read_partial(path: Path, header: Mapping[str, Any]) -> tuple[dict[int, InstanceResult], int]:
+def _check_complete(run: RunResult, suite: Suite, path: Path) -> None:
+    """Check a reference before it is written: indices ``0..m-1`` once each, the suite's hashes.
+
+    ``m`` is at least the suite's size; results beyond it (kept from a stored file of a
+    larger run) are checked against the same suite's first ``m`` instances.
+
+    Raises
+    ------
+    ResultsMismatchError
+        Naming the missing indices or the first instance whose hash differs.
+    """
+    n, idx = len(suite), [r.index for r in run.results]  # sorted and unique (RunResult)
+    m = max(n, idx[-1] + 1 if idx else 0)
+    missing = sorted(set(range(m)) - set(idx))
+    if missing or m > suite.spec.max_size:
+        why = (
+            f"indices {missing[:5]}{' ...' if len(missing) > 5 else ''} are missing"
+            if missing
+            else f"suite {suite.id} has at most {suite.spec.max_size} instances"
+        )
+        raise ResultsMismatchError(
+            f"{str(path)!r} not written: a reference holds the results of indices 0..{m - 1}, "
+            f"each once, but {why}; " + _fresh_hint(path)
+        )
+    _check_hashes(run.results, suite, path)
+    if m > n:
+        _check_hashes(run.results[n:], Suite(suite.spec, m), path)
+
+
+def _read_partial(
+    path: Path, header: Mapping[str, Any], n: int
+) -> tuple[dict[int, InstanceResult], int]:
     """Results in a partial file, and the byte length of the valid lines to keep.
 
-    The file is read up to its first line that is not a valid result (a torn last line
-    after a kill, bytes that are not UTF-8, garbage): that line and the ones after it
-    are dropped, with a :class:`PartialFileRepairedWarning` saying which, and their
-    instances are computed again. A file without this solver's header line is refused.
+    The file is read up to its first line that is not a valid result of the suite of
+    ``n`` instances (a torn last line after a kill, bytes that are not UTF-8, garbage,
+    an index outside ``0..n-1``, a second line for an index already read): that line
+    and the ones after it are dropped, with a :class:`PartialFileRepairedWarning` saying
+    which, and their instances are computed again. A file without this solver's header
+    line, or with a result of another solver or suite, is refused.
     """
     data = path.read_bytes()
     complete = data.rfind(b"\n") + 1
@@ -513,7 +549,7 @@ def _read_partial(path: Path, header: Mapping[str, Any]) -> tuple[dict[int, Inst
     _check_header(head, header, path)
     out: dict[int, InstanceResult] = {}
     good = len(raw_lines[0]) + 1
-    for n, raw in enumerate(raw_lines[1:], start=2):
+    for line, raw in enumerate(raw_lines[1:], start=2):
         try:
             d = json.loads(raw.decode("utf-8"))
             if not isinstance(d, dict):
@@ -525,17 +561,25 @@ def _read_partial(path: Path, header: Mapping[str, Any]) -> tuple[dict[int, Inst
                 if isinstance(exc, UnicodeDecodeError)
                 else f"not a result: {type(exc).__name__}: {str(exc)[:120]}"
             )
-            _warn_dropped(
-                path, n, len(raw_lines) - n + 1 + (complete < len(data)), reason, len(out)
-            )
-            return out, good
-        if r.solver != header["solver"]:
-            raise ResultsMismatchError(
-                f"{str(path)!r}, line {n}: result of solver {r.solver!r}, not "
-                f"{header['solver']!r}; " + _fresh_hint(path)
-            )
-        out[r.index] = r
-        good += len(raw) + 1
+        else:
+            for field in ("solver", "suite"):
+                if getattr(r, field) != header[field]:
+                    raise ResultsMismatchError(
+                        f"{str(path)!r}, line {line}: result of {field} "
+                        f"{getattr(r, field)!r}, not {header[field]!r}; " + _fresh_hint(path)
+                    )
+            if r.index >= n:
+                reason = f"index {r.index} is outside the suite's 0..{n - 1}"
+            elif r.index in out:
+                reason = f"a second result for index {r.index} (the first is kept)"
+            else:
+                out[r.index] = r
+                good += len(raw) + 1
+                continue
+        _warn_dropped(
+            path, line, len(raw_lines) - line + 1 + (complete < len(data)), reason, len(out)
+        )
+        return out, good
     if complete < len(data):  # the usual end of a killed run: one incomplete last line
         _warn_dropped(path, len(raw_lines) + 1, 1, "incomplete (no line end)", len(out))
     return out, good
@@ -653,9 +697,9 @@ def run_astar(
             if len(done) == n and not partial.exists():
                 return _subset(run, s)
         if partial.exists():
-            got, good_bytes = _read_partial(partial, header)
+            got, good_bytes = _read_partial(partial, header, n)
             _check_hashes(got.values(), s, partial)
-            done.update({i: r for i, r in got.items() if i < n})
+            done.update(got)
             stored = [r for r in stored if r.index not in got] + list(got.values())
     todo = [i for i in range(n) if i not in done]
 
@@ -741,6 +785,7 @@ def run_astar(
     keep.update({r.index: r for r in new})
     keep.update({i: done[i] for i in range(n)})
     full = RunResult.new(solver, s.name, s.version, list(keep.values()), env_id=ENV_ID)
+    _check_complete(full, s, out_p)
     out_p.parent.mkdir(parents=True, exist_ok=True)
     full.save(out_p)
     with contextlib.suppress(FileNotFoundError):

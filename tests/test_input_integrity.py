@@ -1,0 +1,116 @@
+"""No wrong result reaches a stored file, and every bad value gets a one-line error.
+
+One test (or one parametrised group) per defect; each fails on the code before its fix.
+The ranges are documented in docs/limits.md. Helpers come from tests/test_input_limits.py.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from attgym.benchmark import runner
+from attgym.benchmark.results import RunResult
+from attgym.scenarios import get_suite
+from tests.test_input_limits import _partial_run, assert_one_line_error, run_cli
+
+pytestmark = pytest.mark.filterwarnings("ignore::attgym.planning.ConstraintViolationWarning")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _stripped(run: RunResult) -> list[dict[str, Any]]:
+    """The results without their wall times (which differ between two runs)."""
+    return [r.to_dict() | {"wall_time_s": None} for r in run.results]
+
+
+@pytest.fixture(scope="module")
+def metric4() -> RunResult:
+    """Metric A* on the first 4 instances of ``test``, without a file."""
+    return runner.run_astar(get_suite("test", 4), "metric", workers=1, progress=False)
+
+
+# ------------------------------------------------------------------ partial-result lines
+
+
+def _forge(tmp_path: Path, **changes: Any) -> tuple[Path, Any]:
+    """An interrupted run (results 0 and 1 saved) with a copy of line 1 appended, changed."""
+    out, suite = _partial_run(tmp_path, stop_after=2)
+    partial = out.with_name(out.name + runner.PARTIAL_SUFFIX)
+    lines = partial.read_text().splitlines()
+    rec = json.loads(lines[2])
+    assert rec["index"] == 1
+    with open(partial, "a") as fh:
+        fh.write(json.dumps(rec | changes) + "\n")
+    return out, suite
+
+
+@pytest.mark.parametrize("index", [4, 999, 10**6])
+def test_partial_line_outside_the_suite_is_never_merged(
+    tmp_path: Path, metric4: RunResult, index: int
+) -> None:
+    out, suite = _forge(tmp_path, index=index)
+    with pytest.warns(runner.PartialFileRepairedWarning, match=f"index {index} is outside"):
+        run = runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    stored = RunResult.load(out)
+    assert [r.index for r in stored.results] == [0, 1, 2, 3]
+    assert _stripped(stored) == _stripped(run) == _stripped(metric4)
+
+
+def test_a_second_line_for_an_index_never_replaces_the_first(
+    tmp_path: Path, metric4: RunResult
+) -> None:
+    out, suite = _forge(tmp_path, costs={"C0": 1, "C1": 1, "C2": 1})
+    with pytest.warns(runner.PartialFileRepairedWarning, match="second result for index 1"):
+        runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    stored = RunResult.load(out)
+    assert stored.results[1].costs == metric4.results[1].costs != {"C0": 1, "C1": 1, "C2": 1}
+    assert _stripped(stored) == _stripped(metric4)
+
+
+def test_partial_line_of_another_suite_is_refused(tmp_path: Path) -> None:
+    out, suite = _forge(tmp_path, suite="hard", index=2)
+    with pytest.raises(runner.ResultsMismatchError, match="suite 'hard'"):
+        runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+
+
+def _with_header_only_partial(out: Path, suite: Any) -> None:
+    """A partial file holding only its header (a run that saved nothing yet)."""
+    head = runner._header(suite, "astar-metric", "metric", "C1", runner.REFERENCE_ETA,
+                          "continuous")  # fmt: skip
+    out.with_name(out.name + runner.PARTIAL_SUFFIX).write_text(json.dumps(head) + "\n")
+
+
+@pytest.mark.parametrize(
+    ("index", "own_hash", "needle"),
+    [
+        (4, False, "has hash"),  # a copy of instance 1 as instance 4
+        (6, True, r"indices \[4, 5\] are missing"),  # a gap
+    ],
+)
+def test_every_reference_is_checked_when_written(
+    tmp_path: Path, metric4: RunResult, index: int, own_hash: bool, needle: str
+) -> None:
+    suite = get_suite("test", 4)
+    out = tmp_path / "ref.json"
+    forged = dataclasses.replace(metric4.results[1], index=index)
+    if own_hash:
+        forged = dataclasses.replace(forged, instance_hash=get_suite("test", 7).hash_of(6))
+    dataclasses.replace(metric4, results=(*metric4.results, forged)).save(out)
+    before = out.read_bytes()
+    _with_header_only_partial(out, suite)
+    with pytest.raises(runner.ResultsMismatchError, match=needle):
+        runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    assert out.read_bytes() == before
+
+
+def test_a_larger_stored_reference_is_kept_whole(tmp_path: Path) -> None:
+    out = tmp_path / "ref.json"
+    six = runner.run_astar(get_suite("test", 6), "metric", workers=1, progress=False, out=out)
+    _with_header_only_partial(out, get_suite("test", 4))
+    runner.run_astar(get_suite("test", 4), "metric", workers=1, progress=False, out=out)
+    assert _stripped(RunResult.load(out)) == _stripped(six)

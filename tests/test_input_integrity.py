@@ -114,3 +114,30 @@ def test_a_larger_stored_reference_is_kept_whole(tmp_path: Path) -> None:
     _with_header_only_partial(out, get_suite("test", 4))
     runner.run_astar(get_suite("test", 4), "metric", workers=1, progress=False, out=out)
     assert _stripped(RunResult.load(out)) == _stripped(six)
+
+
+# ------------------------------------------------------------------ evaluate --reference
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0])
+def test_evaluate_refuses_a_reference_cost_that_is_not_positive(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    bad: float,
+) -> None:
+    def boom(*a: Any, **k: Any) -> Any:
+        raise AssertionError("the policy ran before the reference was checked")
+
+    monkeypatch.setattr(runner, "run_side_by_side", boom)
+    ref = runner.load_reference(get_suite("test", 2), "astar-effort-C1")
+    r0 = ref.results[0]
+    assert r0.success
+    broken = dataclasses.replace(r0, costs={**r0.costs, "C1": bad})
+    f = dataclasses.replace(ref, results=(broken, *ref.results[1:])).save(tmp_path / "ref.json")
+    rc, _, err = run_cli(
+        ["evaluate", "--policy", "greedy", "--limit", "2", "--reference", str(f),
+         "--out", str(tmp_path / "o"), "--quiet"],
+        capsys,
+    )  # fmt: skip
+    assert_one_line_error(rc, err, "--reference", "C1 of test[0]", repr(bad), "positive")

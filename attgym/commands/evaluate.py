@@ -140,7 +140,15 @@ def load_reference_arg(
                 f"--reference {path!r} is on {ref.suite}-v{ref.suite_version}, the policy runs "
                 f"on {suite.name}-v{suite.version}"
             )
-        return _scoring.restrict(ref, keys), f"file {p}"
+        ref = _scoring.restrict(ref, keys)
+        for r in ref.results:  # checked before the work: every ratio divides by these
+            c = r.costs.get(cost)
+            if r.success and c is not None and not c > 0.0:
+                raise common.CLIError(
+                    f"--reference {path!r}: {cost} of {r.suite}[{r.index}] is {c!r}; a "
+                    "reference cost must be positive (the cost ratio divides by it)"
+                )
+        return ref, f"file {p}"
     solver = astar_solver_name("effort", cost)
     return stored_or_computed(suite, solver, out, workers, progress, ray)
 
@@ -232,7 +240,10 @@ def run(args: argparse.Namespace) -> int:
     except (PolicyError, ValueError) as exc:
         raise common.CLIError(str(exc)) from None
     strata = _scoring.strata_for(suite)
-    cmp = compare(result, ref, args.cost, strata, seed=args.seed, timing_reference=timed)
+    try:
+        cmp = compare(result, ref, args.cost, strata, seed=args.seed, timing_reference=timed)
+    except ValueError as exc:  # runs that cannot be paired (nothing is written)
+        raise common.CLIError(str(exc)) from None
     stem = f"{_scoring.safe_name(result.solver)}-{suite.name}-v{suite.version}"
     run_file = _scoring.save_run(result, out / f"{stem}.json")
     written = [run_file]

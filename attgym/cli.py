@@ -18,10 +18,12 @@ here; the scenario-file schema is documented there (``attgym plan --help`` print
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import io
 import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 from attgym.commands._common import (
@@ -80,6 +82,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def _escaped_output() -> Iterator[None]:
+    """Print what the terminal cannot encode as backslash escapes while a command runs.
+
+    A file name that is not UTF-8 (or text the terminal's encoding lacks) is printed
+    escaped instead of ending the command after its files are written.
+    """
+    streams = [s for s in (sys.stdout, sys.stderr) if isinstance(s, io.TextIOWrapper)]
+    before = [s.errors for s in streams]
+    for s in streams:
+        s.reconfigure(errors="backslashreplace")
+    try:
+        yield
+    finally:
+        for s, errors in zip(streams, before, strict=True):
+            s.reconfigure(errors=errors)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``attgym`` tool.
 
@@ -101,17 +121,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, usage errors
         return int(exc.code) if isinstance(exc.code, int) else 2
     prog = f"attgym {args.command}"
-    try:
-        return int(args.func(args))
-    except CLIError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except PlanningError as exc:
-        print(f"{prog}: planning failed: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt as exc:  # a RunInterrupted says where the resume starts
-        print(f"{prog}: interrupted" + (f": {exc}" if str(exc) else ""), file=sys.stderr)
-        return 130
+    with _escaped_output():
+        try:
+            return int(args.func(args))
+        except CLIError as exc:
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return 2
+        except PlanningError as exc:
+            print(f"{prog}: planning failed: {exc}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt as exc:  # a RunInterrupted says where the resume starts
+            print(f"{prog}: interrupted" + (f": {exc}" if str(exc) else ""), file=sys.stderr)
+            return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

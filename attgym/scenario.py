@@ -111,7 +111,8 @@ class Scenario:
     eta : float
         Regeneration efficiency of C2 (eq. 29), 0..1.
     name : str
-        Free label, not part of the identity hash.
+        Free label, not part of the identity hash; text that encodes as UTF-8 (no lone
+        surrogates).
 
     Raises
     ------
@@ -119,8 +120,8 @@ class Scenario:
         If ``spacecraft``, a constraint or ``name`` is not of its type.
     ValueError
         On a number of the wrong type (a string or bool for a number, a non-integer
-        count), outside its range, not finite, of the wrong shape, or a start or goal
-        attitude that violates a constraint.
+        count), outside its range, not finite, of the wrong shape, a start or goal
+        attitude that violates a constraint, or a ``name`` that does not encode as UTF-8.
     """
 
     spacecraft: Spacecraft = field(default_factory=Spacecraft.three_wheel)
@@ -205,6 +206,13 @@ class Scenario:
         set_(self, "eta", real_in("eta (regeneration efficiency)", self.eta, 0.0, 1.0))
         if not isinstance(self.name, str):
             raise TypeError(f"name must be a str, got {type(self.name).__name__}")
+        try:  # it is printed and written as UTF-8
+            self.name.encode("utf-8")
+        except UnicodeEncodeError as exc:
+            raise ValueError(
+                f"name must be text that encodes as UTF-8, got {short_repr(self.name)} with "
+                f"the lone surrogate {self.name[exc.start]!r} at position {exc.start}"
+            ) from None
         require_compliant(cons, np.array(self.sigma_BN_start), what="start attitude")
         require_compliant(cons, np.array(self.sigma_BN_goal), what="goal attitude")
 

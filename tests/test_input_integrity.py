@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -15,8 +16,15 @@ import pytest
 
 from attgym.benchmark import runner
 from attgym.benchmark.results import RunResult
+from attgym.scenario import Scenario
 from attgym.scenarios import get_suite
-from tests.test_input_limits import _partial_run, assert_one_line_error, run_cli
+from tests.test_input_limits import (
+    SMALL,
+    _partial_run,
+    assert_one_line_error,
+    run_cli,
+    small_file,
+)
 
 pytestmark = pytest.mark.filterwarnings("ignore::attgym.planning.ConstraintViolationWarning")
 
@@ -141,3 +149,47 @@ def test_evaluate_refuses_a_reference_cost_that_is_not_positive(
         capsys,
     )  # fmt: skip
     assert_one_line_error(rc, err, "--reference", "C1 of test[0]", repr(bad), "positive")
+
+
+# ------------------------------------------------------------------ scenario names
+
+
+def _files(folder: Path) -> list[str]:
+    """The files a run left in ``folder`` (hidden bookkeeping files aside)."""
+    if not folder.exists():
+        return []
+    return sorted(q.name for q in folder.iterdir() if not q.name.startswith("."))
+
+
+def test_a_name_that_is_not_utf8_text_is_refused_by_name(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(ValueError, match=r"name must be text that encodes as UTF-8.*\\ud800"):
+        Scenario(name="bad\ud800name")
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(SMALL.to_dict() | {"name": "bad\ud800name"}))
+    out = tmp_path / "o"
+    rc, _, err = run_cli(["plan", str(f), "--no-plots", "--out", str(out)], capsys)
+    assert_one_line_error(rc, err, "name", "UTF-8")
+    assert _files(out) == []
+    # a scenario file whose own name is not UTF-8 is named after its bytes
+    g = tmp_path / os.fsdecode(b"\xff.json")
+    g.write_text(SMALL.to_json())
+    rc, printed, err = run_cli(["plan", str(g), "--no-plots", "--out", str(out)], capsys)
+    assert rc == 0, err
+    assert "\\udcff" in printed
+
+
+def test_a_plan_that_fails_before_its_files_appear_leaves_none(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from attgym.commands import plan as plan_cmd
+
+    def fail(*a: Any, **k: Any) -> str:
+        raise UnicodeEncodeError("ascii", "\u00e9", 0, 1, "the terminal cannot show it")
+
+    monkeypatch.setattr(plan_cmd, "summary", fail)
+    out = tmp_path / "o"
+    with pytest.raises(UnicodeEncodeError):
+        run_cli(["plan", str(small_file(tmp_path)), "--out", str(out)], capsys)
+    assert _files(out) == []

@@ -282,8 +282,8 @@ def load_scenario_file(path: str | os.PathLike[str]) -> Scenario:
         sc = parse_scenario_dict(data)
     except CLIError as exc:
         raise CLIError(f"scenario file {str(p)!r}: {exc}") from None
-    if not sc.name:
-        sc = sc.replace(name=p.stem)
+    if not sc.name:  # a file name that is not UTF-8 keeps its bytes as escapes
+        sc = sc.replace(name=p.stem.encode("utf-8", "backslashreplace").decode("utf-8"))
     return sc
 
 

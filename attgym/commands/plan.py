@@ -180,9 +180,8 @@ def _plan_into(
     folder.stage(f"{prefix}_plan.json").write_text(json_text, encoding="utf-8")
     if not args.no_plots:
         _figures(p, folder, prefix, series)
-    written = folder.commit()
-
-    print(summary(p, p.scenario.name or path.stem))
+    print(summary(p, p.scenario.name or path.stem))  # before the files appear: a failure
+    written = folder.commit()  # here leaves none of them behind
     print("\nwritten:")
     for f in written:
         print(f"  {f}")

@@ -12,10 +12,14 @@ import os
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+import numpy as np
 import pytest
 
 from attgym.benchmark import runner
 from attgym.benchmark.results import RunResult
+from attgym.envs import ENV_ID, ConstrainedSlewEnv
+from attgym.envs.constrained_slew import MAX_STEPS
 from attgym.scenario import Scenario
 from attgym.scenarios import get_suite
 from tests.test_input_limits import (
@@ -193,3 +197,26 @@ def test_a_plan_that_fails_before_its_files_appear_leaves_none(
     with pytest.raises(UnicodeEncodeError):
         run_cli(["plan", str(small_file(tmp_path)), "--out", str(out)], capsys)
     assert _files(out) == []
+
+
+# ------------------------------------------------------------------ max_steps
+
+
+@pytest.mark.parametrize("bad", [0, MAX_STEPS + 1, 2**62, 2**63, 10**30, np.int64(2**62)])
+def test_max_steps_has_a_documented_upper_bound(bad: Any) -> None:
+    rule = rf"max_steps=.* must be None or an integer in \[1, {MAX_STEPS}\]"
+    with pytest.raises(ValueError, match=rule):
+        ConstrainedSlewEnv(scenario=SMALL, max_steps=bad)
+    with pytest.raises(ValueError, match=rule):
+        gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", max_steps=bad)
+    assert MAX_STEPS == 100_000
+    assert f"`max_steps` | `None` or an integer in `[1, {MAX_STEPS}]`" in (
+        ROOT / "docs" / "limits.md"
+    ).read_text()
+
+
+def test_the_largest_max_steps_resets_and_steps() -> None:
+    env = ConstrainedSlewEnv(scenario=SMALL, max_steps=MAX_STEPS)
+    _, info = env.reset(seed=0)
+    assert info["max_steps"] == MAX_STEPS
+    env.step(int(np.flatnonzero(info["action_mask"])[0]))

@@ -49,6 +49,7 @@ from attgym.envs.spaces import (
     SampledAction,
     SlotSpace,
 )
+from attgym.limits import short_repr
 from attgym.scenario import Scenario
 from attgym.scenarios.suites import Suite, get_suite
 
@@ -57,6 +58,7 @@ __all__ = [
     "COSTS",
     "ENV_ID",
     "INSTANCE_CACHE_SIZE",
+    "MAX_STEPS",
     "MAX_WHEELS",
     "ROLLOUT_SAMPLES",
     "ConstrainedSlewEnv",
@@ -74,6 +76,9 @@ BoolArray = NDArray[np.bool_]
 
 #: Reward costs accepted by the ``cost`` argument.
 COSTS = ("C1", "C2", "C0", "metric")
+
+#: Largest ``max_steps`` (the episode arrays take about 32 bytes a step).
+MAX_STEPS = 100_000
 
 _SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
     (int(o[0]), int(o[1]), int(o[2])) for o in OFFSETS.tolist()
@@ -269,7 +274,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     ``index``                    ``None``      fixed suite instance; None = drawn per reset
     ``cost``                     ``'C1'``      reward cost: "C1", "C2", "C0" or "metric"
     ``eta``                      ``None``      C2 regeneration efficiency; None = scenario's
-    ``max_steps``                ``None``      step limit; None = 4 (N - 1) per instance
+    ``max_steps``                ``None``      step limit, 1..100000; None = 4 (N - 1)
     ``invalid_action``           ``'raise'``   masked action: "raise" or "noop" (penalised)
     ``invalid_action_penalty``   ``0.1``       reward cost of a no-op step (reward units)
     ``mask_visited``             ``False``     also mask links to visited nodes
@@ -370,9 +375,11 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         if max_steps is not None and (
             isinstance(max_steps, bool)
             or not isinstance(max_steps, numbers.Integral)
-            or max_steps < 1
+            or not 1 <= max_steps <= MAX_STEPS
         ):
-            raise ValueError(f"max_steps={max_steps!r} must be None or a positive integer")
+            raise ValueError(
+                f"max_steps={short_repr(max_steps)} must be None or an integer in [1, {MAX_STEPS}]"
+            )
         if invalid_action not in ("raise", "noop"):
             raise ValueError(f"invalid_action={invalid_action!r} must be 'raise' or 'noop'")
         if (
@@ -978,7 +985,7 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     ``index``                    ``None``      fixed suite instance; None = drawn per reset
     ``cost``                     ``'C1'``      reward cost: "C1", "C2", "C0" or "metric"
     ``eta``                      ``None``      C2 regeneration efficiency; None = scenario's
-    ``max_steps``                ``None``      step limit; None = 4 (N - 1) per instance
+    ``max_steps``                ``None``      step limit, 1..100000; None = 4 (N - 1)
     ``invalid_action``           ``'raise'``   masked action: "raise" or "noop" (penalised)
     ``invalid_action_penalty``   ``0.1``       reward cost of a no-op step (reward units)
     ``mask_visited``             ``False``     also mask links to visited nodes

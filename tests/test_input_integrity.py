@@ -220,3 +220,107 @@ def test_the_largest_max_steps_resets_and_steps() -> None:
     _, info = env.reset(seed=0)
     assert info["max_steps"] == MAX_STEPS
     env.step(int(np.flatnonzero(info["action_mask"])[0]))
+
+
+# ------------------------------------------------------------------ policy .npz fields
+
+
+def reference_arrays() -> dict[str, np.ndarray]:
+    """The arrays of the shipped policy's ``.npz``."""
+    with np.load(ROOT / "attgym" / "data" / "policies" / "reference.npz") as z:
+        return {k: z[k] for k in z.files}
+
+
+D = int(reference_arrays()["obs_dim"])
+NORM = {"obs_mean": np.zeros(D, np.float32), "obs_var": np.ones(D, np.float32)}
+
+
+def _npz(tmp_path: Path, changes: dict[str, Any], name: str = "p.npz") -> Path:
+    arrays = reference_arrays() | changes
+    f = tmp_path / name
+    np.savez(f, **{k: v for k, v in arrays.items() if v is not None})
+    return f
+
+
+@pytest.mark.parametrize(
+    ("changes", "needle"),
+    [
+        ({"obs_clip": np.array([5.0, 5.0])}, r"'obs_clip' must be one number.*shape \(2,\)"),
+        ({"obs_clip": np.array("10")}, "'obs_clip' must be one number"),
+        ({"obs_clip": np.array(True)}, "'obs_clip' must be one number"),
+        ({"obs_clip": np.array(np.nan)}, r"obs_clip must be .* in \(0, 1e\+06\], got nan"),
+        ({"obs_clip": np.array(0.0)}, r"obs_clip must be .* in \(0, 1e\+06\]"),
+        ({"obs_clip": np.array(-1.0)}, "obs_clip must be"),
+        ({"obs_clip": np.array(np.inf)}, "obs_clip must be"),
+        ({"obs_clip": np.array(1e30)}, "obs_clip must be"),
+        ({"obs_epsilon": np.array(-1e-8)}, r"obs_epsilon must be .* in \[0, 1\]"),
+        ({"obs_epsilon": np.array(np.nan)}, "obs_epsilon must be"),
+        ({"obs_epsilon": np.zeros(3)}, "'obs_epsilon' must be one number"),
+        ({"obs_mean": np.full(D, np.nan, np.float32)}, "obs_mean must be finite, entry 0"),
+        ({"obs_mean": np.zeros(3, np.float32)}, rf"obs_mean must have shape \({D},\)"),
+        ({"obs_mean": np.zeros(D, np.float16)}, "obs_mean must be float32 or float64.*float16"),
+        ({"obs_var": -NORM["obs_var"]}, "obs_var must be >= 0"),
+        ({"obs_var": np.zeros(D, np.float32), "obs_epsilon": np.array(0.0)},
+         r"obs_var \+ obs_epsilon > 0"),
+        ({"obs_var": np.full(D, np.inf, np.float32)}, "obs_var must be finite"),
+        ({"obs_var": None}, "give both obs_mean and obs_var"),
+    ],
+)  # fmt: skip
+def test_every_normaliser_field_is_checked_at_load(
+    tmp_path: Path, changes: dict[str, Any], needle: str
+) -> None:
+    from attgym.policies import MLPPolicy, PolicyError
+
+    f = _npz(tmp_path, NORM | changes)
+    with pytest.raises(PolicyError, match=needle):
+        MLPPolicy.from_npz(f)
+
+
+def test_in_range_normaliser_fields_load_and_act_finitely(tmp_path: Path) -> None:
+    from attgym.policies import MLPPolicy
+
+    rng = np.random.default_rng(5)
+    for clip, eps, var in ((1e6, 0.0, 0.5), (1e-3, 1.0, 0.0), (5.0, 1e-8, 1e30)):
+        changes = {"obs_clip": np.array(clip), "obs_epsilon": np.array(eps),
+                   "obs_var": np.full(D, var, np.float32)}  # fmt: skip
+        pol = MLPPolicy.from_npz(_npz(tmp_path, NORM | changes))
+        z = pol.logits(rng.uniform(-1, 1, size=(8, D)))
+        assert np.all(np.isfinite(z)), (clip, eps, var)
+
+
+@pytest.mark.parametrize("dtype", [np.float16, np.longdouble, np.int32, np.complex64])
+def test_weights_of_another_dtype_are_refused_at_load_naming_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], dtype: Any
+) -> None:
+    from attgym.policies import MLPPolicy, PolicyError
+
+    w0 = reference_arrays()["W0"].astype(dtype)
+    f = _npz(tmp_path, {"W0": w0}, "low.npz")
+    name = np.dtype(dtype).name
+    with pytest.raises(PolicyError, match=f"W must be float32 or float64, got dtype {name}"):
+        MLPPolicy.from_npz(f)
+    rc, _, err = run_cli(
+        ["evaluate", "--policy", str(f), "--limit", "1", "--out", str(tmp_path / "o"), "--quiet"],
+        capsys,
+    )
+    assert_one_line_error(rc, err, name)
+
+
+def test_slot_policy_weights_must_be_finite_float32_or_float64(tmp_path: Path) -> None:
+    from attgym.policies import PolicyError, SlotPolicy
+    from tests.test_slot_policy import random_policy
+
+    pol = random_policy()
+    pol.to_npz(tmp_path / "s.npz")
+    with np.load(tmp_path / "s.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    for changes, needle in (
+        ({"W1": arrays["W1"].astype(np.float16)}, "W1 must be float32 or float64.*float16"),
+        ({"bo": np.array([np.nan])}, "bo must be finite"),
+        ({"env_kwargs_json": np.array("[1, 2]")}, "env_kwargs_json must be a JSON object"),
+    ):
+        np.savez(tmp_path / "bad.npz", **(arrays | changes))
+        with pytest.raises(PolicyError, match=needle):
+            SlotPolicy.from_npz(tmp_path / "bad.npz")
+    np.savez(tmp_path / "f32.npz", **(arrays | {"W1": arrays["W1"].astype(np.float32)}))
+    assert SlotPolicy.from_npz(tmp_path / "f32.npz").weights["W1"].dtype == np.float64

@@ -61,7 +61,8 @@ by :func:`~attgym.policies.npz.write_npz` (the one reader and writer, used by
 ===========================  =========================================================
 name                         content
 ===========================  =========================================================
-``W0, b0, ..., W{L-1}, ...``  hidden layers, ``W`` shaped (in, out): ``h = act(h @ W + b)``
+``W0, b0, ..., W{L-1}, ...``  hidden layers, ``W`` shaped (in, out): ``h = act(h @ W + b)``;
+                             float32 or float64
 ``Wout, bout``               the last layer, ``Wout`` shaped (last width, n_actions)
 ``activation``               string: ``"tanh"`` or ``"relu"`` (all hidden layers)
 ``n_hidden``                 ``L`` (may be 0)
@@ -75,7 +76,8 @@ name                         content
 ``format``                   ``"attgym-mlp-policy"``; ``format_version``: 1
 ``obs_mean``, ``obs_var``    optional observation normalisation (VecNormalize):
                              ``clip((obs - mean) / sqrt(var + obs_epsilon), -obs_clip,
-                             obs_clip)`` (defaults 1e-8 and 10)
+                             obs_clip)`` (defaults 1e-8 and 10; ranges in
+                             docs/limits.md)
 ===========================  =========================================================
 
 A file without ``format`` may instead store ``W`` shaped (out, in), as torch ``Linear``

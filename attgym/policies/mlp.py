@@ -12,8 +12,9 @@ from numba import njit
 from numpy.typing import NDArray
 
 from attgym.constants import ENV_ID, ENV_ID_V1
+from attgym.limits import real_in
 from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, FloatArray, Policy, PolicyError
-from attgym.policies.npz import read_npz, write_npz
+from attgym.policies.npz import check_floats, read_npz, write_npz
 
 #: Hidden-layer activations of :class:`MLPPolicy` (their definition; the forward pass is
 #: the compiled :func:`_dense`, equal to these to the rounding of the sum).
@@ -49,6 +50,20 @@ def _infer_max_cones(obs_dim: int, env_kwargs: Mapping[str, Any] | None = None) 
     return n if r == 0 and n >= 0 else None
 
 
+#: Largest ``obs_clip`` and ``obs_epsilon`` of the observation normalisation (both are
+#: cast to the weights' dtype; float32 holds them without overflow).
+OBS_CLIP_MAX = 1e6
+OBS_EPSILON_MAX = 1.0
+
+
+def _normaliser_scalar(name: str, value: Any, hi: float, where: str, *, open_lo: bool) -> float:
+    """``obs_clip`` in ``(0, hi]`` or ``obs_epsilon`` in ``[0, hi]``, or a PolicyError."""
+    try:
+        return real_in(name, value, 0.0, hi, open_lo=open_lo)
+    except ValueError as exc:
+        raise PolicyError(f"{where}: {exc}") from None
+
+
 class MLPPolicy(Policy):
     """A deterministic actor MLP evaluated in NumPy (masked argmax of the outputs).
 
@@ -68,9 +83,11 @@ class MLPPolicy(Policy):
         Observation-shaping environment arguments (:data:`OBSERVATION_ENV_KWARGS`);
         ``max_cones`` is inferred from the input size when absent.
     obs_mean, obs_var : ndarray, optional
-        Observation normalisation (VecNormalize statistics).
+        Observation normalisation (VecNormalize statistics): finite float32 or float64
+        arrays of shape (obs_dim,), ``obs_var >= 0`` and ``obs_var + obs_epsilon > 0``.
     obs_clip, obs_epsilon : float
-        Clip bound and variance offset of the normalisation.
+        Clip bound, in ``(0, OBS_CLIP_MAX]``, and variance offset, in
+        ``[0, OBS_EPSILON_MAX]``, of the normalisation.
     algo : str
     output : {"logits", "q_values"}
         What the last layer gives (the action is its masked argmax either way).
@@ -88,7 +105,9 @@ class MLPPolicy(Policy):
     Raises
     ------
     PolicyError
-        If the layer shapes do not chain, or an activation is unknown.
+        If the layer shapes do not chain, an activation is unknown, a weight or
+        normaliser array is not finite float32 or float64 (float16 is refused, naming
+        the dtype), or a normaliser field is out of its range.
     """
 
     def __init__(
@@ -119,17 +138,13 @@ class MLPPolicy(Policy):
         Ws = [np.asarray(w) for w in weights]
         bs = [np.asarray(b) for b in biases]
         for m, (W, b) in enumerate(zip(Ws, bs, strict=True)):
-            if W.dtype.kind != "f" or b.dtype.kind != "f":
-                raise PolicyError(
-                    f"{where}: layer {m}: weights must be floating point, got {W.dtype}, {b.dtype}"
-                )
+            check_floats(W, f"layer {m}: W", where)
+            check_floats(b, f"layer {m}: b", where)
             if W.ndim != 2 or b.shape != (W.shape[0],):
                 raise PolicyError(
                     f"{where}: layer {m}: W must be 2-D (out, in) and b (out,), got W "
                     f"{W.shape} and b {b.shape}"
                 )
-            if not (np.all(np.isfinite(W)) and np.all(np.isfinite(b))):
-                raise PolicyError(f"{where}: layer {m} has non-finite weights")
             if m > 0 and W.shape[1] != Ws[m - 1].shape[0]:
                 raise PolicyError(
                     f"{where}: layer {m} takes {W.shape[1]} inputs but layer {m - 1} gives "
@@ -173,23 +188,32 @@ class MLPPolicy(Policy):
             if mc is not None and mc != 8:
                 kw["max_cones"] = mc
         self.env_kwargs = kw
-        self.obs_clip = float(obs_clip)
-        self.obs_epsilon = float(obs_epsilon)
+        self.obs_clip = _normaliser_scalar("obs_clip", obs_clip, OBS_CLIP_MAX, where, open_lo=True)
+        self.obs_epsilon = _normaliser_scalar(
+            "obs_epsilon", obs_epsilon, OBS_EPSILON_MAX, where, open_lo=False
+        )
         self._norm: tuple[NDArray[Any], NDArray[Any], NDArray[Any]] | None = None
         if (obs_mean is None) != (obs_var is None):
             raise PolicyError(f"{where}: give both obs_mean and obs_var, or neither")
         if obs_mean is not None and obs_var is not None:
-            mean, var = np.asarray(obs_mean), np.asarray(obs_var)
+            mean, var = (
+                check_floats(obs_mean, "obs_mean", where),
+                check_floats(obs_var, "obs_var", where),
+            )
             for nm, arr in (("obs_mean", mean), ("obs_var", var)):
-                if arr.shape != (self.obs_dim,) or arr.dtype.kind != "f":
+                if arr.shape != (self.obs_dim,):
                     raise PolicyError(
-                        f"{where}: {nm} must be floats of shape ({self.obs_dim},), got "
-                        f"{arr.dtype} {arr.shape}"
+                        f"{where}: {nm} must have shape ({self.obs_dim},), got {arr.shape}"
                     )
-            if np.any(var < 0) or not (np.all(np.isfinite(var)) and np.all(np.isfinite(mean))):
-                raise PolicyError(f"{where}: obs_mean and obs_var must be finite, obs_var >= 0")
-            eps = np.asarray(obs_epsilon, dtype=var.dtype)
-            self._norm = (mean, var, np.sqrt(var + eps))
+            var_eps = var + np.asarray(self.obs_epsilon, dtype=var.dtype)
+            if not (np.all(var >= 0) and np.all(var_eps > 0)):
+                k = int(np.flatnonzero(~((var >= 0) & (var_eps > 0)))[0])
+                raise PolicyError(
+                    f"{where}: obs_var must be >= 0 and obs_var + obs_epsilon > 0 (the "
+                    f"observation is divided by its square root); entry {k} is {var[k]} with "
+                    f"obs_epsilon={self.obs_epsilon}"
+                )
+            self._norm = (mean, var, np.sqrt(var_eps))
 
     @property
     def weights(self) -> list[NDArray[Any]]:

@@ -37,6 +37,44 @@ NPZ_FORMAT_VERSION = 1
 _MAX_NPZ_BYTES = 1 << 30
 
 
+#: The dtypes a policy's weight and normaliser arrays may have (those the compiled
+#: forward passes run in); float16 or longdouble arrays are refused, not converted.
+FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+def check_floats(a: Any, name: str, where: str) -> NDArray[Any]:
+    """``a`` as an array of finite float32 or float64 numbers.
+
+    Parameters
+    ----------
+    a : array_like
+    name, where : str
+        The array and the policy, for messages.
+
+    Returns
+    -------
+    ndarray
+
+    Raises
+    ------
+    PolicyError
+        Naming the array and its dtype, or its first entry that is not finite.
+    """
+    arr = np.asarray(a)
+    if arr.dtype not in FLOAT_DTYPES:
+        hint = " (convert it with .astype(np.float32))" if arr.dtype.kind in "fiu" else ""
+        raise PolicyError(
+            f"{where}: {name} must be float32 or float64, got dtype {arr.dtype}{hint}"
+        )
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        k = int(bad[0])
+        raise PolicyError(
+            f"{where}: {name} must be finite, entry {k} (flat) is {arr.reshape(-1)[k]}"
+        )
+    return arr
+
+
 def _as_str(a: NDArray[Any], name: str, where: str) -> str:
     if a.dtype.kind not in "US":
         raise PolicyError(f"{where}: array {name!r} must be a string, got dtype {a.dtype}")
@@ -232,8 +270,15 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
                 raise PolicyError(f"{where}: {key} must be a JSON object")
             target.update(val)
 
-    def scalar(k: str, default: float) -> float:
-        return float(arrays[k].reshape(()).item()) if k in arrays else default
+    def scalar(k: str, default: float) -> float:  # its range: MLPPolicy's
+        if k not in arrays:
+            return default
+        a = arrays[k]
+        if a.size != 1 or a.dtype.kind not in "fiu":
+            raise PolicyError(
+                f"{where}: array {k!r} must be one number, got dtype {a.dtype} shape {a.shape}"
+            )
+        return float(a.reshape(()).item())
 
     return NpzPolicyFile(
         weights=Ws,

@@ -42,7 +42,7 @@ from attgym.core.grid import N_SLOTS, OFFSETS
 from attgym.io import atomic_write_bytes
 from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, Policy, PolicyError
 from attgym.policies.mlp import affine_into
-from attgym.policies.npz import _as_int, _as_str, load_arrays
+from attgym.policies.npz import _as_int, _as_str, check_floats, load_arrays
 
 __all__ = [
     "SLOT_BLOCKS",
@@ -234,12 +234,19 @@ class SlotPolicy(Policy):
     ----------
     weights : mapping of str to ndarray
         ``ctx_W`` (Hc, C), ``ctx_b`` (Hc,), ``W1`` (H1, k + 4 + Hc), ``b1``, ``W2``
-        (H2, H1), ``b2``, ``Wo`` (1, H2), ``bo`` (1,): torch ``Linear`` layout.
+        (H2, H1), ``b2``, ``Wo`` (1, H2), ``bo`` (1,): torch ``Linear`` layout; finite
+        float32 or float64 (the scores are computed in float64).
     env_kwargs : mapping
         The observation-shaping arguments of the training environment.
     env_id : str
     name, algo : str
     meta : dict, optional
+
+    Raises
+    ------
+    PolicyError
+        If a weight array is missing, not finite float32 or float64 (float16 is
+        refused, naming the dtype), or does not fit the observation.
     """
 
     def __init__(
@@ -262,7 +269,7 @@ class SlotPolicy(Policy):
         self.meta = dict(meta or {})
         self.env_kwargs = {k: env_kwargs[k] for k in OBSERVATION_ENV_KWARGS if k in env_kwargs}
         self.layout = slot_layout(self.env_kwargs)
-        w = {k: np.asarray(weights[k], dtype=np.float64) for k in _WEIGHTS}
+        w = {k: check_floats(weights[k], k, name).astype(np.float64) for k in _WEIGHTS}
         k, C = self.layout.slot_idx.shape[0], self.layout.ctx_idx.size
         Hc, H1, H2 = w["ctx_W"].shape[0], w["W1"].shape[0], w["W2"].shape[0]
         want = {
@@ -393,6 +400,8 @@ class SlotPolicy(Policy):
                 texts[key] = json.loads(_as_str(arrays[key], key, where)) if key in arrays else {}
             except json.JSONDecodeError as exc:
                 raise PolicyError(f"{where}: {key} is not valid JSON: {exc}") from None
+            if not isinstance(texts[key], dict):
+                raise PolicyError(f"{where}: {key} must be a JSON object")
         env_id = _as_str(arrays["env_id"], "env_id", where) if "env_id" in arrays else ENV_ID
         algo = _as_str(arrays["algo"], "algo", where) if "algo" in arrays else ""
         try:

@@ -210,9 +210,10 @@ def test_max_steps_has_a_documented_upper_bound(bad: Any) -> None:
     with pytest.raises(ValueError, match=rule):
         gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", max_steps=bad)
     assert MAX_STEPS == 100_000
-    assert f"`max_steps` | `None` or an integer in `[1, {MAX_STEPS}]`" in (
-        ROOT / "docs" / "limits.md"
-    ).read_text()
+    assert (
+        f"`max_steps` | `None` or an integer in `[1, {MAX_STEPS}]`"
+        in (ROOT / "docs" / "limits.md").read_text()
+    )
 
 
 def test_the_largest_max_steps_resets_and_steps() -> None:
@@ -324,3 +325,54 @@ def test_slot_policy_weights_must_be_finite_float32_or_float64(tmp_path: Path) -
             SlotPolicy.from_npz(tmp_path / "bad.npz")
     np.savez(tmp_path / "f32.npz", **(arrays | {"W1": arrays["W1"].astype(np.float32)}))
     assert SlotPolicy.from_npz(tmp_path / "f32.npz").weights["W1"].dtype == np.float64
+
+
+# ------------------------------------------------------------------ training.train
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--seed", "-1"], "--seed: -1 is outside 0..4294967295"),
+        (["--seed", str(2**32)], "--seed: 4294967296 is outside"),
+        (["--seed", "1.5"], "--seed: '1.5' is not an integer"),
+        (["-n", "1e30"], "'1e30' is not a whole number in 0..1e12"),
+        (["-n", "0"], "the budget must be >= 1"),
+        (["-n", "2.5"], "'2.5' is not a whole number"),
+        (["-n", "-5"], "'-5' is not a whole number"),
+        (["--save-freq", "1e13"], "'1e13' is not a whole number"),
+    ],
+)
+def test_training_seed_and_budget_are_checked_before_anything_is_created(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    args: list[str],
+    needle: str,
+) -> None:
+    pytest.importorskip("sb3_contrib")
+    from training import train
+
+    def no_run(*a: Any, **k: Any) -> Any:
+        raise AssertionError("the run started before its arguments were checked")
+
+    monkeypatch.setattr(train, "_Session", no_run)
+    monkeypatch.chdir(tmp_path)  # the default run directory is runs/<algo>_<seed>
+    with pytest.raises(SystemExit) as exc:
+        train.main([*args, "--no-progress"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_training_ranges_are_the_documented_ones() -> None:
+    pytest.importorskip("sb3_contrib")
+    from training import train
+
+    ns = train.parse_args(["--seed", str(2**32 - 1), "-n", "1e12", "--save-freq", "0"])
+    assert (ns.seed, ns.n_timesteps, ns.save_freq) == (2**32 - 1, 10**12, 0)
+    assert (train.SEED_MAX, train.MAX_TIMESTEPS) == (2**32 - 1, 10**12)
+    doc = (ROOT / "docs" / "limits.md").read_text()
+    assert "`--seed` | integer in `[0, 4294967295]`" in doc
+    assert "`-n`, `--n-timesteps` | whole number in `[1, 1e12]`" in doc

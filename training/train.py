@@ -74,7 +74,7 @@ from training import callbacks, evaluation, exp_manager, utils
 from training.exp_manager import _Session
 from training.utils import ALGOS
 
-__all__ = ["main", "parse_args"]
+__all__ = ["MAX_TIMESTEPS", "SEED_MAX", "main", "parse_args"]
 
 #: Where the names of the former single-module ``training.train`` live now (rl-zoo3's
 #: layout): the run, the callbacks, the evaluation, and the hyperparameters, models and
@@ -96,16 +96,49 @@ def __getattr__(name: str) -> Any:
 # --------------------------------------------------------------------------- CLI
 
 
+#: Largest run seed: SB3 seeds numpy's global generator, which takes ``0..2**32 - 1``.
+SEED_MAX = 2**32 - 1
+
+#: Largest count of timesteps (``-n``, ``--save-freq``, ``--eval-freq``).
+MAX_TIMESTEPS = 10**12
+_MAX_TEXT = f"{MAX_TIMESTEPS:.0e}".replace("+", "")  # "1e12"
+
+
 def _count(text: str) -> int:
-    """``"2e6"`` or ``"2000000"`` to an int (argparse type)."""
+    """``"2e6"`` or ``"2000000"`` to an int in ``0..MAX_TIMESTEPS`` (argparse type)."""
     value = float(text)
-    if not value.is_integer() or value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a non-negative whole number")
+    if not value.is_integer() or not 0 <= value <= MAX_TIMESTEPS:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a whole number in 0..{_MAX_TEXT} (timesteps)"
+        )
     return int(value)
 
 
+def _budget(text: str) -> int:
+    """``-n``: a whole number of timesteps in ``1..MAX_TIMESTEPS`` (argparse type)."""
+    value = _count(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} timesteps: the budget must be >= 1")
+    return value
+
+
+def _seed(text: str) -> int:
+    """``--seed``: an integer in ``0..SEED_MAX`` (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"{text} is outside 0..{SEED_MAX} (2**32 - 1)")
+    return value
+
+
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    """Parse the command line (see ``python -m training.train --help``)."""
+    """Parse and check the command line (see ``python -m training.train --help``).
+
+    A seed or a budget outside its range ends the program here (exit 2, one line),
+    before anything is created on disk.
+    """
     p = argparse.ArgumentParser(
         prog="python -m training.train",
         description="Train MaskablePPO (or the PPO / DQN ablations) on attgym/ConstrainedSlew-v0.",
@@ -117,14 +150,14 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="algorithm (default maskable_ppo; on --resume the run's)",
     )
     p.add_argument("--env", default=None, help=f"environment id (default {ENV_ID})")
-    p.add_argument("--seed", type=int, default=None, help="run seed (default 0)")
+    p.add_argument("--seed", type=_seed, default=None, help=f"run seed, 0..{SEED_MAX} (default 0)")
     p.add_argument(
         "-n",
         "--n-timesteps",
-        type=_count,
+        type=_budget,
         default=None,
-        help="total timesteps (default: the hyperparameter file's; on --resume the "
-        "run's budget); on-policy runs round up to whole rollouts",
+        help=f"total timesteps, 1..{_MAX_TEXT} (default: the hyperparameter file's; "
+        "on --resume the run's budget); on-policy runs round up to whole rollouts",
     )
     p.add_argument("--n-envs", type=int, default=None, help="parallel environments")
     p.add_argument(

@@ -21,6 +21,8 @@ alone); :func:`is_temp_name` recognises them.
   ``overwrite``, and replaced as a whole set;
 * :func:`atomic_path`, :func:`atomic_write_json` - a temporary path for writers that
   take a path (SB3's ``save``), strict JSON;
+* :func:`load_json` - the JSON reader of scenario, run and policy files: an object
+  with a key twice is refused (:func:`reject_duplicate_keys`), as TOML does;
 * provenance: :func:`sha256_file`, :func:`utc_now`, :func:`dist_version`,
   :func:`package_versions`, :func:`machine_info` - what the benchmark's run files, the
   training records and ``attgym reproduce`` record about a file, a time, the software
@@ -56,9 +58,11 @@ __all__ = [
     "check_output_folder",
     "dist_version",
     "is_temp_name",
+    "load_json",
     "machine_info",
     "new_file_mode",
     "package_versions",
+    "reject_duplicate_keys",
     "sha256_file",
     "utc_now",
 ]
@@ -517,6 +521,44 @@ def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def reject_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``object_pairs_hook`` of :func:`json.loads` that refuses a key given twice.
+
+    Parameters
+    ----------
+    pairs : list of (str, object)
+        The members of one JSON object, in order.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ValueError
+        Naming the key (the last value would silently win over the first).
+    """
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(
+                f"duplicate key {key[:80]!r} in a JSON object (each key may appear once)"
+            )
+        out[key] = value
+    return out
+
+
+def load_json(text: str | bytes) -> Any:
+    """:func:`json.loads` that refuses an object with a key twice (:func:`reject_duplicate_keys`).
+
+    Raises
+    ------
+    ValueError
+        On invalid JSON (:class:`json.JSONDecodeError`) or a duplicate key.
+    """
+    return json.loads(text, object_pairs_hook=reject_duplicate_keys)
 
 
 # --------------------------------------------------------------------------- provenance

@@ -13,6 +13,7 @@ import numpy as np
 
 from attgym.constraints import KeepIn, KeepOut, constraint_from_dict, require_compliant
 from attgym.core.mrp import mrp_switch
+from attgym.io import load_json
 from attgym.limits import (
     N_CTRL_MAX,
     N_CTRL_MIN,
@@ -281,7 +282,7 @@ class Scenario:
     @classmethod
     def from_json(cls, text: str) -> Scenario:
         """Inverse of :meth:`to_json`."""
-        return cls.from_dict(json.loads(text))
+        return cls.from_dict(load_json(text))
 
     @property
     def hash(self) -> str:

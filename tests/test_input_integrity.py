@@ -376,3 +376,55 @@ def test_training_ranges_are_the_documented_ones() -> None:
     doc = (ROOT / "docs" / "limits.md").read_text()
     assert "`--seed` | integer in `[0, 4294967295]`" in doc
     assert "`-n`, `--n-timesteps` | whole number in `[1, 1e12]`" in doc
+
+
+# ------------------------------------------------------------------ duplicate JSON keys
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        '{"N": 999, "N": 5}',
+        '{"name": "a", "sigma_BN_goal": [0, 0.4, 0], "name": "b"}',
+        '{"spacecraft": {"I_ws": 0.16, "I_wt": 0.16, "I_ws": 0.2}}',
+    ],
+)
+def test_a_json_scenario_with_a_key_twice_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str
+) -> None:
+    f = tmp_path / "dup.json"
+    f.write_text(text)
+    rc, _, err = run_cli(["plan", str(f), "--no-plots", "--out", str(tmp_path / "o")], capsys)
+    assert_one_line_error(rc, err, "invalid JSON", "duplicate key")
+    with pytest.raises(ValueError, match="duplicate key"):
+        Scenario.from_json(text)
+
+
+def test_run_files_partial_lines_and_policy_json_refuse_a_key_twice(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], metric4: RunResult
+) -> None:
+    from attgym.policies import MLPPolicy, PolicyError
+
+    text = metric4.to_json()
+    dup = text.replace('"solver": "astar-metric",', '"solver": "astar-metric", "solver": "x",', 1)
+    assert dup != text
+    with pytest.raises(ValueError, match="duplicate key 'solver'"):
+        RunResult.from_json(dup)
+    (tmp_path / "run.json").write_text(dup)
+    rc, _, err = run_cli(["report", "--runs", str(tmp_path / "run.json"),
+                          "--out", str(tmp_path / "r")], capsys)  # fmt: skip
+    assert_one_line_error(rc, err, "duplicate key 'solver'")
+    # a partial line with a key twice is a damaged line
+    out, suite = _partial_run(tmp_path, stop_after=2)
+    partial = out.with_name(out.name + runner.PARTIAL_SUFFIX)
+    lines = partial.read_text().splitlines()
+    rec = json.loads(lines[2])
+    lines[2] = json.dumps(rec)[:-1] + ', "index": 3}'
+    partial.write_text("\n".join(lines) + "\n")
+    with pytest.warns(runner.PartialFileRepairedWarning, match="duplicate key 'index'"):
+        run = runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    assert _stripped(run) == _stripped(metric4)
+    # a policy's env_kwargs_json
+    f = _npz(tmp_path, {"env_kwargs_json": np.array('{"max_cones": 8, "max_cones": 1000}')})
+    with pytest.raises(PolicyError, match="env_kwargs_json is not valid JSON: duplicate key"):
+        MLPPolicy.from_npz(f)

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from attgym.constants import COST_NAMES, ENV_ID
-from attgym.io import atomic_write_bytes, atomic_write_text, dist_version, machine_info
+from attgym.io import atomic_write_bytes, atomic_write_text, dist_version, load_json, machine_info
 
 __all__ = [
     "COST_NAMES",
@@ -435,7 +435,7 @@ class RunResult:
     @classmethod
     def from_json(cls, text: str) -> RunResult:
         """Inverse of :meth:`to_json`."""
-        return cls.from_dict(json.loads(text))
+        return cls.from_dict(load_json(text))
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write :meth:`to_json` to ``path`` atomically (temporary file + ``os.replace``)."""

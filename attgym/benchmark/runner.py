@@ -64,6 +64,7 @@ from attgym.benchmark.tasks import (
     warm_policy_run,
 )
 from attgym.constants import ENV_ID, REFERENCE_ETA
+from attgym.io import load_json
 from attgym.policies.planner import astar_solver_name
 from attgym.scenarios.suites import Suite
 
@@ -551,7 +552,7 @@ def _read_partial(
     good = len(raw_lines[0]) + 1
     for line, raw in enumerate(raw_lines[1:], start=2):
         try:
-            d = json.loads(raw.decode("utf-8"))
+            d = load_json(raw.decode("utf-8"))
             if not isinstance(d, dict):
                 raise TypeError(f"a JSON {type(d).__name__}, not an object")
             r = InstanceResult.from_dict(d)

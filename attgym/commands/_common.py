@@ -73,7 +73,7 @@ import numpy as np
 
 from attgym import io as _io
 from attgym.constraints import constraint_from_dict
-from attgym.io import atomic_open, atomic_write_text
+from attgym.io import atomic_open, atomic_write_text, load_json
 from attgym.limits import short_repr
 from attgym.scenario import Scenario
 from attgym.spacecraft import Spacecraft
@@ -267,7 +267,7 @@ def load_scenario_file(path: str | os.PathLike[str]) -> Scenario:
         raise CLIError(f"scenario file {str(p)!r}: cannot read it: {exc}") from None
     kind = "JSON" if suffix == ".json" else "TOML"
     try:
-        data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
+        data = load_json(text) if suffix == ".json" else tomllib.loads(text)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
         raise CLIError(f"scenario file {str(p)!r}: invalid {kind}: {exc}") from None
     except RecursionError:

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from attgym.constants import ENV_ID
-from attgym.io import atomic_write_bytes
+from attgym.io import atomic_write_bytes, load_json
 from attgym.policies.base import PolicyError
 
 #: The ``format`` entry of policy files (``training/export.py`` writes them).
@@ -263,8 +263,8 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
         if key in arrays:
             text = _as_str(arrays[key], key, where)
             try:
-                val = json.loads(text) if text else {}
-            except json.JSONDecodeError as exc:
+                val = load_json(text) if text else {}
+            except ValueError as exc:  # invalid JSON, a duplicate key
                 raise PolicyError(f"{where}: {key} is not valid JSON: {exc}") from None
             if not isinstance(val, dict):
                 raise PolicyError(f"{where}: {key} must be a JSON object")

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from attgym.constants import ENV_ID
 from attgym.core.grid import N_SLOTS, OFFSETS
-from attgym.io import atomic_write_bytes
+from attgym.io import atomic_write_bytes, load_json
 from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, Policy, PolicyError
 from attgym.policies.mlp import affine_into
 from attgym.policies.npz import _as_int, _as_str, check_floats, load_arrays
@@ -397,8 +397,8 @@ class SlotPolicy(Policy):
         texts = {}
         for key in ("env_kwargs_json", "meta_json"):
             try:
-                texts[key] = json.loads(_as_str(arrays[key], key, where)) if key in arrays else {}
-            except json.JSONDecodeError as exc:
+                texts[key] = load_json(_as_str(arrays[key], key, where)) if key in arrays else {}
+            except ValueError as exc:  # invalid JSON, a duplicate key
                 raise PolicyError(f"{where}: {key} is not valid JSON: {exc}") from None
             if not isinstance(texts[key], dict):
                 raise PolicyError(f"{where}: {key} must be a JSON object")

@@ -18,8 +18,9 @@ import pytest
 
 from attgym.benchmark import runner
 from attgym.benchmark.results import RunResult
+from attgym.constants import ENV_ID_V1
 from attgym.envs import ENV_ID, ConstrainedSlewEnv
-from attgym.envs.constrained_slew import MAX_STEPS
+from attgym.envs.constrained_slew import MAX_STEPS, clear_instance_cache
 from attgym.scenario import Scenario
 from attgym.scenarios import get_suite
 from tests.test_input_limits import (
@@ -428,3 +429,43 @@ def test_run_files_partial_lines_and_policy_json_refuse_a_key_twice(
     f = _npz(tmp_path, {"env_kwargs_json": np.array('{"max_cones": 8, "max_cones": 1000}')})
     with pytest.raises(PolicyError, match="env_kwargs_json is not valid JSON: duplicate key"):
         MLPPolicy.from_npz(f)
+
+
+# ------------------------------------------------------------------ batched env copies
+
+
+def _drive(venvs: list[Any], rng: np.random.Generator, steps: int) -> None:
+    """Step every copy with the same random valid actions; all must agree bit for bit."""
+    for _ in range(steps):
+        masks = venvs[0].action_masks()
+        acts = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
+        outs = [v.step(acts) for v in venvs]
+        for out in outs[1:]:
+            for a, b in zip(outs[0][:4], out[:4], strict=True):
+                np.testing.assert_array_equal(a, b)
+            np.testing.assert_array_equal(outs[0][4]["action_mask"], out[4]["action_mask"])
+        for v in venvs[1:]:
+            np.testing.assert_array_equal(v.action_masks(), venvs[0].action_masks())
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, ENV_ID_V1])
+def test_the_batched_env_pickles_and_copies_and_continues_bit_identically(env_id: str) -> None:
+    import copy
+    import pickle
+
+    kw = {"suite": "train", "suite_size": 6, "rollout_features": True, "max_steps": 6}
+    venv = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", **kw)
+    fresh = pickle.loads(pickle.dumps(venv))  # before the first reset
+    with pytest.raises(gym.error.ResetNeeded):
+        fresh.step(np.zeros(3, dtype=np.int64))
+    venv.reset(seed=3)
+    rng = np.random.default_rng(0)
+    _drive([venv], rng, 4)  # mid-episode, some sub-environments already reset
+    blob = pickle.dumps(venv)
+    clear_instance_cache()  # as in another process: the instances are built again
+    copies = [venv, pickle.loads(blob), copy.deepcopy(venv), pickle.loads(pickle.dumps(venv))]
+    _drive(copies, rng, 25)  # through episode ends and new instances
+    again = [fresh, copy.deepcopy(fresh)]
+    for v in again:
+        v.reset(seed=3)
+    _drive(again, np.random.default_rng(1), 10)

@@ -72,6 +72,7 @@ class _Instance:
         sc = scenario.spacecraft
         self.scenario_constraints = tuple(scenario.constraints)
         self.key_hash = key_hash
+        self.layout = lay
         if sc.M > MAX_WHEELS:
             raise ValueError(
                 f"the observation holds at most {MAX_WHEELS} wheels; this spacecraft has {sc.M}"
@@ -244,10 +245,11 @@ class _Instance:
             )  # fmt: skip
         return self._data
 
-    def __getstate__(self) -> dict[str, object]:
-        state = self.__dict__.copy()
-        state["_data"] = None  # a numba structure: rebuilt on first use
-        return state
+    def __reduce__(self) -> tuple[object, ...]:
+        # Pickled by its arguments: unpickling gives the process's cached instance (built
+        # again where absent, the same numbers), whose arrays have the read-only flags, and
+        # so the compiled types, of every other instance; copied arrays would lose them.
+        return (_instance, (self.scenario, self.key_hash, self.eta, self.layout))
 
     def p_direct(self, cost: str) -> float:
         """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""

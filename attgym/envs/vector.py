@@ -114,6 +114,12 @@ class ConstrainedSlewVectorEnv(VectorEnv):
         and the action; no sub-environment has moved (``invalid_action="noop"`` makes it
         the single environment's penalised no-op instead).
 
+    Notes
+    -----
+    It pickles and deep-copies as the single environment does: the copy holds copies
+    of the sub-environments (instances, random generators, episodes in progress) and
+    rebuilds the compiled structures, so it continues bit-identically.
+
     Version History
     ---------------
     * v0, v1: introduced with the batched environment (attgym 0.2); each sub-environment
@@ -323,6 +329,18 @@ class ConstrainedSlewVectorEnv(VectorEnv):
         """Close the sub-environments."""
         for env in self.envs:
             env.close()
+
+    # -- pickling ----------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_Is"] = state["_Es"] = None  # numba typed lists: rebuilt from the sub-envs
+        state["_bound"] = []
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)  # the sub-environments rebuilt their compiled state
+        if self._started:
+            self._bind()
 
     # -- internals ---------------------------------------------------------------------------
     def _bind(self, which: list[int] | None = None) -> None:

@@ -19,6 +19,8 @@ alone); :func:`is_temp_name` recognises them.
 * :class:`OutputFolder` - the output folder of one command run (``attgym plan --out``):
   checked before the work starts, refused when it holds files of another run unless
   ``overwrite``, and replaced as a whole set;
+* :func:`staged_folder` - a set of files (subfolders too) written into a temporary
+  folder and moved into place together at the end (``attgym benchmark``);
 * :func:`atomic_path`, :func:`atomic_write_json` - a temporary path for writers that
   take a path (SB3's ``save``), strict JSON;
 * :func:`load_json` - the JSON reader of scenario, run and policy files: an object
@@ -39,7 +41,10 @@ import importlib.metadata
 import json
 import os
 import platform
+import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Iterable, Iterator
 from datetime import UTC, datetime
 from pathlib import Path
@@ -64,6 +69,7 @@ __all__ = [
     "package_versions",
     "reject_duplicate_keys",
     "sha256_file",
+    "staged_folder",
     "utc_now",
 ]
 
@@ -484,6 +490,62 @@ class OutputFolder:
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         self.close()
+
+
+@contextlib.contextmanager
+def _ctrl_c_deferred() -> Iterator[None]:
+    """Hold a Ctrl-C (SIGINT) that arrives during the block; it is delivered after it."""
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or previous is None:
+        yield  # only the main thread handles signals; a handler set outside Python stays
+        return
+    held: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        signal.raise_signal(signal.SIGINT)  # to the handler it was meant for
+
+
+@contextlib.contextmanager
+def staged_folder(dest: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary folder whose files move into ``dest`` together when the block succeeds.
+
+    The block writes its files (subfolders too) under a hidden temporary folder inside
+    ``dest`` (``.<name>.<random>.tmp``, see :func:`is_temp_name`). When it ends without
+    an error every file is moved over its place in ``dest`` with :func:`os.replace`,
+    taking the permissions :func:`new_file_mode` gives there, a Ctrl-C held until all
+    are moved: the set appears whole. On an error, a Ctrl-C included, the temporary
+    folder is removed and ``dest`` is left as it was.
+
+    Parameters
+    ----------
+    dest : path-like
+        The folder (created if missing).
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary folder, standing in for ``dest``.
+    """
+    root = Path(dest)
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=root, prefix=f".{root.name}.", suffix=TEMP_MARK))
+    try:
+        yield tmp
+        files = sorted(q for q in tmp.rglob("*") if q.is_file())
+        with _ctrl_c_deferred():
+            for q in files:
+                target = root / q.relative_to(tmp)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                os.chmod(q, new_file_mode(target))
+                os.replace(q, target)
+            for d in {root / q.relative_to(tmp).parent for q in files}:
+                _fsync_dir(d)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 @contextlib.contextmanager

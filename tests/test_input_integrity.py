@@ -469,3 +469,67 @@ def test_the_batched_env_pickles_and_copies_and_continues_bit_identically(env_id
     for v in again:
         v.reset(seed=3)
     _drive(again, np.random.default_rng(1), 10)
+
+
+# ------------------------------------------------------------------ benchmark report set
+
+
+def test_an_interrupted_benchmark_leaves_no_part_of_its_report_set(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from attgym.benchmark import report
+
+    def ctrl_c(*a: Any, **k: Any) -> Any:  # Ctrl-C while the last figure is drawn
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "_plot_examples", ctrl_c)
+    out = tmp_path / "b"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    args = ["benchmark", "--limit", "1", "--no-baselines", "--policy", "greedy", "--out",
+            str(out), "--quiet"]  # fmt: skip
+    rc, _, err = run_cli(args, capsys)
+    assert rc == 130, err
+    assert "interrupted" in err and "written whole or not at all" in err, err
+    assert sorted(q.name for q in out.iterdir()) == ["notes.txt"]  # no temporary folder either
+    monkeypatch.undo()
+    rc, printed, err = run_cli(args, capsys)
+    assert rc == 0, err
+    names = sorted(q.name for q in out.iterdir())
+    assert names == ["cost_scatter.png", "examples.png", "notes.txt", "performance_profile.png",
+                     "report.json", "report.md", "runs"], names  # fmt: skip
+    assert len(list((out / "runs").glob("*.json"))) >= 5
+    assert str(out / "report.md") in printed
+
+
+def test_a_staged_folder_appears_whole_even_if_ctrl_c_comes_while_it_moves(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import signal
+
+    from attgym import io
+
+    real = os.replace
+    moved: list[str] = []
+
+    def replace(src: Any, dst: Any) -> None:
+        if not moved:
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C after the first file's move began
+        real(src, dst)
+        moved.append(Path(dst).name)
+
+    dest = tmp_path / "d"
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # Python's own
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with io.staged_folder(dest) as stage:
+                (stage / "a.txt").write_text("a")
+                (stage / "sub").mkdir()
+                (stage / "sub" / "b.txt").write_text("b")
+                monkeypatch.setattr(io.os, "replace", replace)
+    finally:
+        signal.signal(signal.SIGINT, before)
+    monkeypatch.undo()
+    assert moved == ["a.txt", "b.txt"]
+    assert (dest / "a.txt").read_text() == "a" and (dest / "sub" / "b.txt").read_text() == "b"
+    assert sorted(q.name for q in dest.iterdir()) == ["a.txt", "sub"]

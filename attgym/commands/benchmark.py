@@ -17,7 +17,9 @@ paths are checked against the stored ones (a note names any instance that differ
 
 Prints the summary table and writes into ``--out`` (default ``./attgym-benchmark``) the
 report (``report.md``, ``report.json``, ``performance_profile.png``,
-``cost_scatter.png``, ``examples.png``) and every run under ``runs/``. ``--limit N``
+``cost_scatter.png``, ``examples.png``) and every run under ``runs/``, all together:
+they are written into a temporary folder and moved into place at the end
+(:func:`attgym.io.staged_folder`), so an interrupted run leaves none of them. ``--limit N``
 takes the first ``N`` instances (a quick check, e.g. in CI).
 """
 
@@ -33,6 +35,7 @@ from typing import TYPE_CHECKING
 from attgym.commands import _common as common
 from attgym.commands import _scoring
 from attgym.constants import COST_NAMES
+from attgym.io import staged_folder
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import RunResult
@@ -161,26 +164,36 @@ def run(args: argparse.Namespace) -> int:
     if len(set(names)) != len(names):
         raise common.CLIError(f"two runs have the same solver name: {names}")
 
-    for r in runs:
-        _scoring.save_run(r, out / "runs" / f"{_scoring.safe_name(r.solver)}.json")
-    _scoring.save_run(reference, out / "runs" / f"{_scoring.safe_name(reference.solver)}.json")
-    if timing_reference is not reference:
-        _scoring.save_run(
-            timing_reference,
-            out / "runs" / f"{_scoring.safe_name(timing_reference.solver)}-timed.json",
-        )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # matplotlib layout notes
-        files = write(
-            out,
-            runs,
-            reference,
-            args.cost,
-            examples=args.examples,
-            seed=args.seed,
-            timing_references=[timing_reference],
-        )
-    doc = json.loads(files["json"].read_text(encoding="utf-8"))
+    try:  # the report and the runs appear together, once all are written
+        with staged_folder(out) as stage:
+            for r in runs:
+                _scoring.save_run(r, stage / "runs" / f"{_scoring.safe_name(r.solver)}.json")
+            _scoring.save_run(
+                reference, stage / "runs" / f"{_scoring.safe_name(reference.solver)}.json"
+            )
+            if timing_reference is not reference:
+                _scoring.save_run(
+                    timing_reference,
+                    stage / "runs" / f"{_scoring.safe_name(timing_reference.solver)}-timed.json",
+                )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # matplotlib layout notes
+                staged = write(
+                    stage,
+                    runs,
+                    reference,
+                    args.cost,
+                    examples=args.examples,
+                    seed=args.seed,
+                    timing_references=[timing_reference],
+                )
+            doc = json.loads(staged["json"].read_text(encoding="utf-8"))
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(
+            f"the report set in {str(out)!r} (report.md, report.json, figures, runs/) is "
+            "written whole or not at all; run the same command again"
+        ) from None
+    files = {k: out / p.relative_to(stage) for k, p in staged.items()}
     print(format_table([r["compare"] for r in doc["runs"]], _scoring.report_gaps(doc)))
     print(f"\nsuite {suite.name}-v{suite.version}, {len(suite)} instances; reference: {source}")
     for n in notes:

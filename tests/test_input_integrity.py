@@ -9,6 +9,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
+import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +30,7 @@ from tests.test_input_limits import (
     SMALL,
     _partial_run,
     assert_one_line_error,
+    draw_fields,
     run_cli,
     small_file,
 )
@@ -533,3 +537,177 @@ def test_a_staged_folder_appears_whole_even_if_ctrl_c_comes_while_it_moves(
     assert moved == ["a.txt", "b.txt"]
     assert (dest / "a.txt").read_text() == "a" and (dest / "sub" / "b.txt").read_text() == "b"
     assert sorted(q.name for q in dest.iterdir()) == ["a.txt", "sub"]
+
+
+# ------------------------------------------------------------------ fuzzers
+
+
+def _lines_of(run: RunResult) -> list[str]:
+    """The partial file of a run that saved all of ``run``'s results: header, then one a line."""
+    head = runner._header(get_suite("test", len(run)), run.solver, "metric", "C1",
+                          runner.REFERENCE_ETA, "continuous")  # fmt: skip
+    return [json.dumps(head)] + [json.dumps(r.to_dict()) for r in run.results]
+
+
+_BAD_INDEX = [4, 5, 999, 10**6, -1, True, 1.5, "2", None]
+_BAD_COSTS = ["NaN", "Infinity", "-Infinity", "1e400", '"abc"', "null", '"nan"']
+
+
+def test_fuzz_partial_lines_never_reach_a_stored_reference(
+    tmp_path: Path, metric4: RunResult
+) -> None:
+    """Seeded fuzzer over partial-result lines: no forged or damaged line is ever stored.
+
+    Each draw takes the partial file of a run that saved all 4 results and makes 1-3
+    changes: a line's index (outside the suite, negative, not an integer, or another
+    line's), a cost (NaN, infinite, too large for a float, a string, null), a second line
+    for an index with other costs, a line for an index outside the suite with other
+    costs, garbage, a torn last line. (The first line for an index, hash right, is the
+    run's own record and trusted: the forged copies come after it.) The run then
+    resumes. It must either finish, the stored file holding indices 0..3 once each and
+    every result the fresh run's (but for its time), or, only where a line was given
+    another instance's index (its hash then differs), refuse with ResultsMismatchError.
+    Bounded: about 5 s.
+    """
+    rng = np.random.default_rng(20250301)
+    suite = get_suite("test", 4)
+    base = _lines_of(metric4)
+    want = _stripped(metric4)
+    t_end = time.perf_counter() + 30.0  # a hard bound; the draws take about 10 s
+    finished = refused = 0
+    for draw in range(60):
+        if time.perf_counter() > t_end:
+            break
+        lines = list(base)
+        relabelled = False
+        for _ in range(int(rng.integers(1, 4))):
+            k = int(rng.integers(1, len(lines)))
+            kind = int(rng.integers(7))
+            if kind == 0:  # a line's index: another instance's
+                try:
+                    rec = json.loads(lines[k])
+                except ValueError:  # torn already
+                    continue
+                if isinstance(rec, dict) and type(rec.get("index")) is int:
+                    j = int(rng.choice([i for i in range(4) if i != rec["index"]]))
+                    lines[k] = json.dumps(rec | {"index": j})
+                    relabelled = True
+            elif kind == 6:  # a line's index: no index of the suite
+                bad = _BAD_INDEX[int(rng.integers(len(_BAD_INDEX)))]
+                lines[k] = re.sub(r'"index": [^,]+', f'"index": {json.dumps(bad)}', lines[k])
+            elif kind == 1:  # a cost
+                c = ("C0", "C1", "C2")[int(rng.integers(3))]
+                bad = _BAD_COSTS[int(rng.integers(len(_BAD_COSTS)))]
+                lines[k] = re.sub(rf'"{c}": [^,}}]+', f'"{c}": {bad}', lines[k])
+            elif kind in (2, 3):  # a forged copy: a second line, or outside the suite
+                src = base[int(rng.integers(1, len(base)))]
+                if src not in lines:  # a second line needs its first, intact
+                    continue
+                costs = {c: float(rng.uniform(-10, 10)) for c in ("C0", "C1", "C2")}
+                forged = json.loads(src) | ({"costs": costs} if '"success": true' in src else {})
+                if kind == 3:
+                    forged = forged | {"index": int(rng.integers(4, 10**6))}
+                at = int(rng.integers(lines.index(src) + 1, len(lines) + 1))
+                lines.insert(at, json.dumps(forged))
+            elif kind == 4:  # garbage
+                lines[k] = ("garbage", '{"suite": "test"}', "[1, 2]")[int(rng.integers(3))]
+            else:  # torn: the last line cut short
+                lines[-1] = lines[-1][: int(rng.integers(1, len(lines[-1])))]
+        out = tmp_path / f"d{draw}" / "ref.json"
+        out.parent.mkdir()
+        torn = not lines[-1].endswith("}")
+        out.with_name(out.name + runner.PARTIAL_SUFFIX).write_text(
+            "\n".join(lines) + ("" if torn else "\n")
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", runner.PartialFileRepairedWarning)
+            try:
+                run = runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+            except runner.ResultsMismatchError as exc:
+                assert relabelled, (draw, lines, exc)
+                assert not out.exists()
+                refused += 1
+                continue
+        stored = RunResult.load(out)
+        assert [r.index for r in stored.results] == [0, 1, 2, 3], (draw, lines)
+        assert _stripped(stored) == _stripped(run) == want, (draw, lines)
+        finished += 1
+    assert finished >= 15 and refused >= 1, (finished, refused)
+
+
+_NPZ_GOOD: dict[str, list[Any]] = {
+    "obs_clip": [np.array(10.0), np.array(1e6), np.array(1e-3), np.array(3), np.array([5.0]),
+                 np.float32(5.0)],
+    "obs_epsilon": [np.array(0.0), np.array(1e-8), np.array(1.0), np.float32(1e-8)],
+    "obs_mean": [np.zeros(D, np.float32), np.linspace(-1e3, 1e3, D), np.full(D, -0.5)],
+    "obs_var": [np.ones(D, np.float32), np.linspace(0.1, 10.0, D), np.full(D, 1e6, np.float32)],
+    "W0": [reference_arrays()["W0"], reference_arrays()["W0"].astype(np.float64)],
+    "bout": [reference_arrays()["bout"], reference_arrays()["bout"].astype(np.float64)],
+}  # fmt: skip
+_NPZ_BAD: dict[str, list[Any]] = {
+    "obs_clip": [np.array(np.nan), np.array(np.inf), np.array(0.0), np.array(-1.0),
+                 np.array(1e30), np.array([5.0, 5.0]), np.array("10"), np.array(True)],
+    "obs_epsilon": [np.array(-1e-8), np.array(np.nan), np.array(2.0), np.full(2, 1e-8)],
+    "obs_mean": [np.r_[np.nan, np.zeros(D - 1)], np.full(D, np.inf), np.zeros(3),
+                 np.zeros(D, np.float16), np.zeros(D, np.int64), np.array(["0"] * D), None],
+    "obs_var": [np.r_[-1.0, np.ones(D - 1)], np.full(D, np.nan), np.ones(D + 1),
+                np.ones(D, np.float16), None],
+    "W0": [reference_arrays()["W0"].astype(np.float16), reference_arrays()["W0"].astype(np.int32),
+           reference_arrays()["W0"].astype(np.complex64), np.full((D, 64), np.nan, np.float32),
+           np.zeros((D + 1, 64), np.float32)],
+    "bout": [np.full(52, np.inf, np.float32), reference_arrays()["bout"].astype(np.longdouble)],
+}  # fmt: skip
+
+
+def test_fuzz_policy_npz_fields_act_finitely_or_are_refused(tmp_path: Path) -> None:
+    """Seeded fuzzer over a policy file's fields: in range, it acts; out of range, PolicyError.
+
+    Each draw changes 1-3 fields of the shipped policy with observation normalisation:
+    the normaliser's arrays and scalars and the weights' dtypes and values, from the
+    ends of their ranges or beyond them. A draw with a bad value must raise PolicyError
+    at load (never another exception); a draw without must load, give finite outputs
+    and pick a valid action. Bounded: about 1 s.
+    """
+    from attgym.policies import MLPPolicy, PolicyError
+
+    rng = np.random.default_rng(20250302)
+    t_end = time.perf_counter() + 15.0
+    good = bad_runs = 0
+    for draw in range(80):
+        if time.perf_counter() > t_end:
+            break
+        changes, bad = draw_fields(rng, _NPZ_GOOD, _NPZ_BAD, 3, 0.4)
+        path = _npz(tmp_path, NORM | changes, f"p{draw}.npz")
+        if bad:
+            with pytest.raises(PolicyError):
+                MLPPolicy.from_npz(path)
+            bad_runs += 1
+            continue
+        pol = MLPPolicy.from_npz(path)
+        x = rng.uniform(-1.0, 1.0, size=(4, D)).astype(np.float32)
+        assert np.all(np.isfinite(pol.logits(x))), (draw, sorted(changes))
+        mask = rng.random(52) < 0.3
+        mask[int(rng.integers(52))] = True
+        assert mask[pol.act(x[0], mask, None)], (draw, sorted(changes))
+        good += 1
+    assert good >= 15 and bad_runs >= 15, (good, bad_runs)
+
+
+def test_docs_page_lists_the_new_ranges() -> None:
+    text = (ROOT / "docs" / "limits.md").read_text()
+    for needle in (
+        "`[1, 100000]`",  # max_steps
+        "`[0, 4294967295]`",  # seeds
+        "`[1, 1e12]`",  # budgets
+        "encodes as UTF-8",  # names
+        "`obs_clip`: one number in `(0, 1e6]`",
+        "`obs_epsilon`: one number in `[0, 1]`",
+        "`float16`",
+        "outside the suite",
+        "each once",
+        "a key twice",
+        "staged_folder",
+        "deepcopy",
+        "tests/test_input_integrity.py",
+    ):
+        assert needle in text, needle

@@ -1,7 +1,8 @@
-"""Issue 10: every bad input gets a clear error, every interruption a clean stop.
+"""Every bad input gets a clear error, every interruption a clean stop.
 
-One test (or one parametrised group) per hole of the issue, numbered as there; each fails
-on the code before the fix. The ranges are documented in docs/limits.md.
+One test (or one parametrised group) per defect, numbered by topic; each fails on the
+code before its fix. The ranges are documented in docs/limits.md; more of these checks
+are in tests/test_input_integrity.py.
 """
 
 from __future__ import annotations
@@ -535,6 +536,25 @@ _SPACECRAFT_BAD = [
 ]
 
 
+def draw_fields(
+    rng: np.random.Generator,
+    good: dict[str, list[Any]],
+    bad: dict[str, list[Any]],
+    most: int,
+    p_bad: float,
+) -> tuple[dict[str, Any], bool]:
+    """A fuzzer's draw: 1 to ``most`` fields of ``good``, each given a value of its ``good``
+    pool or, with probability ``p_bad``, of its ``bad`` one; and whether any is bad."""
+    fields = rng.choice(sorted(good), size=int(rng.integers(1, most + 1)), replace=False)
+    values: dict[str, Any] = {}
+    any_bad = False
+    for f in fields:
+        pool = bad[f] if rng.random() < p_bad else good[f]
+        any_bad = any_bad or pool is bad[f]
+        values[f] = pool[int(rng.integers(len(pool)))]
+    return values, any_bad
+
+
 def _spacecraft(kw: dict[str, Any]) -> Spacecraft:
     base: dict[str, Any] = {"I_B": np.diag([1700.0, 1700.0, 1800.0]), "I_ws": 0.16, "I_wt": 0.16}
     base.update(kw)
@@ -556,13 +576,7 @@ def test_11_fuzz_scenario_fields_finite_or_refused() -> None:
     for draw in range(160):
         if time.perf_counter() > t_end:
             break
-        fields = rng.choice(sorted(_GOOD), size=int(rng.integers(1, 5)), replace=False)
-        kw: dict[str, Any] = {}
-        bad = False
-        for f in fields:
-            pool = _BAD[f] if rng.random() < 0.35 else _GOOD[f]
-            bad = bad or pool is _BAD[f]
-            kw[f] = pool[int(rng.integers(len(pool)))]
+        kw, bad = draw_fields(rng, _GOOD, _BAD, 4, 0.35)
         r = rng.random()
         if r < 0.15:
             kw["spacecraft"] = _SPACECRAFT_BAD[int(rng.integers(len(_SPACECRAFT_BAD)))]

@@ -19,8 +19,12 @@ alone); :func:`is_temp_name` recognises them.
 * :class:`OutputFolder` - the output folder of one command run (``attgym plan --out``):
   checked before the work starts, refused when it holds files of another run unless
   ``overwrite``, and replaced as a whole set;
+* :func:`staged_folder` - a set of files (subfolders too) written into a temporary
+  folder and moved into place together at the end (``attgym benchmark``);
 * :func:`atomic_path`, :func:`atomic_write_json` - a temporary path for writers that
   take a path (SB3's ``save``), strict JSON;
+* :func:`load_json` - the JSON reader of scenario, run and policy files: an object
+  with a key twice is refused (:func:`reject_duplicate_keys`), as TOML does;
 * provenance: :func:`sha256_file`, :func:`utc_now`, :func:`dist_version`,
   :func:`package_versions`, :func:`machine_info` - what the benchmark's run files, the
   training records and ``attgym reproduce`` record about a file, a time, the software
@@ -37,7 +41,10 @@ import importlib.metadata
 import json
 import os
 import platform
+import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Iterable, Iterator
 from datetime import UTC, datetime
 from pathlib import Path
@@ -56,10 +63,13 @@ __all__ = [
     "check_output_folder",
     "dist_version",
     "is_temp_name",
+    "load_json",
     "machine_info",
     "new_file_mode",
     "package_versions",
+    "reject_duplicate_keys",
     "sha256_file",
+    "staged_folder",
     "utc_now",
 ]
 
@@ -483,6 +493,62 @@ class OutputFolder:
 
 
 @contextlib.contextmanager
+def _ctrl_c_deferred() -> Iterator[None]:
+    """Hold a Ctrl-C (SIGINT) that arrives during the block; it is delivered after it."""
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or previous is None:
+        yield  # only the main thread handles signals; a handler set outside Python stays
+        return
+    held: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        signal.raise_signal(signal.SIGINT)  # to the handler it was meant for
+
+
+@contextlib.contextmanager
+def staged_folder(dest: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary folder whose files move into ``dest`` together when the block succeeds.
+
+    The block writes its files (subfolders too) under a hidden temporary folder inside
+    ``dest`` (``.<name>.<random>.tmp``, see :func:`is_temp_name`). When it ends without
+    an error every file is moved over its place in ``dest`` with :func:`os.replace`,
+    taking the permissions :func:`new_file_mode` gives there, a Ctrl-C held until all
+    are moved: the set appears whole. On an error, a Ctrl-C included, the temporary
+    folder is removed and ``dest`` is left as it was.
+
+    Parameters
+    ----------
+    dest : path-like
+        The folder (created if missing).
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary folder, standing in for ``dest``.
+    """
+    root = Path(dest)
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=root, prefix=f".{root.name}.", suffix=TEMP_MARK))
+    try:
+        yield tmp
+        files = sorted(q for q in tmp.rglob("*") if q.is_file())
+        with _ctrl_c_deferred():
+            for q in files:
+                target = root / q.relative_to(tmp)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                os.chmod(q, new_file_mode(target))
+                os.replace(q, target)
+            for d in {root / q.relative_to(tmp).parent for q in files}:
+                _fsync_dir(d)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Temporary path whose content replaces ``path`` when the ``with`` block succeeds.
 
@@ -517,6 +583,44 @@ def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def reject_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``object_pairs_hook`` of :func:`json.loads` that refuses a key given twice.
+
+    Parameters
+    ----------
+    pairs : list of (str, object)
+        The members of one JSON object, in order.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ValueError
+        Naming the key (the last value would silently win over the first).
+    """
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(
+                f"duplicate key {key[:80]!r} in a JSON object (each key may appear once)"
+            )
+        out[key] = value
+    return out
+
+
+def load_json(text: str | bytes) -> Any:
+    """:func:`json.loads` that refuses an object with a key twice (:func:`reject_duplicate_keys`).
+
+    Raises
+    ------
+    ValueError
+        On invalid JSON (:class:`json.JSONDecodeError`) or a duplicate key.
+    """
+    return json.loads(text, object_pairs_hook=reject_duplicate_keys)
 
 
 # --------------------------------------------------------------------------- provenance

@@ -14,6 +14,7 @@ import numpy as np
 
 from attgym.constraints import KeepIn, KeepOut, constraint_from_dict, require_compliant
 from attgym.core.mrp import mrp_switch
+from attgym.io import load_json
 from attgym.limits import (
     N_CTRL_MAX,
     N_CTRL_MIN,
@@ -112,7 +113,8 @@ class Scenario:
     eta : float
         Regeneration efficiency of C2 (eq. 29), 0..1.
     name : str
-        Free label, not part of the identity hash.
+        Free label, not part of the identity hash; text that encodes as UTF-8 (no lone
+        surrogates).
 
     Raises
     ------
@@ -120,8 +122,8 @@ class Scenario:
         If ``spacecraft``, a constraint or ``name`` is not of its type.
     ValueError
         On a number of the wrong type (a string or bool for a number, a non-integer
-        count), outside its range, not finite, of the wrong shape, or a start or goal
-        attitude that violates a constraint.
+        count), outside its range, not finite, of the wrong shape, a start or goal
+        attitude that violates a constraint, or a ``name`` that does not encode as UTF-8.
     """
 
     spacecraft: Spacecraft = field(default_factory=Spacecraft.three_wheel)
@@ -206,6 +208,13 @@ class Scenario:
         set_(self, "eta", real_in("eta (regeneration efficiency)", self.eta, 0.0, 1.0))
         if not isinstance(self.name, str):
             raise TypeError(f"name must be a str, got {type(self.name).__name__}")
+        try:  # it is printed and written as UTF-8
+            self.name.encode("utf-8")
+        except UnicodeEncodeError as exc:
+            raise ValueError(
+                f"name must be text that encodes as UTF-8, got {short_repr(self.name)} with "
+                f"the lone surrogate {self.name[exc.start]!r} at position {exc.start}"
+            ) from None
         require_compliant(cons, np.array(self.sigma_BN_start), what="start attitude")
         require_compliant(cons, np.array(self.sigma_BN_goal), what="goal attitude")
 
@@ -274,7 +283,7 @@ class Scenario:
     @classmethod
     def from_json(cls, text: str) -> Scenario:
         """Inverse of :meth:`to_json`."""
-        return cls.from_dict(json.loads(text))
+        return cls.from_dict(load_json(text))
 
     @functools.cached_property
     def hash(self) -> str:

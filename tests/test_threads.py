@@ -34,7 +34,8 @@ def test_budget_sets_torch_and_numba_threads() -> None:
         b = set_thread_budget(1)
         assert b["torch_threads"] == torch.get_num_threads() == 1
         assert b["numba_threads"] == numba.get_num_threads() == b["cores"]
-        assert set_thread_budget(1, numba_threads=1)["numba_threads"] == numba.get_num_threads() == 1
+        one = set_thread_budget(1, numba_threads=1)
+        assert one["numba_threads"] == numba.get_num_threads() == 1
     finally:
         torch.set_num_threads(before[0])
         numba.set_num_threads(before[1])

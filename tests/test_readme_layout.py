@@ -16,7 +16,7 @@ README = ROOT / "README.md"
 
 def _layout_rows() -> list[tuple[str, str]]:
     text = README.read_text(encoding="utf-8")
-    m = re.search(r"^## Layout\n(.*?)(?=^## )", text, re.M | re.S)
+    m = re.search(r"^## Layout\n(.*?)(?=^## |\Z)", text, re.M | re.S)
     assert m, "README.md has no '## Layout' section"
     rows = []
     for line in m.group(1).splitlines():

@@ -1,6 +1,6 @@
 """Hot-path benchmark: one full evaluation (fit + C0, C1, C2) of a 10-waypoint path.
 
-Issue target: at most 100 us median on one core with the RK4 wheel integration at the
+Target: at most 100 us median on one core with the RK4 wheel integration at the
 default 100 samples, and no unbounded allocation when ``evaluate_path`` runs in a loop.
 
 Run: ``python bench/bench_core.py`` (pins itself to one core where the OS allows).

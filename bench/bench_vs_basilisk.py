@@ -1,4 +1,4 @@
-"""Time attgym's planner against Basilisk's ``constrainedAttitudeManeuver`` (issue 3 part 3).
+"""Time attgym's planner against Basilisk's ``constrainedAttitudeManeuver``.
 
 Run ``python bench/bench_vs_basilisk.py [--repeats 7] [--json out.json] [--profile]`` from
 the repository root with attgym and Basilisk (``pip install bsk``) importable.

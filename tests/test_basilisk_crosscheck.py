@@ -1,4 +1,4 @@
-"""Cross-validation of attgym against Basilisk's ``constrainedAttitudeManeuver`` (issue 3).
+"""Cross-validation of attgym against Basilisk's ``constrainedAttitudeManeuver``.
 
 Basilisk (``pip install bsk``) holds the authors' own C++ implementation of the C0 planner.
 On the Basilisk unit test's scenario and on seeded scenarios of ours, these tests check

@@ -193,7 +193,7 @@ def _random_scenario(wp: np.ndarray, k: int, rng: np.random.Generator) -> Scenar
 
 
 def test_costs_match_dense_reference_on_random_grid_paths() -> None:
-    """Issue 9.4: at the default settings C0, C1 and C2 are within 1e-4 of a dense
+    """At the default settings C0, C1 and C2 are within 1e-4 of a dense
     independent integral (the old knot-span rule missed C2 by up to 0.7% here, and C0,
     C1 by up to 0.15%: max(W, 0) has kinks and |L| near-kinks). Compiled kernel too."""
     rng = np.random.default_rng(2)
@@ -213,8 +213,8 @@ def test_costs_match_dense_reference_on_random_grid_paths() -> None:
     assert np.all(worst <= 1e-4), worst
 
 
-def test_issue9_reproduction_c2_converges_with_samples() -> None:
-    """The issue's case: C2 was 21474.748 at samples 100, 1000 and 10000 (one knot span,
+def test_c2_of_a_kinked_power_converges_with_samples() -> None:
+    """A reported case: C2 was 21474.748 at samples 100, 1000 and 10000 (one knot span,
     capped at 48 nodes) against 21490.218 from a dense integral."""
     s = Scenario(sigma_BN_goal=(0, 0, 0.41421356), N=5)
     wp = np.array([[0, 0, 0], [0.1, 0.05, 0.2], [0, 0, 0.41421356]])

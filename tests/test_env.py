@@ -1,4 +1,4 @@
-"""The environment attgym/ConstrainedSlew-v0 (docs/design.md §7, issue 4)."""
+"""The environment attgym/ConstrainedSlew-v0 (docs/design.md §7)."""
 
 from __future__ import annotations
 

@@ -138,7 +138,7 @@ def test_feasibility_features_match_an_independent_computation() -> None:
     v0 = ConstrainedSlewEnv(suite="test", **kw)
     rng = np.random.default_rng(3)
     counts = {"marked": 0, "cheaper_violating": 0, "none": 0, "detour": 0}
-    # 75, 63, 20: violating effort-A* curves (issue 12)
+    # 75, 63, 20: instances whose effort-A* curves violate a constraint
     for index in (75, 63, 20, 40, 0, 1, 2, 3):
         obs, info = env.reset(options={"index": index})
         obs0, _ = v0.reset(options={"index": index})

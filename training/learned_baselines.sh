@@ -1,5 +1,5 @@
 #!/bin/sh
-# The learned baselines of README "Learned baselines" (docs/results/learning/): the main
+# The learned baselines of docs/learning.md (docs/results/learning/): the main
 # agent (SlotPolicy: behaviour cloning of the best-known search, then MaskablePPO on
 # attgym/ConstrainedSlew-v1 with the shipped policy's observation; 5 seeds) and the
 # ablations (MLP MaskablePPO from the default observation, PPO and DQN on the penalised

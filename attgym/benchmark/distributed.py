@@ -1,4 +1,4 @@
-"""The suite runners on a Ray cluster: A* references and policy scoring (issue 14).
+"""The suite runners on a Ray cluster: A* references and policy scoring.
 
 :func:`attgym.benchmark.runner.run_astar` and :func:`attgym.benchmark.runner.run_policy`
 take ``ray=RayOptions(...)``; the instances then run as Ray tasks instead of in local

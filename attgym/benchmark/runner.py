@@ -113,7 +113,7 @@ REFERENCE_SOLVERS: Mapping[str, tuple[str, str, float]] = {
 }
 
 #: Stored runs of the paper's waypoint-only rule (``feasibility="waypoints"``), for the
-#: cost of feasibility (README) and to reproduce the paper: name -> (method, cost, eta).
+#: cost of feasibility (docs/results.md) and to reproduce the paper: name -> (method, cost, eta).
 WAYPOINT_SOLVERS: Mapping[str, tuple[str, str, float]] = {
     "astar-effort-C1-waypoints": ("effort", "C1", REFERENCE_ETA),
 }

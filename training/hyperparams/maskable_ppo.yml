@@ -1,6 +1,6 @@
 # MaskablePPO (sb3-contrib), the main agent: invalid actions are masked in training and
 # in evaluation (env.action_masks()). rl-zoo3 layout: one block per env id.
-# From scratch these settings learn slowly (see training/README.md, "Reference policy"); the
+# From scratch these settings learn slowly (see training/README.md, "Observation ablations"); the
 # shipped policy is a behaviour-cloned start (training.pretrain) fine-tuned with --init-from.
 attgym/ConstrainedSlew-v0:
   n_envs: 8                 # the policy forward is batched over the 8 envs (batched env by default)

@@ -23,7 +23,7 @@ attgym/ConstrainedSlew-v0:
     invalid_action_penalty: 0.1
 
 # attgym/ConstrainedSlew-v1 (feasible success): the same block; a violating arrival is no
-# success. The ablation of issue 15's learning curves (training.curves).
+# success. An ablation of the learned baselines (docs/learning.md, training.curves).
 attgym/ConstrainedSlew-v1:
   n_envs: 8
   n_timesteps: !!float 2e6

@@ -20,7 +20,7 @@ pytest.importorskip("sb3_contrib")
 import torch  # noqa: E402
 from sb3_contrib import MaskablePPO  # noqa: E402
 
-from attgym.envs import ENV_ID  # noqa: E402
+from attgym.envs import ENV_ID, ENV_ID_V1  # noqa: E402
 from attgym.planning import PlanningError  # noqa: E402
 from attgym.policies import AStarPolicy, MLPPolicy  # noqa: E402
 from training import pretrain as P  # noqa: E402
@@ -140,10 +140,11 @@ def test_rerun_reuses_the_demos_and_gives_the_same_weights(pre: dict[str, Path])
 def test_demo_cache_is_keyed_by_the_settings(pre: dict[str, Path]) -> None:
     d = pre["first"]
     kwargs = _record(d)["env_kwargs"]
-    spec = P.DemoSpec(ENV_ID, kwargs, [tuple(w) for w in _record(d)["env_wrapper"]])
+    spec = P.DemoSpec(ENV_ID_V1, kwargs, [tuple(w) for w in _record(d)["env_wrapper"]])
     assert P._cached(d, spec.key()) is not None
-    assert P._cached(d, P.DemoSpec(ENV_ID, {**kwargs, "turn_features": False}).key()) is None
-    assert P._cached(d, P.DemoSpec(ENV_ID, {**kwargs, "cost": "C0"}).key()) is None
+    assert P._cached(d, P.DemoSpec(ENV_ID, kwargs, spec.wrappers).key()) is None  # v0
+    assert P._cached(d, P.DemoSpec(ENV_ID_V1, {**kwargs, "turn_features": False}).key()) is None
+    assert P._cached(d, P.DemoSpec(ENV_ID_V1, {**kwargs, "cost": "C0"}).key()) is None
 
 
 def test_failed_instances_are_skipped(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -25,7 +25,7 @@ from sb3_contrib import MaskablePPO  # noqa: E402
 from stable_baselines3 import DQN, PPO  # noqa: E402
 from stable_baselines3.common.utils import LinearSchedule  # noqa: E402
 
-from attgym.envs import ENV_ID, register_envs  # noqa: E402
+from attgym.envs import ENV_ID, ENV_ID_V1, register_envs  # noqa: E402
 from training import train as T  # noqa: E402
 from training.export import NpzPolicy, export_npz  # noqa: E402
 from training.fileio import AtomicGroup, atomic_write_json, is_temp_name  # noqa: E402
@@ -97,7 +97,7 @@ def test_short_run_writes_complete_checkpoint(runs: dict[str, Path]) -> None:
     assert run["num_timesteps"] == 2 * ROLLOUT
     assert run["algo"] == "maskable_ppo" and run["seed"] == 0
     assert run["env_kwargs"]["invalid_action"] == "raise"
-    assert run["eval"]["suite"] == "test" and run["eval"]["n_episodes"] == 8
+    assert run["eval"]["suite"] == "val" and run["eval"]["n_episodes"] == 8
     for pkg in ("attgym", "stable-baselines3", "sb3-contrib", "torch", "gymnasium"):
         assert run["versions"][pkg]
     fe = run["final_eval"]
@@ -163,7 +163,7 @@ def test_npz_actions_equal_sb3_masked_actions(runs: dict[str, Path]) -> None:
     from attgym.policies import OBSERVATION_ENV_KWARGS
 
     kw = {k: v for k, v in policy.env_kwargs.items() if k in OBSERVATION_ENV_KWARGS}
-    env = gym.make(ENV_ID, suite="test", suite_size=8, **kw)
+    env = gym.make(ENV_ID_V1, suite="test", suite_size=8, **kw)
     o, info = env.reset(seed=1)
     for _ in range(50):
         a_sb3, _ = model.predict(o, action_masks=info["action_mask"], deterministic=True)

@@ -30,7 +30,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
-from attgym.envs import ENV_ID
+from attgym.envs import ENV_ID_V1
 from attgym.io import AtomicGroup, atomic_path, atomic_write_json, sha256_file, utc_now
 from attgym.scenarios.suites import SUITES
 from attgym.threads import set_thread_budget
@@ -52,6 +52,7 @@ from training.utils import (
     CHECKPOINT_VERSION,
     CONFIG,
     DEFAULT_EVAL_FREQ,
+    DEFAULT_EVAL_SUITE,
     DEFAULT_SAVE_FREQ,
     EVALS,
     FINAL,
@@ -78,7 +79,7 @@ def _fail(msg: str) -> SystemExit:
 
 def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     algo = args.algo or "maskable_ppo"
-    env_id = args.env or ENV_ID
+    env_id = args.env or ENV_ID_V1
     raw, overrides, env_over = resolve_hyperparams(
         algo, env_id, args.conf_file, args.hyperparams, args.env_kwargs
     )
@@ -89,7 +90,8 @@ def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]
     _, settings = prepare_hyperparams(raw)  # validates the block
     init_from = _init_from(args.init_from, algo, settings)
     train_size = int(settings["env_kwargs"].get("suite_size") or SUITES["train"].default_size)
-    spec = EvalSpec(args.eval_suite, args.eval_episodes, train_size)
+    suite = args.eval_suite or DEFAULT_EVAL_SUITE
+    spec = EvalSpec(suite, args.eval_episodes, train_size)
     return {
         "algo": algo,
         "env_id": env_id,
@@ -101,7 +103,7 @@ def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]
         "n_envs": settings["n_envs"],
         "total_timesteps": settings["n_timesteps"],
         "env_kwargs": settings["env_kwargs"],
-        "eval": spec.to_json() | {"suite_arg": args.eval_suite},
+        "eval": spec.to_json() | {"suite_arg": suite, "final_score": bool(args.final_score)},
         "eval_env_kwargs": spec.env_kwargs(settings["env_kwargs"]),
         "torch_threads": 1 if args.torch_threads is None else int(args.torch_threads),
         "save_freq": DEFAULT_SAVE_FREQ if args.save_freq is None else int(args.save_freq),
@@ -153,7 +155,7 @@ def _check_resume_args(args: argparse.Namespace, config: Mapping[str, Any]) -> N
     ):
         if value is not None:
             raise _fail(f"{opt} cannot change on --resume (the run's config.json is used)")
-    if args.eval_suite != "test" and args.eval_suite != config["eval"]["suite_arg"]:
+    if args.eval_suite is not None and args.eval_suite != config["eval"]["suite_arg"]:
         raise _fail("--eval-suite cannot change on --resume")
 
 
@@ -401,7 +403,10 @@ class _Session:
             "deterministic": True,
             "verbose": self.args.verbose,
             "warn": False,
-            "callback_on_new_best": SaveBestCallback(self.run_dir, _export_fn(cfg)),
+            # a final-score run (test or hard) selects nothing on its evaluations
+            "callback_on_new_best": None
+            if spec.get("final_score")
+            else SaveBestCallback(self.run_dir, _export_fn(cfg)),
             "callback_after_eval": AfterEvalCallback(
                 self.run_dir / EVALS,
                 self.t_start,

@@ -88,7 +88,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from torch.distributions import Distribution
 from tqdm.auto import tqdm
 
-from attgym.envs import ENV_ID, ENV_ID_V1, register_envs
+from attgym.envs import ENV_ID_V1, register_envs
 from attgym.io import AtomicGroup, atomic_path, atomic_write_json, sha256_file, utc_now
 from attgym.io import sha256_file as _sha256  # noqa: F401 (re-exported for old callers)
 from attgym.planning import PlanningError
@@ -611,7 +611,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         default=ALGO,
         help="algorithm; only maskable_ppo is supported",
     )
-    p.add_argument("--env", default=ENV_ID, help=f"environment id (default {ENV_ID})")
+    p.add_argument(
+        "--env", default=ENV_ID_V1, help=f"environment id (default {ENV_ID_V1}, the scored one)"
+    )
     p.add_argument(
         "--expert",
         choices=EXPERTS,

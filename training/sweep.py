@@ -311,7 +311,7 @@ def _settings(args: argparse.Namespace, train_args: list[str]) -> dict[str, Any]
     for attr, opt in _OWNED.items():
         if getattr(targs, attr) not in (None, False):
             raise ValueError(f"{opt} after -- is set by the sweep for each trial; remove it")
-    if targs.eval_suite != "test":  # test is its default; the sweep always uses val
+    if targs.eval_suite is not None:  # the sweep always evaluates and selects on val
         raise ValueError("--eval-suite after --: every trial is evaluated on val")
     if args.num_samples < 1:
         raise ValueError(f"--num-samples {args.num_samples} must be >= 1")

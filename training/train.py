@@ -1,4 +1,4 @@
-"""Train agents on ``attgym/ConstrainedSlew-v0`` with Stable-Baselines3 (rl-zoo3 conventions).
+"""Train agents on ``attgym/ConstrainedSlew-v1`` with Stable-Baselines3 (rl-zoo3 conventions).
 
 Run from the repository root::
 
@@ -69,7 +69,7 @@ from typing import Any
 
 from torch.distributions import Distribution
 
-from attgym.envs import ENV_ID, register_envs
+from attgym.envs import ENV_ID_V1, register_envs
 from training import callbacks, evaluation, exp_manager, utils
 from training.exp_manager import _Session
 from training.utils import ALGOS
@@ -141,7 +141,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """
     p = argparse.ArgumentParser(
         prog="python -m training.train",
-        description="Train MaskablePPO (or the PPO / DQN ablations) on attgym/ConstrainedSlew-v0.",
+        description="Train MaskablePPO (or the PPO / DQN ablations) on attgym/ConstrainedSlew-v1.",
     )
     p.add_argument(
         "--algo",
@@ -149,7 +149,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         default=None,
         help="algorithm (default maskable_ppo; on --resume the run's)",
     )
-    p.add_argument("--env", default=None, help=f"environment id (default {ENV_ID})")
+    p.add_argument(
+        "--env", default=None, help=f"environment id (default {ENV_ID_V1}, the scored one)"
+    )
     p.add_argument("--seed", type=_seed, default=None, help=f"run seed, 0..{SEED_MAX} (default 0)")
     p.add_argument(
         "-n",
@@ -208,9 +210,16 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument(
         "--eval-suite",
-        default="test",
-        help="evaluation instances: test (default), val (held-out train-distribution "
-        "instances after the training suite), hard, paper or train",
+        default=None,
+        help="evaluation and selection instances: val (default: held-out instances of the "
+        "training distribution), train or paper; test and hard only with --final-score",
+    )
+    p.add_argument(
+        "--final-score",
+        action="store_true",
+        help="allow --eval-suite test or hard: the run's evaluations are a final score, and "
+        "no best model is selected on them (score a trained policy on test with "
+        "'attgym evaluate', timed beside A*)",
     )
     p.add_argument(
         "--eval-episodes",
@@ -237,7 +246,26 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
     p.add_argument("-v", "--verbose", type=int, default=1, help="SB3 verbosity (0, 1, 2)")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    check_eval_suite(p, args.eval_suite, args.final_score)
+    return args
+
+
+#: Suites of the final score: never evaluated or selected on during training.
+SCORE_SUITES = ("test", "hard")
+
+
+def check_eval_suite(p: argparse.ArgumentParser, suite: str | None, final_score: bool) -> None:
+    """Refuse a scoring suite as the evaluation suite unless the run is a final score."""
+    if suite is None:
+        return
+    base = suite.rpartition("-v")[0] if "-v" in suite else suite
+    if base in SCORE_SUITES and not final_score:
+        p.error(
+            f"--eval-suite {suite}: {base} is for the final score, never for evaluation or "
+            "selection during training; evaluate on val (the default) and score the "
+            "trained policy with 'attgym evaluate', or pass --final-score"
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

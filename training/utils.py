@@ -51,6 +51,9 @@ CHECKPOINT_VERSION = 1
 #: Defaults of ``--save-freq`` and ``--eval-freq`` (timesteps) for a new run.
 DEFAULT_SAVE_FREQ, DEFAULT_EVAL_FREQ = 50_000, 25_000
 
+#: Evaluation and selection suite of a training run: never ``test`` (the final score).
+DEFAULT_EVAL_SUITE = "val"
+
 #: Entries of a hyperparameter block that are not keyword arguments of the algorithm.
 META_KEYS = ("n_envs", "n_timesteps", "policy", "env_kwargs", "normalize", "env_wrapper")
 

@@ -15,6 +15,7 @@ degrees, positive when compliant. The computations are in :mod:`attgym.core.cone
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -506,6 +507,46 @@ def is_compliant(constraints: Iterable[Constraint], sigma_BN: ArrayLike) -> Bool
     if not cs:
         return np.ones(s.shape[:-1], dtype=bool)
     return _compliant(cs, mrp_to_dcm(s))
+
+
+@functools.lru_cache(maxsize=64)
+def cone_arrays(
+    constraints: tuple[Constraint, ...],
+) -> tuple[BoolArray, NDArray[np.int64], FloatArray, FloatArray, FloatArray]:
+    """The constraints as arrays, for the compiled cone test (:mod:`attgym.core.grid_kernels`).
+
+    Cached by the constraints (64 entries); the arrays are read-only.
+
+    Parameters
+    ----------
+    constraints : tuple of KeepOut or KeepIn, length n
+
+    Returns
+    -------
+    keep_in : ndarray of bool, shape (n,)
+        True for a keep-in cone.
+    bore_ptr : ndarray of int64, shape (n + 1,)
+        Constraint ``c`` has the boresights ``boresights_B[bore_ptr[c]:bore_ptr[c + 1]]``.
+    boresights_B : ndarray, shape (m, 3)
+        Unit boresights in B.
+    directions_N : ndarray, shape (n, 3)
+        Unit directions in N.
+    cos_beta : ndarray, shape (n,)
+        ``cos(beta)`` as the cosine rules compute it (``math.cos`` of the half-angle in rad).
+    """
+    bores = [b for c in constraints for b in c.boresights_B]
+    ptr = np.zeros(len(constraints) + 1, dtype=np.int64)
+    np.cumsum([len(c.boresights_B) for c in constraints], out=ptr[1:])
+    out = (
+        np.array([isinstance(c, KeepIn) for c in constraints], dtype=bool),
+        ptr,
+        np.array(bores, dtype=np.float64).reshape(-1, 3),
+        np.array([c.direction_N for c in constraints], dtype=np.float64).reshape(-1, 3),
+        np.array([math.cos(c.half_angle) for c in constraints], dtype=np.float64),
+    )
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def require_compliant(

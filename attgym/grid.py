@@ -14,17 +14,18 @@ from __future__ import annotations
 import functools
 import numbers
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
-from attgym.constraints import Constraint, _attitudes, as_constraints, is_compliant
+from attgym.constraints import Constraint, _attitudes, as_constraints, cone_arrays
 from attgym.constraints import require_compliant as _require_compliant
 from attgym.core import grid as _g
-from attgym.core.mrp import mrp_distance, mrp_switch
-from attgym.core.ties import tie_round_array
+from attgym.core import grid_kernels as _gk
+from attgym.core.kernels import mrp_dist
+from attgym.core.mrp import SHADOW_EPS, mrp_to_dcm
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -40,6 +41,14 @@ TIE_TOL = 1e-6
 #: Start and goal closer than this (shadow-aware distance ``d``) are the same attitude:
 #: :meth:`MRPGrid.with_endpoints` refuses them, whichever MRP set each is given in.
 SAME_ATTITUDE_TOL = 1e-9
+
+#: A free node closer than this to an endpoint (``d``) is its twin (:meth:`MRPGrid.with_endpoints`).
+TWIN_TOL = 1e-12
+
+#: Shadow thresholds ``|sigma|^2`` of the two distance codes: the compiled link lengths
+#: (:func:`attgym.core.kernels.mrp_dist`) and :func:`attgym.core.mrp.mrp_distance`.
+_EPS2_KERNEL = 1e-16
+_EPS2_MRP = SHADOW_EPS**2
 
 _ARRAYS = ("keys", "sigma", "free", "boundary", "indptr", "indices", "slots", "edge_length")
 
@@ -57,20 +66,79 @@ def _one_attitude(sigma_BN: ArrayLike, name: str) -> FloatArray:
     return s
 
 
-@functools.lru_cache(maxsize=32)
-def _topology(N: int) -> tuple[IntArray, FloatArray, BoolArray, IntArray]:
-    """Keys, node attitudes, boundary flags and key lookup of the lattice (no constraints).
+class _Topology(NamedTuple):
+    """The constraint-free part of a grid of ``N`` nodes per semi-axis (read-only arrays)."""
 
-    They depend on ``N`` alone, so they are built once per ``N`` and shared (read-only).
+    keys: IntArray  # (K, 3) lexicographic
+    sigma: FloatArray  # (K, 3)
+    boundary: BoolArray  # (K,)
+    lookup: IntArray  # (2N-1,) * 3, key -> index or -1
+    C_BN: FloatArray  # (K, 3, 3) node DCMs, mrp_to_dcm(sigma)
+    indptr: IntArray  # (K + 1,) links of the grid with every node free ...
+    indices: NDArray[np.int32]  # (E0,) ... their targets
+    slots: NDArray[np.int8]  # (E0,) ... and slots
+
+
+@functools.lru_cache(maxsize=32)
+def _topology(N: int) -> _Topology:
+    """Keys, attitudes, boundary flags, key lookup, DCMs and links of the lattice, all free.
+
+    They depend on ``N`` alone, so they are built once per ``N`` and shared (read-only);
+    the links of a constrained grid are those of the all-free grid between free nodes
+    (:func:`attgym.core.grid_kernels.filter_links`).
     """
     keys, sigma = _g.lattice_nodes(N)
     boundary = _g.boundary_mask(sigma)
-    return (
-        _frozen(keys),
-        _frozen(sigma),
-        _frozen(boundary),
-        _frozen(_g.key_lookup(keys, N)),
+    n = 2 * N + 1
+    offsets = _g.OFFSETS @ np.array([n * n, n, 1], dtype=np.int64)
+    flat = _g.key_lookup(keys, N, pad=1).ravel()
+    indptr, indices, slots = _gk.build_links(
+        keys, np.ones(len(keys), dtype=bool), boundary, flat, N, offsets
     )
+    return _Topology(
+        keys=_frozen(keys),
+        sigma=_frozen(sigma),
+        boundary=_frozen(boundary),
+        lookup=_frozen(_g.key_lookup(keys, N)),
+        C_BN=_frozen(mrp_to_dcm(sigma)),
+        indptr=_frozen(indptr),
+        indices=_frozen(indices.astype(np.int32)),
+        slots=_frozen(slots),
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _lengths_all_free(N: int) -> FloatArray:
+    """Length ``d`` of every link of the all-free grid (``_Topology.indices``), computed once."""
+    top = _topology(N)
+    return _frozen(_gk.link_lengths(top.sigma, top.indptr, top.indices, _EPS2_KERNEL))
+
+
+def _free_flags(constraints: tuple[Constraint, ...], C_BN: FloatArray) -> BoolArray:
+    """:func:`attgym.constraints.is_compliant` of the attitudes of ``C_BN`` (compiled)."""
+    out = np.ones(C_BN.shape[0], dtype=bool)
+    if constraints:
+        _gk.cone_free(C_BN, *cone_arrays(constraints), out)
+    return out
+
+
+def _check_endpoints(constraints: tuple[Constraint, ...], s0: FloatArray, s1: FloatArray) -> None:
+    """:func:`attgym.constraints.require_compliant` of the start, then the goal (compiled test).
+
+    The DCMs of both come from one :func:`~attgym.core.mrp.mrp_to_dcm` call; a stacked
+    ``matmul`` multiplies each matrix as a single one does, so they are the same bits.
+    """
+    if constraints:
+        ok = _free_flags(constraints, mrp_to_dcm(np.stack([s0, s1])))
+        for s, what, good in ((s0, "start attitude", ok[0]), (s1, "goal attitude", ok[1])):
+            if not good:
+                _require_compliant(constraints, s, what)  # raises, naming the constraints
+
+
+def _links(N: int, free: BoolArray) -> tuple[IntArray, IntArray, NDArray[np.int8]]:
+    """CSR links of the free nodes (:func:`attgym.core.grid.slot_table`, ``links_csr``)."""
+    top = _topology(N)
+    return _gk.filter_links(top.indptr, top.indices, top.slots, free)
 
 
 class MRPGrid:
@@ -118,6 +186,7 @@ class MRPGrid:
 
     N: int
     constraints: tuple[Constraint, ...]
+    _moved: tuple[int, ...] | None
 
     def __init__(self, N: int, constraints: Iterable[Constraint] = ()) -> None:
         if isinstance(N, bool) or not isinstance(N, numbers.Integral):
@@ -128,10 +197,13 @@ class MRPGrid:
                 f"N={n} is out of range: nodes per semi-axis must be in [{N_MIN}, {N_MAX}]"
             )
         cs = as_constraints(constraints)
-        keys, sigma, boundary, lookup = _topology(n)
-        free = is_compliant(cs, sigma)
-        indptr, indices, slots = _g.links_csr(_g.slot_table(keys, free, boundary, n))
-        self._set(n, cs, keys, sigma, free, boundary, indptr, indices, slots, None, lookup)
+        top = _topology(n)
+        free = _free_flags(cs, top.C_BN)
+        indptr, indices, slots = _links(n, free)
+        self._set(
+            n, cs, top.keys, top.sigma, free, top.boundary, indptr, indices, slots, None, top.lookup
+        )
+        self._moved = ()
 
     def _set(
         self,
@@ -146,6 +218,7 @@ class MRPGrid:
         slots: NDArray[np.int8],
         edge_length: FloatArray | None,
         lookup: IntArray | None = None,
+        labels: IntArray | None = None,
     ) -> None:
         self.N = N
         self.constraints = constraints
@@ -159,6 +232,10 @@ class MRPGrid:
         # computed on first use: the effort planner and the env never need them
         self._edge_length = None if edge_length is None else _frozen(edge_length)
         self._lookup = _frozen(_g.key_lookup(keys, N)) if lookup is None else lookup
+        # connected components of the links, computed on first use
+        self._labels = labels
+        # nodes whose sigma is not the lattice's (None: not known, lengths computed anew)
+        self._moved = None
 
     # -- read-only arrays ------------------------------------------------------------------
     @property
@@ -200,8 +277,36 @@ class MRPGrid:
     def edge_length(self) -> FloatArray:
         """Distance ``d`` of each link, shape (E,) (computed on first access)."""
         if self._edge_length is None:
-            self._edge_length = _frozen(_g.edge_lengths(self._sigma, self._indptr, self._indices))
+            self._edge_length = _frozen(self._lengths())
         return self._edge_length
+
+    def _lengths(self) -> FloatArray:
+        """Link lengths: those of the all-free grid between free nodes, the moved nodes' anew."""
+        if self._moved is None:
+            return _gk.link_lengths(self._sigma, self._indptr, self._indices, _EPS2_KERNEL)
+        top = _topology(self.N)
+        out = _gk.filter_values(top.indptr, top.indices, self._free, _lengths_all_free(self.N))
+        if self._moved:
+            self._patch(out, self._moved)
+        return out
+
+    def _patch(self, lengths: FloatArray, nodes: tuple[int, ...]) -> None:
+        """Recompute in place the lengths of the links at ``nodes`` (their sigma moved).
+
+        The threshold is that of :func:`~attgym.core.mrp.mrp_distance`; the kernel's
+        differs from it only for ``|sigma|^2`` in ``(1e-16, SHADOW_EPS**2]``, where the
+        shadow set (``|sigma^S| > 1e8``) is never the nearer one, so both give the same bits.
+        """
+        _gk.patch_lengths(
+            self._sigma, self._indptr, self._indices, np.array(nodes, dtype=np.int64),
+            _EPS2_MRP, lengths,
+        )  # fmt: skip
+
+    def _component_labels(self) -> IntArray:
+        """Connected component of every node, numbered as scipy's ``connected_components``."""
+        if self._labels is None:
+            self._labels = _frozen(_gk.link_components(self._indptr, self._indices))
+        return self._labels
 
     @property
     def lookup(self) -> IntArray:
@@ -339,24 +444,28 @@ class MRPGrid:
         ValueError
             If the attitude is not finite, or no node is free.
         """
-        s = mrp_switch(_one_attitude(sigma_BN, "sigma_BN"))
+        s = _gk.short_set(_one_attitude(sigma_BN, "sigma_BN"))
         return self._nearest_free(s)
 
     def _nearest_free(self, s: FloatArray) -> int:
-        cand = np.flatnonzero(self._free)
-        if cand.size == 0:
+        return self._pick(s, self._scan(s)[0])
+
+    def _scan(self, s: FloatArray) -> tuple[IntArray, IntArray]:
+        """Free nodes within ``TIE_TOL`` of the least ``d`` to ``s``, and at ``d < TWIN_TOL``."""
+        ties, same = _gk.nearest_scan(self._sigma, self._free, s, TIE_TOL, TWIN_TOL, _EPS2_MRP)
+        if ties.size == 0:
             raise ValueError(
                 f"no free node: the constraints exclude every node of {self!r}; "
                 "relax them or increase N"
             )
-        sig = self._sigma[cand]
-        d = mrp_distance(sig, s)
-        tie = d <= d.min() + TIE_TOL
-        cand, sig = cand[tie], sig[tie]
+        return ties, same
+
+    def _pick(self, s: FloatArray, ties: IntArray) -> int:
+        """The tie rule of :meth:`nearest_free` among the nodes ``ties`` (index order)."""
+        if ties.size == 1:
+            return int(ties[0])
         # compared by tie keys, so that a last-bit difference cannot reorder them
-        norm = tie_round_array(np.sqrt(np.sum(sig * sig, axis=-1)))
-        eucl = tie_round_array(np.sqrt(np.sum((sig - s) ** 2, axis=-1)))
-        return int(cand[np.lexsort((cand, eucl, norm))[0]])
+        return int(_gk.pick_tie(self._sigma, ties, s))
 
     def with_endpoints(
         self, sigma_start: ArrayLike, sigma_goal: ArrayLike
@@ -390,18 +499,19 @@ class MRPGrid:
             start and goal are the same attitude (``d < SAME_ATTITUDE_TOL``, in either MRP
             set), or if they map to the same grid node.
         """
-        s0 = mrp_switch(_one_attitude(sigma_start, "sigma_start"))
-        s1 = mrp_switch(_one_attitude(sigma_goal, "sigma_goal"))
-        _require_compliant(self.constraints, s0, "start attitude")
-        _require_compliant(self.constraints, s1, "goal attitude")
-        d01 = float(mrp_distance(s0, s1))
+        s0 = _gk.short_set(_one_attitude(sigma_start, "sigma_start"))
+        s1 = _gk.short_set(_one_attitude(sigma_goal, "sigma_goal"))
+        _check_endpoints(self.constraints, s0, s1)
+        d01 = mrp_dist(s0, s1, _EPS2_MRP)
         if d01 < SAME_ATTITUDE_TOL:
             raise ValueError(
                 f"start sigma_BN={s0.tolist()} and goal sigma_BN={s1.tolist()} are the same "
                 f"attitude (shadow-aware distance d = {d01:.3g}); there is nothing to plan"
             )
-        i0 = self._nearest_free(s0)
-        i1 = self._nearest_free(s1)
+        ties0, same0 = self._scan(s0)
+        ties1, same1 = self._scan(s1)
+        i0 = self._pick(s0, ties0)
+        i1 = self._pick(s1, ties1)
         if i0 == i1:
             raise ValueError(
                 f"start sigma_BN={s0.tolist()} and goal sigma_BN={s1.tolist()} map to the same "
@@ -411,18 +521,14 @@ class MRPGrid:
         sigma = self._sigma.copy()
         sigma[i0] = s0
         sigma[i1] = s1
-        free, indptr, indices, slots = self._free, self._indptr, self._indices, self._slots
-        twins = np.flatnonzero(
-            self._free & ((mrp_distance(sigma, s0) < 1e-12) | (mrp_distance(sigma, s1) < 1e-12))
-        )
+        twins = np.union1d(same0, same1) if same0.size or same1.size else same0
         twins = twins[(twins != i0) & (twins != i1)]
+        moved = None if self._moved is None else tuple(sorted({*self._moved, i0, i1}))
+        new = MRPGrid.__new__(MRPGrid)
         if twins.size:
             free = self._free.copy()
             free[twins] = False
-            indptr, indices, slots = _g.links_csr(
-                _g.slot_table(self._keys, free, self._boundary, self.N)
-            )
-            new = MRPGrid.__new__(MRPGrid)
+            indptr, indices, slots = _links(self.N, free)
             new._set(
                 self.N,
                 self.constraints,
@@ -436,16 +542,8 @@ class MRPGrid:
                 None,
                 self._lookup,
             )
+            new._moved = moved
             return new, i0, i1
-        edge_length = None
-        if self._edge_length is not None:
-            src = _g.edge_sources(self._indptr)
-            touched = np.flatnonzero(
-                (src == i0) | (src == i1) | (self._indices == i0) | (self._indices == i1)
-            )
-            edge_length = self._edge_length.copy()
-            edge_length[touched] = mrp_distance(sigma[src[touched]], sigma[self._indices[touched]])
-        new = MRPGrid.__new__(MRPGrid)
         new._set(
             self.N,
             self.constraints,
@@ -456,9 +554,15 @@ class MRPGrid:
             self._indptr,
             self._indices,
             self._slots,
-            edge_length,
+            None,
             self._lookup,
+            self._labels,
         )
+        new._moved = moved
+        if self._edge_length is not None:
+            edge_length = self._edge_length.copy()
+            new._patch(edge_length, (i0, i1))
+            new._edge_length = _frozen(edge_length)
         return new, i0, i1
 
     def adjacency(self) -> scipy.sparse.csr_matrix:

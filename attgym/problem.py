@@ -47,6 +47,7 @@ __all__ = [
     "component_labels",
     "link_graph",
     "problem_graph",
+    "scipy_component_labels",
 ]
 
 IntArray = NDArray[np.int64]
@@ -78,7 +79,12 @@ def link_graph(grid: MRPGrid) -> scipy.sparse.csr_matrix:
 
 
 def component_labels(grid: MRPGrid) -> IntArray:
-    """Connected component of every node of the link graph (scipy.sparse.csgraph).
+    """Connected component of every node of the link graph.
+
+    Compiled breadth-first search, computed once per grid and kept with it (read-only);
+    the labels equal those of ``scipy.sparse.csgraph.connected_components(...,
+    directed=False)`` (:func:`scipy_component_labels`): components are numbered in the
+    order of their smallest node.
 
     Parameters
     ----------
@@ -86,25 +92,38 @@ def component_labels(grid: MRPGrid) -> IntArray:
 
     Returns
     -------
-    ndarray of int, shape (K,)
+    ndarray of int64, shape (K,)
         Equal labels for nodes joined by a chain of links; a node that is not free is a
         component of its own.
     """
+    return grid._component_labels()
+
+
+def scipy_component_labels(grid: MRPGrid) -> IntArray:
+    """:func:`component_labels` by ``scipy.sparse.csgraph.connected_components`` (reference)."""
     _, labels = scipy.sparse.csgraph.connected_components(link_graph(grid), directed=False)
     return np.asarray(labels, dtype=np.int64)
 
 
 @lru_cache(maxsize=BASE_GRID_CACHE)
+def _links_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, IntArray]:
+    """``MRPGrid(N, constraints)`` and its component labels; link lengths on first use."""
+    grid = MRPGrid(N, constraints)
+    return grid, component_labels(grid)
+
+
 def base_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, IntArray]:
     """``MRPGrid(N, constraints)`` with its link lengths computed, and its component labels.
 
-    The link lengths are computed once: :meth:`~attgym.grid.MRPGrid.with_endpoints` then
-    patches only the start's and the goal's links instead of every grid from it
-    computing all of them again.
+    Cached (:data:`BASE_GRID_CACHE` entries). The link lengths are computed once:
+    :meth:`~attgym.grid.MRPGrid.with_endpoints` then patches only the start's and the
+    goal's links instead of every grid from it computing all of them again.
+    :meth:`ProblemGraph.build` shares the cached grid but does not compute the lengths:
+    a grid from it computes them when they are first used (metric A*).
     """
-    grid = MRPGrid(N, constraints)
+    grid, labels = _links_grid(N, constraints)
     grid.edge_length  # noqa: B018
-    return grid, component_labels(grid)
+    return grid, labels
 
 
 @dataclass(frozen=True)
@@ -142,7 +161,7 @@ class ProblemGraph:
             If start and goal map to the same grid node (and the other errors of
             :meth:`~attgym.grid.MRPGrid.with_endpoints`).
         """
-        base, labels = base_grid(N, constraints)
+        base, labels = _links_grid(N, constraints)
         grid, i0, i1 = base.with_endpoints(sigma_start, sigma_goal)
         if grid.indices is not base.indices:  # an endpoint's twin was removed: new links
             labels = component_labels(grid)
@@ -198,5 +217,5 @@ def problem_graph(scenario: Scenario) -> ProblemGraph:
 
 def clear_caches() -> None:
     """Forget the cached base grids and problem graphs."""
-    base_grid.cache_clear()
+    _links_grid.cache_clear()
     _GRAPHS.clear()

@@ -2,12 +2,25 @@
 
 The digests in :data:`EXPECTED` were computed by :mod:`tests.grid_digest` with the
 NumPy build of the grid (``attgym.core.grid.slot_table``, ``links_csr``,
-``constraints.is_compliant``, scipy's ``connected_components`` and NumPy's nearest node).
+``constraints.is_compliant``, scipy's ``connected_components`` and NumPy's nearest node)
+before the compiled build replaced it. The other tests hold each compiled kernel to its
+NumPy reference bit for bit, on grids, random attitudes and the endpoints of suite
+instances.
 """
 
 from __future__ import annotations
 
-from attgym.problem import clear_caches
+import numpy as np
+import pytest
+
+from attgym.constraints import is_compliant
+from attgym.core import grid as core_grid
+from attgym.core import grid_kernels as gk
+from attgym.core.kernels import mrp_dist
+from attgym.core.mrp import mrp_distance, mrp_switch
+from attgym.core.ties import tie_round_array
+from attgym.grid import MRPGrid
+from attgym.problem import ProblemGraph, base_grid, clear_caches, scipy_component_labels
 from tests import grid_digest
 
 EXPECTED = {
@@ -125,3 +138,106 @@ def test_grid_digests_unchanged() -> None:
 def test_suite_digests_unchanged() -> None:
     clear_caches()
     _check(grid_digest.suite_digests(), False)
+
+
+def _cases() -> list[tuple[int, str]]:
+    return [(N, c) for N, c in grid_digest.grid_cases() if N <= 9 or N in (14, 20)]
+
+
+@pytest.mark.parametrize(("N", "name"), _cases())
+def test_compiled_build_equals_numpy_reference(N: int, name: str) -> None:
+    cs = grid_digest.constraint_sets()[name]
+    g = MRPGrid(N, cs)
+    keys, sigma = core_grid.lattice_nodes(N)
+    np.testing.assert_array_equal(g.keys, keys)
+    np.testing.assert_array_equal(g.sigma, sigma)
+    free = is_compliant(cs, sigma)
+    boundary = core_grid.boundary_mask(sigma)
+    np.testing.assert_array_equal(g.free, free)
+    np.testing.assert_array_equal(g.boundary, boundary)
+    indptr, indices, slots = core_grid.links_csr(core_grid.slot_table(keys, free, boundary, N))
+    for got, want in ((g.indptr, indptr), (g.indices, indices), (g.slots, slots)):
+        assert got.dtype == want.dtype
+        np.testing.assert_array_equal(got, want)
+    src = core_grid.edge_sources(indptr)
+    np.testing.assert_array_equal(g.edge_length, mrp_distance(sigma[src], sigma[indices]))
+    np.testing.assert_array_equal(g.edge_length, core_grid.edge_lengths(sigma, indptr, indices))
+    np.testing.assert_array_equal(g.lookup, core_grid.key_lookup(keys, N))
+    labels = scipy_component_labels(g)
+    np.testing.assert_array_equal(base_grid(N, g.constraints)[1], labels)
+    if g.free.any():
+        for s in grid_digest.probe_attitudes(N):
+            short = mrp_switch(s)
+            assert g.nearest_free(s) == core_grid.nearest_free_reference(sigma, free, short)
+
+
+def _endpoint_pairs() -> list[tuple[int, str, np.ndarray, np.ndarray]]:
+    from attgym.scenarios import get_suite
+
+    out = []
+    for suite in ("train", "hard"):
+        s = get_suite(suite)
+        for i in range(30):
+            sc = s[i]
+            out.append((sc.N, suite, np.array(sc.sigma_start), np.array(sc.sigma_goal)))
+    # endpoints on lattice boundary nodes and their antipodal twins, and on ties
+    for N in (3, 5, 8):
+        h = 1.0 / (N - 1)
+        out += [
+            (N, "none", np.array([0.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])),
+            (N, "none", np.array([0.5 * h, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])),
+            (N, "none", np.array([0.5 * h, 0.5 * h, 0.0]), np.array([-0.6, 0.8, 0.0])),
+        ]
+    return out
+
+
+@pytest.mark.parametrize("lengths_first", [False, True])
+def test_with_endpoints_equals_numpy_reference(lengths_first: bool) -> None:
+    from attgym.scenarios import get_suite
+
+    scs = {"train": get_suite("train"), "hard": get_suite("hard")}
+    for k, (N, what, s0, s1) in enumerate(_endpoint_pairs()):
+        cs = scs[what][k % 30].constraints if what in scs else ()
+        base = MRPGrid(N, cs)
+        if lengths_first:
+            base.edge_length  # noqa: B018 - lengths patched, not computed anew
+        g, i0, i1 = base.with_endpoints(s0, s1)
+        want = core_grid.endpoint_arrays_reference(
+            base.sigma, base.free, base.boundary, base.keys, N, mrp_switch(s0), mrp_switch(s1)
+        )
+        assert (i0, i1) == (want["i_start"], want["i_goal"])
+        for name in ("sigma", "free", "indptr", "indices", "slots", "edge_length"):
+            np.testing.assert_array_equal(getattr(g, name), want[name], err_msg=name)
+        np.testing.assert_array_equal(
+            ProblemGraph.build(N, base.constraints, s0, s1).labels, scipy_component_labels(g)
+        )
+
+
+def test_tie_key_equals_tie_round() -> None:
+    rng = np.random.default_rng(5)
+    x = np.concatenate(
+        [
+            rng.normal(size=20000) * 10.0 ** rng.integers(-12, 12, size=20000),
+            [0.0, -0.0, 1.0, 0.5, 2.0**-1074, 1e300, -3.0, np.inf, -np.inf],
+            # halfway cases: 32 significant bits with a final 1
+            (2.0**31 + 0.5 + rng.integers(0, 2**20, size=1000))
+            * 2.0 ** rng.integers(-40, 40, 1000),
+        ]
+    )
+    want = tie_round_array(x)
+    got = np.array([gk.tie_key(v) for v in x])
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(np.signbit(got), np.signbit(want))
+
+
+def test_pair_kernels_equal_mrp_distance() -> None:
+    rng = np.random.default_rng(6)
+    a = np.concatenate(
+        [rng.normal(size=(3000, 3)), rng.normal(size=(300, 3)) * 1e-8, np.zeros((3, 3))]
+    )
+    b = rng.normal(size=a.shape) * rng.uniform(0.01, 2.0, size=(a.shape[0], 1))
+    want = mrp_distance(a, b)
+    got = np.array([mrp_dist(x, y, 1e-8**2) for x, y in zip(a, b, strict=True)])
+    np.testing.assert_array_equal(got, want)
+    for s in a[:500]:
+        np.testing.assert_array_equal(gk.short_set(s), mrp_switch(s))

@@ -26,6 +26,7 @@ Links (the 52 action slots of the environment, docs/design.md §7)
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -306,3 +307,96 @@ def edge_lengths(sigma: FloatArray, indptr: IntArray, indices: IntArray) -> Floa
         np.ascontiguousarray(sigma[edge_sources(indptr)]), np.ascontiguousarray(sigma[indices]), out
     )
     return out
+
+
+def nearest_free_reference(
+    sigma: FloatArray, free: BoolArray, s: FloatArray, tol: float = 1e-6
+) -> int:
+    """Free node nearest to ``s`` by ``d`` (NumPy reference of ``MRPGrid.nearest_free``).
+
+    Among the free nodes within ``tol`` of the least distance: the least tie key
+    (:func:`attgym.core.ties.tie_round_array`) of ``|sigma|``, then of
+    ``|sigma - s|``, then the first index.
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (K, 3)
+        Node attitudes.
+    free : ndarray of bool, shape (K,)
+        At least one True.
+    s : ndarray, shape (3,)
+        The attitude, a short set (``|s| <= 1``).
+    tol : float
+        Tie tolerance on ``d``.
+
+    Returns
+    -------
+    int
+        Node index.
+    """
+    from attgym.core.mrp import mrp_distance
+    from attgym.core.ties import tie_round_array
+
+    cand = np.flatnonzero(free)
+    sig = sigma[cand]
+    d = mrp_distance(sig, s)
+    tie = d <= d.min() + tol
+    cand, sig = cand[tie], sig[tie]
+    norm = tie_round_array(np.sqrt(np.sum(sig * sig, axis=-1)))
+    eucl = tie_round_array(np.sqrt(np.sum((sig - s) ** 2, axis=-1)))
+    return int(cand[np.lexsort((cand, eucl, norm))[0]])
+
+
+def endpoint_arrays_reference(
+    sigma: FloatArray,
+    free: BoolArray,
+    boundary: BoolArray,
+    keys: IntArray,
+    N: int,
+    s0: FloatArray,
+    s1: FloatArray,
+    twin_tol: float = 1e-12,
+) -> dict[str, Any]:
+    """NumPy reference of ``MRPGrid.with_endpoints`` (after its checks of the attitudes).
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (K, 3)
+    free, boundary : ndarray of bool, shape (K,)
+    keys : ndarray of int64, shape (K, 3)
+    N : int
+    s0, s1 : ndarray, shape (3,)
+        Start and goal, short sets, compliant, distinct.
+    twin_tol : float
+        A free node nearer than this to an endpoint is its twin (removed).
+
+    Returns
+    -------
+    dict
+        ``i_start, i_goal, sigma, free, indptr, indices, slots, edge_length`` of the
+        new grid.
+    """
+    from attgym.core.mrp import mrp_distance
+
+    i0 = nearest_free_reference(sigma, free, s0)
+    i1 = nearest_free_reference(sigma, free, s1)
+    sigma = sigma.copy()
+    sigma[i0] = s0
+    sigma[i1] = s1
+    near = (mrp_distance(sigma, s0) < twin_tol) | (mrp_distance(sigma, s1) < twin_tol)
+    twins = np.flatnonzero(free & near)
+    twins = twins[(twins != i0) & (twins != i1)]
+    free = free.copy()
+    free[twins] = False
+    indptr, indices, slots = links_csr(slot_table(keys, free, boundary, N))
+    src = edge_sources(indptr)
+    return {
+        "i_start": i0,
+        "i_goal": i1,
+        "sigma": sigma,
+        "free": free,
+        "indptr": indptr,
+        "indices": indices,
+        "slots": slots,
+        "edge_length": mrp_distance(sigma[src], sigma[indices]),
+    }

@@ -188,12 +188,14 @@ FINE, FINE_OFF, BRK, BRK_OFF, LEG, LEG_OFF = interpolation_tables()
 
 
 @njit(cache=True, fastmath=False)
-def mrp_dist(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - compiled
-    """Shadow-aware MRP distance (docs/design.md §3)."""
+def mrp_dist(
+    a: np.ndarray, b: np.ndarray, eps2: float = _SHADOW_EPS2
+) -> float:  # pragma: no cover - compiled
+    """Shadow-aware MRP distance (docs/design.md §3); no shadow term for ``|sigma|^2 <= eps2``."""
     a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
     b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
-    ta = a2 > _SHADOW_EPS2
-    tb = b2 > _SHADOW_EPS2
+    ta = a2 > eps2
+    tb = b2 > eps2
     best = 1e300
     for ia in range(2):
         if ia == 1 and not ta:

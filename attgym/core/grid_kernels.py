@@ -1,0 +1,457 @@
+"""Compiled builders of the grid graph: free flags, links, components, lengths, endpoints.
+
+Each kernel is the compiled twin of a NumPy reference and gives the same bits:
+
+======================  ==================================================================
+:func:`cone_free`       :func:`attgym.constraints.is_compliant` on precomputed DCMs
+:func:`build_links`     :func:`attgym.core.grid.slot_table` then ``links_csr``
+:func:`filter_links`    the same, from the links of the all-free grid
+:func:`link_components` ``scipy.sparse.csgraph.connected_components`` (undirected) labels
+:func:`link_lengths`    :func:`attgym.core.grid.edge_lengths`
+:func:`patch_lengths`   ``mrp_distance`` of the links at a few nodes
+:func:`nearest_scan`    the distances, ties and twins of ``MRPGrid.nearest_free``
+:func:`pick_tie`        its tie rule (:func:`tie_key` is :func:`attgym.core.ties.tie_round`)
+======================  ==================================================================
+
+The floating-point operations are those of the references, in the same order
+(``a*a + b*b + c*c`` left to right, as NumPy sums a last axis of length 3), and numba
+compiles without ``fastmath``, so nothing is reassociated or fused. The tests hold each
+kernel to its reference bit for bit. No input checks: the callers in
+:mod:`attgym.grid` pass arrays of the documented dtypes, C-contiguous.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from attgym.core.kernels import mrp_dist
+from attgym.core.ties import TIE_BITS
+
+#: Number of link slots per node (:data:`attgym.core.grid.N_SLOTS`).
+_N_SLOTS = 52
+_N_OFF = 26
+
+
+@njit(cache=True)
+def cone_free(
+    C_BN: np.ndarray,
+    keep_in: np.ndarray,
+    bore_ptr: np.ndarray,
+    boresights_B: np.ndarray,
+    directions_N: np.ndarray,
+    cos_beta: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Whether every constraint holds at each attitude (the cosine rules, docs/design.md §3).
+
+    Parameters
+    ----------
+    C_BN : ndarray, shape (K, 3, 3)
+        DCMs ``[BN]`` of the attitudes.
+    keep_in : ndarray of bool, shape (n,)
+        Per constraint: keep-in (True) or keep-out (False).
+    bore_ptr : ndarray of int64, shape (n + 1,)
+        Constraint ``c`` has the boresights ``boresights_B[bore_ptr[c]:bore_ptr[c + 1]]``.
+    boresights_B : ndarray, shape (m, 3)
+        Unit boresights in B.
+    directions_N : ndarray, shape (n, 3)
+        Unit inertial directions.
+    cos_beta : ndarray, shape (n,)
+        ``cos(half_angle)`` of each constraint.
+    out : ndarray of bool, shape (K,)
+        Written: True where all constraints hold.
+    """
+    for k in range(C_BN.shape[0]):
+        ok = True
+        for c in range(keep_in.shape[0]):
+            d0, d1, d2 = directions_N[c, 0], directions_N[c, 1], directions_N[c, 2]
+            inside = False
+            for m in range(bore_ptr[c], bore_ptr[c + 1]):
+                b0, b1, b2 = boresights_B[m, 0], boresights_B[m, 1], boresights_B[m, 2]
+                x0 = C_BN[k, 0, 0] * b0 + C_BN[k, 1, 0] * b1 + C_BN[k, 2, 0] * b2
+                x1 = C_BN[k, 0, 1] * b0 + C_BN[k, 1, 1] * b1 + C_BN[k, 2, 1] * b2
+                x2 = C_BN[k, 0, 2] * b0 + C_BN[k, 1, 2] * b1 + C_BN[k, 2, 2] * b2
+                if x0 * d0 + x1 * d1 + x2 * d2 >= cos_beta[c]:
+                    inside = True
+                    break
+            if inside != keep_in[c]:
+                ok = False
+                break
+        out[k] = ok
+
+
+@njit(cache=True)
+def build_links(
+    keys: np.ndarray,
+    free: np.ndarray,
+    boundary: np.ndarray,
+    flat: np.ndarray,
+    N: int,
+    offsets: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Links of every free node in slot order, as compressed sparse rows.
+
+    Parameters
+    ----------
+    keys : ndarray of int64, shape (K, 3)
+        Node keys.
+    free, boundary : ndarray of bool, shape (K,)
+    flat : ndarray of int64, shape ((2N+1)^3,)
+        :func:`attgym.core.grid.key_lookup` with ``pad=1``, raveled.
+    N : int
+        Nodes per semi-axis.
+    offsets : ndarray of int64, shape (26,)
+        Flat offsets ``OFFSETS @ (n*n, n, 1)`` with ``n = 2N+1``.
+
+    Returns
+    -------
+    indptr : ndarray of int64, shape (K + 1,)
+    indices : ndarray of int64, shape (E,)
+    slots : ndarray of int8, shape (E,)
+        As :func:`attgym.core.grid.links_csr` of :func:`attgym.core.grid.slot_table`.
+    """
+    K = keys.shape[0]
+    n = 2 * N + 1
+    nn = n * n
+    indptr = np.zeros(K + 1, dtype=np.int64)
+    tgt = np.empty(K * _N_SLOTS, dtype=np.int64)
+    slt = np.empty(K * _N_SLOTS, dtype=np.int8)
+    reg = np.empty(_N_OFF, dtype=np.int64)
+    e = 0
+    for a in range(K):
+        if free[a]:
+            k0, k1, k2 = keys[a, 0], keys[a, 1], keys[a, 2]
+            base = (k0 + N) * nn + (k1 + N) * n + (k2 + N)
+            n_reg = 0
+            for s in range(_N_OFF):
+                t = flat[base + offsets[s]]
+                if t >= 0 and free[t]:
+                    tgt[e] = t
+                    slt[e] = s
+                    e += 1
+                    reg[n_reg] = t
+                    n_reg += 1
+            # an antipodal target -key + o_s equals a regular one key + o_r only if
+            # 2 key = o_s - o_r, i.e. all |key| <= 1
+            small = abs(k0) <= 1 and abs(k1) <= 1 and abs(k2) <= 1
+            base = (N - k0) * nn + (N - k1) * n + (N - k2)
+            for s in range(_N_OFF):
+                t = flat[base + offsets[s]]
+                if t < 0 or t == a or not free[t] or not (boundary[a] or boundary[t]):
+                    continue
+                if small:
+                    dup = False
+                    for r in range(n_reg):
+                        if reg[r] == t:
+                            dup = True
+                            break
+                    if dup:
+                        continue
+                tgt[e] = t
+                slt[e] = _N_OFF + s
+                e += 1
+        indptr[a + 1] = e
+    return indptr, tgt[:e].copy(), slt[:e].copy()
+
+
+@njit(cache=True)
+def link_components(indptr: np.ndarray, indices: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """Connected component of every node of a symmetric link graph.
+
+    Components are numbered in the order of their smallest node, as scipy's
+    ``connected_components(..., directed=False)`` numbers them (it starts a search at
+    each unlabelled node in index order), so the labels are equal, not only equivalent.
+
+    Parameters
+    ----------
+    indptr : ndarray of int64, shape (K + 1,)
+    indices : ndarray of int64, shape (E,)
+        Compressed sparse rows; every link appears in both directions.
+
+    Returns
+    -------
+    ndarray of int64, shape (K,)
+    """
+    K = indptr.shape[0] - 1
+    labels = np.full(K, -1, dtype=np.int64)
+    queue = np.empty(K, dtype=np.int64)
+    lab = 0
+    for v in range(K):
+        if labels[v] >= 0:
+            continue
+        labels[v] = lab
+        queue[0] = v
+        head, tail = 0, 1
+        while head < tail:
+            u = queue[head]
+            head += 1
+            for e in range(indptr[u], indptr[u + 1]):
+                w = indices[e]
+                if labels[w] < 0:
+                    labels[w] = lab
+                    queue[tail] = w
+                    tail += 1
+        lab += 1
+    return labels
+
+
+@njit(cache=True)
+def link_lengths(
+    sigma: np.ndarray, indptr: np.ndarray, indices: np.ndarray, eps2: float
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Shadow-aware distance ``d`` of every link (docs/design.md §3, ``kernels.mrp_dist``).
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (K, 3)
+    indptr : ndarray of int64, shape (K + 1,)
+    indices : ndarray of int64, shape (E,)
+    eps2 : float
+        A shadow term is skipped for ``|sigma|^2 <= eps2``.
+
+    Returns
+    -------
+    ndarray, shape (E,)
+    """
+    out = np.empty(indices.shape[0])
+    for a in range(indptr.shape[0] - 1):
+        for e in range(indptr[a], indptr[a + 1]):
+            out[e] = mrp_dist(sigma[a], sigma[indices[e]], eps2)
+    return out
+
+
+@njit(cache=True)
+def patch_lengths(
+    sigma: np.ndarray,
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    nodes: np.ndarray,
+    eps2: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Recompute the lengths of the links out of and into ``nodes`` (in place).
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (K, 3)
+    indptr, indices : ndarray of int64, shapes (K + 1,), (E,)
+        Symmetric links.
+    nodes : ndarray of int64, shape (n,)
+        The nodes whose attitude changed.
+    eps2 : float
+        As :func:`link_lengths`.
+    out : ndarray, shape (E,)
+        Lengths, updated in place.
+    """
+    for r in range(nodes.shape[0]):
+        a = nodes[r]
+        for e in range(indptr[a], indptr[a + 1]):
+            b = indices[e]
+            out[e] = mrp_dist(sigma[a], sigma[b], eps2)
+            for f in range(indptr[b], indptr[b + 1]):  # the reverse link b -> a
+                if indices[f] == a:
+                    out[f] = mrp_dist(sigma[b], sigma[a], eps2)
+
+
+@njit(cache=True)
+def nearest_scan(
+    sigma: np.ndarray, free: np.ndarray, s: np.ndarray, tol: float, same: float, eps2: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Free nodes nearest to ``s`` by ``d`` (within ``tol`` of the least), and at ``d < same``.
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (K, 3)
+    free : ndarray of bool, shape (K,)
+    s : ndarray, shape (3,)
+        The attitude.
+    tol : float
+        Distances ``<= min + tol`` are ties.
+    same : float
+        Distances ``< same`` are the same attitude.
+    eps2 : float
+        A shadow term is skipped for ``|sigma|^2 <= eps2``.
+
+    Returns
+    -------
+    ties : ndarray of int64, shape (t,)
+        Free nodes with ``d <= min + tol``, in index order (empty without free nodes).
+    equal : ndarray of int64, shape (q,)
+        Free nodes with ``d < same``, in index order.
+    """
+    K = sigma.shape[0]
+    b2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    tb = b2 > eps2
+    bs0, bs1, bs2 = s[0], s[1], s[2]
+    if tb:
+        bs0, bs1, bs2 = -s[0] / b2, -s[1] / b2, -s[2] / b2
+    d = np.empty(K)
+    dmin = np.inf
+    for i in range(K):
+        if not free[i]:
+            continue
+        a0, a1, a2_ = sigma[i, 0], sigma[i, 1], sigma[i, 2]
+        a2 = a0 * a0 + a1 * a1 + a2_ * a2_
+        ta = a2 > eps2
+        # the four terms of mrp_distance: |a-b|, |a-b^S|, |a^S-b|, |a^S-b^S|
+        x = (a0 - s[0]) * (a0 - s[0]) + (a1 - s[1]) * (a1 - s[1]) + (a2_ - s[2]) * (a2_ - s[2])
+        best = x
+        if tb:
+            x = (a0 - bs0) * (a0 - bs0) + (a1 - bs1) * (a1 - bs1) + (a2_ - bs2) * (a2_ - bs2)
+            if x < best:
+                best = x
+        if ta:
+            c0, c1, c2 = -a0 / a2, -a1 / a2, -a2_ / a2
+            x = (c0 - s[0]) * (c0 - s[0]) + (c1 - s[1]) * (c1 - s[1]) + (c2 - s[2]) * (c2 - s[2])
+            if x < best:
+                best = x
+            if tb:
+                x = (c0 - bs0) * (c0 - bs0) + (c1 - bs1) * (c1 - bs1) + (c2 - bs2) * (c2 - bs2)
+                if x < best:
+                    best = x
+        d[i] = np.sqrt(best)
+        if d[i] < dmin:
+            dmin = d[i]
+    thr = dmin + tol
+    n_tie = 0
+    n_eq = 0
+    ties = np.empty(K, dtype=np.int64)
+    equal = np.empty(K, dtype=np.int64)
+    for i in range(K):
+        if free[i]:
+            if d[i] <= thr:
+                ties[n_tie] = i
+                n_tie += 1
+            if d[i] < same:
+                equal[n_eq] = i
+                n_eq += 1
+    return ties[:n_tie].copy(), equal[:n_eq].copy()
+
+
+@njit(cache=True)
+def filter_links(
+    indptr0: np.ndarray, indices0: np.ndarray, slots0: np.ndarray, free: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """The links between free nodes, from the links of the grid without constraints.
+
+    A slot is a link when its target exists, both nodes are free and the structural
+    conditions hold (module docstring of :mod:`attgym.core.grid`); the structural ones
+    do not depend on the free flags (an antipodal target that repeats a regular target
+    repeats a regular *link* exactly when both are free), so the links of any free set
+    are those of the all-free grid whose two nodes are free, in the same order.
+
+    Parameters
+    ----------
+    indptr0 : ndarray of int64, shape (K + 1,)
+    indices0 : ndarray of int32, shape (E0,)
+    slots0 : ndarray of int8, shape (E0,)
+        :func:`build_links` with every node free.
+    free : ndarray of bool, shape (K,)
+
+    Returns
+    -------
+    indptr : ndarray of int64, shape (K + 1,)
+    indices : ndarray of int64, shape (E,)
+    slots : ndarray of int8, shape (E,)
+    """
+    K = indptr0.shape[0] - 1
+    indptr = np.zeros(K + 1, dtype=np.int64)
+    tgt = np.empty(indices0.shape[0], dtype=np.int64)
+    slt = np.empty(indices0.shape[0], dtype=np.int8)
+    e = 0
+    for a in range(K):
+        if free[a]:
+            for f in range(indptr0[a], indptr0[a + 1]):
+                t = indices0[f]
+                if free[t]:
+                    tgt[e] = t
+                    slt[e] = slots0[f]
+                    e += 1
+        indptr[a + 1] = e
+    return indptr, tgt[:e].copy(), slt[:e].copy()
+
+
+@njit(cache=True)
+def filter_values(
+    indptr0: np.ndarray, indices0: np.ndarray, free: np.ndarray, values0: np.ndarray
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Per-link values of the all-free grid, kept for the links of :func:`filter_links`.
+
+    Parameters
+    ----------
+    indptr0 : ndarray of int64, shape (K + 1,)
+    indices0 : ndarray of int32, shape (E0,)
+    free : ndarray of bool, shape (K,)
+    values0 : ndarray, shape (E0,)
+
+    Returns
+    -------
+    ndarray, shape (E,)
+        In the order of :func:`filter_links`' links.
+    """
+    K = indptr0.shape[0] - 1
+    out = np.empty(values0.shape[0])
+    e = 0
+    for a in range(K):
+        if free[a]:
+            for f in range(indptr0[a], indptr0[a + 1]):
+                if free[indices0[f]]:
+                    out[e] = values0[f]
+                    e += 1
+    return out[:e].copy()
+
+
+@njit(cache=True)
+def short_set(s: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """:func:`attgym.core.mrp.mrp_switch` of one attitude, shape (3,): ``|sigma| <= 1``."""
+    s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    out = np.empty(3)
+    for c in range(3):
+        out[c] = -s[c] / s2 if s2 > 1.0 else s[c]
+    return out
+
+
+@njit(cache=True)
+def tie_key(x: float) -> float:  # pragma: no cover - compiled
+    """:func:`attgym.core.ties.tie_round`: ``x`` rounded to ``TIE_BITS`` significant bits."""
+    if x == 0.0 or not np.isfinite(x):
+        return x
+    m, e = math.frexp(x)
+    return math.ldexp(np.rint(math.ldexp(m, TIE_BITS)), e - TIE_BITS)
+
+
+@njit(cache=True)
+def pick_tie(sigma: np.ndarray, ties: np.ndarray, s: np.ndarray) -> int:  # pragma: no cover
+    """The tie rule of ``MRPGrid.nearest_free`` among the nodes ``ties``.
+
+    The least tie key of ``|sigma|``, then of ``|sigma - s|``, then the first index
+    (:func:`tie_key`; the norms summed as NumPy sums them).
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (K, 3)
+    ties : ndarray of int64, shape (t,), t >= 1
+        Candidate nodes, in index order.
+    s : ndarray, shape (3,)
+        The attitude.
+
+    Returns
+    -------
+    int
+        The chosen node.
+    """
+    best = -1
+    best_norm = np.inf
+    best_eucl = np.inf
+    for r in range(ties.shape[0]):
+        i = ties[r]
+        a0, a1, a2 = sigma[i, 0], sigma[i, 1], sigma[i, 2]
+        norm = tie_key(np.sqrt(a0 * a0 + a1 * a1 + a2 * a2))
+        x0, x1, x2 = a0 - s[0], a1 - s[1], a2 - s[2]
+        eucl = tie_key(np.sqrt(x0 * x0 + x1 * x1 + x2 * x2))
+        if best < 0 or norm < best_norm or (norm == best_norm and eucl < best_eucl):
+            best, best_norm, best_eucl = i, norm, eucl
+    return best

@@ -42,16 +42,15 @@ def skew(v: ArrayLike) -> FloatArray:
     ndarray, shape (..., 3, 3)
     """
     v = _vec(v)
-    z = np.zeros(v.shape[:-1])
+    out = np.zeros((*v.shape[:-1], 3, 3))
     x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack(
-        [
-            np.stack([z, -w, y], axis=-1),
-            np.stack([w, z, -x], axis=-1),
-            np.stack([-y, x, z], axis=-1),
-        ],
-        axis=-2,
-    )
+    out[..., 0, 1] = -w
+    out[..., 0, 2] = y
+    out[..., 1, 0] = w
+    out[..., 1, 2] = -x
+    out[..., 2, 0] = -y
+    out[..., 2, 1] = x
+    return out
 
 
 def mrp_to_dcm(sigma_BN: ArrayLike) -> FloatArray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from typing import Any
 
 import numpy as np
 import pytest
@@ -120,6 +121,40 @@ def test_angle_heuristic_is_consistent_and_distance_is_not() -> None:
                     worst_dist = max(worst_dist, slack)
     assert worst_angle <= 1e-12
     assert worst_dist > 1e-3  # d(n, goal) (Basilisk's heuristic) breaks the triangle inequality
+
+
+def _search_outcome(search: Any, *args: Any) -> tuple[Any, ...]:
+    try:
+        r = search(*args)
+    except PlanningError as exc:
+        return (type(exc).__name__, str(exc), getattr(exc, "expansions", None))
+    return (r.node_path.tolist(), r.expansions, r.evaluations, r.search_cost)
+
+
+def test_compiled_metric_astar_equals_the_python_reference() -> None:
+    """Paths, expansions, costs and errors, both heuristics, with and without the checker."""
+    from attgym.evaluation import CostModel
+    from attgym.feasibility import CurveChecker
+    from attgym.planning import astar
+    from attgym.problem import ProblemGraph
+    from attgym.scenarios import get_suite
+
+    seen = set()
+    for suite in ("train", "hard"):
+        s = get_suite(suite)
+        for i in range(25):
+            sc = s[i]
+            pg = ProblemGraph.build(sc.N, sc.constraints, sc.sigma_start, sc.sigma_goal)
+            m = CostModel(sc)
+            checker = CurveChecker(m._w0, m._wq, m.par, sc.constraints, 0.0)
+            for heuristic, chk, cap in itertools.product(
+                ("angle", "distance"), (None, checker), (4 * len(pg.grid), 6)
+            ):
+                args = (pg.grid, pg.i_start, pg.i_goal, cap, heuristic, chk)
+                got = _search_outcome(astar.metric_astar, *args)
+                assert got == _search_outcome(astar.metric_astar_reference, *args)
+                seen.add(got[0] if isinstance(got[0], str) else "path")
+    assert {"path", "ExpansionLimitError", "InfeasibleAtLimitError"} <= seen
 
 
 def test_metric_astar_is_deterministic() -> None:

@@ -35,14 +35,15 @@ Determinism
     Priorities are compared by their tie keys (:func:`attgym.core.ties.tie_round`: the
     float rounded to 31 significant bits, exact arithmetic), so that costs which two CPUs
     compute a few ulps apart still order alike (docs/design.md §6.4). The open set
-    is a binary heap (:mod:`heapq`) of ``(key(f), key(h), node)`` entries for metric A*
-    and ``(key(p), node)`` for effort A*: equal keys in ``f`` go to the node nearer the
-    goal (smaller ``key(h)``), then to the smaller node index; equal keys in ``p`` to the
-    smaller node index. A node's backpointer is replaced only when the new key is
-    strictly smaller, so a near-tie keeps the parent found first. Neighbours are visited
-    in slot order (:attr:`attgym.grid.MRPGrid.slots`). Superseded heap entries are skipped
-    when popped (lazy deletion). The same inputs therefore give the same path, node for
-    node, on every machine.
+    is a binary heap of ``(key(f), key(h), node)`` entries for metric A* (compiled,
+    :mod:`attgym.core.astar_kernels`; :func:`metric_astar_reference` is the same search
+    with :mod:`heapq`) and ``(key(p), node)`` for effort A* (:mod:`heapq`): equal keys
+    in ``f`` go to the node nearer the goal (smaller ``key(h)``), then to the smaller
+    node index; equal keys in ``p`` to the smaller node index. A node's backpointer is
+    replaced only when the new key is strictly smaller, so a near-tie keeps the parent
+    found first. Neighbours are visited in slot order (:attr:`attgym.grid.MRPGrid.slots`).
+    Superseded heap entries are skipped when popped (lazy deletion). The same inputs
+    therefore give the same path, node for node, on every machine.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from attgym.core import astar_kernels as _ak
 from attgym.core.mrp import mrp_distance, mrp_to_quat
 from attgym.core.ties import tie_round, tie_round_array
 from attgym.evaluation import CostModel
@@ -302,6 +304,10 @@ def metric_astar(
 ) -> SearchResult:
     """Shortest path of the grid graph by A* on the distance ``d`` (docs/design.md §6).
 
+    The loop is compiled (:func:`attgym.core.astar_kernels.metric_run`) and returns to
+    Python only to check the curve of a goal candidate; it expands the nodes of
+    :func:`metric_astar_reference` in the same order (module docstring).
+
     Parameters
     ----------
     grid : MRPGrid
@@ -334,10 +340,91 @@ def metric_astar(
         With a checker, instead of either.
     """
     sig = grid.sigma
+    h = _metric_heuristic(sig, i_goal, heuristic)
+    hk = tie_round_array(h)
+    K = len(grid)
+    g = np.full(K, np.inf)
+    gk = np.full(K, np.inf)
+    parent = np.full(K, -1, dtype=np.int64)
+    g[i_start] = gk[i_start] = 0.0
+    heap = np.empty((64, 4))
+    heap[0] = (hk[i_start], hk[i_start], i_start, 0.0)
+    st = np.zeros(5, dtype=np.int64)
+    st[_ak.ST_SIZE] = 1
+    best = -math.inf  # best decision margin of a rejected goal candidate, rad
+    accept = False
+    while True:
+        status, heap = _ak.metric_run(
+            grid.indptr, grid.indices, grid.edge_length, h, hk, g, gk, parent, heap, st,
+            i_goal, max_expansions, checker is not None, accept,
+        )  # fmt: skip
+        if status == _ak.FOUND:
+            path = _ak.backtrack(parent, i_goal)
+            return SearchResult(path, int(st[_ak.ST_EXPANSIONS]), 0, float(g[i_goal]))
+        if status != _ak.CHECK:
+            break
+        assert checker is not None
+        n = int(st[_ak.ST_NODE])
+        mg = checker.path_margin(sig[[*_ak.backtrack(parent, n).tolist(), i_goal]])
+        accept = mg > checker.mu
+        if not accept:
+            best = max(best, mg)
+    expansions = int(st[_ak.ST_EXPANSIONS])
+    raise _metric_failure(
+        grid, i_start, i_goal, expansions, max_expansions, checker, best, status == _ak.LIMIT
+    )
+
+
+def _metric_failure(
+    grid: MRPGrid,
+    i_start: int,
+    i_goal: int,
+    expansions: int,
+    cap: int,
+    checker: CurveChecker | None,
+    best: float,
+    limit: bool,
+) -> PlanningError:
+    """The error of a metric A* that hit its cap (``limit``) or ran out of open nodes."""
+    if checker is not None:
+        return _infeasible_error("metric A*", grid, expansions, cap, checker, best)
+    if limit:
+        return _limit_error(
+            "metric A*",
+            expansions,
+            cap,
+            "Raise max_expansions (a grid of K nodes needs at most about K).",
+        )
+    return UnreachableGoalError(
+        f"metric A* exhausted the open set: the goal node {_key(grid, i_goal)} cannot be "
+        f"reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax a "
+        "constraint, move the goal, or refine the grid (larger N)",
+        i_start,
+        i_goal,
+    )
+
+
+def _metric_heuristic(sig: FloatArray, i_goal: int, heuristic: str) -> FloatArray:
+    """Metric A*'s heuristic of every node: :func:`angle_heuristic` or ``d(n, goal)``."""
     if heuristic == "angle":
-        h_arr = angle_heuristic(sig, sig[i_goal])
-    else:
-        h_arr = mrp_distance(sig, sig[i_goal])
+        return angle_heuristic(sig, sig[i_goal])
+    return np.asarray(mrp_distance(sig, sig[i_goal]), dtype=np.float64)
+
+
+def metric_astar_reference(
+    grid: MRPGrid,
+    i_start: int,
+    i_goal: int,
+    max_expansions: int,
+    heuristic: str = "angle",
+    checker: CurveChecker | None = None,
+) -> SearchResult:
+    """:func:`metric_astar` in Python with :mod:`heapq`: the reference of its compiled loop.
+
+    Same parameters, result and errors as :func:`metric_astar`.
+    """
+    sig = grid.sigma
+    h_arr = _metric_heuristic(sig, i_goal, heuristic)
     h = h_arr.tolist()
     hk = tie_round_array(h_arr).tolist()
     indptr = grid.indptr.tolist()
@@ -362,15 +449,8 @@ def metric_astar(
             path = np.asarray(_backtrack(parent, n), dtype=np.int64)
             return SearchResult(path, expansions, 0, gn)
         if expansions >= max_expansions:
-            if checker is not None:
-                raise _infeasible_error(
-                    "metric A*", grid, expansions, max_expansions, checker, best
-                )
-            raise _limit_error(
-                "metric A*",
-                expansions,
-                max_expansions,
-                "Raise max_expansions (a grid of K nodes needs at most about K).",
+            raise _metric_failure(
+                grid, i_start, i_goal, expansions, max_expansions, checker, best, True
             )
         expansions += 1
         a, b = indptr[n], indptr[n + 1]
@@ -387,15 +467,7 @@ def metric_astar(
                 gk[j] = kj
                 parent[j] = n
                 push(heap, (tie_round(gj + h[j]), hk[j], j, gj))
-    if checker is not None:
-        raise _infeasible_error("metric A*", grid, expansions, max_expansions, checker, best)
-    raise UnreachableGoalError(
-        f"metric A* exhausted the open set: the goal node {_key(grid, i_goal)} cannot be "
-        f"reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax a "
-        "constraint, move the goal, or refine the grid (larger N)",
-        i_start,
-        i_goal,
-    )
+    raise _metric_failure(grid, i_start, i_goal, expansions, max_expansions, checker, best, False)
 
 
 def effort_astar(

@@ -87,7 +87,7 @@ def _topology(N: int) -> _Topology:
     the links of a constrained grid are those of the all-free grid between free nodes
     (:func:`attgym.core.grid_kernels.filter_links`).
     """
-    keys, sigma = _g.lattice_nodes(N)
+    keys, sigma = _gk.lattice(N)  # attgym.core.grid.lattice_nodes, compiled
     boundary = _g.boundary_mask(sigma)
     n = 2 * N + 1
     offsets = _g.OFFSETS @ np.array([n * n, n, 1], dtype=np.int64)

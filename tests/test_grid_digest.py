@@ -213,6 +213,15 @@ def test_with_endpoints_equals_numpy_reference(lengths_first: bool) -> None:
         )
 
 
+@pytest.mark.parametrize("N", range(2, 21))
+def test_compiled_lattice_equals_lattice_nodes(N: int) -> None:
+    keys, sigma = gk.lattice(N)
+    want_keys, want_sigma = core_grid.lattice_nodes(N)
+    assert keys.dtype == want_keys.dtype and sigma.dtype == want_sigma.dtype
+    np.testing.assert_array_equal(keys, want_keys)
+    assert sigma.tobytes() == want_sigma.tobytes()  # -0.0 included
+
+
 def test_tie_key_equals_tie_round() -> None:
     rng = np.random.default_rng(5)
     x = np.concatenate(
@@ -230,14 +239,41 @@ def test_tie_key_equals_tie_round() -> None:
     assert np.array_equal(np.signbit(got), np.signbit(want))
 
 
+def _mrp_dist_loop(a: np.ndarray, b: np.ndarray, eps2: float) -> float:
+    """``kernels.mrp_dist`` as it was written first: four combinations in a loop."""
+    a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+    b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
+    best = 1e300
+    for ia in range(1 + (a2 > eps2)):
+        for ib in range(1 + (b2 > eps2)):
+            d2 = 0.0
+            for c in range(3):
+                x = a[c] if ia == 0 else -a[c] / a2
+                y = b[c] if ib == 0 else -b[c] / b2
+                d2 += (x - y) * (x - y)
+            best = min(best, d2) if d2 < best else best
+    return float(np.sqrt(best))
+
+
 def test_pair_kernels_equal_mrp_distance() -> None:
     rng = np.random.default_rng(6)
-    a = np.concatenate(
-        [rng.normal(size=(3000, 3)), rng.normal(size=(300, 3)) * 1e-8, np.zeros((3, 3))]
+    n = 4000
+    a = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-9, 3, size=(n, 1))
+    b = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-9, 3, size=(n, 1))
+    a[:50] = 0.0
+    b[50:100] = 0.0
+    b[100:150] *= 1e200
+    for eps2 in (1e-16, 1e-8**2):
+        got = np.array([mrp_dist(x, y, eps2) for x, y in zip(a, b, strict=True)])
+        with np.errstate(over="ignore"):  # 1e200 squared
+            want = np.array([_mrp_dist_loop(x, y, eps2) for x, y in zip(a, b, strict=True)])
+            np.testing.assert_array_equal(got, want)
+            if eps2 == 1e-8**2:
+                np.testing.assert_array_equal(got, mrp_distance(a, b))
+    g = MRPGrid(9, grid_digest.many_cones())
+    np.testing.assert_array_equal(
+        gk.link_lengths(g.sigma, g.indptr, g.indices, 1e-16),
+        core_grid.edge_lengths(g.sigma, g.indptr, g.indices),
     )
-    b = rng.normal(size=a.shape) * rng.uniform(0.01, 2.0, size=(a.shape[0], 1))
-    want = mrp_distance(a, b)
-    got = np.array([mrp_dist(x, y, 1e-8**2) for x, y in zip(a, b, strict=True)])
-    np.testing.assert_array_equal(got, want)
     for s in a[:500]:
         np.testing.assert_array_equal(gk.short_set(s), mrp_switch(s))

@@ -3,6 +3,7 @@
 Each kernel is the compiled twin of a NumPy reference and gives the same bits:
 
 ======================  ==================================================================
+:func:`lattice`         :func:`attgym.core.grid.lattice_nodes` (boundary completion included)
 :func:`cone_free`       :func:`attgym.constraints.is_compliant` on precomputed DCMs
 :func:`build_links`     :func:`attgym.core.grid.slot_table` then ``links_csr``
 :func:`filter_links`    the same, from the links of the all-free grid
@@ -27,11 +28,13 @@ import math
 import numpy as np
 from numba import njit
 
-from attgym.core.kernels import mrp_dist
+from attgym.core.kernels import dist_with_shadows, mrp_dist, shadow_of
 from attgym.core.ties import TIE_BITS
 
 #: Number of link slots per node (:data:`attgym.core.grid.N_SLOTS`).
 _N_SLOTS = 52
+#: :data:`attgym.core.grid.BOUNDARY_TOL`.
+_BOUNDARY_TOL = 1e-5
 _N_OFF = 26
 
 
@@ -216,10 +219,21 @@ def link_lengths(
     -------
     ndarray, shape (E,)
     """
+    K = sigma.shape[0]
+    sh = np.empty((K, 3))
+    has = np.empty(K, dtype=np.bool_)
+    for i in range(K):
+        sh[i, 0], sh[i, 1], sh[i, 2], has[i] = shadow_of(
+            sigma[i, 0], sigma[i, 1], sigma[i, 2], eps2
+        )
     out = np.empty(indices.shape[0])
-    for a in range(indptr.shape[0] - 1):
+    for a in range(K):
         for e in range(indptr[a], indptr[a + 1]):
-            out[e] = mrp_dist(sigma[a], sigma[indices[e]], eps2)
+            b = indices[e]
+            out[e] = dist_with_shadows(
+                sigma[a, 0], sigma[a, 1], sigma[a, 2], sh[a, 0], sh[a, 1], sh[a, 2], has[a],
+                sigma[b, 0], sigma[b, 1], sigma[b, 2], sh[b, 0], sh[b, 1], sh[b, 2], has[b],
+            )  # fmt: skip
     return out
 
 
@@ -455,3 +469,82 @@ def pick_tie(sigma: np.ndarray, ties: np.ndarray, s: np.ndarray) -> int:  # prag
         if best < 0 or norm < best_norm or (norm == best_norm and eucl < best_eucl):
             best, best_norm, best_eucl = i, norm, eucl
     return best
+
+
+@njit(cache=True)
+def lattice(N: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """:func:`attgym.core.grid.lattice_nodes`: keys and MRPs of all nodes, key order.
+
+    The first octant with the boundary completion (:func:`attgym.core.grid.octant_nodes`,
+    in its loop order), then mirrored into the 8 octants; the same floating-point
+    operations as the reference (``u_n = n / (N - 1)``, ``u_i^2 + u_j^2 + u_k^2`` left to
+    right, ``sqrt(1 - u_j^2 - u_k^2)``).
+
+    Parameters
+    ----------
+    N : int
+        Nodes per semi-axis, ``N >= 2``.
+
+    Returns
+    -------
+    keys : ndarray of int64, shape (K, 3)
+    sigma : ndarray, shape (K, 3)
+    """
+    u = np.empty(N)
+    for n in range(N):
+        u[n] = float(n) / (float(N) - 1.0)
+    exists = np.zeros((N, N, N), dtype=np.bool_)
+    bnd = np.zeros((N, N, N), dtype=np.bool_)
+    oct_sigma = np.zeros((N, N, N, 3))
+    for i in range(N):
+        for j in range(N):
+            for k in range(N):
+                r2 = u[i] * u[i] + u[j] * u[j] + u[k] * u[k]
+                if r2 <= 1.0:
+                    exists[i, j, k] = True
+                    bnd[i, j, k] = abs(np.sqrt(r2) - 1.0) < _BOUNDARY_TOL
+                    oct_sigma[i, j, k, 0] = u[i]
+                    oct_sigma[i, j, k, 1] = u[j]
+                    oct_sigma[i, j, k, 2] = u[k]
+    for i in range(N - 1):
+        for j in range(N - 1):
+            for k in range(N - 1):
+                if not exists[i, j, k] or bnd[i, j, k]:
+                    continue
+                if not exists[i + 1, j, k]:
+                    exists[i + 1, j, k] = bnd[i + 1, j, k] = True
+                    oct_sigma[i + 1, j, k, 0] = np.sqrt(1.0 - u[j] * u[j] - u[k] * u[k])
+                    oct_sigma[i + 1, j, k, 1] = u[j]
+                    oct_sigma[i + 1, j, k, 2] = u[k]
+                if not exists[i, j + 1, k]:
+                    exists[i, j + 1, k] = bnd[i, j + 1, k] = True
+                    oct_sigma[i, j + 1, k, 0] = u[i]
+                    oct_sigma[i, j + 1, k, 1] = np.sqrt(1.0 - u[i] * u[i] - u[k] * u[k])
+                    oct_sigma[i, j + 1, k, 2] = u[k]
+                if not exists[i, j, k + 1]:
+                    exists[i, j, k + 1] = bnd[i, j, k + 1] = True
+                    oct_sigma[i, j, k + 1, 0] = u[i]
+                    oct_sigma[i, j, k + 1, 1] = u[j]
+                    oct_sigma[i, j, k + 1, 2] = np.sqrt(1.0 - u[i] * u[i] - u[j] * u[j])
+    count = 0
+    for i in range(N):
+        for j in range(N):
+            for k in range(N):
+                if exists[i, j, k]:
+                    count += (2 if i else 1) * (2 if j else 1) * (2 if k else 1)
+    keys = np.empty((count, 3), dtype=np.int64)
+    sigma = np.empty((count, 3))
+    m = 0
+    for i in range(-(N - 1), N):
+        for j in range(-(N - 1), N):
+            for k in range(-(N - 1), N):
+                a, b, c = abs(i), abs(j), abs(k)
+                if not exists[a, b, c]:
+                    continue
+                keys[m, 0], keys[m, 1], keys[m, 2] = i, j, k
+                key = (i, j, k)
+                for d in range(3):
+                    x = oct_sigma[a, b, c, d]
+                    sigma[m, d] = (x if key[d] > 0 else (-x if key[d] < 0 else 0.0 * x)) + 0.0
+                m += 1
+    return keys, sigma

@@ -187,30 +187,65 @@ def interpolation_tables(
 FINE, FINE_OFF, BRK, BRK_OFF, LEG, LEG_OFF = interpolation_tables()
 
 
+@njit(cache=True, inline="always")
+def _sq3(x: float, y: float, z: float) -> float:  # pragma: no cover - compiled
+    """``x*x + y*y + z*z``, summed left to right (as NumPy sums a last axis of 3)."""
+    return x * x + y * y + z * z
+
+
+@njit(cache=True, inline="always")
+def shadow_of(
+    x: float, y: float, z: float, eps2: float
+) -> tuple[float, float, float, bool]:  # pragma: no cover - compiled
+    """Shadow set ``-s/|s|^2`` of ``s = (x, y, z)`` and True (``s``, False if ``|s|^2 <= eps2``)."""
+    n = _sq3(x, y, z)
+    if n > eps2:
+        return -x / n, -y / n, -z / n, True
+    return x, y, z, False
+
+
+@njit(cache=True, inline="always")
+def dist_with_shadows(
+    a0: float,
+    a1: float,
+    a2: float,
+    sa0: float,
+    sa1: float,
+    sa2: float,
+    ta: bool,
+    b0: float,
+    b1: float,
+    b2: float,
+    sb0: float,
+    sb1: float,
+    sb2: float,
+    tb: bool,
+) -> float:  # pragma: no cover - compiled
+    """:func:`mrp_dist` of ``a`` and ``b`` from their :func:`shadow_of` (``ta``, ``tb``: exist)."""
+    best = min(1e300, _sq3(a0 - b0, a1 - b1, a2 - b2))  # no NaN: min is the strict <
+    if tb:
+        best = min(best, _sq3(a0 - sb0, a1 - sb1, a2 - sb2))
+    if ta:
+        best = min(best, _sq3(sa0 - b0, sa1 - b1, sa2 - b2))
+        if tb:
+            best = min(best, _sq3(sa0 - sb0, sa1 - sb1, sa2 - sb2))
+    return np.sqrt(best)
+
+
 @njit(cache=True, fastmath=False)
 def mrp_dist(
     a: np.ndarray, b: np.ndarray, eps2: float = _SHADOW_EPS2
 ) -> float:  # pragma: no cover - compiled
-    """Shadow-aware MRP distance (docs/design.md §3); no shadow term for ``|sigma|^2 <= eps2``."""
-    a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
-    b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
-    ta = a2 > eps2
-    tb = b2 > eps2
-    best = 1e300
-    for ia in range(2):
-        if ia == 1 and not ta:
-            continue
-        for ib in range(2):
-            if ib == 1 and not tb:
-                continue
-            d2 = 0.0
-            for c in range(3):
-                x = a[c] if ia == 0 else -a[c] / a2
-                y = b[c] if ib == 0 else -b[c] / b2
-                d2 += (x - y) * (x - y)
-            if d2 < best:
-                best = d2
-    return np.sqrt(best)
+    """Shadow-aware MRP distance (docs/design.md §3); no shadow term for ``|sigma|^2 <= eps2``.
+
+    The least of ``|a-b|^2, |a-b^S|^2, |a^S-b|^2, |a^S-b^S|^2`` (in that order, from
+    ``1e300``), then its square root.
+    """
+    sa0, sa1, sa2, ta = shadow_of(a[0], a[1], a[2], eps2)
+    sb0, sb1, sb2, tb = shadow_of(b[0], b[1], b[2], eps2)
+    return dist_with_shadows(
+        a[0], a[1], a[2], sa0, sa1, sa2, ta, b[0], b[1], b[2], sb0, sb1, sb2, tb
+    )
 
 
 @njit(cache=True)

@@ -385,6 +385,7 @@ def reported_margin_deg(
     T: float,
     constraints: Sequence[Constraint],
     tol_deg: float = DEFAULT_TOL_DEG,
+    check: MarginCheck | None = None,
 ) -> float:
     """The worst margin attgym reports for a curve, deg: positive exactly when feasible.
 
@@ -394,8 +395,11 @@ def reported_margin_deg(
     the curve reaches) is reported if the curve keeps every constraint. So
     ``reported > 0`` if and only if the curve is certified to keep every constraint,
     and a violation is never reported as compliant. ``inf`` without constraints.
+    ``check``, if given, is this curve's :func:`certified_margin` at ``tol_deg`` (it is
+    not computed again).
     """
-    check = certified_margin(knots, ctrl, degree, T, constraints, tol_deg)
+    if check is None:
+        check = certified_margin(knots, ctrl, degree, T, constraints, tol_deg)
     known = check.certain(0.0)
     if known is None and keeps_margin(knots, ctrl, degree, constraints, 0.0, tol_deg):
         return check.margin_deg

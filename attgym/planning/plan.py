@@ -441,7 +441,13 @@ def plan(
     check = trajectory.certified_margin(sc.constraints, DEFAULT_TOL_DEG)
     compliant = _keeps(check, trajectory, sc, 0.0)
     reported = reported_margin_deg(
-        trajectory.knots, trajectory.ctrl, trajectory.degree, trajectory.T, sc.constraints
+        trajectory.knots,
+        trajectory.ctrl,
+        trajectory.degree,
+        trajectory.T,
+        sc.constraints,
+        DEFAULT_TOL_DEG,
+        check,
     )
     feasible = True if checker is not None else _keeps(check, trajectory, sc, margin)
     t3 = time.perf_counter()

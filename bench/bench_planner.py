@@ -7,6 +7,8 @@ kernels) of:
 
 * metric A* at N = 9 on the paper's constraints: search only, ``plan()`` with the grid
   cached, and ``plan()`` with the grid built (target: search < 50 ms);
+* metric A* on paper case (a) at N = 20, ``plan()`` with the grid built (target: a
+  quarter of 150 ms);
 * effort A* under C0 and C1 on paper case (a), N = 7 (target for C1: < 2 s; Basilisk's
   C++ planner takes 4.5-43 ms), and the other paper cases for reference;
 * over a seeded set of random instances (N = 5), the share where effort A* is NOT
@@ -74,6 +76,22 @@ def main() -> None:
     print(f"  plan(), grid built  (+ evaluation) {ms_cold:8.2f} ms  (grid {g_ms:.1f} ms)")
     k = len(p9.waypoints)
     print(f"  expansions {p9.expansions}, waypoints {k}, length {p9.path_length:.4f}\n")
+
+    # -- metric A* at N = 20, grid built ---------------------------------------------------------
+    sc20 = paper_case("a").replace(N=20)
+
+    def cold20() -> Any:
+        clear_grid_cache()
+        return plan(sc20)
+
+    ms20, p20 = median_ms(cold20, R)
+    t20 = {k: 1e3 * v for k, v in p20.timings.items()}
+    print("metric A*, paper case (a), N = 20, plan() with the grid built")
+    print(
+        f"  {ms20:8.2f} ms  (target <= 37.5 ms, a quarter of 150 ms); grid {t20['grid_s']:.1f}, "
+        f"search {t20['search_s']:.1f}, evaluation {t20['evaluation_s']:.1f} ms; "
+        f"{p20.expansions} expansions\n"
+    )
 
     # -- effort A* on the paper cases --------------------------------------------------------------
     print("effort A*, paper cases, N = 7 (plan(): search + final evaluation, grid cached)")

@@ -548,3 +548,29 @@ def lattice(N: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - comp
                     sigma[m, d] = (x if key[d] > 0 else (-x if key[d] < 0 else 0.0 * x)) + 0.0
                 m += 1
     return keys, sigma
+
+
+@njit(cache=True)
+def slot_table16(
+    indptr: np.ndarray, indices: np.ndarray, slots: np.ndarray
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Target node of each of the 52 slots of every node (-1: no link), as int16.
+
+    Parameters
+    ----------
+    indptr : ndarray of int64, shape (K + 1,)
+    indices : ndarray of int, shape (E,)
+    slots : ndarray of int8, shape (E,)
+        Links in compressed rows, as :class:`attgym.grid.MRPGrid` holds them.
+
+    Returns
+    -------
+    ndarray of int16, shape (K, 52)
+        The environment's link table (``K <= 32399`` nodes at ``N = 20``).
+    """
+    K = indptr.shape[0] - 1
+    out = np.full((K, 52), -1, dtype=np.int16)
+    for a in range(K):
+        for f in range(indptr[a], indptr[a + 1]):
+            out[a, slots[f]] = indices[f]
+    return out

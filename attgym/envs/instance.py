@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from attgym.constraints import KeepOut
 from attgym.core.feasibility import PackedCones
-from attgym.core.grid import N_SLOTS
+from attgym.core.grid_kernels import slot_table16
 from attgym.core.ties import tie_round_array
 from attgym.envs.observation import (
     CONE_BORESIGHT,
@@ -113,11 +113,8 @@ class _Instance:
         self.sigma: FloatArray = np.ascontiguousarray(grid.sigma, dtype=np.float64)
         self.sigma_goal: FloatArray = self.sigma[i1].copy()
         self.keys = grid.keys
-        src = np.repeat(np.arange(K), np.diff(grid.indptr))
         # int16 for every instance (one compiled type): K <= 32399 nodes at N_MAX = 20
-        targets = np.full((K, N_SLOTS), -1, dtype=np.int16)
-        targets[src, grid.slots] = grid.indices
-        self.targets = targets
+        self.targets = slot_table16(grid.indptr, grid.indices, grid.slots)
         # Per-node observation block [sigma_BN, sigma_GB, d_B of every cone row] and the
         # distance of every node to the goal, in one compiled pass (the operations of
         # mrp_to_dcm, dcm_to_mrp, mrp_switch and mrp_distance: the same bits).

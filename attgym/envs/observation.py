@@ -160,7 +160,9 @@ def observation_layout(
     }  # fmt: skip
 
 
+@functools.lru_cache(maxsize=64)
 def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Observation bounds of a layout (read-only; computed once per layout)."""
     low = np.full(lay.size, -1.0, dtype=np.float32)
     high = np.full(lay.size, 1.0, dtype=np.float32)
     for s in (lay.omega, lay.wheel_speed, lay.omega_goal):
@@ -178,4 +180,5 @@ def _bounds(lay: _Layout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     low[lay.slot_rollout], high[lay.slot_rollout] = -COST_BOUND, COST_BOUND
     low[lay.slot_rollout_rank] = 0.0
     low[lay.slot_rollout_feasible_best] = 0.0
+    low.flags.writeable = high.flags.writeable = False
     return low, high

@@ -498,10 +498,12 @@ def update_mask(
 
 
 @njit(cache=True)
-def _mrp_dcm(s0: float, s1: float, s2: float, C: np.ndarray) -> None:
-    """``[BN]`` of one MRP into ``C`` (3, 3): the operations of ``mrp.mrp_to_dcm``."""
+def _mrp_dcm(s0: float, s1: float, s2: float, C: np.ndarray, S: np.ndarray) -> None:
+    """``[BN]`` of one MRP into ``C`` (3, 3): the operations of ``mrp.mrp_to_dcm``.
+
+    ``S`` (3, 3) is scratch space.
+    """
     q = s0 * s0 + s1 * s1 + s2 * s2
-    S = np.empty((3, 3))
     S[0, 0], S[0, 1], S[0, 2] = 0.0, -s2, s1
     S[1, 0], S[1, 1], S[1, 2] = s2, 0.0, -s0
     S[2, 0], S[2, 1], S[2, 2] = -s1, s0, 0.0
@@ -514,14 +516,13 @@ def _mrp_dcm(s0: float, s1: float, s2: float, C: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def _dcm_mrp_short(C: np.ndarray, out: np.ndarray) -> None:
+def _dcm_mrp_short(C: np.ndarray, out: np.ndarray, b2: np.ndarray, b: np.ndarray) -> None:
     """Short MRP of a DCM into ``out`` (3,): Sheppard's quaternion, then the short set.
 
     The operations of :func:`attgym.core.mrp.dcm_to_mrp` followed by
-    :func:`attgym.core.mrp.mrp_switch`.
+    :func:`attgym.core.mrp.mrp_switch`; ``b2`` and ``b`` (4,) are scratch space.
     """
     tr = C[0, 0] + C[1, 1] + C[2, 2]
-    b2 = np.empty(4)
     b2[0] = (1.0 + tr) / 4.0
     b2[1] = (1.0 + 2.0 * C[0, 0] - tr) / 4.0
     b2[2] = (1.0 + 2.0 * C[1, 1] - tr) / 4.0
@@ -537,7 +538,6 @@ def _dcm_mrp_short(C: np.ndarray, out: np.ndarray) -> None:
     c13 = (C[2, 0] + C[0, 2]) / 4.0
     c23 = (C[1, 2] + C[2, 1]) / 4.0
     bk = np.sqrt(max(b2[k], 0.0))
-    b = np.empty(4)
     if k == 0:
         b[0], b[1], b[2], b[3] = bk, c01 / bk, c02 / bk, c03 / bk
     elif k == 1:
@@ -592,11 +592,14 @@ def node_block(
     """
     K = sigma.shape[0]
     R = d_N.shape[0]
+    S = np.empty((3, 3))
     C_GN = np.empty((3, 3))
-    _mrp_dcm(sigma[i_goal, 0], sigma[i_goal, 1], sigma[i_goal, 2], C_GN)
+    _mrp_dcm(sigma[i_goal, 0], sigma[i_goal, 1], sigma[i_goal, 2], C_GN, S)
     C = np.empty((3, 3))
     M = np.empty((3, 3))
     rel = np.empty(3)
+    b2 = np.empty(4)
+    b = np.empty(4)
     g = sigma[i_goal]
     g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2]
     gS = np.empty(3)
@@ -605,11 +608,11 @@ def node_block(
     aS = np.empty(3)
     for k in range(K):
         s = sigma[k]
-        _mrp_dcm(s[0], s[1], s[2], C)
+        _mrp_dcm(s[0], s[1], s[2], C, S)
         for i in range(3):
             for j in range(3):
                 M[i, j] = C_GN[i, 0] * C[j, 0] + C_GN[i, 1] * C[j, 1] + C_GN[i, 2] * C[j, 2]
-        _dcm_mrp_short(M, rel)
+        _dcm_mrp_short(M, rel, b2, b)
         for m in range(3):
             node_obs[k, m] = min(max(s[m], -1.0), 1.0)
             node_obs[k, 3 + m] = min(max(rel[m], -1.0), 1.0)

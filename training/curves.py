@@ -53,6 +53,13 @@ STATS = {
 }
 
 
+
+def _steps_label(x: float, _pos: object = None) -> str:
+    """Env steps on an axis: 50k, 1.5M."""
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:g}M"
+    return f"{x / 1e3:g}k" if abs(x) >= 1e3 else f"{x:g}"
+
 def _safe(name: str) -> str:
     """``name`` as a file name: runs of other characters than ``[A-Za-z0-9._-]`` become ``-``."""
     return re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-") or "baseline"
@@ -253,6 +260,8 @@ def markdown(doc: dict[str, Any], seed: int = 0) -> str:
 
 def plot(doc: dict[str, Any], path: Path) -> Path:
     """``curves.png``: one panel per statistic, a line and a band per group."""
+    from matplotlib.ticker import FuncFormatter
+
     from attgym.benchmark.report import _new_figure, _save_png
 
     fig = _new_figure((13.0, 4.6))
@@ -282,6 +291,7 @@ def plot(doc: dict[str, Any], path: Path) -> Path:
             ax.set_yscale("log")
             ax.axhline(1.0, color="k", lw=0.8, ls=":")
         ax.set_xlabel("env steps")
+        ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
         ax.set_title(label)
         ax.grid(alpha=0.3, which="both")
     fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False)

@@ -4,7 +4,7 @@
 # shipped policy is a behaviour-cloned start (training.pretrain) fine-tuned with --init-from.
 attgym/ConstrainedSlew-v0:
   n_envs: 8                 # the policy forward is batched over the 8 envs (batched env by default)
-  n_timesteps: !!float 2e6  # ~70 min at ~500 steps/s with rollout_features (--vec dummy, earlier code)
+  n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
   n_steps: 256              # rollout = n_envs * n_steps = 2048 steps (~100 episodes)
   batch_size: 256
@@ -39,10 +39,10 @@ attgym/ConstrainedSlew-v0:
 # this block, python -m training.pretrain --env attgym/ConstrainedSlew-v1 --expert
 # rollout-feasible (attgym/data/policies/README.md).
 attgym/ConstrainedSlew-v1:
-  n_envs: 8
-  n_timesteps: !!float 2e6
-  policy: 'MlpPolicy'
-  n_steps: 256
+  n_envs: 128               # batched env: one compiled step of 128 instances; the rollout
+  n_timesteps: !!float 2e6  # (128 x 16 = 2048 steps) and the updates are those of 8 x 256,
+  policy: 'MlpPolicy'       # which learned as well on val at equal env steps, 3 seeds each
+  n_steps: 16               # (docs/results/learning/ppo-settings/), about 2x faster here
   batch_size: 256
   n_epochs: 5
   gamma: 0.995

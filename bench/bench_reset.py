@@ -7,8 +7,8 @@ per-instance set-up) and then a reset of the same, now cached, instance, interle
 instance by instance, and prints the medians and their ratio, for the default v1
 observation and for the shipped policy's observation (turn, rollout and feasibility
 features). It also prints the bytes the instance cache holds per instance (the arrays
-of :class:`attgym.envs.instance._Instance` and of its compiled data) and the suite
-file's load time.
+of :class:`attgym.envs.instance._Instance` and of its compiled data), the suite file's
+read time and the time to rebuild and check all its rows.
 
 Usage: ``python bench/bench_reset.py [--n 300]``
 """
@@ -79,7 +79,14 @@ def main() -> None:
           f"Python {platform.python_version()}, load average {load:.2f}")  # fmt: skip
     t = time.perf_counter()
     rows = store.StoredSuite(store.DATA_DIR / "train-v1.npz", SUITE_VERSIONS["train-v1"])
-    print(f"train suite file: {len(rows)} instances loaded in {time.perf_counter() - t:.3f} s")
+    read = time.perf_counter() - t
+    t = time.perf_counter()
+    for i in range(len(rows)):
+        rows.scenario(i, f"train-v1/{i}")  # rebuilt and its hash checked
+    print(
+        f"train suite file: {len(rows)} instances read in {read:.3f} s, every row rebuilt and "
+        f"its hash checked in {time.perf_counter() - t:.3f} s"
+    )
     cases = (("default observation", {}, 1), ("shipped observation", SHIPPED, 1001))
     for what, kw, offset in cases:
         inst_mod.clear_instance_cache()

@@ -40,9 +40,9 @@ attgym/ConstrainedSlew-v0:
 # rollout-feasible (attgym/data/policies/README.md).
 attgym/ConstrainedSlew-v1:
   n_envs: 128               # batched env: one compiled step of 128 instances; the rollout
-  n_timesteps: !!float 2e6  # (128 x 16 = 2048 steps) and the updates are those of 8 x 256,
-  policy: 'MlpPolicy'       # which learned as well on val at equal env steps, 3 seeds each
-  n_steps: 16               # (docs/results/learning/ppo-settings/), about 2x faster here
+  n_timesteps: !!float 2e6  # (128 x 16 = 2048 steps) and the minibatches are those of 8 x 256;
+  policy: 'MlpPolicy'       # with the [64, 64] critic this learned as well on val at equal env
+  n_steps: 16               # steps (3 seeds each, docs/learning.md), 3-4x faster here
   batch_size: 256
   n_epochs: 5
   gamma: 0.995
@@ -52,7 +52,7 @@ attgym/ConstrainedSlew-v1:
   ent_coef: 0.01
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[256, 256]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"
   env_wrapper:
     - training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}
   env_kwargs:

@@ -1,10 +1,11 @@
 #!/bin/sh
-# MaskablePPO settings for the batched environment, compared at equal env steps on val:
-# the v1 block of training/hyperparams/maskable_ppo.yml as it was (8 environments x 256
-# steps, minibatches of 256, 5 epochs, critic [256, 256]) against the same updates with
-# 128 batched environments x 16 steps, and against 128 x 32 steps, minibatches of 512 and a
-# critic of [64, 64]; default observation, 3 seeds each, 300k env steps, checkpoints every
-# 50k scored on val by training.curves (docs/results/learning/ppo-settings/).
+# MaskablePPO settings for the batched environment, compared at equal env steps on val
+# (docs/learning.md): the v1 block of training/hyperparams/maskable_ppo.yml as it was
+# (8 environments x 256 steps, minibatches of 256, 5 epochs, critic [256, 256]); the same
+# updates with 128 batched environments x 16 steps; the same with a critic of [64, 64]
+# (the v1 block now); 128 x 32 steps with minibatches of 512 and a critic of [64, 64].
+# Default observation, 3 seeds each, 300k env steps, checkpoints every 50k scored on val
+# by training.curves (docs/results/learning/ppo-settings/). A finished run is read back.
 # Run from the repository root: sh training/ppo_settings.sh
 set -e
 PY=${PY:-.venv/bin/python}
@@ -18,6 +19,10 @@ for S in 0 1 2; do
   [ -f runs/pposet_b128_$S/run.json ] || $PY -m training.train --algo maskable_ppo --env $ENV \
     --seed $S $EVAL $FEAT --n-envs 128 --hyperparams n_steps:16 batch_size:256 n_epochs:5 \
     --log-dir runs/pposet_b128_$S
+  [ -f runs/pposet_c64_$S/run.json ] || $PY -m training.train --algo maskable_ppo --env $ENV \
+    --seed $S $EVAL $FEAT --n-envs 128 --hyperparams n_steps:16 batch_size:256 n_epochs:5 \
+    "policy_kwargs:dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)" \
+    --log-dir runs/pposet_c64_$S
   [ -f runs/pposet_fast_$S/run.json ] || $PY -m training.train --algo maskable_ppo --env $ENV \
     --seed $S $EVAL $FEAT --n-envs 128 --hyperparams n_steps:32 batch_size:512 n_epochs:5 \
     "policy_kwargs:dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)" \
@@ -26,5 +31,6 @@ done
 $PY -m training.curves \
   --group "8 envs x 256 steps, minibatch 256, critic [256, 256]=runs/pposet_base_0,runs/pposet_base_1,runs/pposet_base_2" \
   --group "128 envs x 16 steps, minibatch 256, critic [256, 256]=runs/pposet_b128_0,runs/pposet_b128_1,runs/pposet_b128_2" \
+  --group "128 envs x 16 steps, minibatch 256, critic [64, 64]=runs/pposet_c64_0,runs/pposet_c64_1,runs/pposet_c64_2" \
   --group "128 envs x 32 steps, minibatch 512, critic [64, 64]=runs/pposet_fast_0,runs/pposet_fast_1,runs/pposet_fast_2" \
   --out docs/results/learning/ppo-settings

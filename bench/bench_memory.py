@@ -2,10 +2,12 @@
 
 Trains MaskablePPO with the v1 block of ``training/hyperparams/maskable_ppo.yml`` (the
 default observation unless ``--shipped``) on the batched environment for ``-n`` env
-steps and prints the process's resident set size (``/proc/self/statm``) and the
-instance cache's holdings (:func:`attgym.envs.instance.instance_cache_info`) every
-``--every`` steps, then the growth of the resident memory after ``--after`` steps
-(the largest sample minus the sample at ``--after``).
+steps, its training suite set up ahead of time as ``python -m training.train`` does
+(``--lazy``: on first use). Every ``--every`` steps it prints the process's resident
+set size (``/proc/self/statm``) and what the instance cache holds
+(:func:`attgym.envs.instance.instance_cache_info`); at the end, the growth of the
+resident memory after ``--after`` steps (the largest sample minus the one at
+``--after``).
 
 Usage: ``python bench/bench_memory.py [-n 2000000] [--every 100000] [--after 100000]``
 """
@@ -67,6 +69,9 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=100_000)
     ap.add_argument("--after", type=int, default=100_000)
     ap.add_argument("--shipped", action="store_true", help="the shipped policy's observation")
+    ap.add_argument(
+        "--lazy", action="store_true", help="set instances up on first use, not ahead of time"
+    )
     args = ap.parse_args()
     set_thread_budget(1)
     feats = "" if args.shipped else "False"
@@ -76,6 +81,10 @@ def main() -> None:
     raw, _, _ = resolve_hyperparams("maskable_ppo", ENV_ID_V1, env_kwargs=over)
     kwargs, st = prepare_hyperparams(raw)
     venv = BatchedVecEnv(ENV_ID_V1, st["env_kwargs"], st["n_envs"])
+    if not args.lazy:  # as python -m training.train does
+        t = time.perf_counter()
+        n = venv.prepare_instances()
+        print(f"{n} instances set up in {time.perf_counter() - t:.1f} s: RSS {rss_mib():.1f} MiB")
     model = build_model("maskable_ppo", venv, "MlpPolicy", kwargs, seed=0)
     cb = Sampler(args.every)
     print(f"start: RSS {rss_mib():.1f} MiB; {args.n:,} env steps, n_envs {st['n_envs']}")

@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from attgym.scenarios import sample, store
+from attgym.scenarios.__main__ import owners
 from attgym.scenarios.suites import SUITE_VERSIONS, TRAIN_KWARGS, Suite, SuiteSpec, get_suite
+
+STORED = {sid: sp.stored for sid, sp in owners().items()}
 
 
 def _fresh(sid: str, i: int):
@@ -17,10 +20,15 @@ def _fresh(sid: str, i: int):
     return sample(spec.seed_base + i, name=f"{sid}/{i}", **spec.sample_kwargs)
 
 
-@pytest.mark.parametrize("sid", sorted(store.STORED_SIZES))
+def test_the_stored_suites() -> None:
+    assert STORED == {"train-v1": 3000, "val-v1": 300, "test-v2": 2000, "hard-v2": 300}
+    assert SUITE_VERSIONS["test-v1"].stored == SUITE_VERSIONS["hard-v1"].stored == 100
+
+
+@pytest.mark.parametrize("sid", sorted(STORED))
 def test_stored_instances_equal_fresh_draws(sid: str) -> None:
     """Every 20th stored instance (and the last) equals a fresh draw, hash for hash."""
-    suite = get_suite(sid, store.STORED_SIZES[sid])
+    suite = get_suite(sid, STORED[sid])
     n = len(suite)
     for i in [*range(0, n, 20), n - 1]:
         fresh = _fresh(sid, i)
@@ -30,9 +38,9 @@ def test_stored_instances_equal_fresh_draws(sid: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sid", sorted(store.STORED_SIZES))
+@pytest.mark.parametrize("sid", sorted(STORED))
 def test_every_stored_instance_equals_a_fresh_draw(sid: str) -> None:
-    assert store.check([sid], workers=2) == 0
+    assert store.check([SUITE_VERSIONS[sid]], workers=2) == 0
 
 
 def test_older_versions_read_the_prefix_of_the_newer_file() -> None:
@@ -46,7 +54,7 @@ def test_older_versions_read_the_prefix_of_the_newer_file() -> None:
 
 
 def test_indices_beyond_the_file_and_custom_suites_are_drawn() -> None:
-    n = store.STORED_SIZES["val-v1"]
+    n = STORED["val-v1"]
     big = get_suite("val", n + 2)
     assert big[n + 1] == _fresh("val-v1", n + 1)
     custom = Suite(SuiteSpec("mine", 1, 77_000_000, 3, 10, TRAIN_KWARGS), 3)
@@ -58,7 +66,7 @@ def test_indices_beyond_the_file_and_custom_suites_are_drawn() -> None:
 def test_loading_is_fast_and_lazy() -> None:
     """Opening a file rebuilds nothing; a row is rebuilt, and checked, on first access."""
     rows = store.StoredSuite(store.DATA_DIR / "train-v1.npz", SUITE_VERSIONS["train-v1"])
-    assert len(rows) == store.STORED_SIZES["train-v1"]
+    assert len(rows) == STORED["train-v1"]
     sc = rows.scenario(5, "x")
     assert sc.hash == rows.hashes[5] and sc.name == "x"
     assert sc.spacecraft.I_RW.shape == (3, 3)  # derived arrays of a rebuilt row work
@@ -119,11 +127,11 @@ def test_not_a_suite_file_is_refused(tmp_path: Path) -> None:
 
 def test_build_writes_the_same_instances(tmp_path: Path) -> None:
     """A rebuilt file (atomic: no temporary left behind) holds the shipped rows."""
-    store.build(["hard-v2"], out_dir=tmp_path, progress=False, workers=1)
+    store.build([SUITE_VERSIONS["hard-v2"]], out_dir=tmp_path, progress=False, workers=1)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hard-v2.npz"]
     with np.load(tmp_path / "hard-v2.npz") as new, np.load(store.DATA_DIR / "hard-v2.npz") as old:
         assert sorted(new.files) == sorted(old.files)
         for k in new.files:
             np.testing.assert_array_equal(new[k], old[k])
-    with pytest.raises(ValueError, match="is not stored"):
-        store.build(["paper-v1"], out_dir=tmp_path)
+    with pytest.raises(ValueError, match="owns no stored file"):
+        store.build([SUITE_VERSIONS["test-v1"]], out_dir=tmp_path)

@@ -36,8 +36,9 @@ Checks
     On load, the header must name the suite's current definition (suite id, seed base,
     sampler arguments, scenario schema and file format) and its digest must match the
     stored hashes; otherwise :class:`StaleSuiteFileError` is raised, naming the field
-    and the command that rebuilds the files. Each instance is rebuilt on first access
-    and its hash compared with the stored one. The test suite draws instances afresh
+    and the command that rebuilds the files. :class:`~attgym.scenarios.suites.Suite`
+    rebuilds a suite's rows on its first access and compares each hash with the stored
+    one. The test suite draws instances afresh
     and compares them with the stored ones, hash for hash.
 
 Custom suites (any :class:`~attgym.scenarios.suites.SuiteSpec` without a stored file)
@@ -50,7 +51,6 @@ with a fresh draw.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import os
@@ -72,10 +72,10 @@ __all__ = [
     "DATA_DIR",
     "FORMAT",
     "FORMAT_VERSION",
-    "STORED_SIZES",
     "StaleSuiteFileError",
     "StoredSuite",
     "build",
+    "check",
     "encode",
     "load",
     "stored_file",
@@ -88,10 +88,6 @@ FORMAT_VERSION = 1
 #: Folder of the shipped suite files.
 DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "suites"
 
-#: Instances stored per suite id: the sizes the training configurations and the
-#: benchmark use (``train``: the YAMLs' ``suite_size``). ``test-v1`` and ``hard-v1``
-#: are prefixes of their v2 files (same seeds and arguments).
-STORED_SIZES: Mapping[str, int] = {"train-v1": 3000, "val-v1": 300, "test-v2": 2000, "hard-v2": 300}
 
 REBUILD = "python -m attgym.scenarios"
 
@@ -315,33 +311,22 @@ class StoredSuite:
 
 # -- locating and loading ------------------------------------------------------------------
 def stored_file(spec: Any) -> tuple[Path, int] | None:
-    """The shipped file that holds a suite's instances, and how many it holds.
-
-    A suite uses the file of any stored version with the same name, seed base and
-    sampler arguments (``test-v1`` is the first 100 rows of ``test-v2``'s file).
+    """The shipped file that holds a suite's instances, and how many of its rows it uses.
 
     Parameters
     ----------
     spec : SuiteSpec
+        ``spec.stored`` rows of ``DATA_DIR / (spec.data_id or spec.id) + ".npz"``
+        (``test-v1`` reads the first 100 rows of ``test-v2``'s file).
 
     Returns
     -------
     (Path, int) or None
         ``None`` for a suite without a stored file (``paper``, custom suites).
     """
-    from attgym.scenarios.suites import SUITE_VERSIONS
-
-    if spec.seed_base is None:
+    if not spec.stored or spec.seed_base is None:
         return None
-    for sid, n in STORED_SIZES.items():
-        other = SUITE_VERSIONS[sid]
-        if (
-            other.name == spec.name
-            and other.seed_base == spec.seed_base
-            and dict(other.sample_kwargs) == dict(spec.sample_kwargs)
-        ):
-            return DATA_DIR / f"{sid}.npz", n
-    return None
+    return DATA_DIR / f"{spec.data_id or spec.id}.npz", int(spec.stored)
 
 
 _LOADED: dict[tuple[str, str], StoredSuite] = {}
@@ -357,21 +342,28 @@ def load(spec: Any) -> StoredSuite | None:
     Raises
     ------
     StaleSuiteFileError
-        If the suite should have a file and it is missing or stale.
+        If the suite should have a file and it is missing, stale, or shorter than
+        ``spec.stored``.
     """
     where = stored_file(spec)
     if where is None:
         return None
-    path, _ = where
-    key = (str(path), f"{spec.name}-v{spec.version}")
+    path, n = where
+    key = (str(path), spec.id)
     hit = _LOADED.get(key)
     if hit is None:
         if not path.is_file():
             raise StaleSuiteFileError(
-                f"the suite file {path} of {spec.name}-v{spec.version} is missing; rebuild the "
-                f"suite files with `{REBUILD}`"
+                f"the suite file {path} of {spec.id} is missing; rebuild the suite files "
+                f"with `{REBUILD}`"
             )
-        hit = _LOADED[key] = StoredSuite(path, spec)
+        hit = StoredSuite(path, spec)
+        if len(hit) < n:
+            raise StaleSuiteFileError(
+                f"suite file {path} holds {len(hit)} instances, {spec.id} stores {n}; "
+                f"rebuild the suite files with `{REBUILD}`"
+            )
+        _LOADED[key] = hit
     return hit
 
 
@@ -393,18 +385,19 @@ def _draw_all(spec: Any, indices: Sequence[int], workers: int) -> list[Scenario]
 
 
 def build(
-    suite_ids: Sequence[str] | None = None,
+    specs: Sequence[Any],
     *,
     out_dir: str | os.PathLike[str] = DATA_DIR,
     workers: int = 1,
     progress: bool = True,
 ) -> list[Path]:
-    """Draw the stored suites with :func:`sample` and write their files atomically.
+    """Draw suites with :func:`sample` and write their files atomically.
 
     Parameters
     ----------
-    suite_ids : sequence of str, optional
-        Suite ids of :data:`STORED_SIZES` (default all of them).
+    specs : sequence of SuiteSpec
+        Suites that own a file (``spec.stored > 0`` and no other ``data_id``); each file
+        gets ``spec.stored`` instances.
     out_dir : path-like
         Destination folder (default the package's :data:`DATA_DIR`).
     workers : int
@@ -416,25 +409,28 @@ def build(
     -------
     list of Path
         The files written.
-    """
-    from attgym.scenarios.suites import SUITE_VERSIONS
 
-    ids = list(STORED_SIZES) if suite_ids is None else list(suite_ids)
-    for sid in ids:
-        if sid not in STORED_SIZES:
+    Raises
+    ------
+    ValueError
+        For a suite that does not own a stored file.
+    """
+    for spec in specs:
+        if not spec.stored or spec.seed_base is None or spec.data_id not in ("", spec.id):
             raise ValueError(
-                f"suite {sid!r} is not stored; the stored suites are {list(STORED_SIZES)}"
+                f"suite {spec.id!r} owns no stored file (stored={spec.stored}, "
+                f"data_id={spec.data_id!r})"
             )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for sid in ids:
-        spec, n = SUITE_VERSIONS[sid], STORED_SIZES[sid]
+    for spec in specs:
+        n = int(spec.stored)
         t0 = time.perf_counter()
         arrays = encode(_draw_all(spec, range(n), workers))
         header = _header(spec, n, _digest(arrays["hash"].tolist()))
-        path = out / f"{sid}.npz"
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{sid}.", suffix=".npz.tmp")
+        path = out / f"{spec.id}.npz"
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{spec.id}.", suffix=".npz.tmp")
         try:
             with os.fdopen(fd, "wb") as f:
                 arrays["header"] = np.array(json.dumps(header, sort_keys=True))
@@ -447,56 +443,34 @@ def build(
         written.append(path)
         if progress:
             print(
-                f"{sid}: {n} instances drawn in {time.perf_counter() - t0:.1f} s -> {path} "
+                f"{spec.id}: {n} instances drawn in {time.perf_counter() - t0:.1f} s -> {path} "
                 f"({path.stat().st_size / 2**20:.2f} MiB)",
                 flush=True,
             )
     return written
 
 
-def check(suite_ids: Sequence[str] | None = None, *, workers: int = 1, stride: int = 1) -> int:
+def check(specs: Sequence[Any], *, workers: int = 1, stride: int = 1) -> int:
     """Compare stored instances with fresh draws, hash for hash; return the mismatches.
 
     Parameters
     ----------
-    suite_ids : sequence of str, optional
-        Default all stored suites.
+    specs : sequence of SuiteSpec
+        Suites with a stored file.
     workers : int
         Processes drawing in parallel.
     stride : int
         Check every ``stride``-th instance.
     """
-    from attgym.scenarios.suites import SUITE_VERSIONS
-
     bad = 0
-    for sid in list(STORED_SIZES) if suite_ids is None else suite_ids:
-        spec = SUITE_VERSIONS[sid]
+    for spec in specs:
         stored = load(spec)
-        assert stored is not None
-        idx = list(range(0, len(stored), stride))
-        fresh = _draw_all(spec, idx, workers)
-        for i, sc in zip(idx, fresh, strict=True):
+        if stored is None:
+            raise ValueError(f"suite {spec.id!r} has no stored file")
+        idx = list(range(0, int(spec.stored), stride))
+        for i, sc in zip(idx, _draw_all(spec, idx, workers), strict=True):
             if sc.hash != stored.hashes[i]:
                 bad += 1
-                print(f"{sid}[{i}]: stored {stored.hashes[i]}, fresh draw {sc.hash}")
-        print(f"{sid}: {len(idx)} instances checked, {bad} mismatches so far", flush=True)
+                print(f"{spec.id}[{i}]: stored {stored.hashes[i]}, fresh draw {sc.hash}")
+        print(f"{spec.id}: {len(idx)} instances checked, {bad} mismatches so far", flush=True)
     return bad
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m attgym.scenarios [--check] [--workers W] [SUITE ...]``."""
-    p = argparse.ArgumentParser(
-        prog="python -m attgym.scenarios",
-        description="Draw the stored suites and write their files (or --check them).",
-    )
-    p.add_argument("suites", nargs="*", help=f"suite ids (default: {' '.join(STORED_SIZES)})")
-    p.add_argument("--check", action="store_true", help="compare the files with fresh draws")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", default=str(DATA_DIR), help="destination folder")
-    args = p.parse_args(argv)
-    ids = args.suites or None
-    if args.check:
-        return 1 if check(ids, workers=args.workers) else 0
-    build(ids, out_dir=args.out, workers=args.workers)
-    return 0
-

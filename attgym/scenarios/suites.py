@@ -124,6 +124,11 @@ class SuiteSpec:
     sample_kwargs : mapping
         Arguments of :func:`attgym.scenarios.sample` (empty for ``paper``).
     description : str
+    stored : int
+        Instances shipped as data (:mod:`attgym.scenarios.store`); 0: drawn when used.
+    data_id : str
+        Stem of the suite file (default the suite's own id; an earlier version reads the
+        first ``stored`` rows of its successor's file).
     """
 
     name: str
@@ -133,33 +138,43 @@ class SuiteSpec:
     max_size: int
     sample_kwargs: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""
+    stored: int = 0
+    data_id: str = ""
+
+    @property
+    def id(self) -> str:
+        """``"<name>-v<version>"``."""
+        return f"{self.name}-v{self.version}"
 
 
 def _specs() -> tuple[SuiteSpec, ...]:
     return (
         SuiteSpec(
             "train", 1, 10_000_000, 200, SEED_RANGE, TRAIN_KWARGS,
-            "training instances: 1-4 cones, N 5-7, 3 or 4 wheels",
+            "training instances: 1-4 cones, N 5-7, 3 or 4 wheels", stored=3000,
         ),
         SuiteSpec(
             "val", 1, 40_000_000, 300, SEED_RANGE, TRAIN_KWARGS,
             "validation instances of the training distribution, for model selection",
+            stored=300,
         ),
         SuiteSpec(
             "test", 1, 20_000_000, 100, SEED_RANGE, TRAIN_KWARGS,
             "held-out instances of the training distribution (the first 100 of test v2)",
+            stored=100, data_id="test-v2",
         ),
         SuiteSpec(
             "test", 2, 20_000_000, 2000, SEED_RANGE, TRAIN_KWARGS,
-            "held-out instances of the training distribution",
+            "held-out instances of the training distribution", stored=2000,
         ),
         SuiteSpec(
             "hard", 1, 30_000_000, 100, SEED_RANGE, HARD_KWARGS,
-            "out of distribution (the first 100 of hard v2)",
+            "out of distribution (the first 100 of hard v2)", stored=100, data_id="hard-v2",
         ),
         SuiteSpec(
             "hard", 2, 30_000_000, 300, SEED_RANGE, HARD_KWARGS,
             "out of distribution: 3-6 cones, N 8-9, light tilted hub, always active",
+            stored=300,
         ),
         SuiteSpec(
             "paper", 1, None, len(PAPER_CASES), len(PAPER_CASES), {},
@@ -183,9 +198,10 @@ class Suite:
     """A fixed, versioned list of instances, built on first access and kept.
 
     Instances of the named suites are read from the package's suite files
-    (:mod:`attgym.scenarios.store`: a few microseconds each, checked against their
-    stored hashes); others, and indices beyond a file's size, are drawn by
-    :func:`~attgym.scenarios.sample`.
+    (:mod:`attgym.scenarios.store`), all stored rows of the suite on the first access
+    (about 0.1 ms each, each checked against its stored hash: 0.25 s for the 3000
+    training instances); others, and indices beyond a file's size, are drawn by
+    :func:`~attgym.scenarios.sample` when first accessed.
 
     Build it with :func:`get_suite`.
 
@@ -258,8 +274,12 @@ class Suite:
 
                 sc = paper_case(self.labels[i]).replace(name=label)
             elif rows is not None and i < len(rows):
-                sc = rows.scenario(i, label)
-                self._hashes[i] = rows.hashes[i]
+                # every stored row of the suite at once (about 0.1 ms each, hash checked),
+                # so that no later access, an environment's reset, pays for one
+                for j in range(min(len(self), len(rows))):
+                    self._scenarios[j] = rows.scenario(j, f"{self.id}/{j}")
+                    self._hashes[j] = rows.hashes[j]
+                return self._scenarios[i]
             else:
                 sc = sample(self.seeds[i], name=label, **self.spec.sample_kwargs)
             self._scenarios[i] = sc

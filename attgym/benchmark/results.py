@@ -44,10 +44,10 @@ RESULTS_SCHEMA_VERSION = 1
 #: How :func:`attgym.benchmark.runner.run_side_by_side` times solvers (recorded in
 #: :attr:`RunResult.timing` and in every report that prints a speed-up).
 TIMING_PROTOCOL = (
-    "all solvers timed in one process on one machine, instance by instance, in an "
-    "alternating order (ABBA: forward on even instances, reversed on odd ones) so that "
-    "load drifts favour none; speed-ups are per-instance ratios within that session, "
-    "summarised by their median"
+    "all solvers of an instance timed back to back in one process on one machine, "
+    "instance by instance, in an alternating order (ABBA: forward on even instances, "
+    "reversed on odd ones) so that load drifts favour none; speed-ups are per-instance "
+    "ratios within that session, summarised by their median"
 )
 
 #: The cost names of docs/design.md §5.

@@ -286,10 +286,10 @@ def run_side_by_side(
     """Run several solvers on every instance of a suite, timed side by side.
 
     The timing protocol (:data:`~attgym.benchmark.results.TIMING_PROTOCOL`,
-    docs/design.md §8): one process, one machine, instance by instance; on each
-    instance every solver runs once, in the given order on even positions and in the
-    reverse order on odd ones (ABBA), so that a drift of the machine's load favours
-    none. The runs share one :attr:`~attgym.benchmark.results.RunResult.timing`
+    docs/design.md §8): one machine, instance by instance; on each instance every
+    solver runs once, back to back in one process, in the given order on even positions
+    and in the reverse order on odd ones (ABBA), so that a drift of the machine's load
+    favours none. The runs share one :attr:`~attgym.benchmark.results.RunResult.timing`
     session, so their per-instance times may be divided into speed-ups; a run from
     another session (a stored reference) never is.
 

@@ -220,7 +220,7 @@ def _reference_row(
 ) -> list[str]:
     n = len(reference.results)
     ok = [r for r in reference.results if feasible_success(r)]
-    # planning time only from a run timed in this session, never the stored times
+    # planning time only from a run timed beside the solvers (same run), never the stored times
     timed = () if timing_reference is None else timing_reference.results
     t = np.array([r.wall_time_s for r in timed], dtype=float)
     reached = [r for r in reference.results if r.success]

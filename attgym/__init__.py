@@ -13,10 +13,13 @@ from __future__ import annotations
 
 from attgym import threads as _threads  # noqa: F401  (first: the OpenMP wait policy)
 from attgym.constants import __version__
-from attgym.constraints import KeepIn, KeepOut
 from attgym.envs import register_envs as _register_envs
-from attgym.evaluation import CostModel, Evaluation, evaluate_path
-from attgym.grid import MRPGrid
+from attgym.model.constraints import KeepIn, KeepOut
+from attgym.model.costs import CostModel, Evaluation, evaluate_path
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
+from attgym.model.trajectory import Trajectory
 from attgym.planning import (
     ExpansionLimitError,
     InfeasibleTrajectoryError,
@@ -26,9 +29,6 @@ from attgym.planning import (
     plan,
 )
 from attgym.policies import Policy, load_policy
-from attgym.scenario import Scenario
-from attgym.spacecraft import Spacecraft
-from attgym.trajectory import Trajectory
 
 _register_envs()  # attgym/ConstrainedSlew-v0 (the env module itself loads on first make)
 

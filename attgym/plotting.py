@@ -23,8 +23,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
-from attgym.constraints import Constraint, KeepOut, as_constraints
 from attgym.core.mrp import dcm_to_mrp, mrp_switch, mrp_to_dcm
+from attgym.model.constraints import Constraint, KeepOut, as_constraints
 
 __all__ = [
     "figure_to_rgb",
@@ -364,8 +364,8 @@ def plot_boresight_sphere(
     ----------
     paths : mapping of label to path, or sequence of paths
         A path is an attitude series (S, 3) of MRPs ``sigma_BN``, a
-        :class:`~attgym.trajectory.Trajectory`, or an object with ``.trajectory``
-        (:class:`~attgym.evaluation.Evaluation`, :class:`~attgym.planning.Plan`), sampled
+        :class:`~attgym.model.trajectory.Trajectory`, or an object with ``.trajectory``
+        (:class:`~attgym.model.costs.Evaluation`, :class:`~attgym.planning.Plan`), sampled
         at :data:`CURVE_SAMPLES` times. Start: square; end: star.
     constraints : sequence of KeepOut / KeepIn
         Drawn as circles of half-angle ``beta`` around ``d_N`` (keep-out red, keep-in green).
@@ -445,7 +445,7 @@ def plot_wheels(
     Parameters
     ----------
     evaluation : Evaluation
-        From :func:`attgym.evaluation.evaluate_path` (or an object with ``.evaluation``,
+        From :func:`attgym.model.costs.evaluate_path` (or an object with ``.evaluation``,
         a Plan): ``t`` (S,) s, ``Omega`` (S, M) rad/s, ``u_s`` (S, M) N m, ``W`` (S, M) W.
     title : str, optional
     wheel_labels : sequence of str, optional

@@ -12,7 +12,7 @@ medians of ``repeats`` after one warm-up:
   ``mrp_switch``, ``require_compliant``, ``nearest_free_reference`` over all free nodes,
   the twin test and the patched link lengths with ``mrp_distance``. It checks that both
   builds give the same arrays.
-* **compiled**: ``attgym.problem.base_grid`` and ``ProblemGraph.build`` (caches cleared
+* **compiled**: ``attgym.model.problem.base_grid`` and ``ProblemGraph.build`` (caches cleared
   before each run).
 
 Rows, for N = 5..9 and 20 with three 20 deg keep-out cones:
@@ -49,11 +49,11 @@ import scipy.sparse.csgraph
 if str(Path(__file__).resolve().parents[1]) not in sys.path:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from attgym import grid as grid_module
-from attgym import problem
-from attgym.constraints import KeepOut, is_compliant, require_compliant
 from attgym.core import grid as core_grid
 from attgym.core.mrp import mrp_distance, mrp_switch
+from attgym.model import mrp_grid as grid_module
+from attgym.model import problem
+from attgym.model.constraints import KeepOut, is_compliant, require_compliant
 from attgym.scenarios import get_suite
 
 CONSTRAINTS = (
@@ -142,7 +142,7 @@ def numpy_problem_graph(
 
 # ------------------------------------------------------------------------------ compiled build
 def compiled_base_grid(N: int, constraints: tuple[Any, ...]) -> Arrays:
-    """``attgym.problem.base_grid`` (caches cleared first)."""
+    """``attgym.model.problem.base_grid`` (caches cleared first)."""
     problem.clear_caches()
     g, labels = problem.base_grid(N, constraints)
     return {**{k: getattr(g, k) for k in core_grid_arrays()}, "labels": labels}

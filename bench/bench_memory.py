@@ -75,9 +75,11 @@ def main() -> None:
     args = ap.parse_args()
     set_thread_budget(1)
     feats = "" if args.shipped else "False"
-    over = [] if args.shipped else [
-        f"{k}:{feats}" for k in ("turn_features", "rollout_features", "feasibility_features")
-    ]
+    over = (
+        []
+        if args.shipped
+        else [f"{k}:{feats}" for k in ("turn_features", "rollout_features", "feasibility_features")]
+    )
     raw, _, _ = resolve_hyperparams("maskable_ppo", ENV_ID_V1, env_kwargs=over)
     kwargs, st = prepare_hyperparams(raw)
     venv = BatchedVecEnv(ENV_ID_V1, st["env_kwargs"], st["n_envs"])

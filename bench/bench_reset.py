@@ -26,7 +26,7 @@ import numpy as np
 
 from attgym.envs import instance as inst_mod
 from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
-from attgym.problem import clear_caches
+from attgym.model.problem import clear_caches
 from attgym.scenarios import store
 from attgym.scenarios.suites import SUITE_VERSIONS
 

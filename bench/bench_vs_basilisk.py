@@ -65,19 +65,19 @@ from bench_basilisk import paper_like_problem  # noqa: E402
 from attgym import MRPGrid, evaluate_path  # noqa: E402
 from attgym.core import bspline  # noqa: E402
 from attgym.core.mrp import mrp_distance  # noqa: E402
-from attgym.evaluation import CostModel  # noqa: E402
 from attgym.interop.basilisk import (  # noqa: E402
     BasiliskProblem,
     run_basilisk,
     scenario_from_problem,
     unit_test_problem,
 )
+from attgym.model.costs import CostModel  # noqa: E402
+from attgym.model.trajectory import Trajectory  # noqa: E402
 from attgym.planning import (  # noqa: E402
     astar,
     clear_grid_cache,
     plan,
 )
-from attgym.trajectory import Trajectory  # noqa: E402
 from tests.test_basilisk_crosscheck import SEEDED, seeded_problem  # noqa: E402
 
 METHODS = ("metric", "effort")
@@ -381,7 +381,7 @@ def attgym_phases(prob: BasiliskProblem, method: str, repeats: int) -> dict[str,
 
     Uses attgym's internals (the steps of ``plan`` and of ``evaluate_path``); profiling only.
     """
-    from attgym.evaluation import _series, quadrature_nodes
+    from attgym.model.costs import _series, quadrature_nodes
 
     p = dataclasses.replace(prob, effort=method == "effort")
     sc = scenario_from_problem(p)

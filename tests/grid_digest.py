@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from attgym.constraints import KeepIn, KeepOut
-from attgym.grid import MRPGrid
+from attgym.model.constraints import KeepIn, KeepOut
+from attgym.model.mrp_grid import MRPGrid
 
 GRID_ARRAYS = (
     "keys", "sigma", "free", "boundary", "indptr", "indices", "slots", "edge_length", "lookup",
@@ -97,7 +97,7 @@ class Hasher:
 
 def grid_digests() -> dict[str, str]:
     """Digests of the grids of :func:`grid_cases`, their labels and nearest free nodes."""
-    from attgym.problem import component_labels
+    from attgym.model.problem import component_labels
 
     sets = constraint_sets()
     hs = Hasher()
@@ -121,8 +121,8 @@ def grid_digests() -> dict[str, str]:
 
 def suite_digests(n: int = N_INSTANCES, n_effort: int = N_EFFORT) -> dict[str, str]:
     """Digests of the problem graphs and A* paths of the first ``n`` suite instances."""
+    from attgym.model.problem import ProblemGraph
     from attgym.planning import plan
-    from attgym.problem import ProblemGraph
     from attgym.scenarios import get_suite
 
     hs = Hasher()

@@ -18,7 +18,7 @@ import numpy as np
 
 def main() -> None:
     from attgym.envs.constrained_slew import ConstrainedSlewEnv
-    from attgym.grid import MRPGrid
+    from attgym.model.mrp_grid import MRPGrid
     from attgym.planning import ConstraintViolationWarning, plan
     from attgym.scenarios import get_suite, paper_case
 

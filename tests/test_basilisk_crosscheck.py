@@ -27,7 +27,6 @@ import pytest
 from numpy.typing import NDArray
 
 from attgym import MRPGrid, Trajectory, evaluate_path
-from attgym.constraints import is_compliant
 from attgym.core import bspline
 from attgym.core import grid as core_grid
 from attgym.core.mrp import (
@@ -40,6 +39,7 @@ from attgym.core.mrp import (
 )
 from attgym.interop import basilisk as ab
 from attgym.interop.basilisk import constraints_from_problem, scenario_from_problem
+from attgym.model.constraints import is_compliant
 
 pytestmark = [
     pytest.mark.basilisk,

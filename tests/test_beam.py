@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from attgym.core.ties import tie_round
-from attgym.evaluation import CostModel
-from attgym.feasibility import CurveChecker
+from attgym.model.certification import CurveChecker
+from attgym.model.costs import CostModel
+from attgym.model.problem import ProblemGraph
 from attgym.planning import InfeasibleTrajectoryError, plan
 from attgym.planning.beam import _moves, beam_search, improve_path, path_cost
 from attgym.policies import AStarPolicy, astar_solver_name, load_policy
-from attgym.problem import ProblemGraph
 from attgym.scenarios import get_suite
 
 

@@ -10,7 +10,9 @@ import pickle
 import numpy as np
 import pytest
 
-from attgym.constraints import (
+from attgym.core import cones
+from attgym.core.mrp import mrp_shadow
+from attgym.model.constraints import (
     KeepIn,
     KeepOut,
     as_constraints,
@@ -19,8 +21,6 @@ from attgym.constraints import (
     margins_deg,
     require_compliant,
 )
-from attgym.core import cones
-from attgym.core.mrp import mrp_shadow
 
 RNG_SEED = 20220918
 

@@ -12,7 +12,7 @@ from scipy.optimize import brentq
 
 from attgym.core import dynamics as dyn
 from attgym.core import kernels
-from attgym.evaluation import (
+from attgym.model.costs import (
     COST_NAMES,
     CostModel,
     evaluate_path,
@@ -20,10 +20,10 @@ from attgym.evaluation import (
     quadrature_nodes,
     quadrature_panels,
 )
-from attgym.grid import MRPGrid
-from attgym.scenario import Scenario
-from attgym.spacecraft import Spacecraft
-from attgym.trajectory import Trajectory
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
+from attgym.model.trajectory import Trajectory
 from tests.paths import crossing, origin_flip, walk
 
 RNG = np.random.default_rng(11)

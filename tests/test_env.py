@@ -13,16 +13,16 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import attgym.envs
-from attgym.constraints import KeepIn, KeepOut
 from attgym.core.mrp import mrp_distance, mrp_to_dcm
 from attgym.envs import ENV_ID, ConstrainedSlewEnv, InvalidActionError
 from attgym.envs.constrained_slew import CONE_FIELDS, SlotSpace, observation_layout
-from attgym.evaluation import CostModel, evaluate_path
-from attgym.grid import MRPGrid
-from attgym.scenario import Scenario
+from attgym.model.constraints import KeepIn, KeepOut
+from attgym.model.costs import CostModel, evaluate_path
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
+from attgym.model.trajectory import Trajectory
 from attgym.scenarios import get_suite, sample
-from attgym.spacecraft import Spacecraft
-from attgym.trajectory import Trajectory
 
 attgym.envs.register_envs()
 

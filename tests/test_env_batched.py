@@ -259,5 +259,8 @@ def test_cache_is_bounded_by_memory(monkeypatch: pytest.MonkeyPatch) -> None:
     assert inst_mod.instance_cache_info()["instances"] == 4
     inst_mod.clear_instance_cache()
     assert inst_mod.instance_cache_info() == {
-        "instances": 0, "mib": 0.0, "max_instances": 4, "max_mib": 1024.0
+        "instances": 0,
+        "mib": 0.0,
+        "max_instances": 4,
+        "max_mib": 1024.0,
     }

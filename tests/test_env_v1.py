@@ -102,7 +102,7 @@ def _rate_completions(env, grid, D, fast, targets, actions, i_goal):  # type: ig
     import numpy as np
 
     from attgym.core.mrp import mrp_distance
-    from attgym.evaluation import evaluate_path
+    from attgym.model.costs import evaluate_path
 
     m, c = [], []
     for a in actions.tolist():
@@ -122,7 +122,7 @@ def test_feasibility_features_match_an_independent_computation() -> None:
 
     Every completion (the env's shortest-path tree, checked against scipy's Dijkstra) is
     fitted, costed and checked again by :func:`attgym.evaluate_path` (the Python fit and
-    :func:`attgym.feasibility.reported_margin_deg`), not by the environment's kernels.
+    :func:`attgym.model.certification.reported_margin_deg`), not by the environment's kernels.
     """
     import numpy as np
     import scipy.sparse.csgraph

@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 
 from attgym import KeepIn, KeepOut, Trajectory, plan
-from attgym.constraints import margins_deg
 from attgym.core.mrp import mrp_to_dcm
-from attgym.feasibility import (
+from attgym.model.certification import (
     DEFAULT_TOL_DEG,
     certified_margin,
     inflated,
     keeps_margin,
     reported_margin_deg,
 )
+from attgym.model.constraints import margins_deg
 from attgym.planning import ConstraintViolationWarning, InfeasibleTrajectoryError
 from attgym.scenarios import get_suite
 

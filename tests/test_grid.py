@@ -12,11 +12,11 @@ import pytest
 import scipy.sparse
 import scipy.sparse.csgraph
 
-from attgym.constraints import KeepIn, KeepOut, is_compliant
 from attgym.core import grid as core_grid
 from attgym.core.grid import OFFSETS
 from attgym.core.mrp import mrp_distance, mrp_shadow
-from attgym.grid import MRPGrid
+from attgym.model.constraints import KeepIn, KeepOut, is_compliant
+from attgym.model.mrp_grid import MRPGrid
 
 COUNTS = {5: (437, 186), 6: (763, 278), 7: (1309, 414), 8: (1911, 546), 9: (2817, 714)}
 

@@ -13,14 +13,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from attgym.constraints import is_compliant
 from attgym.core import grid as core_grid
 from attgym.core import grid_kernels as gk
 from attgym.core.kernels import mrp_dist
 from attgym.core.mrp import mrp_distance, mrp_switch
 from attgym.core.ties import tie_round_array
-from attgym.grid import MRPGrid
-from attgym.problem import ProblemGraph, base_grid, clear_caches, scipy_component_labels
+from attgym.model.constraints import is_compliant
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.problem import ProblemGraph, base_grid, clear_caches, scipy_component_labels
 from tests import grid_digest
 
 EXPECTED = {

@@ -24,7 +24,7 @@ from attgym.benchmark.results import RunResult
 from attgym.constants import ENV_ID_V1
 from attgym.envs import ENV_ID, ConstrainedSlewEnv
 from attgym.envs.constrained_slew import MAX_STEPS, clear_instance_cache
-from attgym.scenario import Scenario
+from attgym.model.scenario import Scenario
 from attgym.scenarios import get_suite
 from tests.test_input_limits import (
     SMALL,

@@ -31,15 +31,15 @@ import attgym.envs  # noqa: F401  (registers the id)
 from attgym import cli, policies
 from attgym.benchmark import results as results_mod
 from attgym.benchmark import runner
-from attgym.constraints import KeepOut
 from attgym.envs import ENV_ID, ConstrainedSlewEnv
 from attgym.envs.constrained_slew import SlotSpace
-from attgym.evaluation import evaluate_path
+from attgym.model.constraints import KeepOut
+from attgym.model.costs import evaluate_path
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
 from attgym.planning import plan
-from attgym.scenario import Scenario
 from attgym.scenarios import get_suite
 from attgym.scenarios.paper import paper_case
-from attgym.spacecraft import Spacecraft
 
 pytestmark = pytest.mark.filterwarnings("ignore::attgym.planning.ConstraintViolationWarning")
 
@@ -138,7 +138,7 @@ def test_2_a_non_finite_cost_is_an_error_never_a_result(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Should the arithmetic still overflow, nothing is written and the tool says so."""
-    from attgym import evaluation
+    from attgym.model import costs as evaluation
 
     real = evaluation.CostModel.costs
 
@@ -217,7 +217,7 @@ def test_3_bad_out_is_refused_before_the_work(
 
 
 def test_4_csv_samples_is_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from attgym.evaluation import MAX_SERIES_SAMPLES
+    from attgym.model.costs import MAX_SERIES_SAMPLES
 
     f = small_file(tmp_path, "s.json")
     for bad in (str(MAX_SERIES_SAMPLES + 1), "100000000"):
@@ -359,7 +359,7 @@ def test_7_what_cannot_be_handled_is_refused_by_name() -> None:
 
 
 def test_8_check_samples_is_validated_and_cannot_miss_a_cone() -> None:
-    from attgym.evaluation import MIN_CHECK_SAMPLES_PER_SEGMENT
+    from attgym.model.costs import MIN_CHECK_SAMPLES_PER_SEGMENT
 
     sc = _through_cone([1.0, 0.0, 0.0])
     wp = [sc.sigma_start, sc.sigma_goal]
@@ -621,7 +621,7 @@ def test_11_fuzz_scenario_fields_finite_or_refused() -> None:
 @pytest.mark.parametrize("n_ctrl", [5, 6, 200])
 def test_11_lsq_n_ctrl_above_a_short_path_is_finite_and_agrees(n_ctrl: int) -> None:
     """``n_ctrl`` is at most ``q + 2``: the env's short paths gave NaN costs before."""
-    from attgym.evaluation import CostModel
+    from attgym.model.costs import CostModel
 
     sc = Scenario(fit="lsq", n_ctrl=n_ctrl, sigma_BN_goal=(0.3, 0.3, 0.0))
     mid = [[0.1, 0.0, 0.0], [0.2, 0.1, 0.0], [0.25, 0.2, 0.0]]
@@ -639,7 +639,7 @@ def test_11_limits_are_documented() -> None:
         for needle in ("1e-4", "2..20" if text is help_text else "[2, 20]", "1000", "1e-5",
                        "1e9", "1e-9", "1e3", "200"):  # fmt: skip
             assert needle in text, needle
-    from attgym import limits
+    from attgym.model import limits
 
     assert (limits.OMEGA_AVG_MIN, limits.OMEGA_AVG_MAX) == (1e-4, 1.0)
     assert limits.OMEGA_WHEEL_MAX == 1000.0 and limits.OMEGA_BODY_MAX == 1.0

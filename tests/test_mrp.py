@@ -598,7 +598,7 @@ def test_compiled_pair_distances_give_mrp_distance_bit_for_bit() -> None:
     included: the same operations in the same order (shadow sets, sums of three squares,
     sqrt of the least), on grid nodes across ``|sigma| = 1`` and on random MRPs."""
     from attgym.core import kernels
-    from attgym.grid import MRPGrid
+    from attgym.model.mrp_grid import MRPGrid
 
     rng = np.random.default_rng(0)
     s = np.ascontiguousarray(MRPGrid(9).sigma)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from attgym.constraints import KeepOut, is_compliant
-from attgym.evaluation import evaluate_path
-from attgym.grid import MRPGrid
+from attgym.model.constraints import KeepOut, is_compliant
+from attgym.model.costs import evaluate_path
+from attgym.model.mrp_grid import MRPGrid
 from attgym.scenarios.paper import PAPER_TABLE1, paper_case
 
 TABLE1_STATES = {

@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 import scipy.sparse.csgraph
 
-from attgym.constraints import KeepIn, KeepOut, is_compliant
 from attgym.core.mrp import mrp_distance
-from attgym.evaluation import evaluate_path
-from attgym.grid import MRPGrid
+from attgym.model.constraints import KeepIn, KeepOut, is_compliant
+from attgym.model.costs import evaluate_path
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
 from attgym.planning import (
     ExpansionLimitError,
     Plan,
@@ -23,9 +25,7 @@ from attgym.planning import (
     clear_grid_cache,
     plan,
 )
-from attgym.scenario import Scenario
 from attgym.scenarios.paper import paper_case
-from attgym.spacecraft import Spacecraft
 
 pytestmark = pytest.mark.filterwarnings("ignore::attgym.planning.ConstraintViolationWarning")
 
@@ -133,10 +133,10 @@ def _search_outcome(search: Any, *args: Any) -> tuple[Any, ...]:
 
 def test_compiled_metric_astar_equals_the_python_reference() -> None:
     """Paths, expansions, costs and errors, both heuristics, with and without the checker."""
-    from attgym.evaluation import CostModel
-    from attgym.feasibility import CurveChecker
+    from attgym.model.certification import CurveChecker
+    from attgym.model.costs import CostModel
+    from attgym.model.problem import ProblemGraph
     from attgym.planning import astar
-    from attgym.problem import ProblemGraph
     from attgym.scenarios import get_suite
 
     seen = set()

@@ -9,12 +9,12 @@ import pytest
 from attgym.constants import ENV_ID_V1
 from attgym.core.ties import tie_round
 from attgym.envs import register_envs
-from attgym.evaluation import CostModel
-from attgym.feasibility import CurveChecker
+from attgym.model.certification import CurveChecker
+from attgym.model.costs import CostModel
+from attgym.model.problem import problem_graph
 from attgym.planning import plan
 from attgym.planning.beam import beam_search, path_cost
 from attgym.policies import PolicyError, RecedingBeamPolicy
-from attgym.problem import problem_graph
 from attgym.rollout import play_episode
 from attgym.scenarios import get_suite
 

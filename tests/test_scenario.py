@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from attgym.constraints import KeepIn, KeepOut
 from attgym.core.mrp import mrp_shadow, mrp_to_dcm
-from attgym.scenario import SCHEMA_VERSION, Scenario
-from attgym.spacecraft import Spacecraft
+from attgym.model.constraints import KeepIn, KeepOut
+from attgym.model.scenario import SCHEMA_VERSION, Scenario
+from attgym.model.spacecraft import Spacecraft
 
 KO = KeepOut((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), 20.0)
 KI = KeepIn([(0.0, 0.0, 1.0), (0.0, 1.0, 0.0)], (0.0, 0.0, 1.0), 60.0)
@@ -381,7 +381,7 @@ def test_hash_changes_with_every_field(changes: dict[str, Any]) -> None:
 
 
 _HASH_SNIPPET = (
-    "import sys; from attgym.scenario import Scenario; "
+    "import sys; from attgym.model.scenario import Scenario; "
     "print(Scenario.from_json(sys.stdin.read()).hash, Scenario().hash)"
 )
 

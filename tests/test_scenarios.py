@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 import scipy.sparse.csgraph
 
-from attgym.constraints import KeepIn, KeepOut, is_compliant
-from attgym.grid import MRPGrid
-from attgym.scenario import Scenario
+from attgym.model.constraints import KeepIn, KeepOut, is_compliant
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.scenario import Scenario
+from attgym.model.trajectory import Trajectory
 from attgym.scenarios import SUITES, Suite, get_suite, sample
 from attgym.scenarios.sampling import SAMPLE_DEFAULTS, InfeasibleError, hops
 from attgym.scenarios.suites import HARD_KWARGS, TRAIN_KWARGS
-from attgym.trajectory import Trajectory
 
 HAVE_PAPER = importlib.util.find_spec("attgym.scenarios.paper") is not None
 

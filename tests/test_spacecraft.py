@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from attgym.spacecraft import Spacecraft
+from attgym.model.spacecraft import Spacecraft
 
 SEED = 20221019
 PAPER_I_B = np.diag([1700.0, 1700.0, 1800.0])

@@ -7,7 +7,7 @@ import pytest
 
 from attgym.core import bspline, kernels
 from attgym.core.mrp import mrp_distance, mrp_shadow, mrp_to_dcm, omega_to_sigma_dot
-from attgym.trajectory import Trajectory
+from attgym.model.trajectory import Trajectory
 from tests.paths import crossing, origin_flip, walk
 
 W0 = np.array([0.0, 0.0, 0.03])
@@ -200,7 +200,7 @@ def test_bad_settings() -> None:
 
 
 def test_worst_margin_sees_violation_between_waypoints() -> None:
-    from attgym.constraints import KeepOut
+    from attgym.model.constraints import KeepOut
 
     wp = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.3], [0.0, 0.0, 0.6]])
     tr = Trajectory.fit(wp, np.zeros(3), np.zeros(3), 0.03)

@@ -53,12 +53,12 @@ STATS = {
 }
 
 
-
 def _steps_label(x: float, _pos: object = None) -> str:
     """Env steps on an axis: 50k, 1.5M."""
     if abs(x) >= 1e6:
         return f"{x / 1e6:g}M"
     return f"{x / 1e3:g}k" if abs(x) >= 1e3 else f"{x:g}"
+
 
 def _safe(name: str) -> str:
     """``name`` as a file name: runs of other characters than ``[A-Za-z0-9._-]`` become ``-``."""

@@ -446,7 +446,7 @@ def _fit_paths(ex: Example) -> dict[str, Any]:
         w = np.asarray(wp, dtype=float)
         if ex.scenario is not None:
             try:
-                from attgym.trajectory import Trajectory
+                from attgym.model.trajectory import Trajectory
 
                 sc = ex.scenario
                 out[label] = Trajectory.for_scenario(sc, w)

@@ -7,7 +7,7 @@ instance for instance wherever it runs; neither imports the other for them.
 A planner (:class:`~attgym.policies.PlannerPolicy`, A* included) solves the instance
 at once (:func:`planner_result`); any other policy plays one episode of its environment
 (:func:`attgym.rollout.play_episode`). Either way the final path is scored by the same
-:func:`attgym.evaluation.evaluate_path`, so equal paths get bit-identical costs.
+:func:`attgym.model.costs.evaluate_path`, so equal paths get bit-identical costs.
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ def _evaluation(
     scenario: Any, eta: float | None, waypoints: np.ndarray
 ) -> tuple[dict[str, float], float | None]:
     """Costs and margin of a path (:func:`attgym.evaluate_path`), kept for a repeat."""
-    from attgym.evaluation import evaluate_path
+    from attgym.model.costs import evaluate_path
 
     key = (scenario.hash, eta, waypoints.shape[0].to_bytes(4, "little") + waypoints.tobytes())
     hit = _SCORES.get(key)

@@ -72,11 +72,11 @@ from typing import Any
 import numpy as np
 
 from attgym import io as _io
-from attgym.constraints import constraint_from_dict
 from attgym.io import atomic_open, atomic_write_text, load_json
-from attgym.limits import short_repr
-from attgym.scenario import Scenario
-from attgym.spacecraft import Spacecraft
+from attgym.model.constraints import constraint_from_dict
+from attgym.model.limits import short_repr
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
 
 __all__ = [
     "SCENARIO_EPILOG",

@@ -27,8 +27,8 @@ import sys
 from pathlib import Path
 
 from attgym.commands import _common as common
-from attgym.evaluation import MAX_SERIES_SAMPLES, evaluate_path
 from attgym.io import OutputFolder, OutputFolderError
+from attgym.model.costs import MAX_SERIES_SAMPLES, evaluate_path
 
 ORDER = 10
 
@@ -223,7 +223,7 @@ def summary(p: object, name: str) -> str:
 
 def _figures(p: object, folder: OutputFolder, prefix: str, series: object) -> None:
     from attgym import plotting
-    from attgym.grid import MRPGrid
+    from attgym.model.mrp_grid import MRPGrid
     from attgym.planning import Plan
 
     assert isinstance(p, Plan)

@@ -229,7 +229,7 @@ def _figures(
     from tqdm.auto import tqdm
 
     from attgym import plotting
-    from attgym.grid import MRPGrid
+    from attgym.model.mrp_grid import MRPGrid
     from attgym.scenarios.paper import paper_case
 
     dpi = 70.0 if quick else 120.0

@@ -4,7 +4,7 @@ Pure functions of NumPy arrays. Attitudes ``sigma_BN`` have shape ``(..., 3)`` (
 set, shadow sets included: the tests depend on the attitude only); body-frame boresights
 ``boresights_B`` have shape ``(M, 3)``, the inertial direction ``direction_N`` shape
 ``(3,)``; all direction vectors must be unit vectors (the public classes in
-:mod:`attgym.constraints` normalise them). Angles in rad.
+:mod:`attgym.model.constraints` normalise them). Angles in rad.
 
 The cosine between a boresight and the inertial direction is that of
 ``[BN]^T b_B`` and ``d_N``, computed in the same order as Basilisk's

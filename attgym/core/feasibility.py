@@ -34,7 +34,7 @@ Branch and bound (:func:`curve_margin`)
     compliant one only when the curve's true minimum lies within ``tol`` of ``mu``.
 
 Cones are one :class:`PackedCones` (a named tuple of arrays, passed to the compiled
-functions as a struct), made by :func:`attgym.feasibility.pack_constraints`: ``dirs``
+functions as a struct), made by :func:`attgym.model.certification.pack_constraints`: ``dirs``
 (n, 3) unit directions in N, ``beta`` (n,) half-angles in rad, ``keep_in`` (n,) int 0/1,
 ``bores`` (nb, 3) unit boresights in B, ``bstart`` (n + 1,) int offsets of each
 constraint's boresights in ``bores``.

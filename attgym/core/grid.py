@@ -1,6 +1,6 @@
 """Construction of the MRP grid graph (docs/design.md §3, paper section 2.2).
 
-Pure array functions; the public, validated wrapper is :class:`attgym.grid.MRPGrid`.
+Pure array functions; the public, validated wrapper is :class:`attgym.model.mrp_grid.MRPGrid`.
 The construction mirrors the authors' ``ConstrainedAttitudeManeuver::GenerateGrid`` in
 Basilisk, with the links made undirected as docs/design.md §3.2 says.
 

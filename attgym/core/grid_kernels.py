@@ -4,7 +4,7 @@ Each kernel is the compiled twin of a NumPy reference and gives the same bits:
 
 ======================  ==================================================================
 :func:`lattice`         :func:`attgym.core.grid.lattice_nodes` (boundary completion included)
-:func:`cone_free`       :func:`attgym.constraints.is_compliant` on precomputed DCMs
+:func:`cone_free`       :func:`attgym.model.constraints.is_compliant` on precomputed DCMs
 :func:`build_links`     :func:`attgym.core.grid.slot_table` then ``links_csr``
 :func:`filter_links`    the same, from the links of the all-free grid
 :func:`link_components` ``scipy.sparse.csgraph.connected_components`` (undirected) labels
@@ -18,7 +18,7 @@ The floating-point operations are those of the references, in the same order
 (``a*a + b*b + c*c`` left to right, as NumPy sums a last axis of length 3), and numba
 compiles without ``fastmath``, so nothing is reassociated or fused. The tests hold each
 kernel to its reference bit for bit. No input checks: the callers in
-:mod:`attgym.grid` pass arrays of the documented dtypes, C-contiguous.
+:mod:`attgym.model.mrp_grid` pass arrays of the documented dtypes, C-contiguous.
 """
 
 from __future__ import annotations
@@ -561,7 +561,7 @@ def slot_table16(
     indptr : ndarray of int64, shape (K + 1,)
     indices : ndarray of int, shape (E,)
     slots : ndarray of int8, shape (E,)
-        Links in compressed rows, as :class:`attgym.grid.MRPGrid` holds them.
+        Links in compressed rows, as :class:`attgym.model.mrp_grid.MRPGrid` holds them.
 
     Returns
     -------

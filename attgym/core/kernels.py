@@ -13,8 +13,8 @@ The scalar settings shared by all entry points are one :class:`PathParams` (a na
 tuple, passed to the compiled functions as a struct): ``omega_avg``; ``time_law`` 0 =
 chord, 1 = rate; ``lsq`` 0/1; ``n_ctrl`` <= 0 for the default; ``rk4`` 0 = exact wheel
 speeds with composite Gauss-Legendre quadrature at ``max(samples, 3 panels)`` nodes
-(the rule of :func:`attgym.evaluation.quadrature_panels` and
-:func:`attgym.evaluation.panel_integrals`), 1 = RK4 with the trapezoid rule at
+(the rule of :func:`attgym.model.costs.quadrature_panels` and
+:func:`attgym.model.costs.panel_integrals`), 1 = RK4 with the trapezoid rule at
 ``samples`` uniform samples; ``I_ws`` the wheels' spin inertia; ``only`` the parts
 integrated (:func:`trajectory_costs`): 0 all, 1 C0 alone, 2 C1 alone.
 :func:`extension_costs` and :func:`completion_costs` call the same :func:`path_costs`,
@@ -34,7 +34,7 @@ _SHADOW_EPS2 = 1e-16
 class PathParams(NamedTuple):
     """Scalar settings of the hot path, by name (module docstring).
 
-    Build it with :class:`attgym.evaluation.CostModel` (its ``par``); the field types must
+    Build it with :class:`attgym.model.costs.CostModel` (its ``par``); the field types must
     stay ``float`` and ``int`` so that every call compiles to the same specialisation.
     """
 
@@ -51,7 +51,7 @@ class PathParams(NamedTuple):
 class CostArgs(NamedTuple):
     """A scenario's arguments of the cost kernels, in one struct.
 
-    Built by :class:`attgym.evaluation.CostModel` (its ``args``).
+    Built by :class:`attgym.model.costs.CostModel` (its ``args``).
     ``omega_0``, ``omega_q`` (3,) end rates in B, rad/s; ``I_B``, ``I_RW`` (3, 3) hub and
     total inertia, kg m^2; ``Gs`` (3, M) spin axes in B and ``Gp`` (M, 3) its
     pseudo-inverse; ``Omega0`` (M,) initial wheel speeds, rad/s; ``par`` the settings.
@@ -762,7 +762,7 @@ def _panel_integrals(
 ) -> None:  # pragma: no cover
     """Add ``C0, C1, E_plus, W_net`` of one panel to ``acc``.
 
-    The twin of :func:`attgym.evaluation.panel_integrals`, where the rule is described.
+    The twin of :func:`attgym.model.costs.panel_integrals`, where the rule is described.
 
     ``F[:g]`` holds the integrands at the panel's nodes: ``L0`` (columns 0-2), ``L_r``
     (3-5) and the powers ``W`` (6 on); ``n_comp`` = 3 integrates C0 alone. ``h`` is the
@@ -894,7 +894,7 @@ def trajectory_costs(
 
     ``method`` 0 ("exact"): the integrands are evaluated at the ``max(samples, 3 n)``
     nodes of the composite Gauss-Legendre rule of
-    :func:`attgym.evaluation.quadrature_panels` (``n`` panels) and integrated panel by
+    :func:`attgym.model.costs.quadrature_panels` (``n`` panels) and integrated panel by
     panel by :func:`_panel_integrals`. ``method`` 1 ("rk4"): ``samples`` uniform samples,
     RK4 steps between them and the trapezoid rule.
     """

@@ -1,6 +1,6 @@
 """``attgym/ConstrainedSlew-v0``: constrained attitude slews as a graph walk (docs/design.md §7).
 
-The agent walks the planner's MRP grid graph (:class:`attgym.grid.MRPGrid`) from the
+The agent walks the planner's MRP grid graph (:class:`attgym.model.mrp_grid.MRPGrid`) from the
 start node to the goal node, one link per step; the reward is the paper's effort-A*
 priority, telescoped, so that an episode's return is the (negated, scaled) extra cost of
 its trajectory over the direct start-goal trajectory, the quantity A* minimises.
@@ -51,8 +51,8 @@ from attgym.envs.spaces import (
     SampledAction,
     SlotSpace,
 )
-from attgym.limits import short_repr
-from attgym.scenario import Scenario
+from attgym.model.limits import short_repr
+from attgym.model.scenario import Scenario
 from attgym.scenarios.suites import Suite, get_suite
 
 __all__ = [
@@ -107,10 +107,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     Description
     -----------
-    One episode is one maneuver instance (:class:`~attgym.scenario.Scenario`: spacecraft
+    One episode is one maneuver instance (:class:`~attgym.model.scenario.Scenario`: spacecraft
     and reaction wheels, keep-out / keep-in cones, start and goal attitudes and rates,
     initial wheel speeds, grid density ``N``). The agent sits on a node of the planner's
-    MRP grid graph (:class:`~attgym.grid.MRPGrid` with the exact start and goal
+    MRP grid graph (:class:`~attgym.model.mrp_grid.MRPGrid` with the exact start and goal
     attitudes, docs/design.md §3) and each action moves it along one link to a neighbour.
     The visited nodes are the waypoints of a degree-4 B-spline attitude trajectory
     (docs/design.md §4) whose actuator effort (docs/design.md §5) is the objective: the same
@@ -226,7 +226,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     ``r_t = -(p(n_{t+1}) - p(n_t)) / scale``, with ``p(n)`` the cost of the trajectory
     fitted through ``{start, ..., n, goal}`` (the goal not repeated when ``n`` is the goal;
     ``p(start)`` the direct ``{start, goal}`` trajectory), evaluated by
-    :class:`~attgym.evaluation.CostModel`; the cost is ``cost``: ``"C1"`` (N m s, eq. 27),
+    :class:`~attgym.model.costs.CostModel`; the cost is ``cost``: ``"C1"`` (N m s, eq. 27),
     ``"C2"`` (J, eq. 29, at ``eta``), ``"C0"`` (N m s, eq. 26), or ``"metric"``:
     ``p(n)`` = path length so far + d(n, goal) (MRP distance, docs/design.md §3; for ablations).
     The return of an episode that reaches the goal is ``-(C(path) - C(direct)) / scale``
@@ -969,7 +969,7 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     The curve checked is the one whose cost ``R(a)`` the rollout block rates: the
     trajectory through ``{start, ..., n, target(a)}`` completed by the metric shortest
     path to the goal; feasible means its certified decision margin at 0 deg is positive
-    (:meth:`attgym.feasibility.CurveChecker.path_margin`, tolerance 1e-3 deg: a
+    (:meth:`attgym.model.certification.CurveChecker.path_margin`, tolerance 1e-3 deg: a
     violating curve is never marked). The completions are checked in ascending order of
     ``R(a)`` up to the first feasible one and its ties, so a step usually checks one
     curve. When no rated action (those nearer the goal) has a feasible completion, the
@@ -988,7 +988,7 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     ``info["constraint_cost"]`` (float, >= 0, degrees) on every step and reset. It is 0
     until the episode ends; on its last step it is the violation depth of the final
     trajectory, ``max(0, -m)`` with ``m`` its certified worst margin in degrees
-    (:func:`attgym.feasibility.reported_margin_deg`; for a truncated episode the
+    (:func:`attgym.model.certification.reported_margin_deg`; for a truncated episode the
     trajectory ``{start, ..., n_T, goal}``, as the truncated return uses). So an
     episode's sum of ``constraint_cost`` is exactly the final trajectory's violation
     measure, and an episode with sum 0 is feasible: a constrained-RL method bounds its

@@ -1,11 +1,11 @@
 """The per-instance set-up of the environment, cached by scenario hash.
 
 Per-instance constants (the link table, the per-node observation block, the compiled
-:class:`~attgym.evaluation.CostModel`, the direct cost) are kept in a process-wide LRU
+:class:`~attgym.model.costs.CostModel`, the direct cost) are kept in a process-wide LRU
 cache keyed by scenario hash, bounded by :data:`INSTANCE_CACHE_SIZE` instances and
 :data:`INSTANCE_CACHE_MIB` MiB, so resets on the instances of a suite are cheap after
 their first use. The grid, its endpoints and its
-reachability come from the scenario's problem graph (:func:`attgym.problem.problem_graph`).
+reachability come from the scenario's problem graph (:func:`attgym.model.problem.problem_graph`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import numpy as np
 import scipy.sparse.csgraph
 from numpy.typing import NDArray
 
-from attgym.constraints import KeepOut
 from attgym.core.feasibility import PackedCones
 from attgym.core.grid_kernels import slot_table16
 from attgym.core.ties import tie_round_array
@@ -35,10 +34,11 @@ from attgym.envs.observation import (
 )
 from attgym.envs.observation_kernels import node_block
 from attgym.envs.transition import InstanceData, new_instance_data
-from attgym.evaluation import CostModel
-from attgym.feasibility import CurveChecker
-from attgym.problem import problem_graph
-from attgym.scenario import Scenario
+from attgym.model.certification import CurveChecker
+from attgym.model.constraints import KeepOut
+from attgym.model.costs import CostModel
+from attgym.model.problem import problem_graph
+from attgym.model.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -263,7 +263,6 @@ class _Instance:
         """Reward scale: ``max(|p_direct|, SCALE_FLOOR * reference)``."""
         ref = {"C0": self.H_ref, "C1": self.H_ref, "C2": self.E_ref, "metric": 1.0}[cost]
         return max(abs(self.p_direct(cost)), SCALE_FLOOR * ref)
-
 
     @property
     def nbytes(self) -> int:

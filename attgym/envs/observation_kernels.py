@@ -7,8 +7,8 @@ certified feasible. In Python it took about 40 NumPy calls a step; here it is on
 compiled call. The arithmetic is that of the NumPy formulation it replaces, operation
 for operation (float64, no fused multiply-add, stores rounded to float32), so the
 observations keep their bits; ``tests/test_env_v1.py`` checks the block against its
-definition from :class:`attgym.evaluation.CostModel` and
-:class:`attgym.feasibility.CurveChecker`.
+definition from :class:`attgym.model.costs.CostModel` and
+:class:`attgym.model.certification.CurveChecker`.
 
 No input checks: the environment builds every argument.
 """

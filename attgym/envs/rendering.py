@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from attgym.model.scenario import Scenario
+from attgym.model.trajectory import Trajectory
 from attgym.plotting import figure_to_rgb, plot_boresight_sphere
-from attgym.scenario import Scenario
-from attgym.trajectory import Trajectory
 
 __all__ = ["FRAME_DPI", "FRAME_INCHES", "render_rgb"]
 

@@ -424,7 +424,7 @@ def batch_final_margins(
     v1's ``_final_margin`` computes it, in parallel over the episodes: the decision
     margin at 0 (kept from the last observation's check of the completion through the
     goal, else :func:`attgym.core.feasibility.path_margin`, stopping early) where it is
-    positive, else the depth as :meth:`attgym.feasibility.CurveChecker.reported_margin_deg`
+    positive, else the depth as :meth:`attgym.model.certification.CurveChecker.reported_margin_deg`
     brackets it (in rad); ``inf`` without constraints.
     """
     for k in prange(idx.shape[0]):

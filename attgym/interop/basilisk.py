@@ -79,9 +79,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from attgym.constraints import KeepIn, KeepOut
-from attgym.scenario import Scenario
-from attgym.spacecraft import Spacecraft
+from attgym.model.constraints import KeepIn, KeepOut
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
 
 __all__ = [
     "BasiliskProblem",

@@ -1,7 +1,7 @@
 """Graph searches on the MRP grid: metric A* and effort A* (docs/design.md §6, paper section 4).
 
-Both searches work on an :class:`attgym.grid.MRPGrid` whose start and goal nodes carry the
-exact attitudes (:meth:`~attgym.grid.MRPGrid.with_endpoints`). They trust their inputs:
+Both searches work on an :class:`attgym.model.mrp_grid.MRPGrid` whose start and goal nodes carry the
+exact attitudes (:meth:`~attgym.model.mrp_grid.MRPGrid.with_endpoints`). They trust their inputs:
 :func:`attgym.planning.plan` validates at the public edge, and the loops below do no checks.
 
 Metric A*
@@ -28,7 +28,7 @@ Effort A* (Basilisk's ``effortBasedAStar``)
     (the goal not repeated when ``n`` is the goal). A closed set; an open node's priority
     and backpointer are replaced when a lower priority is found; the search ends when the
     goal has the lowest priority of the open set. All candidate neighbours of one
-    expansion are evaluated in one :meth:`attgym.evaluation.CostModel.extensions` call.
+    expansion are evaluated in one :meth:`attgym.model.costs.CostModel.extensions` call.
     Not provably optimal (the paper says so, section 5).
 
 Determinism
@@ -41,7 +41,7 @@ Determinism
     in ``f`` go to the node nearer the goal (smaller ``key(h)``), then to the smaller
     node index; equal keys in ``p`` to the smaller node index. A node's backpointer is
     replaced only when the new key is strictly smaller, so a near-tie keeps the parent
-    found first. Neighbours are visited in slot order (:attr:`attgym.grid.MRPGrid.slots`).
+    found first. Neighbours are visited in slot order (:attr:`attgym.model.mrp_grid.MRPGrid.slots`).
     Superseded heap entries are skipped when popped (lazy deletion). The same inputs
     therefore give the same path, node for node, on every machine.
 """
@@ -59,10 +59,10 @@ from numpy.typing import NDArray
 from attgym.core import astar_kernels as _ak
 from attgym.core.mrp import mrp_distance, mrp_to_quat
 from attgym.core.ties import tie_round, tie_round_array
-from attgym.evaluation import CostModel
-from attgym.feasibility import CurveChecker
-from attgym.grid import MRPGrid
-from attgym.problem import component_labels
+from attgym.model.certification import CurveChecker
+from attgym.model.costs import CostModel
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.problem import component_labels
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -204,7 +204,7 @@ class SearchResult:
     search_cost : float
         Metric A*: the path length ``sum d`` (MRP distance, dimensionless). Effort A*: the goal's
         priority, the cost of the fitted trajectory (N m s for C0/C1, J for C2) as the
-        compiled :class:`~attgym.evaluation.CostModel` computes it.
+        compiled :class:`~attgym.model.costs.CostModel` computes it.
     """
 
     node_path: IntArray

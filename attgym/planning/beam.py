@@ -10,7 +10,7 @@ planner or a policy on the same graph can reach:
     Breadth-first by depth (one link per layer). Every path of the beam is extended by
     each linked node it has not visited; each extension is ranked by the cost of the
     trajectory through ``path + [node] + [goal]`` (the goal not repeated), exactly effort
-    A*'s priority (one :meth:`attgym.evaluation.CostModel.extensions` call per path).
+    A*'s priority (one :meth:`attgym.model.costs.CostModel.extensions` call per path).
     Extensions that reach the goal are complete paths: the cheapest whose whole
     continuous curve is certified (with a checker) is kept. Of the others, the ``width``
     cheapest with distinct end nodes form the next layer. The search ends when no
@@ -28,7 +28,7 @@ planner or a policy on the same graph can reach:
 Determinism
     Costs are compared by their tie keys (:func:`attgym.core.ties.tie_round`); ties go to
     the extension of the earlier (cheaper) beam path, then to the lower slot order
-    (:attr:`attgym.grid.MRPGrid.slots`), and, in :func:`improve_path`, to the earlier
+    (:attr:`attgym.model.mrp_grid.MRPGrid.slots`), and, in :func:`improve_path`, to the earlier
     move in a fixed enumeration. The same inputs give the same path on every machine.
 """
 
@@ -40,9 +40,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from attgym.core.ties import tie_round
-from attgym.evaluation import CostModel
-from attgym.feasibility import CurveChecker
-from attgym.grid import MRPGrid
+from attgym.model.certification import CurveChecker
+from attgym.model.costs import CostModel
+from attgym.model.mrp_grid import MRPGrid
 from attgym.planning.astar import InfeasibleTrajectoryError, SearchResult, UnreachableGoalError
 
 FloatArray = NDArray[np.float64]

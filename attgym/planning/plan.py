@@ -3,7 +3,7 @@
 ``plan(scenario)`` builds the MRP grid of the scenario (``N`` and the constraints,
 docs/design.md §3), puts the exact start and goal attitudes on their nearest free nodes, checks
 that the goal can be reached, searches the graph (:mod:`attgym.planning.astar`), and
-evaluates the trajectory through the path with :func:`attgym.evaluation.evaluate_path`:
+evaluates the trajectory through the path with :func:`attgym.model.costs.evaluate_path`:
 all three costs, the time series and the worst constraint margin of the continuous curve.
 
 Grids depend only on ``(N, constraints)``; the 8 most recent ones are cached (they are
@@ -25,16 +25,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from attgym.constants import BEST_KNOWN_BEAM_WIDTH, COST_NAMES, DEFAULT_BEAM_WIDTH
-from attgym.constraints import require_compliant
 from attgym.core.mrp import mrp_distance
 from attgym.core.ties import tie_round
-from attgym.evaluation import (
-    CostModel,
-    Evaluation,
-    NonFiniteResultError,
-    evaluate_path,
-)
-from attgym.feasibility import (
+from attgym.model.certification import (
     DEFAULT_TOL_DEG,
     CurveChecker,
     MarginCheck,
@@ -44,7 +37,17 @@ from attgym.feasibility import (
     keeps_margin,
     reported_margin_deg,
 )
-from attgym.grid import MRPGrid
+from attgym.model.constraints import require_compliant
+from attgym.model.costs import (
+    CostModel,
+    Evaluation,
+    NonFiniteResultError,
+    evaluate_path,
+)
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.problem import ProblemGraph, clear_caches
+from attgym.model.scenario import Scenario
+from attgym.model.trajectory import Trajectory
 from attgym.planning.astar import (
     HEURISTICS,
     InfeasibleTrajectoryError,
@@ -55,9 +58,6 @@ from attgym.planning.astar import (
     metric_astar,
 )
 from attgym.planning.beam import beam_search, improve_path
-from attgym.problem import ProblemGraph, clear_caches
-from attgym.scenario import Scenario
-from attgym.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -82,7 +82,7 @@ class ConstraintViolationWarning(UserWarning):
 def clear_grid_cache() -> None:
     """Forget the cached grids (for timings that must include the grid build).
 
-    :func:`attgym.problem.clear_caches`: the base grids and the problem graphs.
+    :func:`attgym.model.problem.clear_caches`: the base grids and the problem graphs.
     """
     clear_caches()
 
@@ -107,12 +107,12 @@ class Plan:
         MRPs ``sigma_BN`` from the exact start to the exact goal attitude (short sets,
         ``|sigma| <= 1``); read-only.
     node_path : ndarray of int64, shape (k,)
-        Grid node indices of the waypoints (:class:`attgym.grid.MRPGrid` of the scenario).
+        Grid node indices of the waypoints (:class:`attgym.model.mrp_grid.MRPGrid` of the scenario).
     node_keys : ndarray of int64, shape (k, 3)
         Integer grid keys ``(i, j, k)`` of the waypoints (docs/design.md §3).
     costs : dict
         ``{"C0": N m s, "C1": N m s, "C2": J}`` of the final trajectory by
-        :func:`~attgym.evaluation.evaluate_path` (eqs. 26, 27, 29), C2 at :attr:`eta`.
+        :func:`~attgym.model.costs.evaluate_path` (eqs. 26, 27, 29), C2 at :attr:`eta`.
         Always all three, whatever the search minimised.
     expansions : int
         Nodes the search expanded.
@@ -124,14 +124,14 @@ class Plan:
         Worst constraint margin of the continuous curve, deg (``inf`` without
         constraints), certified (docs/design.md §5.7): positive exactly when the
         whole curve keeps every constraint, within ``margin_check.tol_deg`` of the true
-        worst margin (:func:`attgym.feasibility.reported_margin_deg`).
+        worst margin (:func:`attgym.model.certification.reported_margin_deg`).
     compliant : bool
         Whether the continuous curve certainly satisfies every constraint (margin 0).
     trajectory : Trajectory
         The fitted B-spline reference (docs/design.md §4).
     evaluation : Evaluation
         Time series (``t, sigma, omega, omega_dot, Omega, u_s, W``) and energy terms by
-        :func:`~attgym.evaluation.evaluate_path`, computed on first access (it costs a few
+        :func:`~attgym.model.costs.evaluate_path`, computed on first access (it costs a few
         ms; :attr:`costs` come from the compiled evaluator and equal its costs to 1e-12).
     method : {"metric", "effort", "beam", "best"}
     cost : {"distance", "C0", "C1", "C2"}

@@ -147,7 +147,7 @@ class PlannerPolicy(Policy):
 
     def act(self, observation: NDArray[Any], action_mask: BoolArray, env: Any) -> int:
         """The action that moves along the planned path from the current node."""
-        from attgym.problem import problem_graph
+        from attgym.model.problem import problem_graph
 
         scenario = env.scenario
         path = env.node_path

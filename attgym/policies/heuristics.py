@@ -16,7 +16,7 @@ class _EpisodeGrid:
 
     def __init__(self, scenario: Any) -> None:
         from attgym.core.mrp import mrp_distance
-        from attgym.problem import problem_graph
+        from attgym.model.problem import problem_graph
 
         self.scenario = scenario
         pg = problem_graph(scenario)

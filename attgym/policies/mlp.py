@@ -12,7 +12,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from attgym.constants import ENV_ID, ENV_ID_V1
-from attgym.limits import real_in
+from attgym.model.limits import real_in
 from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, FloatArray, Policy, PolicyError
 from attgym.policies.npz import check_floats, read_npz, write_npz
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from attgym.constants import BEST_KNOWN_BEAM_WIDTH, DEFAULT_BEAM_WIDTH, ENV_ID_V1, REFERENCE_ETA
 from attgym.core.ties import tie_round
-from attgym.feasibility import check_feasibility
+from attgym.model.certification import check_feasibility
 from attgym.policies.base import BoolArray, PlannerPolicy, PlannerSolution, Policy, PolicyError
 
 
@@ -138,9 +138,9 @@ class RecedingBeamPolicy(Policy):
         self._plan: tuple[list[int], float] | None = None  # the incumbent: path, cost
 
     def _episode(self, env: Any) -> tuple[Any, Any, Any, str]:
-        from attgym.evaluation import CostModel
-        from attgym.feasibility import CurveChecker
-        from attgym.problem import problem_graph
+        from attgym.model.certification import CurveChecker
+        from attgym.model.costs import CostModel
+        from attgym.model.problem import problem_graph
 
         sc = env.scenario
         cost = self.cost or str(env.cost)

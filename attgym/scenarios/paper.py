@@ -46,9 +46,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from attgym.constraints import KeepOut
-from attgym.scenario import Scenario
-from attgym.spacecraft import Spacecraft
+from attgym.model.constraints import KeepOut
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
 
 __all__ = [
     "PAPER_BORESIGHT_B",

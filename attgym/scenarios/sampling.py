@@ -1,11 +1,11 @@
 """Seeded generator of feasible maneuver instances (docs/design.md §7 and §8).
 
-:func:`sample` turns one integer seed into one :class:`~attgym.scenario.Scenario`: a
+:func:`sample` turns one integer seed into one :class:`~attgym.model.scenario.Scenario`: a
 spacecraft (3 or 4 wheels, a random hub inertia), 1-4 conical constraints (keep-out cones
 around random bright objects, optionally one keep-in cone), start and goal attitudes,
 rates and wheel speeds, and a grid density ``N``. An instance is *feasible* when start
 and goal satisfy every constraint and are connected in the constrained grid graph
-(:func:`attgym.problem.problem_graph`, the one problem graph of a scenario);
+(:func:`attgym.model.problem.problem_graph`, the one problem graph of a scenario);
 infeasible draws are redrawn from
 the same random stream, so the seed alone decides the instance.
 
@@ -32,11 +32,11 @@ from typing import Any
 
 import numpy as np
 
-from attgym.constraints import KeepIn, KeepOut, is_compliant
-from attgym.grid import MRPGrid
-from attgym.problem import link_graph, problem_graph
-from attgym.scenario import Scenario
-from attgym.spacecraft import Spacecraft
+from attgym.model.constraints import KeepIn, KeepOut, is_compliant
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.problem import link_graph, problem_graph
+from attgym.model.scenario import Scenario
+from attgym.model.spacecraft import Spacecraft
 
 __all__ = [
     "SAMPLE_DEFAULTS",
@@ -185,7 +185,7 @@ def _positive(name: str, v: Any, allow_zero: bool = False) -> float:
 
 
 def endpoint_grid(scenario: Scenario) -> tuple[MRPGrid, int, int]:
-    """The scenario's grid with exact start and goal nodes (:func:`attgym.problem.problem_graph`).
+    """The grid with exact start and goal nodes (:func:`~attgym.model.problem.problem_graph`).
 
     Parameters
     ----------
@@ -208,7 +208,7 @@ def endpoint_grid(scenario: Scenario) -> tuple[MRPGrid, int, int]:
 def hops(scenario: Scenario) -> int:
     """Fewest grid links from the start node to the goal node, -1 if not connected.
 
-    :meth:`attgym.problem.ProblemGraph.hops` of the scenario's problem graph.
+    :meth:`attgym.model.problem.ProblemGraph.hops` of the scenario's problem graph.
 
     Parameters
     ----------
@@ -249,7 +249,7 @@ def is_feasible(scenario: Scenario, min_hops: int = 1) -> bool:
 
 def _direct_is_blocked(scenario: Scenario) -> bool:
     """Whether the direct start-goal trajectory violates a constraint (constraints active)."""
-    from attgym.trajectory import Trajectory
+    from attgym.model.trajectory import Trajectory
 
     wp = np.array([scenario.sigma_BN_start, scenario.sigma_BN_goal])
     traj = Trajectory.for_scenario(scenario, wp)

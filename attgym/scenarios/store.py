@@ -30,7 +30,7 @@ array                       shape            content
 ==========================  ===============  ===========================================
 
 Every float is the instance's own double, so an instance rebuilt from its row is
-bit-identical to the drawn one (same :attr:`~attgym.scenario.Scenario.hash`).
+bit-identical to the drawn one (same :attr:`~attgym.model.scenario.Scenario.hash`).
 
 Checks
     On load, the header must name the suite's current definition (suite id, seed base,
@@ -64,9 +64,9 @@ from typing import Any
 
 import numpy as np
 
-from attgym.constraints import KeepIn, KeepOut
-from attgym.scenario import SCHEMA_VERSION, Scenario
-from attgym.spacecraft import Spacecraft
+from attgym.model.constraints import KeepIn, KeepOut
+from attgym.model.scenario import SCHEMA_VERSION, Scenario
+from attgym.model.spacecraft import Spacecraft
 
 __all__ = [
     "DATA_DIR",

@@ -34,7 +34,7 @@ drawing each (10-40 ms); the stored rows are checked against the suite's definit
 and their hashes, and the tests compare them with fresh draws. Larger sizes draw the
 instances beyond the stored ones, and custom suites draw all of theirs.
 
-Each instance's :attr:`~attgym.scenario.Scenario.name` is ``"<suite>-v<version>/<i>"``
+Each instance's :attr:`~attgym.model.scenario.Scenario.name` is ``"<suite>-v<version>/<i>"``
 (not part of its hash). The version of a suite changes whenever its instances would
 change (generator, arguments or seeds); :meth:`Suite.manifest` records name, version,
 seeds and hashes next to stored results.
@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from attgym.scenario import Scenario
+from attgym.model.scenario import Scenario
 from attgym.scenarios.sampling import sample
 from attgym.scenarios.store import StoredSuite, load
 

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from attgym.core.dynamics import min_norm_map, rw_inertia
-from attgym.limits import I_B_EIG_MAX, I_B_EIG_MIN, I_W_MAX, I_W_MIN, real_array, real_in
+from attgym.model.limits import I_B_EIG_MAX, I_B_EIG_MIN, I_W_MAX, I_W_MIN, real_array, real_in
 
 FloatArray = NDArray[np.float64]
 
@@ -42,7 +42,7 @@ class Spacecraft:
     ------
     ValueError
         On entries that are not real numbers, a wrong shape, a non-finite entry or a value
-        outside its range (:mod:`attgym.limits`, docs/limits.md).
+        outside its range (:mod:`attgym.model.limits`, docs/limits.md).
 
     Notes
     -----

@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from attgym.constraints import Constraint, margins_deg
 from attgym.core import bspline
 from attgym.core.mrp import (
     mrp_distance,
@@ -19,10 +18,11 @@ from attgym.core.mrp import (
     sigma_ddot_to_omega_dot,
     sigma_dot_to_omega,
 )
-from attgym.feasibility import DEFAULT_TOL_DEG, MarginCheck, certified_margin
+from attgym.model.certification import DEFAULT_TOL_DEG, MarginCheck, certified_margin
+from attgym.model.constraints import Constraint, margins_deg
 
 if TYPE_CHECKING:
-    from attgym.scenario import Scenario
+    from attgym.model.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 
@@ -235,10 +235,10 @@ class Trajectory:
         ----------
         constraints : sequence of KeepOut / KeepIn
         tol_deg : float
-            Tolerance, deg (default :data:`attgym.feasibility.DEFAULT_TOL_DEG`).
+            Tolerance, deg (default :data:`attgym.model.certification.DEFAULT_TOL_DEG`).
 
         Returns
         -------
-        attgym.feasibility.MarginCheck
+        attgym.model.certification.MarginCheck
         """
         return certified_margin(self.knots, self.ctrl, self.degree, self.T, constraints, tol_deg)

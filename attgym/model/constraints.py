@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from attgym.core import cones
 from attgym.core.mrp import mrp_to_dcm
-from attgym.limits import short_repr
+from attgym.model.limits import short_repr
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -1,7 +1,7 @@
 """The problem graph of a scenario, built and cached in one place.
 
 A scenario's *problem graph* is its constrained MRP grid with the exact start and goal
-attitudes on their nearest free nodes (:meth:`attgym.grid.MRPGrid.with_endpoints`), the
+attitudes on their nearest free nodes (:meth:`attgym.model.mrp_grid.MRPGrid.with_endpoints`), the
 start and goal node indices, the unweighted link graph and its connected components.
 The planner (:func:`attgym.planning.plan`), the instance generator
 (:mod:`attgym.scenarios.sampling`), the environment and the policies all take it from
@@ -17,7 +17,7 @@ here:
 :func:`clear_caches`       forget both caches (timings that must include the build)
 =========================  ==========================================================
 
-A grid from :meth:`~attgym.grid.MRPGrid.with_endpoints` keeps the base grid's keys,
+A grid from :meth:`~attgym.model.mrp_grid.MRPGrid.with_endpoints` keeps the base grid's keys,
 free flags and links (and recomputes only the links at the two endpoints), so
 reachability is read from the base grid's labels unless ``with_endpoints`` removed an
 endpoint's twin node (then the links differ and the labels are computed again).
@@ -34,9 +34,9 @@ import scipy.sparse
 import scipy.sparse.csgraph
 from numpy.typing import NDArray
 
-from attgym.constraints import Constraint
-from attgym.grid import MRPGrid
-from attgym.scenario import Scenario
+from attgym.model.constraints import Constraint
+from attgym.model.mrp_grid import MRPGrid
+from attgym.model.scenario import Scenario
 
 __all__ = [
     "BASE_GRID_CACHE",
@@ -116,7 +116,7 @@ def base_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, Int
     """``MRPGrid(N, constraints)`` with its link lengths computed, and its component labels.
 
     Cached (:data:`BASE_GRID_CACHE` entries). The link lengths are computed once:
-    :meth:`~attgym.grid.MRPGrid.with_endpoints` then patches only the start's and the
+    :meth:`~attgym.model.mrp_grid.MRPGrid.with_endpoints` then patches only the start's and the
     goal's links instead of every grid from it computing all of them again.
     :meth:`ProblemGraph.build` shares the cached grid but does not compute the lengths:
     a grid from it computes them when they are first used (metric A*).
@@ -159,7 +159,7 @@ class ProblemGraph:
         ------
         ValueError
             If start and goal map to the same grid node (and the other errors of
-            :meth:`~attgym.grid.MRPGrid.with_endpoints`).
+            :meth:`~attgym.model.mrp_grid.MRPGrid.with_endpoints`).
         """
         base, labels = _links_grid(N, constraints)
         grid, i0, i1 = base.with_endpoints(sigma_start, sigma_goal)

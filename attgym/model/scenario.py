@@ -12,10 +12,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from attgym.constraints import KeepIn, KeepOut, constraint_from_dict, require_compliant
 from attgym.core.mrp import mrp_switch
 from attgym.io import load_json
-from attgym.limits import (
+from attgym.model.constraints import KeepIn, KeepOut, constraint_from_dict, require_compliant
+from attgym.model.limits import (
     N_CTRL_MAX,
     N_CTRL_MIN,
     N_MAX,
@@ -31,7 +31,7 @@ from attgym.limits import (
     real_in,
     short_repr,
 )
-from attgym.spacecraft import Spacecraft
+from attgym.model.spacecraft import Spacecraft
 
 #: Version of the JSON schema written by :meth:`Scenario.to_dict`.
 SCHEMA_VERSION = 1
@@ -55,7 +55,7 @@ def _short_set(v: np.ndarray) -> np.ndarray:
 
 
 def _rate3(name: str, v: Any) -> Vec3:
-    """A body rate in rad/s, norm at most :data:`~attgym.limits.OMEGA_BODY_MAX`."""
+    """A body rate in rad/s, norm at most :data:`~attgym.model.limits.OMEGA_BODY_MAX`."""
     w = _vec3(name, v)
     norm = math.hypot(*w)
     if norm > OMEGA_BODY_MAX:
@@ -71,7 +71,7 @@ class Scenario:
     """One constrained slew: spacecraft, constraints, boundary states and settings.
 
     Every number is checked against a physical range when the scenario is built
-    (:mod:`attgym.limits`, docs/limits.md); a value outside it, of the wrong type or not
+    (:mod:`attgym.model.limits`, docs/limits.md); a value outside it, of the wrong type or not
     finite raises, naming the field and the rule.
 
     Parameters
@@ -104,7 +104,7 @@ class Scenario:
         composite Gauss-Legendre rule, exactly ``max(samples, 3 * panels)`` of them
         (panels: the knot spans, split into equal parts when a span would get more than
         48 nodes); the costs are integrated from them without further evaluations
-        (:func:`attgym.evaluation.panel_integrals`). Method "rk4": uniform samples, the
+        (:func:`attgym.model.costs.panel_integrals`). Method "rk4": uniform samples, the
         RK4 steps between them and the trapezoid rule.
     wheel_method : {"exact", "rk4"}
         Wheel speeds by momentum conservation with composite Gauss-Legendre quadrature

@@ -20,12 +20,12 @@ import numpy as np
 import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
-from attgym.constraints import Constraint, _attitudes, as_constraints, cone_arrays
-from attgym.constraints import require_compliant as _require_compliant
 from attgym.core import grid as _g
 from attgym.core import grid_kernels as _gk
 from attgym.core.kernels import mrp_dist
 from attgym.core.mrp import SHADOW_EPS, mrp_to_dcm
+from attgym.model.constraints import Constraint, _attitudes, as_constraints, cone_arrays
+from attgym.model.constraints import require_compliant as _require_compliant
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -115,7 +115,7 @@ def _lengths_all_free(N: int) -> FloatArray:
 
 
 def _free_flags(constraints: tuple[Constraint, ...], C_BN: FloatArray) -> BoolArray:
-    """:func:`attgym.constraints.is_compliant` of the attitudes of ``C_BN`` (compiled)."""
+    """:func:`attgym.model.constraints.is_compliant` of the attitudes of ``C_BN`` (compiled)."""
     out = np.ones(C_BN.shape[0], dtype=bool)
     if constraints:
         _gk.cone_free(C_BN, *cone_arrays(constraints), out)
@@ -123,7 +123,7 @@ def _free_flags(constraints: tuple[Constraint, ...], C_BN: FloatArray) -> BoolAr
 
 
 def _check_endpoints(constraints: tuple[Constraint, ...], s0: FloatArray, s1: FloatArray) -> None:
-    """:func:`attgym.constraints.require_compliant` of the start, then the goal (compiled test).
+    """:func:`~attgym.model.constraints.require_compliant` of the start, then the goal; compiled.
 
     The DCMs of both come from one :func:`~attgym.core.mrp.mrp_to_dcm` call; a stacked
     ``matmul`` multiplies each matrix as a single one does, so they are the same bits.

@@ -24,9 +24,9 @@ from attgym.constants import COST_NAMES as COST_NAMES
 from attgym.core import dynamics as dyn
 from attgym.core import kernels
 from attgym.core.mrp import mrp_distance, mrp_switch
-from attgym.feasibility import reported_margin_deg
-from attgym.scenario import Scenario
-from attgym.trajectory import Trajectory
+from attgym.model.certification import reported_margin_deg
+from attgym.model.scenario import Scenario
+from attgym.model.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -114,7 +114,7 @@ class Evaluation:
     min_margin_deg : float
         Worst constraint margin of the continuous curve, deg, certified: positive
         exactly when the whole curve keeps every constraint
-        (:func:`attgym.feasibility.reported_margin_deg`; ``inf`` without constraints).
+        (:func:`attgym.model.certification.reported_margin_deg`; ``inf`` without constraints).
     """
 
     costs: dict[str, float]
@@ -331,7 +331,7 @@ def evaluate_path(
         Validated for compatibility (at least :data:`MIN_CHECK_SAMPLES_PER_SEGMENT` per
         waypoint interval, plus one; :func:`check_samples_for`), but no longer decides the
         margin: the continuous curve's margin is certified
-        (:func:`attgym.feasibility.reported_margin_deg`, docs/design.md §5.7).
+        (:func:`attgym.model.certification.reported_margin_deg`, docs/design.md §5.7).
 
     Returns
     -------

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from attgym.constraints import Constraint, KeepIn, KeepOut, as_constraints
 from attgym.core import feasibility as fk
 from attgym.core import kernels
 from attgym.core.feasibility import PackedCones
 from attgym.core.kernels import PathParams
+from attgym.model.constraints import Constraint, KeepIn, KeepOut, as_constraints
 
 FloatArray = NDArray[np.float64]
 
@@ -220,7 +220,7 @@ def certified_margin(
     Parameters
     ----------
     knots, ctrl, degree
-        The spline ``sigma(u)``, ``u = t / T`` (:class:`attgym.trajectory.Trajectory`).
+        The spline ``sigma(u)``, ``u = t / T`` (:class:`attgym.model.trajectory.Trajectory`).
     T : float
         Duration, s.
     constraints : sequence of KeepOut / KeepIn
@@ -260,7 +260,7 @@ class CurveChecker:
     omega_0, omega_q : ndarray, shape (3,)
         End rates in B, rad/s.
     par : PathParams
-        The kernels' settings (:attr:`attgym.evaluation.CostModel.par`).
+        The kernels' settings (:attr:`attgym.model.costs.CostModel.par`).
     constraints : sequence of KeepOut / KeepIn
         The scenario's own (not inflated) constraints.
     margin_deg : float

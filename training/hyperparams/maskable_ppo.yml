@@ -53,8 +53,8 @@ attgym/ConstrainedSlew-v1:
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"
-  env_wrapper:
-    - training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}
+  # No reward wrapper: training optimises the registered environment's own reward (with
+  # the v0 block's ProgressShaping it learned no better: docs/learning.md, reward ablation).
   env_kwargs:
     suite: train
     suite_size: 3000

@@ -1,18 +1,24 @@
 #!/bin/sh
-# Learned baselines at their budgets (docs/learning.md, docs/results/learning/): each run
-# trains on the registered attgym/ConstrainedSlew-v1 (the YAML's block, no reward wrapper),
-# scores a checkpoint every 100k env steps on val (training.curves) and copies its
-# val-selected policy and run record beside the curves. A finished run is read back, an
-# interrupted one resumes, so the script can be rerun until it completes.
+# Learned baselines at their budgets (docs/learning.md, docs/results/learning/). Each run
+# trains on the registered attgym/ConstrainedSlew-v1 (the YAML's v1 block, no reward
+# wrapper unless a group says otherwise), scores a checkpoint every 100k env steps on val
+# (training.curves, cached beside each checkpoint) and copies its val-selected policy and
+# run record beside the curves. A finished run is read back and an interrupted one
+# resumes, so the script can be rerun until it completes. Groups:
+#   default  MaskablePPO from scratch, default observation, 3 seeds x 1M
+#   turn     the same with the per-action turn features, 3 seeds x 1M
 #   shipped  MaskablePPO from scratch, the shipped policy's observation, 5 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
-# The default-observation and turn-feature runs are training/scratch_baselines.sh.
-# Run from the repository root: sh training/learned_baselines.sh [GROUP ...]
+#   shaping  reward ablation: the default group with the v0 block's ProgressShaping
+# Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all)
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
 COMMON="--eval-freq 100000 --save-freq 100000 --eval-suite val --eval-episodes 50 --no-progress --no-tensorboard -v 0"
 BASE="--baseline shipped-policy=reference --baseline rollout-feasible=rollout-feasible --baseline greedy=greedy"
+DEFAULT_OBS="turn_features:False rollout_features:False feasibility_features:False"
+TURN_OBS="turn_features:True rollout_features:False feasibility_features:False"
+SHAPING="env_wrapper:[{training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}}]"
 run() {  # run RUN OUT ALGO STEPS SEED [ARGS...]: one resumable run; its export copied to OUT
   RUN=$1; OUT=$2; ALGO=$3; STEPS=$4; S=$5; shift 5
   mkdir -p $OUT/policies
@@ -24,7 +30,7 @@ run() {  # run RUN OUT ALGO STEPS SEED [ARGS...]: one resumable run; its export 
         --log-dir $RUN
     fi
   fi
-  cp $RUN/best_policy.npz $OUT/policies/seed_$S.npz 2>/dev/null || true
+  cp $RUN/best_policy.npz $OUT/policies/seed_$S.npz
   cp $RUN/run.json $OUT/policies/seed_$S.run.json
 }
 dirs() {  # dirs PREFIX SEED...: runs/PREFIX_S0,runs/PREFIX_S1,...
@@ -32,9 +38,21 @@ dirs() {  # dirs PREFIX SEED...: runs/PREFIX_S0,runs/PREFIX_S1,...
   for S in "$@"; do L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-shipped noop}
+GROUPS=${*:-default turn shipped noop shaping}
 for G in $GROUPS; do
   case $G in
+  default)
+    OUT=docs/results/learning/scratch-default
+    for S in 0 1 2; do run runs/scratch_plain_$S $OUT maskable_ppo 1000000 $S --env-kwargs $DEFAULT_OBS; done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, default observation (v1)=$(dirs scratch_plain 0 1 2)"
+    ;;
+  turn)
+    OUT=docs/results/learning/scratch-turn
+    for S in 0 1 2; do run runs/scratch_turnplain_$S $OUT maskable_ppo 1000000 $S --env-kwargs $TURN_OBS; done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, turn features (v1)=$(dirs scratch_turnplain 0 1 2)"
+    ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped
     for S in 0 1 2 3 4; do run runs/scratch_shipped_$S $OUT maskable_ppo 2000000 $S; done
@@ -51,6 +69,15 @@ for G in $GROUPS; do
     $PY -m training.curves $BASE --out $OUT \
       --group "DQN from scratch, no-op variant (v1)=$(dirs noop_dqn 0 1 2)"
     ;;
-  *) echo "unknown group $G (shipped, noop)" >&2; exit 2 ;;
+  shaping)
+    OUT=docs/results/learning/ablation-shaping
+    for S in 0 1 2; do
+      run runs/scratch_shaped_$S $OUT maskable_ppo 1000000 $S --hyperparams "$SHAPING" --env-kwargs $DEFAULT_OBS
+    done
+    $PY -m training.curves --baseline greedy=greedy --out $OUT \
+      --group "with ProgressShaping (training-time wrapper)=$(dirs scratch_shaped 0 1 2)" \
+      --group "the registered environment's reward=$(dirs scratch_plain 0 1 2)"
+    ;;
+  *) echo "unknown group $G (default, turn, shipped, noop, shaping)" >&2; exit 2 ;;
   esac
 done

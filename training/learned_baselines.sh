@@ -8,9 +8,11 @@
 #   default  MaskablePPO from scratch, default observation, 3 seeds x 1M
 #   turn     the same with the per-action turn features, 3 seeds x 1M
 #   shipped  MaskablePPO from scratch, the shipped policy's observation, 5 seeds x 2M
+#   penalty  the shipped group with violation:penalty (the violation depth in the reward)
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   shaping  reward ablation: the default group with the v0 block's ProgressShaping
-# Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all)
+# Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
+# SEEDS="0 1" limits the shipped and penalty groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -33,12 +35,12 @@ run() {  # run RUN OUT ALGO STEPS SEED [ARGS...]: one resumable run; its export 
   cp $RUN/best_policy.npz $OUT/policies/seed_$S.npz
   cp $RUN/run.json $OUT/policies/seed_$S.run.json
 }
-dirs() {  # dirs PREFIX SEED...: runs/PREFIX_S0,runs/PREFIX_S1,...
+dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PREFIX_S1,...
   P=$1; shift; L=""
-  for S in "$@"; do L="$L${L:+,}runs/${P}_$S"; done
+  for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default turn shipped noop shaping}
+GROUPS=${*:-default turn shipped penalty noop shaping}
 for G in $GROUPS; do
   case $G in
   default)
@@ -55,9 +57,17 @@ for G in $GROUPS; do
     ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped
-    for S in 0 1 2 3 4; do run runs/scratch_shipped_$S $OUT maskable_ppo 2000000 $S; done
+    for S in ${SEEDS:-0 1 2 3 4}; do run runs/scratch_shipped_$S $OUT maskable_ppo 2000000 $S; done
     $PY -m training.curves $BASE --out $OUT \
       --group "MaskablePPO from scratch, shipped observation (v1)=$(dirs scratch_shipped 0 1 2 3 4)"
+    ;;
+  penalty)
+    OUT=docs/results/learning/scratch-shipped-penalty
+    for S in ${SEEDS:-0 1 2}; do
+      run runs/scratch_shippen_$S $OUT maskable_ppo 2000000 $S --env-kwargs violation:penalty
+    done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, shipped observation, violation penalty (v1)=$(dirs scratch_shippen 0 1 2)"
     ;;
   noop)
     OUT=docs/results/learning/noop-ppo
@@ -78,6 +88,6 @@ for G in $GROUPS; do
       --group "with ProgressShaping (training-time wrapper)=$(dirs scratch_shaped 0 1 2)" \
       --group "the registered environment's reward=$(dirs scratch_plain 0 1 2)"
     ;;
-  *) echo "unknown group $G (default, turn, shipped, noop, shaping)" >&2; exit 2 ;;
+  *) echo "unknown group $G (default, turn, shipped, penalty, noop, shaping)" >&2; exit 2 ;;
   esac
 done

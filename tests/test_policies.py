@@ -135,6 +135,64 @@ def test_npz_training_layout_equals_torch_layout(tmp_path):
         MLPPolicy.from_npz(tmp_path / "v2.npz")
 
 
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize(
+    "rel",
+    [
+        "attgym/data/policies/reference.npz",
+        "docs/results/learning/scratch-default/policies/seed_0.npz",
+        "docs/results/learning/scratch-turn/policies/seed_1.npz",
+    ],
+)
+def test_a_stored_policy_read_and_written_again_has_the_same_bytes(tmp_path, rel):
+    """The one writer (``write_policy_npz``) keeps the entry order, so a rewrite is exact."""
+    src = ROOT / rel
+    if not src.is_file():
+        pytest.skip(f"{rel} is not in this checkout")
+    out = MLPPolicy.from_npz(src).to_npz(tmp_path / "again.npz")
+    assert out.read_bytes() == src.read_bytes()
+
+
+def test_the_mlp_writer_gives_the_bytes_of_its_layout(tmp_path):
+    """``write_npz``: the layers, then the header entries in the format's order."""
+    from attgym.policies.npz import write_npz
+
+    rng = np.random.default_rng(0)
+    layers = [
+        (rng.normal(size=(OBS, 8)).astype(np.float32), rng.normal(size=8).astype(np.float32)),
+        (rng.normal(size=(8, NA)).astype(np.float32), rng.normal(size=NA).astype(np.float32)),
+    ]
+    meta = {"seed": 1, "when": np.float64(2.5)}  # a value JSON has no type for: its str
+    norm = {"obs_mean": np.zeros(OBS, np.float32), "obs_var": np.ones(OBS, np.float32)}
+    want = {
+        "W0": layers[0][0], "b0": layers[0][1], "Wout": layers[1][0], "bout": layers[1][1],
+        "activation": np.array("relu"), "n_hidden": np.array(1, dtype=np.int64),
+        "obs_dim": np.array(OBS, dtype=np.int64), "n_actions": np.array(NA, dtype=np.int64),
+        "output": np.array("logits"), "algo": np.array("ppo"),
+        "env_id": np.array("attgym/ConstrainedSlew-v1"),
+        "env_kwargs_json": np.array(json.dumps({"mask_visited": True}, sort_keys=True)),
+        "meta_json": np.array(json.dumps(meta, sort_keys=True, default=str)),
+        "format": np.array("attgym-mlp-policy"), "format_version": np.array(1, dtype=np.int64),
+        **norm,
+    }  # fmt: skip
+    buf = io.BytesIO()
+    np.savez(buf, **want)
+    got = write_npz(
+        tmp_path / "p.npz", layers, activation="relu", output="logits", algo="ppo",
+        env_id="attgym/ConstrainedSlew-v1", env_kwargs={"mask_visited": True}, meta=meta,
+        normalisation=norm,
+    )  # fmt: skip
+    assert got.read_bytes() == buf.getvalue()
+    with pytest.raises(TypeError, match=r"env_kwargs\[bad\]"):
+        write_npz(
+            tmp_path / "q.npz", layers, activation="relu", output="logits", algo="ppo",
+            env_id="x", env_kwargs={"bad": object()}, meta={},
+        )  # fmt: skip
+    assert not (tmp_path / "q.npz").exists()
+
+
 def test_training_export_matches(tmp_path, suite3):
     """A MaskablePPO exported by training/export.py acts as model.predict does."""
     pytest.importorskip("torch")

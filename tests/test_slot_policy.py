@@ -164,3 +164,27 @@ def test_acts_in_the_environment():
     other = gym.make("attgym/ConstrainedSlew-v1", suite="test")
     with pytest.raises(PolicyError, match="build it with"):
         p.check_env(other.unwrapped)
+
+
+def test_the_one_writer_gives_the_bytes_of_the_slot_layout(tmp_path):
+    """``to_npz`` (the one policy writer) stores the weights, then the header in its order."""
+    import io
+    import json
+
+    p = random_policy(seed=2)
+    p.algo, p.meta = "maskable_ppo", {"seed": 3, "x": np.float32(1.5)}  # str fallback
+    want = {
+        **p.weights,
+        "format": np.array("attgym-slot-policy"),
+        "format_version": np.array(1, dtype=np.int64),
+        "env_id": np.array(p.env_id),
+        "env_kwargs_json": np.array(json.dumps(p.env_kwargs, sort_keys=True)),
+        "algo": np.array("maskable_ppo"),
+        "meta_json": np.array(json.dumps(p.meta, sort_keys=True, default=str)),
+    }
+    buf = io.BytesIO()
+    np.savez(buf, **want)
+    first = p.to_npz(tmp_path / "a.npz").read_bytes()
+    assert first == buf.getvalue()
+    again = SlotPolicy.from_npz(tmp_path / "a.npz").to_npz(tmp_path / "b.npz")
+    assert again.read_bytes() == first

@@ -3,7 +3,9 @@
 attgym scores learned policies with its own numpy code (``attgym evaluate --policy
 policy.npz``), so a shipped policy is a plain :func:`numpy.savez` archive of arrays: no
 pickle, no torch, no Stable-Baselines3 at evaluation time. :func:`export_npz` writes it
-(atomically) with attgym's one writer (:func:`attgym.policies.npz.write_npz`);
+(atomically) with attgym's one policy writer (:func:`attgym.policies.npz.write_policy_npz`,
+through :func:`~attgym.policies.npz.write_npz` for an MLP and
+:meth:`attgym.policies.SlotPolicy.to_npz` for the action-scoring policy);
 :class:`NpzPolicy` reads it with the one reader and runs the one forward pass
 (:class:`attgym.policies.MLPPolicy`).
 
@@ -274,7 +276,6 @@ def export_npz(
         env_kwargs=dict(env_kwargs or {}),
         meta=info,
         normalisation=_obs_normalisation(vec_normalize),
-        json_default=str,
     )
 
 

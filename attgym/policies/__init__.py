@@ -54,9 +54,11 @@ spec                       policy
 The ``.npz`` policy format
 --------------------------
 ``attgym-mlp-policy`` version 1: read by :func:`~attgym.policies.npz.read_npz` and written
-by :func:`~attgym.policies.npz.write_npz` (the one reader and writer, used by
-:meth:`MLPPolicy.from_npz`, :meth:`MLPPolicy.to_npz` and ``training/export.py``'s
-``export_npz``). Arrays:
+by :func:`~attgym.policies.npz.write_npz` (used by :meth:`MLPPolicy.from_npz`,
+:meth:`MLPPolicy.to_npz` and ``training/export.py``'s ``export_npz``). Every policy
+``.npz``, this format and the action-scoring ``attgym-slot-policy`` of
+:class:`SlotPolicy`, is written by the one writer
+:func:`~attgym.policies.npz.write_policy_npz`. Arrays:
 
 ===========================  =========================================================
 name                         content
@@ -96,7 +98,8 @@ Modules
   each A* solver;
 * :mod:`attgym.policies.mlp` - :class:`MLPPolicy`, the NumPy forward pass;
 * :mod:`attgym.policies.slot` - :class:`SlotPolicy`, the action-scoring network;
-* :mod:`attgym.policies.npz` - the ``.npz`` format: :func:`read_npz`, :func:`write_npz`;
+* :mod:`attgym.policies.npz` - the ``.npz`` files: :func:`read_npz`, :func:`write_npz`,
+  :func:`~attgym.policies.npz.write_policy_npz` (the one writer);
 * :mod:`attgym.policies.sb3` - SB3 ``.zip`` files (weights only, or SB3's own loader);
 * this package - the registry: :func:`load_policy`, :data:`BUILTIN_POLICIES`, and every
   name above.

@@ -1,9 +1,21 @@
-"""The ``.npz`` policy format: the one reader (:func:`read_npz`) and writer (:func:`write_npz`).
+"""The ``.npz`` policy files: the one writer (:func:`write_policy_npz`) and their readers.
 
-The format is described in :mod:`attgym.policies`. :meth:`attgym.policies.MLPPolicy.from_npz`
-and :meth:`~attgym.policies.MLPPolicy.to_npz` use these, and so does the training
-export (``training.export.export_npz``). The reader infers the layout of a file
-without ``format`` (weights shaped (out, in)) and refuses an ambiguous one.
+Two formats share the file layout, weights then a header of plain arrays (``format``,
+``format_version``, ``env_id``, ``env_kwargs_json``, ``algo``, ``meta_json``):
+
+* ``attgym-mlp-policy`` (:data:`NPZ_FORMAT`, described in :mod:`attgym.policies`):
+  written by :func:`write_npz`, read by :func:`read_npz`, the files of
+  :meth:`attgym.policies.MLPPolicy.from_npz` / :meth:`~attgym.policies.MLPPolicy.to_npz`
+  and of the training export (``training.export.export_npz``); the reader infers the
+  layout of a file without ``format`` (weights shaped (out, in)) and refuses an
+  ambiguous one;
+* ``attgym-slot-policy`` (:data:`SLOT_NPZ_FORMAT`): the action-scoring policy
+  (:meth:`attgym.policies.SlotPolicy.to_npz` / ``from_npz``).
+
+Every policy file is written by :func:`write_policy_npz` (atomically, in a fixed entry
+order per format, so a policy read and written again gives the same bytes), with one
+JSON rule: ``env_kwargs_json`` is strict JSON, ``meta_json`` falls back to ``str`` for
+values JSON has no type for. :func:`read_header` reads the header of both formats.
 """
 
 from __future__ import annotations
@@ -13,7 +25,7 @@ import json
 import os
 import re
 import zipfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,11 +37,31 @@ from attgym.constants import ENV_ID
 from attgym.io import atomic_write_bytes, load_json
 from attgym.policies.base import PolicyError
 
-#: The ``format`` entry of policy files (``training/export.py`` writes them).
+#: The ``format`` entry of MLP policy files (``training/export.py`` writes them).
 NPZ_FORMAT = "attgym-mlp-policy"
 
-
 NPZ_FORMAT_VERSION = 1
+
+#: The ``format`` entry of action-scoring policy files (:class:`attgym.policies.SlotPolicy`).
+SLOT_NPZ_FORMAT = "attgym-slot-policy"
+
+SLOT_NPZ_FORMAT_VERSION = 1
+
+#: The version this attgym reads and writes, by format.
+FORMAT_VERSIONS = {NPZ_FORMAT: NPZ_FORMAT_VERSION, SLOT_NPZ_FORMAT: SLOT_NPZ_FORMAT_VERSION}
+
+#: Header entries of each format, in the order they follow the weights in its files
+#: (``numpy.savez`` keeps the order, and the bytes of a rewritten file with it).
+HEADER_ENTRIES = {
+    NPZ_FORMAT: (
+        "activation", "n_hidden", "obs_dim", "n_actions", "output", "algo", "env_id",
+        "env_kwargs_json", "meta_json", "format", "format_version",
+    ),
+    SLOT_NPZ_FORMAT: ("format", "format_version", "env_id", "env_kwargs_json", "algo", "meta_json"),
+}  # fmt: skip
+
+#: Entries every format's header has (:func:`write_policy_npz` makes them).
+_COMMON_ENTRIES = ("format", "format_version", "env_id", "env_kwargs_json", "algo", "meta_json")
 
 
 #: Largest total of the (uncompressed) arrays of a policy ``.npz``, bytes: the same
@@ -197,6 +229,90 @@ def npz_format(path: str | os.PathLike[str]) -> str | None:
     return _as_str(arrays["format"], "format", where) if "format" in arrays else None
 
 
+def check_format(
+    arrays: Mapping[str, NDArray[Any]], where: str, expect: str, *, unversioned: bool = False
+) -> str | None:
+    """The file's ``format`` entry, checked to be ``expect`` at the version this attgym reads.
+
+    Parameters
+    ----------
+    arrays : mapping of str to ndarray
+        The file's arrays (:func:`load_arrays`).
+    where : str
+        The file, for messages.
+    expect : str
+        A key of :data:`FORMAT_VERSIONS`.
+    unversioned : bool
+        Accept a file without ``format`` (an early ``attgym-mlp-policy`` file); None is
+        then returned.
+
+    Raises
+    ------
+    PolicyError
+        Naming the file's format and version and the ones expected.
+    """
+    fmt = _as_str(arrays["format"], "format", where) if "format" in arrays else None
+    if fmt is None and unversioned:
+        return None
+    version = _as_int(arrays.get("format_version", np.array(-1)), "format_version", where)
+    if fmt != expect or version != FORMAT_VERSIONS[expect]:
+        raise PolicyError(
+            f"{where}: format {fmt!r} version {version}; this attgym reads {expect!r} version "
+            f"{FORMAT_VERSIONS[expect]} here"
+        )
+    return fmt
+
+
+@dataclass(frozen=True)
+class PolicyHeader:
+    """The entries of a policy ``.npz`` that every format has, decoded (:func:`read_header`).
+
+    Attributes
+    ----------
+    env_id : str
+        ``attgym/ConstrainedSlew-v0`` for a file without one.
+    env_kwargs, meta : dict
+        ``env_kwargs_json`` and ``meta_json`` (empty where absent or empty).
+    algo : str
+        ``""`` for a file without one.
+    """
+
+    env_id: str
+    env_kwargs: dict[str, Any]
+    meta: dict[str, Any]
+    algo: str
+
+
+def read_header(arrays: Mapping[str, NDArray[Any]], where: str) -> PolicyHeader:
+    """Decode ``env_id``, ``env_kwargs_json``, ``meta_json`` and ``algo`` (both formats).
+
+    Raises
+    ------
+    PolicyError
+        If an entry is not one string, or a JSON entry is not valid JSON (a key given
+        twice included) or not a JSON object; the message names the file and the entry.
+    """
+    objects: dict[str, dict[str, Any]] = {}
+    for key in ("env_kwargs_json", "meta_json"):
+        objects[key] = {}
+        if key not in arrays:
+            continue
+        text = _as_str(arrays[key], key, where)
+        try:
+            val = load_json(text) if text else {}
+        except ValueError as exc:  # invalid JSON, a duplicate key
+            raise PolicyError(f"{where}: {key} is not valid JSON: {exc}") from None
+        if not isinstance(val, dict):
+            raise PolicyError(f"{where}: {key} must be a JSON object")
+        objects[key] = val
+    return PolicyHeader(
+        env_id=_as_str(arrays["env_id"], "env_id", where) if "env_id" in arrays else ENV_ID,
+        env_kwargs=objects["env_kwargs_json"],
+        meta=objects["meta_json"],
+        algo=_as_str(arrays["algo"], "algo", where) if "algo" in arrays else "",
+    )
+
+
 def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
     """Read a weights-only policy ``.npz`` (the one reader; format in :mod:`attgym.policies`).
 
@@ -216,14 +332,7 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
                 f"{where}: missing array {k!r} (has {sorted(arrays)}); expected W0, b0, "
                 "..., Wout, bout, activation, obs_dim, n_actions, env_id, env_kwargs_json"
             )
-    fmt = _as_str(arrays["format"], "format", where) if "format" in arrays else None
-    if fmt is not None:
-        version = _as_int(arrays.get("format_version", np.array(-1)), "format_version", where)
-        if fmt != NPZ_FORMAT or version != NPZ_FORMAT_VERSION:
-            raise PolicyError(
-                f"{where}: format {fmt!r} version {version}; this attgym reads "
-                f"{NPZ_FORMAT!r} version {NPZ_FORMAT_VERSION}"
-            )
+    fmt = check_format(arrays, where, NPZ_FORMAT, unversioned=True)
     n_hidden = 0
     while f"W{n_hidden}" in arrays:
         if f"b{n_hidden}" not in arrays:
@@ -256,19 +365,7 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
         raise PolicyError(f"{where}: array 'activation' must hold strings, got {act.dtype}")
     acts = [a.decode() if isinstance(a, bytes) else str(a) for a in act.reshape(-1).tolist()]
     activation: str | list[str] = acts[0] if len(acts) == 1 else acts
-    env_id = _as_str(arrays["env_id"], "env_id", where) if "env_id" in arrays else ENV_ID
-    env_kwargs: dict[str, Any] = {}
-    meta: dict[str, Any] = {}
-    for key, target in (("env_kwargs_json", env_kwargs), ("meta_json", meta)):
-        if key in arrays:
-            text = _as_str(arrays[key], key, where)
-            try:
-                val = load_json(text) if text else {}
-            except ValueError as exc:  # invalid JSON, a duplicate key
-                raise PolicyError(f"{where}: {key} is not valid JSON: {exc}") from None
-            if not isinstance(val, dict):
-                raise PolicyError(f"{where}: {key} must be a JSON object")
-            target.update(val)
+    header = read_header(arrays, where)
 
     def scalar(k: str, default: float) -> float:  # its range: MLPPolicy's
         if k not in arrays:
@@ -286,16 +383,115 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
         activation=activation,
         obs_dim=obs_dim,
         n_actions=n_actions,
-        env_id=env_id,
-        env_kwargs=env_kwargs,
-        meta=meta,
-        algo=_as_str(arrays["algo"], "algo", where) if "algo" in arrays else "",
+        env_id=header.env_id,
+        env_kwargs=header.env_kwargs,
+        meta=header.meta,
+        algo=header.algo,
         output=_as_str(arrays["output"], "output", where) if "output" in arrays else "logits",
         obs_mean=arrays.get("obs_mean"),
         obs_var=arrays.get("obs_var"),
         obs_clip=scalar("obs_clip", 10.0),
         obs_epsilon=scalar("obs_epsilon", 1e-8),
     )
+
+
+def _json_entry(obj: Mapping[str, Any], name: str, *, fallback: bool) -> NDArray[Any]:
+    """``obj`` as a sorted JSON string array (``fallback``: ``str`` of what JSON cannot hold)."""
+    obj = dict(obj)
+    try:
+        text = json.dumps(obj, sort_keys=True, default=str if fallback else None)
+    except TypeError as exc:
+        bad = [k for k, v in obj.items() if not _is_json(v)]
+        raise TypeError(
+            f"{name}[{bad[0] if bad else '?'}]: {exc}; {name} must hold only JSON values "
+            "(str, int, float, bool, None, and lists and objects of them)"
+        ) from None
+    return np.array(text)
+
+
+def _is_json(value: Any) -> bool:
+    try:
+        json.dumps(value)
+    except TypeError:
+        return False
+    return True
+
+
+def write_policy_npz(
+    path: str | os.PathLike[str],
+    fmt: str,
+    weights: Mapping[str, NDArray[Any]],
+    *,
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+    algo: str,
+    meta: Mapping[str, Any],
+    entries: Mapping[str, NDArray[Any]] | None = None,
+    extra: Mapping[str, NDArray[Any]] | None = None,
+) -> Path:
+    """Write a weights-only policy ``.npz`` atomically: the one writer of policy files.
+
+    The file holds ``weights`` (in their order), then the header entries of ``fmt`` in
+    :data:`HEADER_ENTRIES` order, then ``extra``; no pickled object.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination (used as given: no suffix is added).
+    fmt : str
+        :data:`NPZ_FORMAT` or :data:`SLOT_NPZ_FORMAT`; ``format_version`` is its
+        :data:`FORMAT_VERSIONS` entry.
+    weights : mapping of str to ndarray
+        The network's arrays, stored as given.
+    env_id, algo : str
+    env_kwargs : mapping
+        The training environment's arguments, stored as sorted strict JSON
+        (``env_kwargs_json``).
+    meta : mapping
+        Free metadata, stored as sorted JSON (``meta_json``); a value JSON has no type for
+        is stored as its ``str``.
+    entries : mapping of str to ndarray, optional
+        The format's own header entries (``attgym-mlp-policy``: ``activation``,
+        ``n_hidden``, ``obs_dim``, ``n_actions``, ``output``).
+    extra : mapping of str to ndarray, optional
+        Optional entries after the header (the MLP's ``obs_mean`` ...).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    TypeError
+        If ``env_kwargs`` holds a value that is not JSON, naming its key.
+    ValueError
+        If ``fmt`` is not a known format or ``entries`` are not the format's own header
+        entries.
+    """
+    if fmt not in HEADER_ENTRIES:
+        raise ValueError(f"fmt={fmt!r} is not a policy format (one of {sorted(HEADER_ENTRIES)})")
+    header: dict[str, NDArray[Any]] = {
+        "format": np.array(fmt),
+        "format_version": np.array(FORMAT_VERSIONS[fmt], dtype=np.int64),
+        "env_id": np.array(env_id),
+        "env_kwargs_json": _json_entry(env_kwargs, "env_kwargs", fallback=False),
+        "algo": np.array(algo),
+        "meta_json": _json_entry(meta, "meta", fallback=True),
+    }
+    own = set(HEADER_ENTRIES[fmt]) - set(_COMMON_ENTRIES)
+    if set(entries or {}) != own:
+        raise ValueError(
+            f"format {fmt!r} has the header entries {sorted(own)} besides the common ones; "
+            f"got {sorted(entries or {})}"
+        )
+    header.update(entries or {})
+    arrays: dict[str, NDArray[Any]] = dict(weights)
+    arrays.update((k, header[k]) for k in HEADER_ENTRIES[fmt])
+    arrays.update(extra or {})
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)  # type: ignore[arg-type]
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def write_npz(
@@ -309,9 +505,8 @@ def write_npz(
     env_kwargs: Mapping[str, Any],
     meta: Mapping[str, Any],
     normalisation: Mapping[str, NDArray[Any]] | None = None,
-    json_default: Callable[[Any], Any] | None = None,
 ) -> Path:
-    """Write an ``attgym-mlp-policy`` v1 ``.npz`` atomically (the one writer).
+    """Write an ``attgym-mlp-policy`` v1 ``.npz`` atomically (:func:`write_policy_npz`).
 
     Parameters
     ----------
@@ -324,37 +519,35 @@ def write_npz(
     output : {"logits", "q_values"}
     algo, env_id : str
     env_kwargs, meta : mapping
-        Stored as sorted JSON (``env_kwargs_json``, ``meta_json``).
+        Stored as sorted JSON (``env_kwargs_json``, ``meta_json``; see
+        :func:`write_policy_npz`).
     normalisation : mapping, optional
         ``obs_mean``, ``obs_var``, ``obs_clip``, ``obs_epsilon`` arrays.
-    json_default : callable, optional
-        ``default`` of :func:`json.dumps` for ``meta``.
 
     Returns
     -------
     pathlib.Path
         ``path``.
     """
-    arrays: dict[str, NDArray[Any]] = {}
+    weights: dict[str, NDArray[Any]] = {}
     for m, (W, b) in enumerate(layers[:-1]):
-        arrays[f"W{m}"], arrays[f"b{m}"] = W, b
-    arrays["Wout"], arrays["bout"] = layers[-1]
-    arrays.update(
-        {
-            "activation": np.array(activation),
-            "n_hidden": np.array(len(layers) - 1, dtype=np.int64),
-            "obs_dim": np.array(int(layers[0][0].shape[0]), dtype=np.int64),
-            "n_actions": np.array(int(layers[-1][0].shape[1]), dtype=np.int64),
-            "output": np.array(output),
-            "algo": np.array(algo),
-            "env_id": np.array(env_id),
-            "env_kwargs_json": np.array(json.dumps(dict(env_kwargs), sort_keys=True)),
-            "meta_json": np.array(json.dumps(dict(meta), sort_keys=True, default=json_default)),
-            "format": np.array(NPZ_FORMAT),
-            "format_version": np.array(NPZ_FORMAT_VERSION, dtype=np.int64),
-        }
+        weights[f"W{m}"], weights[f"b{m}"] = W, b
+    weights["Wout"], weights["bout"] = layers[-1]
+    entries = {
+        "activation": np.array(activation),
+        "n_hidden": np.array(len(layers) - 1, dtype=np.int64),
+        "obs_dim": np.array(int(layers[0][0].shape[0]), dtype=np.int64),
+        "n_actions": np.array(int(layers[-1][0].shape[1]), dtype=np.int64),
+        "output": np.array(output),
+    }
+    return write_policy_npz(
+        path,
+        NPZ_FORMAT,
+        weights,
+        env_id=env_id,
+        env_kwargs=env_kwargs,
+        algo=algo,
+        meta=meta,
+        entries=entries,
+        extra=normalisation,
     )
-    arrays.update(dict(normalisation or {}))
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)  # type: ignore[arg-type]
-    return atomic_write_bytes(path, buf.getvalue())

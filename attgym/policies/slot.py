@@ -25,8 +25,6 @@ weights-only ``.npz`` (format ``attgym-slot-policy``), read here by
 
 from __future__ import annotations
 
-import io
-import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -39,14 +37,22 @@ from numpy.typing import NDArray
 
 from attgym.constants import ENV_ID
 from attgym.core.grid import N_SLOTS, OFFSETS
-from attgym.io import atomic_write_bytes, load_json
 from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, Policy, PolicyError
 from attgym.policies.mlp import affine_into
-from attgym.policies.npz import _as_int, _as_str, check_floats, load_arrays
+from attgym.policies.npz import (
+    SLOT_NPZ_FORMAT,
+    SLOT_NPZ_FORMAT_VERSION,
+    check_floats,
+    check_format,
+    load_arrays,
+    read_header,
+    write_policy_npz,
+)
 
 __all__ = [
     "SLOT_BLOCKS",
     "SLOT_NPZ_FORMAT",
+    "SLOT_NPZ_FORMAT_VERSION",
     "SlotLayout",
     "SlotPolicy",
     "slot_directions",
@@ -64,11 +70,6 @@ SLOT_BLOCKS = (
     "slot_rollout_best",
     "slot_rollout_feasible_best",
 )
-
-#: ``format`` entry of a slot policy's ``.npz``.
-SLOT_NPZ_FORMAT = "attgym-slot-policy"
-
-SLOT_NPZ_FORMAT_VERSION = 1
 
 #: Names of the weight arrays, torch ``Linear`` layout (out, in).
 _WEIGHTS = ("ctx_W", "ctx_b", "W1", "b1", "W2", "b2", "Wo", "bo")
@@ -360,21 +361,19 @@ class SlotPolicy(Policy):
 
     # -- files -----------------------------------------------------------------------------
     def to_npz(self, path: str | os.PathLike[str]) -> Path:
-        """Write the weights-only ``.npz`` (format ``attgym-slot-policy`` v1) atomically."""
-        arrays: dict[str, NDArray[Any]] = dict(self.weights)
-        arrays.update(
-            {
-                "format": np.array(SLOT_NPZ_FORMAT),
-                "format_version": np.array(SLOT_NPZ_FORMAT_VERSION, dtype=np.int64),
-                "env_id": np.array(self.env_id),
-                "env_kwargs_json": np.array(json.dumps(self.env_kwargs, sort_keys=True)),
-                "algo": np.array(self.algo),
-                "meta_json": np.array(json.dumps(self.meta, sort_keys=True, default=str)),
-            }
+        """Write the weights-only ``.npz`` (format ``attgym-slot-policy`` v1) atomically.
+
+        Through the one policy writer (:func:`attgym.policies.npz.write_policy_npz`).
+        """
+        return write_policy_npz(
+            path,
+            SLOT_NPZ_FORMAT,
+            self.weights,
+            env_id=self.env_id,
+            env_kwargs=self.env_kwargs,
+            algo=self.algo,
+            meta=self.meta,
         )
-        buf = io.BytesIO()
-        np.savez(buf, **arrays)  # type: ignore[arg-type]
-        return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def from_npz(cls, path: str | os.PathLike[str], name: str | None = None) -> SlotPolicy:
@@ -387,31 +386,16 @@ class SlotPolicy(Policy):
             the recorded observation; the message names the file and the array.
         """
         arrays, where = load_arrays(path)
-        fmt = _as_str(arrays["format"], "format", where) if "format" in arrays else None
-        version = _as_int(arrays.get("format_version", np.array(-1)), "format_version", where)
-        if fmt != SLOT_NPZ_FORMAT or version != SLOT_NPZ_FORMAT_VERSION:
-            raise PolicyError(
-                f"{where}: format {fmt!r} version {version}; a slot policy is "
-                f"{SLOT_NPZ_FORMAT!r} version {SLOT_NPZ_FORMAT_VERSION}"
-            )
-        texts = {}
-        for key in ("env_kwargs_json", "meta_json"):
-            try:
-                texts[key] = load_json(_as_str(arrays[key], key, where)) if key in arrays else {}
-            except ValueError as exc:  # invalid JSON, a duplicate key
-                raise PolicyError(f"{where}: {key} is not valid JSON: {exc}") from None
-            if not isinstance(texts[key], dict):
-                raise PolicyError(f"{where}: {key} must be a JSON object")
-        env_id = _as_str(arrays["env_id"], "env_id", where) if "env_id" in arrays else ENV_ID
-        algo = _as_str(arrays["algo"], "algo", where) if "algo" in arrays else ""
+        check_format(arrays, where, SLOT_NPZ_FORMAT)
+        header = read_header(arrays, where)
         try:
             return cls(
                 {k: arrays[k] for k in _WEIGHTS if k in arrays},
-                texts["env_kwargs_json"],
-                env_id=env_id,
+                header.env_kwargs,
+                env_id=header.env_id,
                 name=name or Path(path).stem,
-                algo=algo,
-                meta=texts["meta_json"],
+                algo=header.algo,
+                meta=header.meta,
             )
         except PolicyError as exc:
             raise PolicyError(f"{where}: {exc}") from None

@@ -3,24 +3,32 @@
 :func:`play_episode` is what every caller that plays episodes uses: the benchmark's
 per-instance task (:mod:`attgym.benchmark.tasks`, whose timing it defines), the
 training evaluation (``training.evaluation.evaluate_npz``), the demonstrations of
-``training.pretrain`` and the runner's untimed warm-up. Like stable-baselines3's
-``evaluate_policy`` it knows nothing of what a caller scores; it returns an
-:class:`Episode` record of what happened.
+``training.imitation`` (behaviour cloning) and ``training.dagger`` (an expert labels
+the states the policy reaches, through the ``on_step`` observer) and the runner's
+untimed warm-up. Like stable-baselines3's ``evaluate_policy`` it knows nothing of what
+a caller scores; it returns an :class:`Episode` record of what happened.
 
 Timing (docs/design.md §8): ``wall_time_s`` is the time of ``policy.reset`` plus every
-``policy.act`` and ``env.step``; ``env.reset`` and the optional recording are outside it.
+``policy.act`` and ``env.step``; ``env.reset``, the optional recording and the
+``on_step`` observer are outside it.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Episode", "FirstValidAction", "play_episode"]
+__all__ = ["Episode", "FirstValidAction", "StepObserver", "play_episode"]
+
+#: ``on_step(observation, action_mask, action)`` of :func:`play_episode`: called after the
+#: policy chose ``action`` on ``observation`` (float, (obs_dim,)) with the valid actions
+#: ``action_mask`` (bool, (n_actions,)), before the environment steps.
+StepObserver = Callable[[NDArray[Any], NDArray[Any], int], None]
 
 
 @dataclass
@@ -98,6 +106,7 @@ def play_episode(
     record: bool = False,
     catch: tuple[type[BaseException], ...] = (),
     max_steps: int | None = None,
+    on_step: StepObserver | None = None,
 ) -> Episode:
     """Reset ``env``, then ``policy.act`` and ``env.step`` until the episode ends.
 
@@ -119,6 +128,12 @@ def play_episode(
         episode and are returned in :attr:`Episode.error` instead of raised.
     max_steps : int, optional
         Stop after this many steps even if the episode goes on.
+    on_step : callable, optional
+        ``on_step(observation, action_mask, action)`` (:data:`StepObserver`), called at
+        every step after ``policy.act`` and before ``env.step``, with the observation and
+        mask the policy was given and the action it chose; the environment is still in
+        the state the action was chosen in, so an expert can label it (``training.dagger``).
+        Not timed; an exception it raises is treated as one of ``policy.act``.
 
     Returns
     -------
@@ -140,6 +155,10 @@ def play_episode(
                 row_mask = np.asarray(mask, dtype=bool).copy()
             t0 = time.perf_counter()
             a = policy.act(obs, mask, base)
+            if on_step is not None:
+                wall += time.perf_counter() - t0
+                on_step(obs, mask, a)
+                t0 = time.perf_counter()
             obs, r, terminated, truncated, info = env.step(a)
             wall += time.perf_counter() - t0
             ep.n_steps += 1

@@ -246,13 +246,13 @@ def _write_results(p: Path) -> None:
 
 
 def _write_training(p: Path) -> None:
-    from training.fileio import atomic_write_json
+    from attgym.io import atomic_write_json  # the training scripts' JSON writer
 
     atomic_write_json(p, {"x": 1})
 
 
 def _write_group(p: Path) -> None:
-    from training.fileio import AtomicGroup
+    from attgym.io import AtomicGroup  # the training checkpoints' writer
 
     with AtomicGroup() as g:
         g.stage(p).write_text("x")
@@ -276,13 +276,15 @@ def test_5_atomic_writes_honour_the_umask(tmp_path: Path, mask: int, writer: Any
 
 def test_5_one_atomic_writer_for_all_callers() -> None:
     from attgym import io
-    from training import fileio
 
     assert cli.atomic_write_text is io.atomic_write_text
     assert cli.atomic_open is io.atomic_open
     assert results_mod.atomic_write_text is io.atomic_write_text
     assert results_mod.atomic_write_bytes is io.atomic_write_bytes
-    assert fileio.AtomicGroup is io.AtomicGroup
+    # the training scripts write through attgym.io too: none moves a file into place itself
+    root = Path(__file__).resolve().parent.parent / "training"
+    own = [f.name for f in root.glob("*.py") if "os.replace" in f.read_text(encoding="utf-8")]
+    assert own == [], f"training modules with their own atomic writes: {own}"
 
 
 def test_5_plan_files_are_0644_under_umask_022(

@@ -21,11 +21,12 @@ import torch  # noqa: E402
 from sb3_contrib import MaskablePPO  # noqa: E402
 
 from attgym.envs import ENV_ID, ENV_ID_V1  # noqa: E402
+from attgym.io import is_temp_name, sha256_file  # noqa: E402
 from attgym.planning import PlanningError  # noqa: E402
 from attgym.policies import AStarPolicy, MLPPolicy  # noqa: E402
+from training import imitation as IM  # noqa: E402
 from training import pretrain as P  # noqa: E402
 from training import train as T  # noqa: E402
-from training.fileio import is_temp_name  # noqa: E402
 
 N_SUITE = 12
 NET = "policy_kwargs:dict(net_arch=[32])"
@@ -67,8 +68,8 @@ def pre(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"first": first, "again": again}
 
 
-def _demos_split(d: Path) -> tuple[P.Demos, np.ndarray]:
-    demos = P.Demos.load(d / P.DEMOS)
+def _demos_split(d: Path) -> tuple[IM.Demos, np.ndarray]:
+    demos = IM.Demos.load(d / P.DEMOS)
     lo, _ = _record(d)["val_instances"]
     return demos, demos.instance < lo
 
@@ -94,7 +95,7 @@ def test_pretrain_writes_its_files(pre: dict[str, Path]) -> None:
     val_losses = [e["val"]["loss"] for e in rec["epochs"][1:]]
     assert rec["epochs"][rec["chosen_epoch"]]["val"]["loss"] == min(val_losses)
     assert rec["demos"]["reused"] is False and rec["versions"]["torch"]
-    assert rec["files"][P.DEMOS]["sha256"] == P._sha256(d / P.DEMOS)
+    assert rec["files"][P.DEMOS]["sha256"] == sha256_file(d / P.DEMOS)
     assert demos.obs.dtype == np.float32 and demos.masks.dtype == bool
     assert demos.masks[np.arange(len(demos.actions)), demos.actions].all()  # A* acts validly
     _no_temp_files(d)
@@ -117,7 +118,7 @@ def test_cloned_policy_beats_the_masked_uniform_baseline(pre: dict[str, Path]) -
 
 def test_npz_export_takes_the_torch_policy_actions(pre: dict[str, Path]) -> None:
     d = pre["first"]
-    demos = P.Demos.load(d / P.DEMOS)
+    demos = IM.Demos.load(d / P.DEMOS)
     model = MaskablePPO.load(d / P.PRETRAINED, device="cpu")
     policy = MLPPolicy.from_npz(d / P.PRETRAINED_POLICY)
     assert policy.env_kwargs.get("mask_visited") is True
@@ -129,7 +130,7 @@ def test_npz_export_takes_the_torch_policy_actions(pre: dict[str, Path]) -> None
 def test_rerun_reuses_the_demos_and_gives_the_same_weights(pre: dict[str, Path]) -> None:
     a, b = pre["first"], pre["again"]
     assert _record(b)["demos"]["reused"] is True
-    assert P._sha256(a / P.DEMOS) == P._sha256(b / P.DEMOS)
+    assert sha256_file(a / P.DEMOS) == sha256_file(b / P.DEMOS)
     sa, sb = _state_dict(a / P.PRETRAINED), _state_dict(b / P.PRETRAINED)
     assert sa.keys() == sb.keys()
     for k in sa:
@@ -140,11 +141,11 @@ def test_rerun_reuses_the_demos_and_gives_the_same_weights(pre: dict[str, Path])
 def test_demo_cache_is_keyed_by_the_settings(pre: dict[str, Path]) -> None:
     d = pre["first"]
     kwargs = _record(d)["env_kwargs"]
-    spec = P.DemoSpec(ENV_ID_V1, kwargs, [tuple(w) for w in _record(d)["env_wrapper"]])
-    assert P._cached(d, spec.key()) is not None
-    assert P._cached(d, P.DemoSpec(ENV_ID, kwargs, spec.wrappers).key()) is None  # v0
-    assert P._cached(d, P.DemoSpec(ENV_ID_V1, {**kwargs, "turn_features": False}).key()) is None
-    assert P._cached(d, P.DemoSpec(ENV_ID_V1, {**kwargs, "cost": "C0"}).key()) is None
+    spec = IM.DemoSpec(ENV_ID_V1, kwargs, [tuple(w) for w in _record(d)["env_wrapper"]])
+    assert IM.cached_demos(d, spec.key()) is not None
+    assert IM.cached_demos(d, IM.DemoSpec(ENV_ID, kwargs, spec.wrappers).key()) is None  # v0
+    for other in ({**kwargs, "turn_features": False}, {**kwargs, "cost": "C0"}):
+        assert IM.cached_demos(d, IM.DemoSpec(ENV_ID_V1, other).key()) is None
 
 
 def test_failed_instances_are_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -158,8 +159,8 @@ def test_failed_instances_are_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
         return solve(self, scenario)
 
     monkeypatch.setattr(AStarPolicy, "solve", flaky)
-    spec = P.DemoSpec(ENV_ID, {"suite": "train", "suite_size": 3, "mask_visited": True})
-    demos = P.collect_demonstrations(spec, workers=1)
+    spec = IM.DemoSpec(ENV_ID, {"suite": "train", "suite_size": 3, "mask_visited": True})
+    demos = IM.collect_demonstrations(spec, workers=1)
     assert demos.skipped == [{"index": 1, "reason": "PlanningError: no path (test)"}]
     assert demos.n_instances == 2 and set(demos.instance.tolist()) == {0, 2}
 
@@ -176,10 +177,10 @@ def test_rollout_feasible_expert_demonstrates_the_hint() -> None:
         "rollout_features": True,
         "feasibility_features": True,
     }
-    spec = P.DemoSpec(ENV_ID_V1, kw, expert_name="rollout-feasible")
+    spec = IM.DemoSpec(ENV_ID_V1, kw, expert_name="rollout-feasible")
     assert spec.key()["expert"] == {"policy": "FeasibleRolloutPolicy"}
-    assert spec.key() != P.DemoSpec(ENV_ID_V1, kw).key()  # the A* demos are another cache
-    demos = P.collect_demonstrations(spec, workers=1)
+    assert spec.key() != IM.DemoSpec(ENV_ID_V1, kw).key()  # the A* demos are another cache
+    demos = IM.collect_demonstrations(spec, workers=1)
     lay = observation_layout(8, False, True, True)
     hint = demos.obs[:, lay["slot_rollout_feasible_best"]] > 0.5
     rank = demos.obs[:, lay["slot_rollout_rank"]]
@@ -200,18 +201,18 @@ def test_rollout_feasible_expert_needs_the_hint() -> None:
 
     kw = {"suite": "train", "suite_size": 2, "rollout_features": True}
     with pytest.raises(ValueError, match="feasibility_features"):
-        P.DemoSpec(ENV_ID_V1, kw, expert_name="rollout-feasible").check()
+        IM.DemoSpec(ENV_ID_V1, kw, expert_name="rollout-feasible").check()
     with pytest.raises(ValueError, match="feasibility_features"):
-        P.DemoSpec(ENV_ID, {**kw, "feasibility_features": True}, [], "rollout-feasible").check()
+        IM.DemoSpec(ENV_ID, {**kw, "feasibility_features": True}, [], "rollout-feasible").check()
     with pytest.raises(ValueError, match="expert 'nobody'"):
-        P.DemoSpec(ENV_ID, kw, [], "nobody").check()
+        IM.DemoSpec(ENV_ID, kw, [], "nobody").check()
 
 
 def test_returns_to_go() -> None:
     r = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
     inst = np.array([0, 0, 0, 7, 7])
     np.testing.assert_allclose(
-        P.returns_to_go(r, inst, 0.5), [1 + 0.5 * (2 + 0.5 * 3), 2 + 1.5, 3, 4 + 2.5, 5]
+        IM.returns_to_go(r, inst, 0.5), [1 + 0.5 * (2 + 0.5 * 3), 2 + 1.5, 3, 4 + 2.5, 5]
     )
 
 
@@ -290,15 +291,46 @@ def test_search_experts_demonstrate_their_plans(name: str, method: str) -> None:
     from attgym.scenarios import get_suite
 
     kw = {"suite": "train", "suite_size": 3, "mask_visited": True, "cost": "C1"}
-    spec = P.DemoSpec(ENV_ID_V1, kw, expert_name=name)
+    spec = IM.DemoSpec(ENV_ID_V1, kw, expert_name=name)
     assert spec.key()["expert"]["method"] == method
-    assert spec.key() != P.DemoSpec(ENV_ID_V1, kw).key()
+    assert spec.key() != IM.DemoSpec(ENV_ID_V1, kw).key()
     expert = spec.expert()
     assert isinstance(expert, AStarPolicy) and expert.method == method
-    demos = P.collect_demonstrations(spec, workers=1)
+    demos = IM.collect_demonstrations(spec, workers=1)
     suite = get_suite("train", 3)
     done = sorted(set(demos.instance.tolist()))
     assert done, "no demonstration"
     for i in done:
         n_steps = int(np.count_nonzero(demos.instance == i))
         assert n_steps == len(plan(suite[i], method=method, cost="C1").node_path) - 1
+
+
+def test_one_demonstrations_file_for_pretraining_and_dagger(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    n = 5
+    base = dict(
+        obs=rng.normal(size=(n, 7)).astype(np.float32),
+        actions=np.arange(n, dtype=np.int64),
+        masks=rng.random((n, 52)) < 0.5,
+        instance=np.array([0, 0, 1, 1, 1], dtype=np.int64),
+    )
+    expert = IM.Demos(**base, reward=np.linspace(0, 1, n), skipped=[{"index": 2, "reason": "x"}])
+    labels = IM.Demos(**base)  # DAgger's: no rewards, no skipped instances
+    for demos, keys in (
+        (expert, [*base, "reward", "skipped_index", "skipped_reason"]),
+        (labels, list(base)),
+    ):
+        path = demos.save(tmp_path / "d.npz")
+        with np.load(path, allow_pickle=False) as f:
+            assert f.files == keys
+        back = IM.Demos.load(path)
+        for k, v in demos.arrays().items():
+            np.testing.assert_array_equal(back.arrays()[k], v)
+        assert back.skipped == demos.skipped and (back.reward is None) == (demos.reward is None)
+        _no_temp_files(tmp_path)
+    both = IM.Demos.concatenate([expert, labels])
+    assert len(both) == 2 * n and both.reward is None and both.skipped is None
+    assert IM.Demos.concatenate([expert, expert]).skipped == expert.skipped * 2
+    np.savez(tmp_path / "bad.npz", obs=base["obs"], actions=base["actions"][:3])
+    with pytest.raises(ValueError, match=r"bad\.npz: no \['masks', 'instance'\]"):
+        IM.Demos.load(tmp_path / "bad.npz")

@@ -26,9 +26,9 @@ from stable_baselines3 import DQN, PPO  # noqa: E402
 from stable_baselines3.common.utils import LinearSchedule  # noqa: E402
 
 from attgym.envs import ENV_ID, ENV_ID_V1, register_envs  # noqa: E402
+from attgym.io import AtomicGroup, atomic_write_json, is_temp_name  # noqa: E402
 from training import train as T  # noqa: E402
 from training.export import NpzPolicy, export_npz  # noqa: E402
-from training.fileio import AtomicGroup, atomic_write_json, is_temp_name  # noqa: E402
 
 TINY_PPO = [
     "--n-envs", "2", "--vec", "dummy",

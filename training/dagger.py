@@ -8,9 +8,11 @@ in each state the policy reaches, then retrains on everything gathered so far:
 * round 0: the expert plays the first ``--first`` instances of the training suite (BC);
 * round ``k >= 1``: the policy of round ``k - 1`` (its exported ``.npz``, the file that
   would be shipped) plays the next ``--per-round`` instances and takes its own actions;
-  the expert labels every state (beta = 0 in the paper's mixture);
+  the expert labels every state (beta = 0 in the paper's mixture): the episode is
+  :func:`attgym.rollout.play_episode`'s, the labels come from its ``on_step`` observer
+  (:class:`ExpertLabels`);
 * after each round the network is trained further (warm start) on all samples with the
-  masked cross-entropy of :func:`training.pretrain.fit` (``vf_coef = 0``: the critic is
+  masked cross-entropy of :func:`training.imitation.fit` (``vf_coef = 0``: the critic is
   not trained), the epoch of lowest held-out loss kept (held out: the last
   ``--val-fraction`` of each round's instances), and the policy is scored on ``val``
   (:func:`training.curves.score`, against the stored feasible effort A*).
@@ -28,15 +30,16 @@ Run from the repository root::
         --seed 0 --rounds 4 --first 1500 --per-round 750 --log-dir runs/dagger_0
 
 The network, the environment (``env_kwargs``: suite, observation) and their overrides
-are the hyperparameter block's, as in :mod:`training.train`. Outputs in ``--log-dir``,
-written atomically after each round; a rerun with the same settings resumes after the
-last finished round:
+are the hyperparameter block's, as in :mod:`training.train` (the shared set-up:
+:mod:`training.run_setup`). Outputs in ``--log-dir``, written atomically after each
+round; a rerun with the same settings resumes after the last finished round:
 
 =========================  ================================================================
 File                       Content
 =========================  ================================================================
 ``samples_<k>.npz``        round ``k``'s states: ``obs``, ``masks``, expert ``actions``,
-                           ``instance``
+                           ``instance`` (the demonstrations file of
+                           :class:`training.imitation.Demos`)
 ``round_<k>.zip``          the model after round ``k`` (``model.save``)
 ``round_<k>.npz``          its actor, weights only (``attgym evaluate --policy ...``)
 ``policy.npz``             the round selected on ``val`` (highest feasible success, then
@@ -53,36 +56,92 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing
-import shlex
+import os
 import shutil
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
-from torch.distributions import Distribution
 
-from attgym.envs import ENV_ID_V1, register_envs
 from attgym.io import atomic_path, atomic_write_json, utc_now
 from attgym.policies import Policy, RecedingBeamPolicy, load_policy
+from attgym.rollout import play_episode
 from attgym.scenarios import get_suite
 from attgym.scenarios.suites import SUITES
-from attgym.threads import set_thread_budget
+from training import run_setup
 from training.envs import make_env
 from training.export import export_npz, package_versions
-from training.pretrain import ALGO, DemoSpec, _Data, _make_model, _n_val, fit
-from training.utils import prepare_hyperparams, resolve_hyperparams
+from training.imitation import (
+    ALGO,
+    Demos,
+    Samples,
+    add_fit_arguments,
+    check_fit_arguments,
+    chunks,
+    fit,
+    imitation_model,
+    n_held_out,
+    pool_map,
+)
 
-__all__ = ["collect", "label_episode", "main", "parse_args"]
+__all__ = ["Collected", "ExpertLabels", "collect", "label_episode", "main", "parse_args"]
 
 RECORD = "dagger.json"
 POLICY = "policy.npz"
 FORMAT, FORMAT_VERSION = "attgym-dagger", 1
+
+
+class ExpertLabels:
+    """The ``on_step`` observer of :func:`attgym.rollout.play_episode` that labels states.
+
+    At every step it asks the expert for its action in the state the player is in (the
+    environment is still in it) and keeps the observation, the mask and that action
+    where the expert's search knew a feasible completion (its ``fallbacks`` count did not
+    grow).
+
+    Parameters
+    ----------
+    expert : RecedingBeamPolicy
+    env : gymnasium.Env
+        The environment played; the expert reads its (unwrapped) state.
+    plays : bool
+        Whether the expert is the player itself (round 0): its chosen action is the
+        label, and it is not asked twice.
+
+    Attributes
+    ----------
+    obs : list of ndarray of float32, (obs_dim,)
+    masks : list of ndarray of bool, (n_actions,)
+    actions : list of int
+        The labelled states and the expert's actions, in step order.
+    """
+
+    def __init__(self, expert: RecedingBeamPolicy, env: Any, *, plays: bool) -> None:
+        self.expert = expert
+        self.env = getattr(env, "unwrapped", env)
+        self.plays = plays
+        self._started = plays  # play_episode resets the expert when it plays
+        self._fallbacks = expert.fallbacks
+        self.obs: list[NDArray[np.float32]] = []
+        self.masks: list[NDArray[np.bool_]] = []
+        self.actions: list[int] = []
+
+    def __call__(self, obs: NDArray[Any], mask: NDArray[Any], action: int) -> None:
+        """Label the state ``obs`` (mask ``mask``) in which the player chose ``action``."""
+        if not self._started:  # after env.reset, as a policy is reset
+            self.expert.reset(self.env)
+            self._started = True
+        label = int(action) if self.plays else int(self.expert.act(obs, mask, self.env))
+        if self.expert.fallbacks == self._fallbacks:
+            self.obs.append(np.asarray(obs, dtype=np.float32).copy())
+            self.masks.append(np.asarray(mask, dtype=bool).copy())
+            self.actions.append(label)
+        self._fallbacks = self.expert.fallbacks
 
 
 def label_episode(
@@ -90,29 +149,29 @@ def label_episode(
 ) -> tuple[list[NDArray[np.float32]], list[NDArray[np.bool_]], list[int], bool, int]:
     """Play suite instance ``index``; label every state with the expert's action.
 
-    The student acts (the expert where ``student`` is None). Returns the observations,
-    masks and expert actions of the labelled states (those where the expert's search
-    knew a feasible completion), whether the episode was a success, and its steps.
+    The student acts (the expert where ``student`` is None), in
+    :func:`attgym.rollout.play_episode` with an :class:`ExpertLabels` observer.
+
+    Returns
+    -------
+    obs, masks, actions : list
+        The labelled states (those where the expert's search knew a feasible
+        completion) and the expert's actions.
+    success : bool
+        Whether the episode was a success.
+    steps : int
+        Its environment steps.
     """
-    obs, info = env.reset(options={"index": int(index)})
-    expert.reset(env)
-    if student is not None:
-        student.reset(env)
-    observations, masks, actions = [], [], []
-    steps = 0
-    while True:
-        mask = np.asarray(info["action_mask"], dtype=bool)
-        before = expert.fallbacks
-        a_exp = expert.act(obs, mask, env)
-        if expert.fallbacks == before:
-            observations.append(np.asarray(obs, dtype=np.float32))
-            masks.append(mask)
-            actions.append(a_exp)
-        a = a_exp if student is None else student.act(obs, mask, env)
-        obs, _, terminated, truncated, info = env.step(a)
-        steps += 1
-        if terminated or truncated:
-            return observations, masks, actions, bool(info.get("is_success", False)), steps
+    labels = ExpertLabels(expert, env, plays=student is None)
+    player = expert if student is None else student
+    ep = play_episode(player, env, options={"index": int(index)}, on_step=labels)
+    return (
+        labels.obs,
+        labels.masks,
+        labels.actions,
+        bool(ep.info.get("is_success", False)),
+        ep.n_steps,
+    )
 
 
 def _collect_chunk(
@@ -120,8 +179,7 @@ def _collect_chunk(
 ) -> list[tuple[int, tuple[Any, ...]]]:
     """One pool task: label a chunk of instances (one env, one expert, one student)."""
     env_id, env_kwargs, indices, student_path, width = task
-    register_envs()
-    set_thread_budget(1)
+    run_setup.start_up(1)
     env = make_env(env_id, env_kwargs)
     try:
         expert = RecedingBeamPolicy(width, str(env_kwargs.get("cost", "C1")), with_astar=True)
@@ -131,6 +189,26 @@ def _collect_chunk(
         env.close()
 
 
+@dataclass
+class Collected:
+    """What one round's episodes gave (:func:`collect`).
+
+    Attributes
+    ----------
+    demos : Demos
+        The labelled states: ``obs`` (n, D) float32, ``masks`` (n, 52) bool, expert
+        ``actions`` (n,) int64, ``instance`` (n,) int64.
+    success : ndarray of bool, (n_instances,)
+        Whether each episode was a success, in instance order.
+    steps : int
+        The environment steps played, labelled or not.
+    """
+
+    demos: Demos
+    success: NDArray[np.bool_]
+    steps: int
+
+
 def collect(
     env_id: str,
     env_kwargs: Mapping[str, Any],
@@ -138,39 +216,30 @@ def collect(
     student_path: str | None,
     width: int,
     workers: int,
-) -> dict[str, NDArray[Any]]:
+) -> Collected:
     """Label the states of ``indices``' episodes (in a pool of ``workers`` processes).
 
-    Returns
-    -------
-    dict
-        ``obs`` (n, D) float32, ``masks`` (n, 52) bool, ``actions`` (n,) int64,
-        ``instance`` (n,) int64, ``success`` (one bool per instance, in order) and
-        ``steps`` (the env steps played, labelled or not).
+    Raises
+    ------
+    RuntimeError
+        If the expert labelled no state at all.
     """
-    size = max(1, min(25, math.ceil(len(indices) / (4 * max(workers, 1)))))
-    chunks = [list(indices[k : k + size]) for k in range(0, len(indices), size)]
-    tasks = [(env_id, dict(env_kwargs), c, student_path, width) for c in chunks]
-    if workers <= 1:
-        parts = list(map(_collect_chunk, tasks))
-    else:
-        with multiprocessing.Pool(workers) as pool:
-            parts = list(pool.imap(_collect_chunk, tasks))
-    eps = [e for part in parts for e in part]
+    tasks = [(env_id, dict(env_kwargs), c, student_path, width) for c in chunks(indices, workers)]
+    eps = [e for part in pool_map(_collect_chunk, tasks, workers) for e in part]
     obs = [o for _, e in eps for o in e[0]]
     if not obs:
         raise RuntimeError(
             f"the expert labelled no state on instances {list(indices)[:3]}...: its search "
             "found no feasible completion anywhere (widen --expert-width)"
         )
-    return {
-        "obs": np.stack(obs).astype(np.float32),
-        "masks": np.stack([m for _, e in eps for m in e[1]]).astype(bool),
-        "actions": np.asarray([a for _, e in eps for a in e[2]], dtype=np.int64),
-        "instance": np.asarray([i for i, e in eps for _ in e[2]], dtype=np.int64),
-        "success": np.asarray([e[3] for _, e in eps], dtype=bool),
-        "steps": np.asarray(sum(e[4] for _, e in eps), dtype=np.int64),
-    }
+    demos = Demos(
+        np.stack(obs).astype(np.float32),
+        np.asarray([a for _, e in eps for a in e[2]], dtype=np.int64),
+        np.stack([m for _, e in eps for m in e[1]]).astype(bool),
+        np.asarray([i for i, e in eps for _ in e[2]], dtype=np.int64),
+    )
+    success = np.asarray([e[3] for _, e in eps], dtype=bool)
+    return Collected(demos, success, int(sum(e[4] for _, e in eps)))
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
@@ -180,48 +249,26 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         description="DAgger: train a MaskablePPO policy network on its own states, labelled "
         "by a receding-horizon beam search (attgym.policies.RecedingBeamPolicy).",
     )
-    p.add_argument("--env", default=ENV_ID_V1, help=f"environment id (default {ENV_ID_V1})")
-    p.add_argument("--conf-file", "-conf", default=None, help="hyperparameter YAML")
-    p.add_argument("--hyperparams", "-params", nargs="+", default=None, metavar="KEY:VALUE")
-    p.add_argument("--env-kwargs", nargs="+", default=None, metavar="KEY:VALUE")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    p.add_argument("--log-dir", "-f", default=None, help="output directory (runs/dagger_<seed>)")
+    run_setup.add_run_arguments(
+        p, log_dir="runs/dagger_<seed>", conf_file=f"training/hyperparams/{ALGO}.yml"
+    )
     p.add_argument("--rounds", type=int, default=4, help="rounds after the first (default 4)")
     p.add_argument("--first", type=int, default=1500, help="instances of round 0 (default 1500)")
     p.add_argument("--per-round", type=int, default=750, help="instances per later round")
     p.add_argument("--expert-width", type=int, default=8, help="the expert's beam width (8)")
-    p.add_argument("--epochs", type=int, default=30, help="epochs per round (default 30)")
-    p.add_argument("--batch-size", type=int, default=256)
-    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
-    p.add_argument("--val-fraction", type=float, default=0.1)
+    add_fit_arguments(p)
     p.add_argument("--val-suite", default="val", help="suite scored after each round (val)")
     p.add_argument("--val-size", type=int, default=None, help="its size (default the suite's)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default cpu count)")
     args = p.parse_args(argv)
-    for opt in ("first", "per_round", "expert_width", "epochs", "batch_size"):
+    check_fit_arguments(p, args)
+    for opt in ("first", "per_round", "expert_width"):
         if getattr(args, opt) < 1:
             p.error(f"--{opt.replace('_', '-')} must be at least 1, got {getattr(args, opt)}")
     if args.rounds < 0:
         p.error(f"--rounds must be at least 0, got {args.rounds}")
-    if not 0.0 <= args.val_fraction < 1.0:
-        p.error(f"--val-fraction must lie in [0, 1), got {args.val_fraction}")
-    if not args.lr > 0.0:
-        p.error(f"--lr must be positive, got {args.lr}")
-    if args.workers is not None and args.workers < 1:
-        p.error(f"--workers must be at least 1, got {args.workers}")
     if args.val_suite not in SUITES or args.val_suite == "test" or args.val_suite == "hard":
         p.error(f"--val-suite {args.val_suite!r}: use a model-selection suite, e.g. 'val'")
     return args
-
-
-def _tensors(data: Mapping[str, NDArray[Any]], rows: NDArray[np.bool_]) -> _Data:
-    n = int(rows.sum())
-    return _Data(
-        torch.as_tensor(data["obs"][rows]),
-        torch.as_tensor(data["actions"][rows]),
-        torch.as_tensor(data["masks"][rows]),
-        torch.zeros(n),
-    )
 
 
 def _selected(rounds: Sequence[Mapping[str, Any]]) -> int:
@@ -235,6 +282,19 @@ def _selected(rounds: Sequence[Mapping[str, Any]]) -> int:
     return min(range(len(rounds)), key=key)
 
 
+def _settings(args: argparse.Namespace, raw: Mapping[str, Any]) -> dict[str, Any]:
+    """What defines a DAgger run (``dagger.json``'s ``settings``; a rerun must match)."""
+    key = {
+        "format": FORMAT, "format_version": FORMAT_VERSION, "env_id": args.env,
+        "hyperparams": raw, "seed": args.seed, "first": args.first,
+        "per_round": args.per_round, "expert": f"receding-beam{args.expert_width}-astar",
+        "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr,
+        "val_fraction": args.val_fraction,
+        "val": {"suite": args.val_suite, "size": args.val_size},
+    }  # fmt: skip
+    return _json(key)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit status."""
     from sb3_contrib import MaskablePPO
@@ -244,45 +304,24 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(argv)
-    Distribution.set_default_validate_args(False)
-    set_thread_budget(1)
-    register_envs()
-    raw, _, _ = resolve_hyperparams(
-        ALGO, args.env, args.conf_file, args.hyperparams, args.env_kwargs
-    )
-    algo_kwargs, settings = prepare_hyperparams(raw)
-    env_kwargs = dict(settings["env_kwargs"])
+    run_setup.start_up(1)
+    hp = run_setup.resolve(ALGO, args.env, args)
+    env_kwargs = dict(hp.settings["env_kwargs"])
     suite = str(env_kwargs.get("suite") or "train")
     size = int(env_kwargs.get("suite_size") or SUITES[suite].default_size)
     need = args.first + args.rounds * args.per_round
     if need > size:
-        raise SystemExit(
-            f"error: --first {args.first} + --rounds {args.rounds} x --per-round "
+        raise run_setup.fail(
+            f"--first {args.first} + --rounds {args.rounds} x --per-round "
             f"{args.per_round} = {need} instances, the training suite has suite_size={size}: "
             f"raise it (--env-kwargs suite_size:{need}) or play fewer"
         )
-    workers = args.workers or multiprocessing.cpu_count()
-    log_dir = Path(args.log_dir or f"runs/dagger_{args.seed}")
-    log_dir.mkdir(parents=True, exist_ok=True)
-    key = {
-        "format": FORMAT, "format_version": FORMAT_VERSION, "env_id": args.env,
-        "hyperparams": raw, "seed": args.seed, "first": args.first,
-        "per_round": args.per_round, "expert": f"receding-beam{args.expert_width}-astar",
-        "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr,
-        "val_fraction": args.val_fraction,
-        "val": {"suite": args.val_suite, "size": args.val_size},
-    }  # fmt: skip
-    key = _json(key)
-    record: dict[str, Any] = {"settings": key, "rounds": []}
+    workers = args.workers or (os.cpu_count() or 1)
+    log_dir = run_setup.run_directory(args.log_dir, f"runs/dagger_{args.seed}")
+    key = _settings(args, hp.raw)
     path = log_dir / RECORD
-    if path.is_file():
-        old = json.loads(path.read_text("utf-8"))
-        if old.get("settings") != key:
-            raise SystemExit(
-                f"error: {path} was written with other settings; use another --log-dir or delete it"
-            )
-        record = old
-    model = _make_model(DemoSpec(args.env, env_kwargs), settings, algo_kwargs, args.seed)
+    record: dict[str, Any] = run_setup.resume_record(path, key) or {"settings": key, "rounds": []}
+    model = imitation_model(args.env, env_kwargs, hp.settings["policy"], hp.algo_kwargs, args.seed)
     done = len(record["rounds"])
     if done:
         model.policy.load_state_dict(
@@ -290,11 +329,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     val = get_suite(args.val_suite, size=args.val_size)
     reference = load_reference(val)
-    data: dict[str, list[NDArray[Any]]] = {k: [] for k in ("obs", "actions", "masks", "instance")}
-    for k in range(done):
-        with np.load(log_dir / f"samples_{k}.npz", allow_pickle=False) as f:
-            for name in data:
-                data[name].append(f[name])
+    parts = [Demos.load(log_dir / f"samples_{k}.npz") for k in range(done)]
     steps_total = record["rounds"][-1]["env_steps_total"] if done else 0
     for k in range(done, args.rounds + 1):
         t0 = time.time()
@@ -302,23 +337,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         n = args.first if k == 0 else args.per_round
         student = None if k == 0 else str(log_dir / f"round_{k - 1}.npz")
         got = collect(args.env, env_kwargs, range(lo, lo + n), student, args.expert_width, workers)
-        with atomic_path(log_dir / f"samples_{k}.npz") as tmp, open(tmp, "wb") as fh:
-            np.savez_compressed(
-                fh, obs=got["obs"], actions=got["actions"], masks=got["masks"],
-                instance=got["instance"],
-            )  # fmt: skip
-        for name in data:
-            data[name].append(got[name])
+        got.demos.save(log_dir / f"samples_{k}.npz")
+        parts.append(got.demos)
         t1 = time.time()
         held = np.concatenate(
             [
-                inst >= (lo_k + n_k - _n_val(n_k, args.val_fraction))
-                for inst, (lo_k, n_k) in zip(data["instance"], _spans(args, k), strict=True)
+                d.instance >= (lo_k + n_k - n_held_out(n_k, args.val_fraction))
+                for d, (lo_k, n_k) in zip(parts, _spans(args, k), strict=True)
             ]
         )
-        allp = {name: np.concatenate(v) for name, v in data.items()}
+        every = Demos.concatenate(parts)
         history, best = fit(
-            model.policy, _tensors(allp, ~held), _tensors(allp, held) if held.any() else None,
+            model.policy, Samples.of(every, ~held), Samples.of(every, held) if held.any() else None,
             epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, vf_coef=0.0,
             seed=args.seed + 1000 * k,
         )  # fmt: skip
@@ -335,11 +365,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "round": k,
                 "instances": [lo, lo + n],
                 "student": student,
-                "episode_success": float(got["success"].mean()),
-                "samples": int(got["actions"].size),
-                "samples_total": int(allp["actions"].size),
-                "env_steps": int(got["steps"]),
-                "env_steps_total": steps_total + int(got["steps"]),
+                "episode_success": float(got.success.mean()),
+                "samples": len(got.demos),
+                "samples_total": len(every),
+                "env_steps": got.steps,
+                "env_steps_total": steps_total + got.steps,
                 "epoch": best,
                 "accuracy": {
                     "train": chosen["train"]["accuracy"],
@@ -358,7 +388,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _copy(log_dir / f"round_{sel}.npz", log_dir / POLICY)
         record.update(
             selected_round=sel,
-            command=" ".join(shlex.quote(a) for a in ["python", "-m", "training.dagger", *argv]),
+            command=run_setup.command_line("training.dagger", argv),
             versions=package_versions(),
             updated=utc_now(),
         )

@@ -2,7 +2,9 @@
 
 A new run resolves its settings into ``config.json``; a resumed one checks them against
 the command line and reloads the checkpoint; :class:`_Session` builds the environments,
-the model and the callbacks, learns, checkpoints and writes the final records.
+the model and the callbacks, learns, checkpoints and writes the final records. The
+set-up it shares with the other training commands (start-up and thread budget,
+hyperparameters, run folder, records) is :mod:`training.run_setup`'s.
 """
 
 from __future__ import annotations
@@ -14,7 +16,6 @@ import json
 import math
 import os
 import platform
-import shlex
 import sys
 import time
 import warnings
@@ -33,7 +34,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from attgym.envs import ENV_ID_V1
 from attgym.io import AtomicGroup, atomic_path, atomic_write_json, sha256_file, utc_now
 from attgym.scenarios.suites import SUITES
-from attgym.threads import set_thread_budget
+from training import run_setup
 from training.callbacks import (
     AfterEvalCallback,
     CheckpointCallback,
@@ -56,7 +57,6 @@ from training.utils import (
     DEFAULT_SAVE_FREQ,
     EVALS,
     FINAL,
-    HYPERPARAMS_DIR,
     LATEST,
     POLICY,
     REPLAY,
@@ -69,25 +69,18 @@ from training.utils import (
     build_model,
     load_policy_weights,
     prepare_hyperparams,
-    resolve_hyperparams,
 )
 
-
-def _fail(msg: str) -> SystemExit:
-    return SystemExit(f"error: {msg}")
+_fail = run_setup.fail
 
 
 def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     algo = args.algo or "maskable_ppo"
     env_id = args.env or ENV_ID_V1
-    raw, overrides, env_over = resolve_hyperparams(
-        algo, env_id, args.conf_file, args.hyperparams, args.env_kwargs
+    hp = run_setup.resolve(
+        algo, env_id, args, updates={"n_envs": args.n_envs, "n_timesteps": args.n_timesteps}
     )
-    if args.n_envs is not None:
-        raw["n_envs"] = args.n_envs
-    if args.n_timesteps is not None:
-        raw["n_timesteps"] = args.n_timesteps
-    _, settings = prepare_hyperparams(raw)  # validates the block
+    settings = hp.settings
     init_from = _init_from(args.init_from, algo, settings)
     train_size = int(settings["env_kwargs"].get("suite_size") or SUITES["train"].default_size)
     suite = args.eval_suite or DEFAULT_EVAL_SUITE
@@ -96,9 +89,9 @@ def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]
         "algo": algo,
         "env_id": env_id,
         "seed": 0 if args.seed is None else int(args.seed),
-        "hyperparams": raw,
-        "conf_file": str(args.conf_file or HYPERPARAMS_DIR / f"{algo}.yml"),
-        "overrides": {"hyperparams": overrides, "env_kwargs": env_over},
+        "hyperparams": hp.raw,
+        "conf_file": hp.conf_file,
+        "overrides": {"hyperparams": hp.overrides, "env_kwargs": hp.env_overrides},
         "init_from": init_from,
         "n_envs": settings["n_envs"],
         "total_timesteps": settings["n_timesteps"],
@@ -275,13 +268,14 @@ class _Session:
         self.args = args
         algo0 = args.algo or "maskable_ppo"
         seed0 = 0 if args.seed is None else args.seed
-        self.run_dir = Path(args.log_dir or f"runs/{algo0}_{seed0}")
+        self.run_dir = run_setup.run_directory(args.log_dir, f"runs/{algo0}_{seed0}", create=False)
         cfg_path = self.run_dir / CONFIG
         self.state: dict[str, Any] | None = None
         if args.resume:
-            if not cfg_path.exists():
+            config = run_setup.load_record(cfg_path)
+            if config is None:
                 raise _fail(f"--resume: {cfg_path} not found (no run in {self.run_dir})")
-            self.config = json.loads(cfg_path.read_text(encoding="utf-8"))
+            self.config = config
             _check_resume_args(args, self.config)
             self.state = _load_state(self.run_dir, self.config["algo"])
         else:
@@ -312,7 +306,7 @@ class _Session:
     # -- set-up ----------------------------------------------------------------------------
     def build(self) -> None:
         cfg, args = self.config, self.args
-        set_thread_budget(int(args.torch_threads or cfg["torch_threads"]))
+        run_setup.start_up(int(args.torch_threads or cfg["torch_threads"]))
         resumed = self.state is not None
         venv = _make_vec(
             cfg["env_id"],
@@ -510,8 +504,10 @@ class _Session:
             last = self.state["num_timesteps"] if self.state else None
             print(
                 f"\ninterrupted at {model.num_timesteps} timesteps; the last checkpoint is at "
-                f"{last} timesteps. Continue with: python -m training.train --log-dir "
-                f"{shlex.quote(str(self.run_dir))} --resume",
+                f"{last} timesteps. Continue with: "
+                + run_setup.command_line(
+                    "training.train", ["--log-dir", str(self.run_dir), "--resume"]
+                ),
                 file=sys.stderr,
             )
             return False
@@ -536,37 +532,36 @@ class _Session:
             f"median cost/direct {s['median_cost_over_direct']}"
         )
         state = self.state or {}
-        record = {
-            "command": " ".join(shlex.quote(a) for a in ["python", "-m", "training.train", *argv]),
-            "argv": list(argv),
-            "first_command": cfg["argv"],
-            "cwd": os.getcwd(),
-            "algo": self.algo,
-            "seed": self.seed,
-            "env_id": cfg["env_id"],
-            "env_kwargs": cfg["env_kwargs"],
-            "eval": cfg["eval"],
-            "eval_env_kwargs": cfg["eval_env_kwargs"],
-            "hyperparams": cfg["hyperparams"],
-            "init_from": cfg.get("init_from"),
-            "n_envs": cfg["n_envs"],
-            "vec": self.vec_kind,
-            "torch_threads": torch.get_num_threads(),
-            "total_timesteps": self.budget,
-            "num_timesteps": int(model.num_timesteps),
-            "episodes": int(model._episode_num),
-            "wall_time_s": state.get("wall_time_s", self.wall_time()),
-            "sessions": self.sessions,
-            "final_eval": s,
-            "policy": {"path": POLICY, "sha256": sha256_file(run_dir / POLICY)},
-            "versions": package_versions(),
-            "machine": {
-                "platform": platform.platform(),
-                "processor": platform.processor(),
-                "cpu_count": os.cpu_count(),
-            },
-            "finished": utc_now(),
-        }
+        record = run_setup.record_header("training.train", argv, first_command=cfg["argv"])
+        record.update(
+            {
+                "algo": self.algo,
+                "seed": self.seed,
+                "env_id": cfg["env_id"],
+                "env_kwargs": cfg["env_kwargs"],
+                "eval": cfg["eval"],
+                "eval_env_kwargs": cfg["eval_env_kwargs"],
+                "hyperparams": cfg["hyperparams"],
+                "init_from": cfg.get("init_from"),
+                "n_envs": cfg["n_envs"],
+                "vec": self.vec_kind,
+                "torch_threads": torch.get_num_threads(),
+                "total_timesteps": self.budget,
+                "num_timesteps": int(model.num_timesteps),
+                "episodes": int(model._episode_num),
+                "wall_time_s": state.get("wall_time_s", self.wall_time()),
+                "sessions": self.sessions,
+                "final_eval": s,
+                "policy": {"path": POLICY, "sha256": sha256_file(run_dir / POLICY)},
+                "versions": package_versions(),
+                "machine": {
+                    "platform": platform.platform(),
+                    "processor": platform.processor(),
+                    "cpu_count": os.cpu_count(),
+                },
+                "finished": utc_now(),
+            }
+        )
         atomic_write_json(run_dir / RUN, record)
         return record
 

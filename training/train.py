@@ -67,11 +67,9 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from torch.distributions import Distribution
-
-from attgym.envs import ENV_ID_V1, register_envs
-from training import callbacks, evaluation, exp_manager, utils
+from training import callbacks, evaluation, exp_manager, run_setup, utils
 from training.exp_manager import _Session
+from training.run_setup import MAX_TIMESTEPS, SEED_MAX
 from training.utils import ALGOS
 
 __all__ = ["MAX_TIMESTEPS", "SEED_MAX", "main", "parse_args"]
@@ -95,42 +93,7 @@ def __getattr__(name: str) -> Any:
 
 # --------------------------------------------------------------------------- CLI
 
-
-#: Largest run seed: SB3 seeds numpy's global generator, which takes ``0..2**32 - 1``.
-SEED_MAX = 2**32 - 1
-
-#: Largest count of timesteps (``-n``, ``--save-freq``, ``--eval-freq``).
-MAX_TIMESTEPS = 10**12
 _MAX_TEXT = f"{MAX_TIMESTEPS:.0e}".replace("+", "")  # "1e12"
-
-
-def _count(text: str) -> int:
-    """``"2e6"`` or ``"2000000"`` to an int in ``0..MAX_TIMESTEPS`` (argparse type)."""
-    value = float(text)
-    if not value.is_integer() or not 0 <= value <= MAX_TIMESTEPS:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a whole number in 0..{_MAX_TEXT} (timesteps)"
-        )
-    return int(value)
-
-
-def _budget(text: str) -> int:
-    """``-n``: a whole number of timesteps in ``1..MAX_TIMESTEPS`` (argparse type)."""
-    value = _count(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} timesteps: the budget must be >= 1")
-    return value
-
-
-def _seed(text: str) -> int:
-    """``--seed``: an integer in ``0..SEED_MAX`` (argparse type)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 0 <= value <= SEED_MAX:
-        raise argparse.ArgumentTypeError(f"{text} is outside 0..{SEED_MAX} (2**32 - 1)")
-    return value
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
@@ -149,14 +112,17 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         default=None,
         help="algorithm (default maskable_ppo; on --resume the run's)",
     )
-    p.add_argument(
-        "--env", default=None, help=f"environment id (default {ENV_ID_V1}, the scored one)"
+    run_setup.add_run_arguments(
+        p,
+        log_dir="runs/<algo>_<seed>",
+        conf_file="training/hyperparams/<algo>.yml",
+        env_default=None,
+        seed_default=None,
     )
-    p.add_argument("--seed", type=_seed, default=None, help=f"run seed, 0..{SEED_MAX} (default 0)")
     p.add_argument(
         "-n",
         "--n-timesteps",
-        type=_budget,
+        type=run_setup.budget,
         default=None,
         help=f"total timesteps, 1..{_MAX_TEXT} (default: the hyperparameter file's; "
         "on --resume the run's budget); on-policy runs round up to whole rollouts",
@@ -171,39 +137,15 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "(default): batched unless an env_wrapper needs single environments, then subproc",
     )
     p.add_argument(
-        "--log-dir", "-f", default=None, help="run directory (default runs/<algo>_<seed>)"
-    )
-    p.add_argument(
-        "--conf-file",
-        "-conf",
-        default=None,
-        help="hyperparameter YAML (default training/hyperparams/<algo>.yml)",
-    )
-    p.add_argument(
-        "--hyperparams",
-        "-params",
-        nargs="+",
-        default=None,
-        metavar="KEY:VALUE",
-        help="override hyperparameters, e.g. learning_rate:lin_1e-4 n_steps:512",
-    )
-    p.add_argument(
-        "--env-kwargs",
-        nargs="+",
-        default=None,
-        metavar="KEY:VALUE",
-        help="override environment arguments, e.g. suite_size:1000",
-    )
-    p.add_argument(
         "--save-freq",
-        type=_count,
+        type=run_setup.timesteps,
         default=None,
         help="checkpoint every this many timesteps (0: only at the end; default 50000, on "
         "--resume the run's)",
     )
     p.add_argument(
         "--eval-freq",
-        type=_count,
+        type=run_setup.timesteps,
         default=None,
         help="evaluate every this many timesteps (0: never during training; default 25000, "
         "on --resume the run's)",
@@ -282,10 +224,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(argv)
-    # Argument validation of torch distributions costs ~10% of a MaskablePPO step here.
-    Distribution.set_default_validate_args(False)
-    register_envs()
-    session = _Session(args, argv)
+    session = _Session(args, argv)  # its build() starts the process up (run_setup.start_up)
     try:
         session.build()
         done = session.learn()

@@ -2,7 +2,8 @@
 
 The clone initialises RL fine-tuning.
 
-Run from the repository root::
+Run from any folder (``pip install -e '.[train]'`` installs the ``training`` package;
+the run folders ``runs/...`` are made in the working folder)::
 
     python -m training.pretrain --seed 0                       # -> runs/pretrain_0/
     python -m training.train --init-from runs/pretrain_0/pretrained.zip --seed 0

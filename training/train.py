@@ -1,6 +1,7 @@
 """Train agents on ``attgym/ConstrainedSlew-v1`` with Stable-Baselines3 (rl-zoo3 conventions).
 
-Run from the repository root::
+Run from any folder (``pip install -e '.[train]'`` installs the ``training`` package;
+the run folder ``runs/...`` is made in the working folder)::
 
     python -m training.train --algo maskable_ppo --seed 0
     python -m training.train --algo maskable_ppo --seed 0 --resume   # continue a run

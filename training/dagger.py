@@ -82,13 +82,10 @@ from training.imitation import (
     ALGO,
     Demos,
     Samples,
-    add_fit_arguments,
-    check_fit_arguments,
     chunks,
     fit,
     imitation_model,
     n_held_out,
-    pool_map,
 )
 
 __all__ = ["Collected", "ExpertLabels", "collect", "label_episode", "main", "parse_args"]
@@ -227,7 +224,7 @@ def collect(
         If the expert labelled no state at all.
     """
     tasks = [(env_id, dict(env_kwargs), c, student_path, width) for c in chunks(indices, workers)]
-    eps = [e for part in pool_map(_collect_chunk, tasks, workers) for e in part]
+    eps = [e for part in run_setup.pool_map(_collect_chunk, tasks, workers) for e in part]
     obs = [o for _, e in eps for o in e[0]]
     if not obs:
         raise RuntimeError(
@@ -258,11 +255,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--first", type=int, default=1500, help="instances of round 0 (default 1500)")
     p.add_argument("--per-round", type=int, default=750, help="instances per later round")
     p.add_argument("--expert-width", type=int, default=8, help="the expert's beam width (8)")
-    add_fit_arguments(p)
+    run_setup.add_fit_arguments(p)
     p.add_argument("--val-suite", default="val", help="suite scored after each round (val)")
     p.add_argument("--val-size", type=int, default=None, help="its size (default the suite's)")
     args = p.parse_args(argv)
-    check_fit_arguments(p, args)
+    run_setup.check_fit_arguments(p, args)
     for opt in ("first", "per_round", "expert_width"):
         if getattr(args, opt) < 1:
             p.error(f"--{opt.replace('_', '-')} must be at least 1, got {getattr(args, opt)}")

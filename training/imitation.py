@@ -16,9 +16,9 @@ Expert demonstrations (behaviour cloning)
     :class:`DemoSpec` says who demonstrates on which environment (the expert, see
     :data:`EXPERTS`); :func:`collect_demonstrations` plays the expert once per training
     instance with :func:`attgym.rollout.play_episode` (chunks of instances in a
-    ``multiprocessing`` pool, :func:`pool_map`); :func:`load_or_collect` keeps them in a
-    run folder beside their cache key (``demos.json``), reused by a rerun whose settings
-    match.
+    ``multiprocessing`` pool, :func:`training.run_setup.pool_map`);
+    :func:`load_or_collect` keeps them in a run folder beside their cache key
+    (``demos.json``), reused by a rerun whose settings match.
 
 Fitting
     :func:`imitation_model` builds the MaskablePPO model a new ``train.py`` run builds;
@@ -27,25 +27,23 @@ Fitting
     -1e8, the exact SB3 network) and its critic with the mean squared error to the
     discounted return-to-go (:func:`returns_to_go`), weighted by ``vf_coef``, in one
     Adam optimiser, keeping the epoch of the lowest held-out loss
-    (:func:`n_held_out`: the last instances of a span). :func:`add_fit_arguments` adds
-    the command-line options of the fit.
+    (:func:`n_held_out`: the last instances of a span). The command-line options of
+    the fit are :func:`training.run_setup.add_fit_arguments`'s.
 """
 
 from __future__ import annotations
 
-import argparse
 import copy
 import functools
 import io
 import json
 import math
-import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 import torch
@@ -62,6 +60,7 @@ from attgym.rollout import play_episode
 from attgym.scenarios.suites import SUITES
 from training.envs import make_env
 from training.export import package_versions
+from training.run_setup import pool_map
 from training.utils import build_model
 
 __all__ = [
@@ -73,9 +72,7 @@ __all__ = [
     "DemoSpec",
     "Demos",
     "Samples",
-    "add_fit_arguments",
     "cached_demos",
-    "check_fit_arguments",
     "chunks",
     "collect_demonstrations",
     "evaluate",
@@ -84,7 +81,6 @@ __all__ = [
     "load_or_collect",
     "masked_uniform_accuracy",
     "n_held_out",
-    "pool_map",
     "returns_to_go",
 ]
 
@@ -106,10 +102,6 @@ CHUNK_SIZE = 25
 
 #: Samples per forward pass when evaluating a whole data set.
 EVAL_BATCH = 4096
-
-_T = TypeVar("_T")
-_R = TypeVar("_R")
-
 
 # --------------------------------------------------------------------------- the demonstrations
 
@@ -339,19 +331,6 @@ def chunks(indices: Sequence[int], workers: int) -> list[list[int]]:
     """Split ``indices`` in chunks of at most :data:`CHUNK_SIZE`, about 4 per worker."""
     size = max(1, min(CHUNK_SIZE, math.ceil(len(indices) / (4 * max(workers, 1)))))
     return [list(indices[k : k + size]) for k in range(0, len(indices), size)]
-
-
-def pool_map(fn: Callable[[_T], _R], tasks: Sequence[_T], workers: int) -> Iterator[_R]:
-    """``fn`` of each task, in order: in this process (``workers <= 1``) or in a pool.
-
-    The pool has ``min(workers, len(tasks))`` processes; ``fn`` and the tasks must pickle.
-    """
-    n = max(1, min(workers, len(tasks)))
-    if n <= 1:
-        yield from map(fn, tasks)
-        return
-    with multiprocessing.Pool(n) as pool:
-        yield from pool.imap(fn, tasks)
 
 
 _Episode = tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.bool_], NDArray[np.float64]]
@@ -708,40 +687,3 @@ def fit(
     if best_state is not None:
         policy.load_state_dict(best_state)
     return history, best_epoch
-
-
-# --------------------------------------------------------------------------- command line
-
-
-def add_fit_arguments(p: argparse.ArgumentParser) -> None:
-    """Add ``--epochs``, ``--batch-size``, ``--lr``, ``--val-fraction`` and ``--workers``."""
-    p.add_argument("--epochs", type=int, default=30, help="training epochs (default 30)")
-    p.add_argument("--batch-size", type=int, default=256, help="minibatch size (default 256)")
-    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
-    p.add_argument(
-        "--val-fraction",
-        type=float,
-        default=0.1,
-        help="last fraction of the instances held out for validation and the choice of "
-        "epoch (default 0.1; 0: none, the last epoch is kept)",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="processes playing the episodes (default os.cpu_count(), at most one per "
-        "chunk of instances; 1: in this process)",
-    )
-
-
-def check_fit_arguments(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """Refuse fit options out of range (``p.error``: exit 2, naming the option and value)."""
-    if not 0.0 <= args.val_fraction < 1.0:
-        p.error(f"--val-fraction must lie in [0, 1), got {args.val_fraction}")
-    for opt in ("epochs", "batch_size"):
-        if getattr(args, opt) < 1:
-            p.error(f"--{opt.replace('_', '-')} must be at least 1, got {getattr(args, opt)}")
-    if args.workers is not None and args.workers < 1:
-        p.error(f"--workers must be at least 1, got {args.workers}")
-    if not args.lr > 0.0:
-        p.error(f"--lr must be positive, got {args.lr}")

@@ -89,8 +89,6 @@ from training.imitation import (
     EXPERTS,
     DemoSpec,
     Samples,
-    add_fit_arguments,
-    check_fit_arguments,
     fit,
     imitation_model,
     load_or_collect,
@@ -130,10 +128,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     run_setup.add_run_arguments(
         p, log_dir="runs/pretrain_<seed>", conf_file=f"training/hyperparams/{ALGO}.yml"
     )
-    add_fit_arguments(p)
+    run_setup.add_fit_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
-    check_fit_arguments(p, args)
+    run_setup.check_fit_arguments(p, args)
     return args
 
 

@@ -5,11 +5,13 @@ command lines over these pieces (as rl-zoo3's ``train.py`` is over its
 ``ExperimentManager``):
 
 * the common options (:func:`add_run_arguments`: ``--env``, ``--seed``, ``--log-dir``,
-  ``--conf-file``, ``--hyperparams``, ``--env-kwargs``) and the checked argument types
+  ``--conf-file``, ``--hyperparams``, ``--env-kwargs``), those of the supervised fit of
+  pretraining and DAgger (:func:`add_fit_arguments`) and the checked argument types
   (:func:`seed`, :func:`timesteps`, :func:`budget`);
 * the process start-up (:func:`start_up`): torch's distribution argument checks off,
   one thread budget for torch and numba (:func:`attgym.threads.set_thread_budget`), the
-  environments registered;
+  environments registered; the worker pool of the commands that play episodes in
+  parallel (:func:`pool_map`);
 * the hyperparameters of a new run (:func:`resolve`, a :class:`Hyperparams`): the YAML
   block of the env id, the command line's overrides, parsed and checked;
 * the run folder (:func:`run_directory`), its records (:func:`command_line`,
@@ -25,12 +27,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import shlex
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from attgym.envs import ENV_ID_V1, register_envs
 from attgym.io import load_json
@@ -41,11 +44,14 @@ __all__ = [
     "MAX_TIMESTEPS",
     "SEED_MAX",
     "Hyperparams",
+    "add_fit_arguments",
     "add_run_arguments",
     "budget",
+    "check_fit_arguments",
     "command_line",
     "fail",
     "load_record",
+    "pool_map",
     "record_header",
     "resolve",
     "resume_record",
@@ -54,6 +60,9 @@ __all__ = [
     "start_up",
     "timesteps",
 ]
+
+_T = TypeVar("_T")
+_R = TypeVar("_R")
 
 #: Largest run seed: SB3 seeds numpy's global generator, which takes ``0..2**32 - 1``.
 SEED_MAX = 2**32 - 1
@@ -146,6 +155,40 @@ def add_run_arguments(
     )
 
 
+def add_fit_arguments(p: argparse.ArgumentParser) -> None:
+    """Add ``--epochs``, ``--batch-size``, ``--lr``, ``--val-fraction`` and ``--workers``."""
+    p.add_argument("--epochs", type=int, default=30, help="training epochs (default 30)")
+    p.add_argument("--batch-size", type=int, default=256, help="minibatch size (default 256)")
+    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
+    p.add_argument(
+        "--val-fraction",
+        type=float,
+        default=0.1,
+        help="last fraction of the instances held out for validation and the choice of "
+        "epoch (default 0.1; 0: none, the last epoch is kept)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes playing the episodes (default os.cpu_count(), at most one per "
+        "chunk of instances; 1: in this process)",
+    )
+
+
+def check_fit_arguments(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse fit options out of range (``p.error``: exit 2, naming the option and value)."""
+    if not 0.0 <= args.val_fraction < 1.0:
+        p.error(f"--val-fraction must lie in [0, 1), got {args.val_fraction}")
+    for opt in ("epochs", "batch_size"):
+        if getattr(args, opt) < 1:
+            p.error(f"--{opt.replace('_', '-')} must be at least 1, got {getattr(args, opt)}")
+    if args.workers is not None and args.workers < 1:
+        p.error(f"--workers must be at least 1, got {args.workers}")
+    if not args.lr > 0.0:
+        p.error(f"--lr must be positive, got {args.lr}")
+
+
 def fail(msg: str) -> SystemExit:
     """The exit of a command whose settings or run folder are refused (``error: msg``)."""
     return SystemExit(f"error: {msg}")
@@ -178,6 +221,19 @@ def start_up(torch_threads: int = 1) -> dict[str, int]:
     budget_in_force = set_thread_budget(int(torch_threads))
     register_envs()
     return budget_in_force
+
+
+def pool_map(fn: Callable[[_T], _R], tasks: Sequence[_T], workers: int) -> Iterator[_R]:
+    """``fn`` of each task, in order: in this process (``workers <= 1``) or in a pool.
+
+    The pool has ``min(workers, len(tasks))`` processes; ``fn`` and the tasks must pickle.
+    """
+    n = max(1, min(workers, len(tasks)))
+    if n <= 1:
+        yield from map(fn, tasks)
+        return
+    with multiprocessing.Pool(n) as pool:
+        yield from pool.imap(fn, tasks)
 
 
 # --------------------------------------------------------------------------- hyperparameters

@@ -24,9 +24,7 @@ construction, with the certified curve check; on ``val`` with width 8: feasible 
 100% of A*'s instances, mean C1 ratio to A* 0.979, median 1.000). States where it knows
 no feasible completion give no sample.
 
-Run from the repository root (for the relative ``--conf-file`` path; the command itself
-runs from any folder once ``pip install -e '.[train]'`` installed the ``training``
-package)::
+Run from the repository root::
 
     python -m training.dagger --conf-file training/hyperparams/maskable_ppo_slot.yml \
         --seed 0 --rounds 4 --first 1500 --per-round 750 --log-dir runs/dagger_0

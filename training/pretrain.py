@@ -2,8 +2,7 @@
 
 The clone initialises RL fine-tuning.
 
-Run from any folder (``pip install -e '.[train]'`` installs the ``training`` package;
-the run folders ``runs/...`` are made in the working folder)::
+Run from the repository root::
 
     python -m training.pretrain --seed 0                       # -> runs/pretrain_0/
     python -m training.train --init-from runs/pretrain_0/pretrained.zip --seed 0

@@ -1,7 +1,6 @@
 r"""Sweeps of ``training.train`` runs over seeds and hyperparameters with Ray Tune.
 
-Run from any folder (``pip install -e '.[train]'`` installs the ``training`` package;
-the ``--out`` folders are made in the working folder)::
+Run from the repository root::
 
     python -m training.sweep --out runs/sweep_lr --seeds 0 1 2 \
         --grid learning_rate:lin_1e-4 lin_3e-4 -- -n 2e5 --vec dummy

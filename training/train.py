@@ -1,7 +1,6 @@
 """Train agents on ``attgym/ConstrainedSlew-v1`` with Stable-Baselines3 (rl-zoo3 conventions).
 
-Run from any folder (``pip install -e '.[train]'`` installs the ``training`` package;
-the run folder ``runs/...`` is made in the working folder)::
+Run from the repository root::
 
     python -m training.train --algo maskable_ppo --seed 0
     python -m training.train --algo maskable_ppo --seed 0 --resume   # continue a run

@@ -11,15 +11,8 @@ from scipy.integrate import simpson, solve_ivp
 from scipy.optimize import brentq
 
 from attgym.core import dynamics as dyn
-from attgym.core import kernels
-from attgym.model.costs import (
-    COST_NAMES,
-    CostModel,
-    evaluate_path,
-    panel_integrals,
-    quadrature_nodes,
-    quadrature_panels,
-)
+from attgym.core.quadrature import GL_X, panel_integrals, quadrature_nodes, quadrature_panels
+from attgym.model.costs import COST_NAMES, CostModel, evaluate_path
 from attgym.model.mrp_grid import MRPGrid
 from attgym.model.scenario import Scenario
 from attgym.model.spacecraft import Spacecraft
@@ -252,7 +245,7 @@ def test_panel_rule_integrates_kinks_exactly() -> None:
     """max(p, 0) of a polynomial power is integrated exactly, W_net is the Gauss sum and
     the norms of polynomial torques converge to their integrals."""
     g = 9
-    xi = 2.0 * kernels.GL_X[g, :g] - 1.0
+    xi = 2.0 * GL_X[g, :g] - 1.0
     c = np.array([0.1, -0.3, 0.5, 0.2, -0.4, 0.05, 0.0, 0.1, -0.02])  # degree 8: g nodes
     W = np.polynomial.legendre.legval(xi, c)[:, None]
     L0 = np.stack([xi, xi**2 - 0.3, np.full(g, 0.01)], axis=1)

@@ -16,20 +16,18 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.polynomial import legendre as leg
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 
 from attgym.constants import COST_NAMES as COST_NAMES
 from attgym.core import dynamics as dyn
 from attgym.core import kernels
 from attgym.core.mrp import mrp_distance, mrp_switch
+from attgym.core.quadrature import panel_integrals, quadrature_nodes, quadrature_panels
 from attgym.model.certification import reported_margin_deg
 from attgym.model.scenario import Scenario
 from attgym.model.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Most uniform samples of an evaluation's time series (``samples``; 100 000 rows of
 #: ``3 + 3 + 3 + 3 * M`` columns are about 50 MB of CSV).
@@ -140,127 +138,6 @@ class Evaluation:
     def c2(self, eta: float) -> float:
         """C2 at another regeneration efficiency, J (docs/design.md §5)."""
         return dyn.c2_from_parts(self.E_plus, self.W_net, eta)
-
-
-def quadrature_panels(knots: FloatArray, samples: int) -> tuple[FloatArray, FloatArray, IntArray]:
-    """Panels of the composite Gauss-Legendre rule of method "exact" (docs/design.md §5).
-
-    Every non-empty knot span is split into ``P = ceil(samples / (spans * 48))`` equal
-    panels; the ``n = spans * P`` panels share ``max(samples, 3 n)`` nodes, the first
-    ``samples mod n`` panels one more than the others (at least 3, at most 48 each).
-    The integrands are smooth inside a knot span, so they are smooth on every panel.
-
-    Parameters
-    ----------
-    knots : ndarray
-        Clamped knot vector in ``u = t / T``.
-    samples : int
-        Requested number of nodes (the scenario's ``samples``).
-
-    Returns
-    -------
-    ua, ub : ndarray, shape (n,)
-        Panel ends in ``u``.
-    order : ndarray of int64, shape (n,)
-        Nodes of each panel.
-    """
-    brk = np.unique(knots)
-    spans = brk.size - 1
-    per_span = -(-samples // (spans * kernels.GL_MAX))
-    n = spans * per_span
-    base, extra = divmod(samples, n)
-    if base < 3:
-        base, extra = 3, 0
-    frac = np.arange(per_span + 1) / per_span
-    edges = brk[:-1, None] + np.diff(brk)[:, None] * frac[None, :]
-    order = np.full(n, base, dtype=np.int64)
-    order[:extra] += 1
-    return edges[:, :-1].ravel(), edges[:, 1:].ravel(), order
-
-
-def quadrature_nodes(knots: FloatArray, samples: int, T: float) -> tuple[FloatArray, FloatArray]:
-    """Nodes and weights of the composite Gauss-Legendre rule (method "exact").
-
-    The nodes of :func:`quadrature_panels`, panel after panel: the times at which the
-    trajectory, the wheel speeds and the torques are evaluated for the cost integrals.
-    The weights integrate smooth integrands (``W_net``); the costs themselves are
-    integrated by :func:`panel_integrals`.
-
-    Returns
-    -------
-    t, w : ndarray, shape (max(samples, 3 panels),)
-        Nodes in s and weights in s.
-    """
-    ua, ub, order = quadrature_panels(knots, samples)
-    x = np.concatenate([kernels.GL_X[g, :g] for g in order])
-    w = np.concatenate([kernels.GL_W[g, :g] for g in order])
-    h = np.repeat(ub - ua, order)
-    return (np.repeat(ua, order) + h * x) * T, h * w * T
-
-
-def _positive_part(c: FloatArray, xi: FloatArray) -> float:
-    """``int_{-1}^{1} max(p, 0) dxi`` of the Legendre series ``c``.
-
-    The roots of ``p`` are located (``brentq``) in every bracket where its sign changes
-    between consecutive points ``xi`` (ascending, from -1 to 1); ``p`` is integrated
-    exactly (``legint``) on the pieces where it is positive. Roots that come in pairs
-    between two points are not seen: their lobe is below the interpolation error.
-    """
-    v = leg.legval(xi, c)
-    pos = v > 0.0
-    ends = [-1.0]
-    signs = [bool(pos[0])]
-    for j in np.nonzero(pos[:-1] != pos[1:])[0]:
-        ends.append(brentq(leg.legval, xi[j], xi[j + 1], args=(c,), xtol=1e-13))
-        signs.append(bool(pos[j + 1]))
-    ends.append(1.0)
-    A = leg.legval(np.array(ends), leg.legint(c, lbnd=-1.0))
-    return math.fsum(float(b - a) for a, b, up in zip(A[:-1], A[1:], signs, strict=True) if up)
-
-
-def panel_integrals(
-    L0: FloatArray, Lr: FloatArray, W: FloatArray, h: float
-) -> tuple[float, float, float, float]:
-    """``C0, C1, E_plus, W_net`` of one panel from the integrands at its ``g`` nodes.
-
-    The rule (docs/design.md §5), the same in :mod:`attgym.core.kernels`: the
-    torques ``L0`` and ``L_r`` and the powers ``W`` are smooth on a panel, so each
-    component is replaced by its interpolating polynomial of degree ``g - 1`` through
-    the nodes. ``W_net`` is the Gauss-Legendre sum. The norms ``|L0|``, ``|L_r|`` are not
-    smooth where a torque nearly vanishes, so they are integrated from the interpolants
-    by the order-``g`` rule on ``FINE_SUB`` equal sub-panels (``kernels.fine_points``).
-    ``max(W_i, 0)`` has a kink where ``W_i`` changes sign: its interpolant is integrated
-    exactly between its roots, bracketed by the sign changes over the panel ends, the
-    nodes and the midpoints between them (``kernels.bracket_points``).
-
-    Parameters
-    ----------
-    L0, Lr : ndarray, shape (g, 3)
-        Euler torque (eq. 15) and wheel torque ``Gs u_s`` (eq. 27) at the nodes, N m.
-    W : ndarray, shape (g, M)
-        Motor powers at the nodes, W.
-    h : float
-        Panel length, s.
-
-    Returns
-    -------
-    C0, C1, E_plus, W_net : float
-        N m s, N m s, J, J.
-    """
-    g = L0.shape[0]
-    xi = 2.0 * kernels.GL_X[g, :g] - 1.0
-    wg = kernels.GL_W[g, :g]
-    coef = np.asarray(
-        np.linalg.solve(leg.legvander(xi, g - 1), np.hstack([L0, Lr, W])), dtype=np.float64
-    )
-    fine = leg.legval(kernels.fine_points(g), coef[:, :6]).T  # (FINE_SUB g, 6)
-    wf = h * np.tile(wg, kernels.FINE_SUB) / kernels.FINE_SUB
-    C0 = float(wf @ np.linalg.norm(fine[:, 0:3], axis=1))
-    C1 = float(wf @ np.linalg.norm(fine[:, 3:6], axis=1))
-    xb = kernels.bracket_points(g)
-    E_plus = 0.5 * h * math.fsum(_positive_part(coef[:, 6 + m], xb) for m in range(W.shape[1]))
-    W_net = float(h * wg @ W.sum(axis=1))
-    return C0, C1, E_plus, W_net
 
 
 def _series(

@@ -104,7 +104,7 @@ class Scenario:
         composite Gauss-Legendre rule, exactly ``max(samples, 3 * panels)`` of them
         (panels: the knot spans, split into equal parts when a span would get more than
         48 nodes); the costs are integrated from them without further evaluations
-        (:func:`attgym.model.costs.panel_integrals`). Method "rk4": uniform samples, the
+        (:func:`attgym.core.quadrature.panel_integrals`). Method "rk4": uniform samples, the
         RK4 steps between them and the trapezoid rule.
     wheel_method : {"exact", "rk4"}
         Wheel speeds by momentum conservation with composite Gauss-Legendre quadrature

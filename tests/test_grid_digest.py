@@ -15,8 +15,7 @@ import pytest
 
 from attgym.core import grid as core_grid
 from attgym.core import grid_kernels as gk
-from attgym.core.kernels import mrp_dist
-from attgym.core.mrp import mrp_distance, mrp_switch
+from attgym.core.mrp import mrp_dist, mrp_distance, mrp_switch
 from attgym.core.ties import tie_round_array
 from attgym.model.constraints import is_compliant
 from attgym.model.mrp_grid import MRPGrid
@@ -240,7 +239,7 @@ def test_tie_key_equals_tie_round() -> None:
 
 
 def _mrp_dist_loop(a: np.ndarray, b: np.ndarray, eps2: float) -> float:
-    """``kernels.mrp_dist`` as it was written first: four combinations in a loop."""
+    """``mrp.mrp_dist`` as it was written first: four combinations in a loop."""
     a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
     b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
     best = 1e300

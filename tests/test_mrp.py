@@ -19,6 +19,7 @@ from attgym.core.mrp import (
     mrp_to_quat,
     omega_dot_to_sigma_ddot,
     omega_to_sigma_dot,
+    pair_distances,
     prv_to_mrp,
     quat_to_mrp,
     sigma_ddot_to_omega_dot,
@@ -594,10 +595,9 @@ def test_shape_errors_raise(call) -> None:  # type: ignore[no-untyped-def]
 
 
 def test_compiled_pair_distances_give_mrp_distance_bit_for_bit() -> None:
-    """``kernels.pair_distances`` (the env's path length) is ``mrp_distance``, last bit
+    """``pair_distances`` (the env's path length) is ``mrp_distance``, last bit
     included: the same operations in the same order (shadow sets, sums of three squares,
     sqrt of the least), on grid nodes across ``|sigma| = 1`` and on random MRPs."""
-    from attgym.core import kernels
     from attgym.model.mrp_grid import MRPGrid
 
     rng = np.random.default_rng(0)
@@ -607,5 +607,5 @@ def test_compiled_pair_distances_give_mrp_distance_bit_for_bit() -> None:
     for a, b in pairs:
         a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
         d = np.empty(len(a))
-        kernels.pair_distances(a, b, d)
+        pair_distances(a, b, d)
         np.testing.assert_array_equal(d, mrp_distance(a, b))

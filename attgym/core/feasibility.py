@@ -51,6 +51,7 @@ from numba import njit
 
 from attgym.core import kernels
 from attgym.core.kernels import PathParams
+from attgym.core.mrp import mrp_dcm
 
 
 class PackedCones(NamedTuple):
@@ -116,7 +117,7 @@ def margin_of(
 ) -> tuple[float, int]:  # pragma: no cover
     """Worst signed margin (rad) over the constraints at the MRP ``s``, and which one."""
     dirs, beta, keep_in, bores, bstart = cones
-    kernels.mrp_dcm(s, C, S)
+    mrp_dcm(s, C, S)
     worst = 1e300
     which = -1
     for n in range(dirs.shape[0]):

@@ -300,7 +300,7 @@ def edge_lengths(sigma: FloatArray, indptr: IntArray, indices: IntArray) -> Floa
         Shadow-aware distances, as :func:`attgym.core.mrp.mrp_distance` (compiled:
         about 10x faster for the ~50k links of N = 7).
     """
-    from attgym.core.kernels import pair_distances
+    from attgym.core.mrp import pair_distances
 
     out = np.empty(indices.shape[0])
     pair_distances(

@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
-from attgym.core.kernels import dist_with_shadows, mrp_dist, shadow_of
+from attgym.core.mrp import dist_with_shadows, mrp_dist, shadow_of
 from attgym.core.ties import TIE_BITS
 
 #: Number of link slots per node (:data:`attgym.core.grid.N_SLOTS`).

@@ -28,9 +28,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from attgym.core.mrp import _SHADOW_EPS2, mrp_dcm, mrp_dist
 from attgym.core.quadrature import GL_X, _panel_integrals
-
-_SHADOW_EPS2 = 1e-16
 
 
 class PathParams(NamedTuple):
@@ -67,74 +66,6 @@ class CostArgs(NamedTuple):
     Gp: np.ndarray
     Omega0: np.ndarray
     par: PathParams
-
-
-@njit(cache=True, inline="always")
-def _sq3(x: float, y: float, z: float) -> float:  # pragma: no cover - compiled
-    """``x*x + y*y + z*z``, summed left to right (as NumPy sums a last axis of 3)."""
-    return x * x + y * y + z * z
-
-
-@njit(cache=True, inline="always")
-def shadow_of(
-    x: float, y: float, z: float, eps2: float
-) -> tuple[float, float, float, bool]:  # pragma: no cover - compiled
-    """Shadow set ``-s/|s|^2`` of ``s = (x, y, z)`` and True (``s``, False if ``|s|^2 <= eps2``)."""
-    n = _sq3(x, y, z)
-    if n > eps2:
-        return -x / n, -y / n, -z / n, True
-    return x, y, z, False
-
-
-@njit(cache=True, inline="always")
-def dist_with_shadows(
-    a0: float,
-    a1: float,
-    a2: float,
-    sa0: float,
-    sa1: float,
-    sa2: float,
-    ta: bool,
-    b0: float,
-    b1: float,
-    b2: float,
-    sb0: float,
-    sb1: float,
-    sb2: float,
-    tb: bool,
-) -> float:  # pragma: no cover - compiled
-    """:func:`mrp_dist` of ``a`` and ``b`` from their :func:`shadow_of` (``ta``, ``tb``: exist)."""
-    best = min(1e300, _sq3(a0 - b0, a1 - b1, a2 - b2))  # no NaN: min is the strict <
-    if tb:
-        best = min(best, _sq3(a0 - sb0, a1 - sb1, a2 - sb2))
-    if ta:
-        best = min(best, _sq3(sa0 - b0, sa1 - b1, sa2 - b2))
-        if tb:
-            best = min(best, _sq3(sa0 - sb0, sa1 - sb1, sa2 - sb2))
-    return np.sqrt(best)
-
-
-@njit(cache=True, fastmath=False)
-def mrp_dist(
-    a: np.ndarray, b: np.ndarray, eps2: float = _SHADOW_EPS2
-) -> float:  # pragma: no cover - compiled
-    """Shadow-aware MRP distance (docs/design.md §3); no shadow term for ``|sigma|^2 <= eps2``.
-
-    The least of ``|a-b|^2, |a-b^S|^2, |a^S-b|^2, |a^S-b^S|^2`` (in that order, from
-    ``1e300``), then its square root.
-    """
-    sa0, sa1, sa2, ta = shadow_of(a[0], a[1], a[2], eps2)
-    sb0, sb1, sb2, tb = shadow_of(b[0], b[1], b[2], eps2)
-    return dist_with_shadows(
-        a[0], a[1], a[2], sa0, sa1, sa2, ta, b[0], b[1], b[2], sb0, sb1, sb2, tb
-    )
-
-
-@njit(cache=True)
-def pair_distances(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
-    """``out[e] = d(a[e], b[e])``, the shadow-aware distance of many pairs."""
-    for e in range(a.shape[0]):
-        out[e] = mrp_dist(a[e], b[e])
 
 
 @njit(cache=True)
@@ -459,29 +390,6 @@ def _point(
     out[6] = f * (g * x0 - 2.0 * (s1 * x2 - s2 * x1) + 2.0 * s0 * sxx)
     out[7] = f * (g * x1 - 2.0 * (s2 * x0 - s0 * x2) + 2.0 * s1 * sxx)
     out[8] = f * (g * x2 - 2.0 * (s0 * x1 - s1 * x0) + 2.0 * s2 * sxx)
-
-
-@njit(cache=True)
-def mrp_dcm(s: np.ndarray, C: np.ndarray, S: np.ndarray) -> None:  # pragma: no cover
-    """[BN] of an MRP into C (3, 3); S is a (3, 3) work array."""
-    ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
-    den = (1.0 + ss) ** 2
-    S[0, 0] = 0.0
-    S[0, 1] = -s[2]
-    S[0, 2] = s[1]
-    S[1, 0] = s[2]
-    S[1, 1] = 0.0
-    S[1, 2] = -s[0]
-    S[2, 0] = -s[1]
-    S[2, 1] = s[0]
-    S[2, 2] = 0.0
-    for i in range(3):
-        for j in range(3):
-            acc = 0.0
-            for k in range(3):
-                acc += S[i, k] * S[k, j]
-            C[i, j] = (8.0 * acc - 4.0 * (1.0 - ss) * S[i, j]) / den
-        C[i, i] += 1.0
 
 
 @njit(cache=True)

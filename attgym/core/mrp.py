@@ -3,6 +3,12 @@
 Pure functions of NumPy arrays, vectorised over any leading axes: a single MRP has
 shape ``(3,)``, a batch ``(..., 3)``; matrices are ``(..., 3, 3)``. Angles in rad.
 
+Beside their references are the compiled twins (numba) that the hot path calls:
+:func:`mrp_dcm` of :func:`mrp_to_dcm`, and :func:`mrp_dist` and :func:`pair_distances`
+of :func:`mrp_distance` (with the inlined :func:`shadow_of` and
+:func:`dist_with_shadows` that the compiled grid build shares). Their arrays are
+float64 and C-contiguous; they check no inputs.
+
 Conventions (docs/design.md §2):
 
 * ``sigma = e tan(Phi/4)`` (eq. 1); shadow set ``sigma^S = -sigma/|sigma|^2`` (eq. 2).
@@ -15,12 +21,17 @@ Conventions (docs/design.md §2):
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
 #: Below this norm an MRP is treated as the origin (its shadow set is at infinity).
 SHADOW_EPS = 1e-8
+
+#: The compiled functions' threshold on ``|sigma|^2`` (``SHADOW_EPS**2`` rounds one ulp
+#: above it).
+_SHADOW_EPS2 = 1e-16
 
 
 def _vec(x: ArrayLike) -> FloatArray:
@@ -69,6 +80,29 @@ def mrp_to_dcm(sigma_BN: ArrayLike) -> FloatArray:
     s2 = np.sum(s * s, axis=-1)[..., None, None]
     S = skew(s)
     return np.eye(3) + (8.0 * (S @ S) - 4.0 * (1.0 - s2) * S) / (1.0 + s2) ** 2
+
+
+@njit(cache=True)
+def mrp_dcm(s: np.ndarray, C: np.ndarray, S: np.ndarray) -> None:  # pragma: no cover
+    """[BN] of an MRP into C (3, 3); S is a (3, 3) work array."""
+    ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    den = (1.0 + ss) ** 2
+    S[0, 0] = 0.0
+    S[0, 1] = -s[2]
+    S[0, 2] = s[1]
+    S[1, 0] = s[2]
+    S[1, 1] = 0.0
+    S[1, 2] = -s[0]
+    S[2, 0] = -s[1]
+    S[2, 1] = s[0]
+    S[2, 2] = 0.0
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += S[i, k] * S[k, j]
+            C[i, j] = (8.0 * acc - 4.0 * (1.0 - ss) * S[i, j]) / den
+        C[i, i] += 1.0
 
 
 def dcm_to_quat(C: ArrayLike) -> FloatArray:
@@ -409,3 +443,71 @@ def mrp_distance(a: ArrayLike, b: ArrayLike) -> FloatArray:
     d = np.minimum(d, np.linalg.norm(a - bS, axis=-1))
     d = np.minimum(d, np.linalg.norm(aS - b, axis=-1))
     return np.minimum(d, np.linalg.norm(aS - bS, axis=-1))
+
+
+@njit(cache=True, inline="always")
+def _sq3(x: float, y: float, z: float) -> float:  # pragma: no cover - compiled
+    """``x*x + y*y + z*z``, summed left to right (as NumPy sums a last axis of 3)."""
+    return x * x + y * y + z * z
+
+
+@njit(cache=True, inline="always")
+def shadow_of(
+    x: float, y: float, z: float, eps2: float
+) -> tuple[float, float, float, bool]:  # pragma: no cover - compiled
+    """Shadow set ``-s/|s|^2`` of ``s = (x, y, z)`` and True (``s``, False if ``|s|^2 <= eps2``)."""
+    n = _sq3(x, y, z)
+    if n > eps2:
+        return -x / n, -y / n, -z / n, True
+    return x, y, z, False
+
+
+@njit(cache=True, inline="always")
+def dist_with_shadows(
+    a0: float,
+    a1: float,
+    a2: float,
+    sa0: float,
+    sa1: float,
+    sa2: float,
+    ta: bool,
+    b0: float,
+    b1: float,
+    b2: float,
+    sb0: float,
+    sb1: float,
+    sb2: float,
+    tb: bool,
+) -> float:  # pragma: no cover - compiled
+    """:func:`mrp_dist` of ``a`` and ``b`` from their :func:`shadow_of` (``ta``, ``tb``: exist)."""
+    best = min(1e300, _sq3(a0 - b0, a1 - b1, a2 - b2))  # no NaN: min is the strict <
+    if tb:
+        best = min(best, _sq3(a0 - sb0, a1 - sb1, a2 - sb2))
+    if ta:
+        best = min(best, _sq3(sa0 - b0, sa1 - b1, sa2 - b2))
+        if tb:
+            best = min(best, _sq3(sa0 - sb0, sa1 - sb1, sa2 - sb2))
+    return np.sqrt(best)
+
+
+@njit(cache=True, fastmath=False)
+def mrp_dist(
+    a: np.ndarray, b: np.ndarray, eps2: float = _SHADOW_EPS2
+) -> float:  # pragma: no cover - compiled
+    """Shadow-aware MRP distance (docs/design.md §3); no shadow term for ``|sigma|^2 <= eps2``.
+
+    The least of ``|a-b|^2, |a-b^S|^2, |a^S-b|^2, |a^S-b^S|^2`` (in that order, from
+    ``1e300``), then its square root.
+    """
+    sa0, sa1, sa2, ta = shadow_of(a[0], a[1], a[2], eps2)
+    sb0, sb1, sb2, tb = shadow_of(b[0], b[1], b[2], eps2)
+    return dist_with_shadows(
+        a[0], a[1], a[2], sa0, sa1, sa2, ta, b[0], b[1], b[2], sb0, sb1, sb2, tb
+    )
+
+
+@njit(cache=True)
+def pair_distances(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """``out[e] = d(a[e], b[e])``, the shadow-aware distance of many pairs."""
+    for e in range(a.shape[0]):
+        out[e] = mrp_dist(a[e], b[e])

@@ -28,9 +28,9 @@ from gymnasium.error import ResetNeeded
 from numpy.typing import NDArray
 
 from attgym.constants import ENV_ID
-from attgym.core import kernels
 from attgym.core.dynamics import c2_from_parts
 from attgym.core.grid import N_SLOTS, OFFSETS
+from attgym.core.mrp import pair_distances
 from attgym.envs import transition as tr
 from attgym.envs.instance import (
     INSTANCE_CACHE_MIB,
@@ -790,8 +790,8 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         parts = self._parts
         if parts is None or self._metric:
             parts, _ = inst.cost_model.parts(np.ascontiguousarray(inst.sigma[nodes]), 0)
-        d = np.empty(nodes.size - 1)  # kernels.pair_distances: mrp_distance's bits, compiled
-        kernels.pair_distances(inst.sigma[nodes[:-1]], inst.sigma[nodes[1:]], d)
+        d = np.empty(nodes.size - 1)  # pair_distances: mrp_distance's bits, compiled
+        pair_distances(inst.sigma[nodes[:-1]], inst.sigma[nodes[1:]], d)
         length = float(np.sum(d))
         info["path_costs"] = {
             "C0": float(parts[0]),

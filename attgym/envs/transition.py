@@ -29,6 +29,7 @@ from numba.experimental import structref
 
 from attgym.core import feasibility as fk
 from attgym.core import kernels
+from attgym.core.mrp import mrp_dist
 from attgym.core.ties import TIE_RTOL
 from attgym.envs import observation_kernels as ok
 from attgym.envs.observation import COST_BOUND, RATE_BOUND, SLOT_PROGRESS_BOUND
@@ -204,7 +205,7 @@ def transition(
     iv[IV_STEPS] += 1
     at_goal = target == I.i_goal
     if cfg[CFG_METRIC] != 0:
-        fv[FV_LENGTH] += kernels.mrp_dist(I.sigma[node], I.sigma[target])
+        fv[FV_LENGTH] += mrp_dist(I.sigma[node], I.sigma[target])
         p = fv[FV_LENGTH] + I.d_goal[target]
     else:
         wp = E.wp
@@ -297,7 +298,7 @@ def _rollout(I: Any, E: Any, obs: np.ndarray) -> None:  # pragma: no cover - com
                 if near_only and not I.d_graph_key[j] < d0:
                     continue
                 valid[k] = a
-                c[k] = length + kernels.mrp_dist(I.sigma[node], I.sigma[j]) + I.d_graph[j]
+                c[k] = length + mrp_dist(I.sigma[node], I.sigma[j]) + I.d_graph[j]
                 k += 1
         ok.rollout_fill(obs, valid, c, fv[FV_P], fv[FV_SCALE], COST_BOUND, a0, r0, b0, TIE_RTOL)
         return

@@ -22,8 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from attgym.core import grid as _g
 from attgym.core import grid_kernels as _gk
-from attgym.core.kernels import mrp_dist
-from attgym.core.mrp import SHADOW_EPS, mrp_to_dcm
+from attgym.core.mrp import SHADOW_EPS, mrp_dist, mrp_to_dcm
 from attgym.model.constraints import Constraint, _attitudes, as_constraints, cone_arrays
 from attgym.model.constraints import require_compliant as _require_compliant
 
@@ -46,7 +45,7 @@ SAME_ATTITUDE_TOL = 1e-9
 TWIN_TOL = 1e-12
 
 #: Shadow thresholds ``|sigma|^2`` of the two distance codes: the compiled link lengths
-#: (:func:`attgym.core.kernels.mrp_dist`) and :func:`attgym.core.mrp.mrp_distance`.
+#: (:func:`attgym.core.mrp.mrp_dist`) and :func:`attgym.core.mrp.mrp_distance`.
 _EPS2_KERNEL = 1e-16
 _EPS2_MRP = SHADOW_EPS**2
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from attgym.core import bspline, kernels
+from attgym.core import bspline
 from attgym.core.mrp import mrp_distance, mrp_shadow, mrp_to_dcm, omega_to_sigma_dot
 from attgym.model.trajectory import Trajectory
 from tests.paths import crossing, origin_flip, walk
@@ -135,18 +135,18 @@ def test_kernel_fit_equals_scipy(name: str, lsq: int, law: int) -> None:
     wp = PATHS[name]
     st_ref = bspline.store_waypoints(wp)
     st = np.empty_like(wp)
-    kernels.store_waypoints(np.ascontiguousarray(wp), st)
+    bspline.store_waypoints_into(np.ascontiguousarray(wp), st)
     np.testing.assert_array_equal(st, st_ref)
     t_ref = bspline.waypoint_times(st_ref, 0.03, "chord" if law == 0 else "rate")
     t = np.empty(wp.shape[0])
-    kernels.waypoint_times(st, 0.03, law, t)
+    bspline.waypoint_times_into(st, 0.03, law, t)
     np.testing.assert_allclose(t, t_ref, rtol=1e-13)
     sd0 = omega_to_sigma_dot(st[0], W0)
     sdq = omega_to_sigma_dot(st[-1], WQ)
     U_ref, c_ref, p_ref = bspline.fit_control_points(
         st_ref, t_ref, sd0, sdq, "lsq" if lsq else "interp"
     )
-    U, c, p = kernels.fit(st, t, sd0, sdq, lsq, -1)
+    U, c, p = bspline.fit(st, t, sd0, sdq, lsq, -1)
     assert p == p_ref
     np.testing.assert_allclose(U, U_ref, atol=1e-14)
     np.testing.assert_allclose(c, c_ref, atol=1e-12)
@@ -154,12 +154,12 @@ def test_kernel_fit_equals_scipy(name: str, lsq: int, law: int) -> None:
 
 def test_pp_form_equals_scipy() -> None:
     tr = Trajectory.fit(PATHS["walk25"], W0, WQ, 0.03)
-    brk, coef = kernels.to_pp(tr.knots, tr.ctrl, tr.degree)
+    brk, coef = bspline.to_pp(tr.knots, tr.ctrl, tr.degree)
     out = np.empty(9)
     t = np.linspace(0, tr.T, 57)
     s, _, _, w, wd = tr.states(t)
     for k, tk in enumerate(t):
-        kernels._point(brk, coef, tr.degree, tr.T, tk / tr.T, out)
+        bspline._point(brk, coef, tr.degree, tr.T, tk / tr.T, out)
         np.testing.assert_allclose(out[0:3], s[k], atol=1e-13)
         np.testing.assert_allclose(out[3:6], w[k], atol=1e-13)
         np.testing.assert_allclose(out[6:9], wd[k], atol=1e-13)
@@ -224,7 +224,7 @@ def test_origin_revisited_after_a_crossing_stays_finite() -> None:
     assert np.all(np.isfinite(st))
     np.testing.assert_array_equal(st[0], 0.0)
     st_k = np.empty_like(wp)
-    kernels.store_waypoints(np.ascontiguousarray(wp), st_k)
+    bspline.store_waypoints_into(np.ascontiguousarray(wp), st_k)
     np.testing.assert_array_equal(st_k, st)
     tr = Trajectory.fit(wp, W0, WQ, 0.03)
     assert np.all(np.isfinite(tr.ctrl))

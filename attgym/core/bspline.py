@@ -1,8 +1,7 @@
 """Clamped degree-4 B-spline trajectories through MRP waypoints (paper eqs. 10-14).
 
-This is the general, readable path built on :mod:`scipy.interpolate`; it is the
-reference that the compiled hot path (:mod:`attgym.core.kernels`) is tested against.
-All functions are pure functions of arrays. Times in s, MRPs dimensionless.
+The readable reference is built on :mod:`scipy.interpolate`. All functions are pure
+functions of arrays. Times in s, MRPs dimensionless.
 
 The construction follows docs/design.md §4 (the authors' convention, Basilisk's
 ``BSpline.cpp``):
@@ -13,6 +12,14 @@ The construction follows docs/design.md §4 (the authors' convention, Basilisk's
 3. :func:`interp_knots` / :func:`lsq_knots` build the clamped knot vector.
 4. :func:`fit_control_points` solves the end-condition system (eq. 13) and the
    waypoint system (eq. 14), exactly (interpolation) or in the least-squares sense.
+
+Beside each step is its compiled twin (numba), which the hot path calls and the tests
+hold to the reference to 1e-12: :func:`store_waypoints_into`,
+:func:`waypoint_times_into`, :func:`fit` (with :func:`find_span` and
+:func:`basis_ders`, Piegl & Tiller A2.1 and A2.3), and :func:`to_pp`, the
+piecewise-polynomial form of the spline, which :func:`_point` evaluates to ``sigma``,
+``omega`` (eq. 4) and ``omega_dot`` (eq. 8). The compiled functions take float64,
+C-contiguous arrays and check no inputs.
 """
 
 from __future__ import annotations
@@ -20,10 +27,11 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
-from attgym.core.mrp import SHADOW_EPS, mrp_distance
+from attgym.core.mrp import _SHADOW_EPS2, SHADOW_EPS, mrp_dist, mrp_distance
 
 FloatArray = NDArray[np.float64]
 
@@ -81,6 +89,38 @@ def store_waypoints(sigma_BN: FloatArray) -> FloatArray:
     return out
 
 
+@njit(cache=True)
+def store_waypoints_into(raw: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """Compiled twin of :func:`store_waypoints` (writes ``out``)."""
+    n_pts = raw.shape[0]
+    shadow = False
+    for n in range(n_pts):
+        s2 = raw[n, 0] ** 2 + raw[n, 1] ** 2 + raw[n, 2] ** 2
+        if shadow:
+            if s2 <= _SHADOW_EPS2:
+                for m in range(n - 1, -1, -1):
+                    p2 = out[m, 0] ** 2 + out[m, 1] ** 2 + out[m, 2] ** 2
+                    if p2 <= _SHADOW_EPS2:  # an earlier visit of the origin: stop there
+                        break
+                    for c in range(3):
+                        out[m, c] = -out[m, c] / p2
+                shadow = False
+                for c in range(3):
+                    out[n, c] = raw[n, c]
+            else:
+                for c in range(3):
+                    out[n, c] = -raw[n, c] / s2
+        else:
+            for c in range(3):
+                out[n, c] = raw[n, c]
+        if n + 1 < n_pts:
+            d2 = 0.0
+            for c in range(3):
+                d2 += (raw[n, c] - raw[n + 1, c]) ** 2
+            if d2 > 1.0:
+                shadow = not shadow
+
+
 def waypoint_times(stored: FloatArray, omega_avg: float, law: TimeLaw = "chord") -> FloatArray:
     """Time tags of the waypoints (docs/design.md §4).
 
@@ -111,6 +151,26 @@ def waypoint_times(stored: FloatArray, omega_avg: float, law: TimeLaw = "chord")
         mid = 0.5 * (stored[1:] + stored[:-1])
         dt = 4.0 * d / ((1.0 + np.sum(mid * mid, axis=1)) * omega_avg)
     return np.concatenate([[0.0], np.cumsum(dt)])
+
+
+@njit(cache=True)
+def waypoint_times_into(
+    stored: np.ndarray, omega_avg: float, law: int, t: np.ndarray
+) -> None:  # pragma: no cover
+    """Compiled twin of :func:`waypoint_times` (writes ``t``)."""
+    t[0] = 0.0
+    for m in range(stored.shape[0] - 1):
+        if law == 0:
+            d = mrp_dist(stored[m], stored[m + 1])
+            dt = 4.0 * d / omega_avg
+        else:
+            d2 = 0.0
+            s2 = 0.0
+            for c in range(3):
+                d2 += (stored[m + 1, c] - stored[m, c]) ** 2
+                s2 += (0.5 * (stored[m + 1, c] + stored[m, c])) ** 2
+            dt = 4.0 * np.sqrt(d2) / ((1.0 + s2) * omega_avg)
+        t[m + 1] = t[m] + dt
 
 
 def interp_knots(uk: FloatArray, p: int = DEGREE) -> FloatArray:
@@ -236,6 +296,161 @@ def fit_control_points(
     return U, ctrl, p
 
 
+@njit(cache=True)
+def find_span(n: int, p: int, u: float, U: np.ndarray) -> int:  # pragma: no cover
+    """Knot span index of ``u`` (Piegl & Tiller A2.1); ``n`` = number of controls - 1."""
+    if u >= U[n + 1]:
+        return n
+    if u <= U[p]:
+        return p
+    lo = p
+    hi = n + 1
+    mid = (lo + hi) // 2
+    while u < U[mid] or u >= U[mid + 1]:
+        if u < U[mid]:
+            hi = mid
+        else:
+            lo = mid
+        mid = (lo + hi) // 2
+    return mid
+
+
+@njit(cache=True)
+def basis_ders(
+    span: int, u: float, p: int, U: np.ndarray, ders: np.ndarray, scratch: np.ndarray
+) -> None:  # pragma: no cover
+    """Non-zero basis functions and their derivatives (Piegl & Tiller A2.3).
+
+    Writes ``ders[k, j]`` = k-th derivative of ``N_{span-p+j, p}(u)``,
+    k = 0..nd with ``nd = ders.shape[0] - 1 <= p``.
+    ``scratch`` is a work array of shape (p + 5, p + 1).
+    """
+    nd = ders.shape[0] - 1
+    ndu = scratch[0 : p + 1]
+    left = scratch[p + 1]
+    right = scratch[p + 2]
+    a = scratch[p + 3 : p + 5]
+    ndu[0, 0] = 1.0
+    for j in range(1, p + 1):
+        left[j] = u - U[span + 1 - j]
+        right[j] = U[span + j] - u
+        saved = 0.0
+        for r in range(j):
+            ndu[j, r] = right[r + 1] + left[j - r]
+            temp = ndu[r, j - 1] / ndu[j, r]
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    for j in range(p + 1):
+        ders[0, j] = ndu[j, p]
+        for k in range(1, nd + 1):
+            ders[k, j] = 0.0
+    for r in range(p + 1):
+        s1 = 0
+        s2 = 1
+        a[0, 0] = 1.0
+        for k in range(1, nd + 1):
+            d = 0.0
+            rk = r - k
+            pk = p - k
+            if pk < 0:
+                break
+            if r >= k:
+                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
+                d = a[s2, 0] * ndu[rk, pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = k - 1 if r - 1 <= pk else p - r
+            for j in range(j1, j2 + 1):
+                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
+                d += a[s2, j] * ndu[rk + j, pk]
+            if r <= pk:
+                a[s2, k] = -a[s1, k - 1] / ndu[pk + 1, r]
+                d += a[s2, k] * ndu[r, pk]
+            ders[k, r] = d
+            s1, s2 = s2, s1
+    fac = float(p)
+    for k in range(1, nd + 1):
+        for j in range(p + 1):
+            ders[k, j] *= fac
+        fac *= p - k
+
+
+@njit(cache=True)
+def fit(
+    stored: np.ndarray,
+    t: np.ndarray,
+    sd0: np.ndarray,
+    sdq: np.ndarray,
+    lsq: int,
+    n_ctrl: int,
+) -> tuple[np.ndarray, np.ndarray, int]:  # pragma: no cover
+    """Compiled twin of :func:`fit_control_points`.
+
+    Returns ``(knots, ctrl, p)``.
+    """
+    q = stored.shape[0] - 1
+    T = t[q]
+    uk = t / T
+    p = 4 if q + 2 >= 4 else q + 2
+    if lsq == 1 and q >= 3:
+        nc = q + 2 if n_ctrl <= 0 else min(n_ctrl, q + 2)  # at most q + 2 (a short path)
+        n = nc - 1
+        U = np.zeros(nc + p + 1)
+        for i in range(n + 1, nc + p + 1):
+            U[i] = 1.0
+        d = (q + 1) / (n - p + 1)
+        for j in range(1, n - p + 1):
+            i = int(j * d)
+            alpha = j * d - i
+            U[p + j] = (1.0 - alpha) * uk[i - 1] + alpha * uk[i]
+    else:
+        nc = q + 3
+        n = nc - 1
+        U = np.zeros(nc + p + 1)
+        for i in range(n + 1, nc + p + 1):
+            U[i] = 1.0
+        for j in range(nc - p - 1):
+            acc = 0.0
+            for i in range(j, j + p):
+                acc += uk[min(i, q)] / p
+            U[p + 1 + j] = acc
+    ctrl = np.empty((nc, 3))
+    for c in range(3):
+        ctrl[0, c] = stored[0, c]
+        ctrl[1, c] = stored[0, c] + U[p + 1] / p * T * sd0[c]
+        ctrl[n, c] = stored[q, c]
+        ctrl[n - 1, c] = stored[q, c] - (1.0 - U[n]) / p * T * sdq[c]
+    m_in = nc - 4
+    if m_in > 0:
+        rows = q - 1
+        A = np.zeros((rows, m_in))
+        rhs = np.empty((rows, 3))
+        ders = np.empty((3, p + 1))
+        scratch = np.empty((p + 5, p + 1))
+        for r in range(rows):
+            u = uk[r + 1]
+            span = find_span(n, p, u, U)
+            basis_ders(span, u, p, U, ders, scratch)
+            for c in range(3):
+                rhs[r, c] = stored[r + 1, c]
+            for jj in range(p + 1):
+                col = span - p + jj
+                b = ders[0, jj]
+                if col == 0 or col == 1 or col == n - 1 or col == n:
+                    for c in range(3):
+                        rhs[r, c] -= b * ctrl[col, c]
+                else:
+                    A[r, col - 2] = b
+        if rows == m_in:
+            sol = np.linalg.solve(A, rhs)
+        else:
+            sol = np.linalg.solve(A.T @ A, A.T @ rhs)
+        for i in range(m_in):
+            for c in range(3):
+                ctrl[2 + i, c] = sol[i, c]
+    return U, ctrl, p
+
+
 def spline_of(knots: FloatArray, ctrl: FloatArray, p: int) -> BSpline:
     """The scipy :class:`~scipy.interpolate.BSpline` of a fit (parameter ``u`` in [0, 1])."""
     return BSpline(knots, ctrl, p, extrapolate=False)
@@ -263,3 +478,120 @@ def evaluate_spline(
     spl = BSpline(knots, ctrl, p)
     u = np.clip(np.asarray(t, dtype=np.float64) / T, 0.0, 1.0)
     return spl(u), spl(u, nu=1) / T, spl(u, nu=2) / T**2
+
+
+@njit(cache=True)
+def to_pp(
+    U: np.ndarray, ctrl: np.ndarray, p: int
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """Piecewise-polynomial (Taylor) form of the spline on its non-empty knot spans.
+
+    Returns ``brk`` (ns + 1,) span breaks in u and ``coef`` (ns, p + 1, 3) with
+    ``sigma(u) = sum_k coef[i, k] (u - brk[i])^k`` on span i. Evaluating this is much
+    cheaper than de Boor's recursion at every sample.
+    """
+    n = ctrl.shape[0] - 1
+    ns = 0
+    for k in range(p, n + 1):
+        if U[k + 1] > U[k]:
+            ns += 1
+    brk = np.empty(ns + 1)
+    coef = np.zeros((ns, p + 1, 3))
+    ders = np.empty((p + 1, p + 1))
+    scratch = np.empty((p + 5, p + 1))
+    i = 0
+    for k in range(p, n + 1):
+        if U[k + 1] <= U[k]:
+            continue
+        brk[i] = U[k]
+        basis_ders(k, U[k], p, U, ders, scratch)
+        fact = 1.0
+        for d in range(p + 1):
+            if d > 0:
+                fact *= d
+            for j in range(p + 1):
+                b = ders[d, j] / fact
+                for c in range(3):
+                    coef[i, d, c] += b * ctrl[k - p + j, c]
+        brk[i + 1] = U[k + 1]
+        i += 1
+    return brk, coef
+
+
+@njit(cache=True)
+def _point(
+    brk: np.ndarray, coef: np.ndarray, p: int, T: float, u: float, out: np.ndarray
+) -> None:  # pragma: no cover
+    """sigma, omega, omega_dot at ``u`` into ``out[0:3]``, ``out[3:6]``, ``out[6:9]``."""
+    ns = coef.shape[0]
+    i = 0
+    if u >= brk[ns]:
+        i = ns - 1
+    else:
+        lo = 0
+        hi = ns
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if u >= brk[mid]:
+                lo = mid
+            else:
+                hi = mid
+        i = lo
+    x = u - brk[i]
+    s0 = coef[i, p, 0]
+    s1 = coef[i, p, 1]
+    s2 = coef[i, p, 2]
+    d0 = p * coef[i, p, 0]
+    d1 = p * coef[i, p, 1]
+    d2 = p * coef[i, p, 2]
+    a0 = p * (p - 1) * coef[i, p, 0]
+    a1 = p * (p - 1) * coef[i, p, 1]
+    a2 = p * (p - 1) * coef[i, p, 2]
+    for k in range(p - 1, -1, -1):
+        s0 = s0 * x + coef[i, k, 0]
+        s1 = s1 * x + coef[i, k, 1]
+        s2 = s2 * x + coef[i, k, 2]
+        if k >= 1:
+            d0 = d0 * x + k * coef[i, k, 0]
+            d1 = d1 * x + k * coef[i, k, 1]
+            d2 = d2 * x + k * coef[i, k, 2]
+        if k >= 2:
+            f = k * (k - 1)
+            a0 = a0 * x + f * coef[i, k, 0]
+            a1 = a1 * x + f * coef[i, k, 1]
+            a2 = a2 * x + f * coef[i, k, 2]
+    d0 /= T
+    d1 /= T
+    d2 /= T
+    T2 = T * T
+    a0 /= T2
+    a1 /= T2
+    a2 /= T2
+    ss = s0 * s0 + s1 * s1 + s2 * s2
+    g = 1.0 - ss
+    # B = g I + 2 [s~] + 2 s s^T ; B^T x = g x - 2 s x x + 2 s (s.x)
+    f = 4.0 / (1.0 + ss) ** 2
+    sx = s0 * d0 + s1 * d1 + s2 * d2
+    w0 = f * (g * d0 - 2.0 * (s1 * d2 - s2 * d1) + 2.0 * s0 * sx)
+    w1 = f * (g * d1 - 2.0 * (s2 * d0 - s0 * d2) + 2.0 * s1 * sx)
+    w2 = f * (g * d2 - 2.0 * (s0 * d1 - s1 * d0) + 2.0 * s2 * sx)
+    # Bdot w = -2 (s.sd) w + 2 sd x w + 2 (s (sd.w) + sd (s.w))
+    sdw = d0 * w0 + d1 * w1 + d2 * w2
+    sw = s0 * w0 + s1 * w1 + s2 * w2
+    y0 = -2.0 * sx * w0 + 2.0 * (d1 * w2 - d2 * w1) + 2.0 * (s0 * sdw + d0 * sw)
+    y1 = -2.0 * sx * w1 + 2.0 * (d2 * w0 - d0 * w2) + 2.0 * (s1 * sdw + d1 * sw)
+    y2 = -2.0 * sx * w2 + 2.0 * (d0 * w1 - d1 * w0) + 2.0 * (s2 * sdw + d2 * sw)
+    # omega_dot = 4 B^-1 (sddot - Bdot omega / 4)   (eq. 8)
+    x0 = a0 - 0.25 * y0
+    x1 = a1 - 0.25 * y1
+    x2 = a2 - 0.25 * y2
+    sxx = s0 * x0 + s1 * x1 + s2 * x2
+    out[0] = s0
+    out[1] = s1
+    out[2] = s2
+    out[3] = w0
+    out[4] = w1
+    out[5] = w2
+    out[6] = f * (g * x0 - 2.0 * (s1 * x2 - s2 * x1) + 2.0 * s0 * sxx)
+    out[7] = f * (g * x1 - 2.0 * (s2 * x0 - s0 * x2) + 2.0 * s1 * sxx)
+    out[8] = f * (g * x2 - 2.0 * (s0 * x1 - s1 * x0) + 2.0 * s2 * sxx)

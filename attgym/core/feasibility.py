@@ -50,6 +50,7 @@ import numpy as np
 from numba import njit
 
 from attgym.core import kernels
+from attgym.core.bspline import to_pp
 from attgym.core.kernels import PathParams
 from attgym.core.mrp import mrp_dcm
 
@@ -156,7 +157,7 @@ def curve_margin(
 ) -> None:  # pragma: no cover
     """Bracket the worst margin of the curve on ``u`` in ``[0, u_max]`` (module docstring).
 
-    ``brk``, ``coef``: :func:`attgym.core.kernels.to_pp` of the spline. ``mu``, ``tol``
+    ``brk``, ``coef``: :func:`attgym.core.bspline.to_pp` of the spline. ``mu``, ``tol``
     in rad. Writes ``res = [m_hi, m_lo, u_worst, which, evaluations]`` (margins in rad;
     ``u_worst`` where ``m_hi`` was sampled, ``which`` its constraint index).
     """
@@ -266,7 +267,7 @@ def path_margin(
     :mod:`attgym.core.kernels`.
     """
     U, ctrl, p, t = kernels.fit_path(raw, omega_0, omega_q, par)
-    brk, coef = kernels.to_pp(U, ctrl, p)
+    brk, coef = to_pp(U, ctrl, p)
     q = raw.shape[0] - 1
     u_max = 1.0 if upto < 0 or upto >= q else t[upto] / t[q]
     curve_margin(brk, coef, p, u_max, cones, mu, tol, early, res)

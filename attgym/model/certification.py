@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from attgym.core import feasibility as fk
-from attgym.core import kernels
+from attgym.core.bspline import to_pp
 from attgym.core.feasibility import PackedCones
 from attgym.core.kernels import PathParams
 from attgym.model.constraints import Constraint, KeepIn, KeepOut, as_constraints
@@ -174,7 +174,7 @@ class MarginCheck:
 
 
 def _pp(knots: FloatArray, ctrl: FloatArray, degree: int) -> tuple[FloatArray, FloatArray]:
-    return kernels.to_pp(
+    return to_pp(
         np.ascontiguousarray(knots, dtype=np.float64),
         np.ascontiguousarray(ctrl, dtype=np.float64),
         int(degree),

@@ -20,6 +20,7 @@ from numba import njit
 
 from attgym.core import feasibility as fk
 from attgym.core import kernels
+from attgym.core.dynamics import c2_mix
 from attgym.core.feasibility import PackedCones
 from attgym.core.kernels import CostArgs, PathParams
 from attgym.core.mrp import SHADOW_EPS
@@ -193,7 +194,7 @@ def _rated_costs(
         if col >= 0:
             c[k] = parts[i, col]
         else:
-            c[k] = kernels.c2_mix(parts[i, 2], parts[i, 3], eta)
+            c[k] = c2_mix(parts[i, 2], parts[i, 3], eta)
         i += 1
     return c
 

@@ -29,6 +29,7 @@ from numba.experimental import structref
 
 from attgym.core import feasibility as fk
 from attgym.core import kernels
+from attgym.core.dynamics import c2_mix
 from attgym.core.mrp import mrp_dist
 from attgym.core.ties import TIE_RTOL
 from attgym.envs import observation_kernels as ok
@@ -227,7 +228,7 @@ def transition(
         if c >= 0:
             p = E.parts[c]
         else:
-            p = kernels.c2_mix(E.parts[2], E.parts[3], I.eta)
+            p = c2_mix(E.parts[2], E.parts[3], I.eta)
     reward = (fv[FV_P] - p) / fv[FV_SCALE]
     fv[FV_P] = p
     iv[IV_NODE] = target

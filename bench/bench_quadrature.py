@@ -6,16 +6,18 @@ the medians and their ratio (the costs' accuracy is tested in
 ``tests/test_dynamics.py::test_costs_match_dense_reference_on_random_grid_paths``).
 
 Run: ``python bench/bench_quadrature.py --baseline main`` (pins itself to one core where
-the OS allows). The baseline's ``attgym/core/kernels.py`` is read with ``git show``.
+the OS allows). The baseline's ``attgym/core/`` is read with ``git show`` and imported
+as a separate package.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import importlib
 import os
 import statistics
 import subprocess
+import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -25,24 +27,34 @@ import numpy as np
 from bench_core import path10, per_call_us, scenario_for  # bench/ is on sys.path
 
 from attgym import CostModel, Spacecraft
-from attgym.core import kernels
+from attgym.core import paths
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _git(*args: str) -> str:
+    return subprocess.run(
+        ["git", *args], cwd=ROOT, check=True, capture_output=True, text=True
+    ).stdout
+
+
 def baseline_kernels(rev: str, tmp: Path) -> ModuleType:
-    """``attgym/core/kernels.py`` of git revision ``rev``, imported as a separate module."""
-    src = subprocess.run(
-        ["git", "show", f"{rev}:attgym/core/kernels.py"],
-        cwd=ROOT, check=True, capture_output=True, text=True,
-    ).stdout  # fmt: skip
-    path = tmp / "baseline_kernels.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("baseline_kernels", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    """The module with ``path_costs`` of git revision ``rev``, imported as a separate package.
+
+    ``attgym/core/`` of ``rev`` becomes the package ``baseline_core`` in ``tmp``, its
+    imports of ``attgym.core`` pointed at that package (``core/`` imports nothing else of
+    attgym). The module is ``paths.py``, or ``kernels.py`` in older revisions.
+    """
+    pkg = tmp / "baseline_core"
+    pkg.mkdir()
+    names = _git("ls-tree", "--name-only", f"{rev}:attgym/core").split()
+    for name in names:
+        if name.endswith(".py"):
+            src = _git("show", f"{rev}:attgym/core/{name}")
+            (pkg / name).write_text(src.replace("attgym.core", "baseline_core"))
+    sys.path.insert(0, str(tmp))
+    module = "paths" if "paths.py" in names else "kernels"
+    return importlib.import_module(f"baseline_core.{module}")
 
 
 def abba(
@@ -85,9 +97,7 @@ def main() -> None:
                 else:  # an older revision: the arguments one by one
                     mod.path_costs(wp, *model, 0, out, st)
 
-            ta, tb = abba(
-                lambda run=run: run(old), lambda run=run: run(kernels), args.n, args.rounds
-            )
+            ta, tb = abba(lambda run=run: run(old), lambda run=run: run(paths), args.n, args.rounds)
             print(f"{craft.M:>6} {what:<14} {ta:8.1f} {tb:8.1f} {tb / ta:6.2f}")
 
 

@@ -39,7 +39,7 @@ functions as a struct), made by :func:`attgym.model.certification.pack_constrain
 ``bores`` (nb, 3) unit boresights in B, ``bstart`` (n + 1,) int offsets of each
 constraint's boresights in ``bores``.
 
-No input checks happen here (as in :mod:`attgym.core.kernels`).
+No input checks happen here (as in :mod:`attgym.core.paths`).
 """
 
 from __future__ import annotations
@@ -49,10 +49,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from attgym.core import kernels
 from attgym.core.bspline import to_pp
-from attgym.core.kernels import PathParams
 from attgym.core.mrp import mrp_dcm
+from attgym.core.paths import PathParams, completion_path, fit_path, prefix_buffer
 
 
 class PackedCones(NamedTuple):
@@ -264,9 +263,9 @@ def path_margin(
     """Fit the trajectory through ``raw`` and bracket its margin up to waypoint ``upto``.
 
     ``upto`` < 0 (or the last waypoint) checks the whole curve. ``par`` as in
-    :mod:`attgym.core.kernels`.
+    :mod:`attgym.core.paths`.
     """
-    U, ctrl, p, t = kernels.fit_path(raw, omega_0, omega_q, par)
+    U, ctrl, p, t = fit_path(raw, omega_0, omega_q, par)
     brk, coef = to_pp(U, ctrl, p)
     q = raw.shape[0] - 1
     u_max = 1.0 if upto < 0 or upto >= q else t[upto] / t[q]
@@ -298,7 +297,7 @@ def extension_margins(
     candidates get ``+inf``.
     """
     L = prefix.shape[0]
-    buf = kernels.prefix_buffer(prefix, 2)
+    buf = prefix_buffer(prefix, 2)
     res = np.empty(5)
     for k in range(cands.shape[0]):
         if not check[k]:
@@ -330,13 +329,13 @@ def completion_margin(
     """Decision margin (rad) of ``prefix + [cand] + completion(cand)``'s whole curve.
 
     The completion follows ``next_hop`` from ``cand`` to ``goal``, as
-    :func:`attgym.core.kernels.completion_costs` builds it; the margin is
+    :func:`attgym.core.paths.completion_costs` builds it; the margin is
     :func:`path_margin`'s in decision mode: ``> mu`` exactly when the curve is certified
     to keep more than ``mu``.
     """
     L = prefix.shape[0]
-    buf = kernels.prefix_buffer(prefix, sigma.shape[0])
-    n_pts = kernels.completion_path(buf, L, cand, sigma, next_hop, goal)
+    buf = prefix_buffer(prefix, sigma.shape[0])
+    n_pts = completion_path(buf, L, cand, sigma, next_hop, goal)
     res = np.empty(5)
     path_margin(buf[:n_pts], omega_0, omega_q, par, -1, cones, mu, tol, 1, res)
     return res[RES_LO] if res[RES_HI] > mu else res[RES_HI]

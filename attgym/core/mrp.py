@@ -4,10 +4,10 @@ Pure functions of NumPy arrays, vectorised over any leading axes: a single MRP h
 shape ``(3,)``, a batch ``(..., 3)``; matrices are ``(..., 3, 3)``. Angles in rad.
 
 Beside their references are the compiled twins (numba) that the hot path calls:
-:func:`mrp_dcm` of :func:`mrp_to_dcm`, and :func:`mrp_dist` and :func:`pair_distances`
-of :func:`mrp_distance` (with the inlined :func:`shadow_of` and
-:func:`dist_with_shadows` that the compiled grid build shares). Their arrays are
-float64 and C-contiguous; they check no inputs.
+:func:`mrp_dcm` of :func:`mrp_to_dcm`, :func:`_end_rate` of :func:`omega_to_sigma_dot`,
+and :func:`mrp_dist` and :func:`pair_distances` of :func:`mrp_distance` (with the
+inlined :func:`shadow_of` and :func:`dist_with_shadows` that the compiled grid build
+shares). Their arrays are float64 and C-contiguous; they check no inputs.
 
 Conventions (docs/design.md §2):
 
@@ -353,6 +353,17 @@ def omega_to_sigma_dot(sigma: ArrayLike, omega_BN_B: ArrayLike) -> FloatArray:
     """
     w = _vec(omega_BN_B)
     return 0.25 * np.einsum("...ij,...j->...i", B_matrix(sigma), w)
+
+
+@njit(cache=True)
+def _end_rate(s: np.ndarray, w: np.ndarray, sd: np.ndarray) -> None:  # pragma: no cover
+    """Sigma' = (1/4) B(s) w (eq. 3) of the stored set s."""
+    ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    g = 1.0 - ss
+    sw = s[0] * w[0] + s[1] * w[1] + s[2] * w[2]
+    sd[0] = 0.25 * (g * w[0] + 2.0 * (s[1] * w[2] - s[2] * w[1]) + 2.0 * s[0] * sw)
+    sd[1] = 0.25 * (g * w[1] + 2.0 * (s[2] * w[0] - s[0] * w[2]) + 2.0 * s[1] * sw)
+    sd[2] = 0.25 * (g * w[2] + 2.0 * (s[0] * w[1] - s[1] * w[0]) + 2.0 * s[2] * sw)
 
 
 def sigma_dot_to_omega(sigma: ArrayLike, sigma_dot: ArrayLike) -> FloatArray:

@@ -19,11 +19,10 @@ import numpy as np
 from numba import njit
 
 from attgym.core import feasibility as fk
-from attgym.core import kernels
 from attgym.core.dynamics import c2_mix
 from attgym.core.feasibility import PackedCones
-from attgym.core.kernels import CostArgs, PathParams
 from attgym.core.mrp import SHADOW_EPS
+from attgym.core.paths import CostArgs, PathParams, completion_costs
 
 #: ``SHADOW_EPS**2``: below it a shadow term of :func:`node_block`'s distance is skipped.
 SHADOW_EPS2 = SHADOW_EPS**2
@@ -182,7 +181,7 @@ def _rated_costs(
             todo[m] = cands[k]
             m += 1
     parts = np.empty((m, 4))
-    kernels.completion_costs(
+    completion_costs(
         prefix, todo[:m], sigma, next_hop, goal, model, parts,
     )  # fmt: skip
     c = np.empty(n)

@@ -28,9 +28,9 @@ from numba import njit, prange, types
 from numba.experimental import structref
 
 from attgym.core import feasibility as fk
-from attgym.core import kernels
 from attgym.core.dynamics import c2_mix
 from attgym.core.mrp import mrp_dist
+from attgym.core.paths import path_costs
 from attgym.core.ties import TIE_RTOL
 from attgym.envs import observation_kernels as ok
 from attgym.envs.observation import COST_BOUND, RATE_BOUND, SLOT_PROGRESS_BOUND
@@ -104,7 +104,7 @@ class InstanceData(structref.StructRefProxy):
     (D,) float32 observation template, ``node_obs`` (K, c) per-node observation rows,
     ``rows_cols`` their cone columns, ``state0`` and ``state_scale`` (3 + M,), the
     scalars ``i_start``, ``i_goal``, ``inv_step``, ``eta``; the cost models' kernel
-    arguments ``full`` and ``c1`` (:class:`attgym.core.kernels.CostArgs`, all parts and
+    arguments ``full`` and ``c1`` (:class:`attgym.core.paths.CostArgs`, all parts and
     C1 alone), ``roll0``/``roll1``/``roll2`` (the rollout models of C0, C1 and all
     parts); ``has_checker`` (the rollout block certifies its completions: v1's
     ``feasibility_features`` and constraints), ``end_check`` (the scenario has
@@ -220,10 +220,10 @@ def transition(
             n = L + 2
         c = cfg[CFG_COL]
         if c == 1 and not at_goal:  # C1 and the state alone (the same bits)
-            kernels.path_costs(wp[:n], I.c1, L, E.parts, E.state)
+            path_costs(wp[:n], I.c1, L, E.parts, E.state)
             iv[IV_HAS_PARTS] = 0
         else:  # every part (at the goal: the final trajectory's, for info)
-            kernels.path_costs(wp[:n], I.full, L, E.parts, E.state)
+            path_costs(wp[:n], I.full, L, E.parts, E.state)
             iv[IV_HAS_PARTS] = 1
         if c >= 0:
             p = E.parts[c]

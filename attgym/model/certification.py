@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from attgym.core import feasibility as fk
 from attgym.core.bspline import to_pp
 from attgym.core.feasibility import PackedCones
-from attgym.core.kernels import PathParams
+from attgym.core.paths import PathParams
 from attgym.model.constraints import Constraint, KeepIn, KeepOut, as_constraints
 
 FloatArray = NDArray[np.float64]

@@ -4,7 +4,7 @@ Two paths compute the same numbers:
 
 * :func:`evaluate_path` - the readable reference on scipy/NumPy that also returns the
   time series; for users, reports and tests.
-* :class:`CostModel` - the compiled hot path (:mod:`attgym.core.kernels`) that the
+* :class:`CostModel` - the compiled hot path (:mod:`attgym.core.paths`) that the
   planner and the environment call for every candidate and step; costs only.
 """
 
@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from attgym.constants import COST_NAMES as COST_NAMES
 from attgym.core import dynamics as dyn
-from attgym.core import kernels
+from attgym.core import paths
 from attgym.core.mrp import mrp_distance, mrp_switch
 from attgym.core.quadrature import panel_integrals, quadrature_nodes, quadrature_panels
 from attgym.model.certification import reported_margin_deg
@@ -293,7 +293,7 @@ def evaluate_path(
 class CostModel:
     """Compiled cost evaluation of waypoint paths for one scenario (the hot path).
 
-    Holds the scenario's arrays in the layout of :mod:`attgym.core.kernels`. Inputs are
+    Holds the scenario's arrays in the layout of :mod:`attgym.core.paths`. Inputs are
     trusted (no checks): the planner and the environment build paths from the grid.
 
     Parameters
@@ -330,8 +330,8 @@ class CostModel:
         self._Om0 = np.array(scenario.Omega_start, dtype=np.float64)
         self._w0 = np.array(scenario.omega_BN_B_start, dtype=np.float64)
         self._wq = np.array(scenario.omega_BN_B_goal, dtype=np.float64)
-        #: The kernels' scalar settings (:class:`attgym.core.kernels.PathParams`).
-        self.par = kernels.PathParams(
+        #: The kernels' scalar settings (:class:`attgym.core.paths.PathParams`).
+        self.par = paths.PathParams(
             omega_avg=float(scenario.omega_avg),
             time_law=0 if scenario.time_law == "chord" else 1,
             lsq=1 if scenario.fit == "lsq" else 0,
@@ -343,8 +343,8 @@ class CostModel:
         )
         self.c0_only = c0_only
         self.c1_only = c1_only
-        #: The kernels' scenario arguments (:class:`attgym.core.kernels.CostArgs`).
-        self.args = kernels.CostArgs(
+        #: The kernels' scenario arguments (:class:`attgym.core.paths.CostArgs`).
+        self.args = paths.CostArgs(
             self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp, self._Om0, self.par
         )
         self._out = np.empty(4)
@@ -366,7 +366,7 @@ class CostModel:
         state : ndarray, shape (3 + M,)
             Fresh arrays.
         """
-        kernels.path_costs(
+        paths.path_costs(
             waypoints,
             self.args,
             i_state,
@@ -389,7 +389,7 @@ class CostModel:
     ) -> FloatArray:
         """Parts of ``prefix + [cand] + [goal]`` for every candidate, shape (C, 4)."""
         out = np.empty((cands.shape[0], 4))
-        kernels.extension_costs(
+        paths.extension_costs(
             prefix,
             cands,
             goal,
@@ -424,7 +424,7 @@ class CostModel:
             Goal node index.
         """
         out = np.empty((cands.shape[0], 4))
-        kernels.completion_costs(
+        paths.completion_costs(
             prefix,
             cands,
             sigma,

@@ -1,10 +1,18 @@
-"""Compiled hot path: fit a trajectory through waypoints and integrate its costs.
+"""Compiled hot path: fit and cost whole waypoint paths, one path or a batch of candidates.
 
 The planner evaluates one trajectory per candidate neighbour and the environment one
 per step, hundreds of thousands of times, so this path is compiled with numba
-(docs/design.md §4 allows it; scipy's fit alone costs about 150 us). Every function here
-mirrors a readable reference in :mod:`attgym.core.bspline` and
-:mod:`attgym.core.dynamics`, and the tests hold the two together to 1e-12.
+(docs/design.md §4 allows it; scipy's fit alone costs about 150 us). Its entry points
+chain the compiled twins that sit beside their readable references:
+
+* :func:`fit_path` stores, times and fits one path (:mod:`attgym.core.bspline`,
+  eqs. 10-14);
+* :func:`path_costs` also integrates its costs (:mod:`attgym.core.dynamics` and
+  :mod:`attgym.core.quadrature`, eqs. 15-29);
+* :func:`extension_costs` and :func:`completion_costs` cost a batch of candidate paths
+  that share a prefix (:func:`prefix_buffer`, :func:`completion_path`).
+
+The tests hold them to the references to 1e-12.
 
 No input checks happen here: callers validate at the public edge (scipy's
 ``construct_fast`` idea). Arrays are float64 and C-contiguous.
@@ -16,9 +24,9 @@ speeds with composite Gauss-Legendre quadrature at ``max(samples, 3 panels)`` no
 (the rule of :func:`attgym.core.quadrature.quadrature_panels` and
 :func:`attgym.core.quadrature.panel_integrals`), 1 = RK4 with the trapezoid rule at
 ``samples`` uniform samples; ``I_ws`` the wheels' spin inertia; ``only`` the parts
-integrated (:func:`trajectory_costs`): 0 all, 1 C0 alone, 2 C1 alone.
-:func:`extension_costs` and :func:`completion_costs` call the same :func:`path_costs`,
-so every cost here uses the same rule.
+integrated (:func:`attgym.core.dynamics.trajectory_costs`): 0 all, 1 C0 alone, 2 C1
+alone. :func:`extension_costs` and :func:`completion_costs` call the same
+:func:`path_costs`, so every cost here uses the same rule.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ from numba import njit
 
 from attgym.core.bspline import fit, store_waypoints_into, waypoint_times_into
 from attgym.core.dynamics import trajectory_costs
+from attgym.core.mrp import _end_rate
 
 
 class PathParams(NamedTuple):
@@ -66,17 +75,6 @@ class CostArgs(NamedTuple):
     Gp: np.ndarray
     Omega0: np.ndarray
     par: PathParams
-
-
-@njit(cache=True)
-def _end_rate(s: np.ndarray, w: np.ndarray, sd: np.ndarray) -> None:  # pragma: no cover
-    """Sigma' = (1/4) B(s) w (eq. 3) of the stored set s."""
-    ss = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
-    g = 1.0 - ss
-    sw = s[0] * w[0] + s[1] * w[1] + s[2] * w[2]
-    sd[0] = 0.25 * (g * w[0] + 2.0 * (s[1] * w[2] - s[2] * w[1]) + 2.0 * s[0] * sw)
-    sd[1] = 0.25 * (g * w[1] + 2.0 * (s[2] * w[0] - s[0] * w[2]) + 2.0 * s[1] * sw)
-    sd[2] = 0.25 * (g * w[2] + 2.0 * (s[0] * w[1] - s[1] * w[0]) + 2.0 * s[2] * sw)
 
 
 @njit(cache=True)

@@ -5,7 +5,8 @@ Layers, bottom up:
 * :mod:`attgym.core` - pure functions of arrays in SI units (MRP kinematics, the grid,
   cones, B-splines, wheel dynamics, the compiled hot path). No RL framework.
 * objects - :class:`Spacecraft`, :class:`KeepOut`/:class:`KeepIn`, :class:`MRPGrid`,
-  :class:`Scenario`, :class:`Trajectory`, :func:`evaluate_path`, :func:`plan`.
+  :class:`Scenario`, :class:`Trajectory`, :class:`Objective` (what is minimised and kept),
+  :func:`evaluate_path`, :func:`plan`.
 * :mod:`attgym.envs` - thin Gymnasium adapters (``attgym/ConstrainedSlew-v0``).
 """
 
@@ -17,6 +18,7 @@ from attgym.envs import register_envs as _register_envs
 from attgym.model.constraints import KeepIn, KeepOut
 from attgym.model.costs import CostModel, Evaluation, evaluate_path
 from attgym.model.mrp_grid import MRPGrid
+from attgym.model.objective import Objective
 from attgym.model.scenario import Scenario
 from attgym.model.spacecraft import Spacecraft
 from attgym.model.trajectory import Trajectory
@@ -40,6 +42,7 @@ __all__ = [
     "KeepIn",
     "KeepOut",
     "MRPGrid",
+    "Objective",
     "Plan",
     "PlanningError",
     "Policy",

@@ -75,7 +75,7 @@ def main() -> None:
             full = per_call_us(lambda cm=cm: cm.parts(wp), args.n, args.repeats)
             print(f"{craft.M:>6} {method:>6} {'fit + C0, C1, C2 (compiled)':<28} {full:9.1f}")
             if method == "exact" and craft.M == 3:
-                c0 = CostModel(s, c0_only=True)
+                c0 = CostModel(s, alone="C0")
                 t0 = per_call_us(lambda c0=c0: c0.parts(wp), args.n, args.repeats)
                 print(f"{craft.M:>6} {method:>6} {'fit + C0 only (compiled)':<28} {t0:9.1f}")
                 ref = per_call_us(lambda s=s: evaluate_path(s, wp), 50, args.repeats)

@@ -31,6 +31,7 @@ from typing import Any
 if str(Path(__file__).resolve().parents[1]) not in sys.path:  # the tests' instance generator
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from attgym.constants import COST_NAMES
 from attgym.planning import ConstraintViolationWarning, PlanningError, clear_grid_cache, plan
 from attgym.scenarios.paper import paper_case
 from tests.test_planning import random_instance
@@ -99,7 +100,7 @@ def main() -> None:
           f"{'evaluations':>11s} {'cost value':>12s}")  # fmt: skip
     for case in ("a", "b", "c", "d"):
         sc = paper_case(case)
-        for cost in ("C0", "C1", "C2"):
+        for cost in COST_NAMES:
             ms, p = median_ms(functools.partial(plan, sc, method="effort", cost=cost), R)
             s_ms = 1e3 * statistics.median(
                 plan(sc, method="effort", cost=cost).timings["search_s"] for _ in range(R)

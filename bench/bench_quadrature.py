@@ -74,8 +74,8 @@ def main() -> None:
     print(f"{'wheels':>6} {'what':<14} {'A us':>8} {'B us':>8} {'B/A':>6}")
     for craft in (Spacecraft.three_wheel(), Spacecraft.four_wheel()):
         s = scenario_for(craft, wp)
-        for what, c0_only in (("C0, C1, C2", False), ("C0 only", True)):
-            model = tuple(CostModel(s, c0_only=c0_only).args)
+        for what, alone in (("C0, C1, C2", None), ("C0 only", "C0")):
+            model = tuple(CostModel(s, alone=alone).args)
             out = np.empty(4)
             st = np.empty(3 + craft.M)
 

@@ -72,6 +72,8 @@ from attgym.interop.basilisk import (  # noqa: E402
     unit_test_problem,
 )
 from attgym.model.costs import CostModel  # noqa: E402
+from attgym.model.objective import Objective  # noqa: E402
+from attgym.model.problem import ProblemGraph  # noqa: E402
 from attgym.model.trajectory import Trajectory  # noqa: E402
 from attgym.planning import (  # noqa: E402
     astar,
@@ -394,16 +396,17 @@ def attgym_phases(prob: BasiliskProblem, method: str, repeats: int) -> dict[str,
     out["check_reachable"], _ = _timeit(
         lambda: astar.check_reachable(grid, i0, i1, labels), repeats
     )
+    pg = ProblemGraph(grid, int(i0), int(i1), labels)
     if method == "metric":
         cap = 4 * len(grid)
-        out["search"], res = _timeit(
-            lambda: astar.metric_astar(grid, i0, i1, cap, "angle"), repeats
-        )
+        problem = astar.SearchProblem(pg, Objective("metric"))
+        out["search"], res = _timeit(lambda: astar.metric_astar(problem, cap, "angle"), repeats)
     else:
 
         def search() -> Any:
-            model = CostModel(sc, c0_only=True)
-            return astar.effort_astar(grid, i0, i1, model, "C0", 2000)
+            c0 = Objective("C0")
+            problem = astar.SearchProblem(pg, c0, CostModel.for_objective(sc, c0))
+            return astar.effort_astar(problem, 2000)
 
         out["search"], res = _timeit(search, repeats)
         out["  per evaluation (us)"] = 1e3 * out["search"] / max(res.evaluations, 1)
@@ -431,7 +434,7 @@ def attgym_phases(prob: BasiliskProblem, method: str, repeats: int) -> dict[str,
         lambda: _series(sc, traj, tq, "exact", om0), repeats
     )
     out["  C0 alone (CostModel, compiled)"], _ = _timeit(
-        lambda: CostModel(sc, c0_only=True).costs(np.ascontiguousarray(wp)), repeats
+        lambda: CostModel(sc, alone="C0").costs(np.ascontiguousarray(wp)), repeats
     )
     return out
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from attgym.core.ties import tie_round
-from attgym.model.certification import CurveChecker
 from attgym.model.costs import CostModel
+from attgym.model.objective import Objective
 from attgym.model.problem import ProblemGraph
-from attgym.planning import InfeasibleTrajectoryError, plan
+from attgym.planning import InfeasibleTrajectoryError, SearchProblem, plan
 from attgym.planning.beam import _moves, beam_search, improve_path, path_cost
 from attgym.policies import AStarPolicy, astar_solver_name, load_policy
 from attgym.scenarios import get_suite
@@ -19,10 +19,9 @@ from attgym.scenarios import get_suite
 
 def _setup(i: int):
     sc = get_suite("test")[i]
-    model = CostModel(sc, c1_only=True)
-    checker = CurveChecker(model._w0, model._wq, model.par, sc.constraints)
     pg = ProblemGraph.build(sc.N, sc.constraints, sc.sigma_start, sc.sigma_goal)
-    return sc, model, checker, pg
+    problem = SearchProblem.for_scenario(sc, Objective("C1"), pg)
+    return sc, problem, problem.checker, pg
 
 
 def _assert_valid_path(pg, path, checker):
@@ -37,41 +36,39 @@ def _assert_valid_path(pg, path, checker):
 
 @pytest.mark.parametrize("i", [0, 1, 5])
 def test_beam_path_is_a_feasible_simple_path_with_its_cost(i):
-    sc, model, checker, pg = _setup(i)
-    r = beam_search(pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, 4 * (sc.N - 1), 10**6, checker)
+    sc, problem, checker, pg = _setup(i)
+    r = beam_search(problem, 8, 4 * (sc.N - 1), 10**6)
     _assert_valid_path(pg, r.node_path, checker)
     assert len(r.node_path) - 1 <= 4 * (sc.N - 1)
     # search_cost is the cost of the returned trajectory, as the full model computes it
     full = CostModel(sc).costs(np.ascontiguousarray(pg.grid.sigma[r.node_path]))["C1"]
     assert r.search_cost == pytest.approx(full, rel=1e-12)
-    again = beam_search(
-        pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, 4 * (sc.N - 1), 10**6, checker
-    )
+    again = beam_search(problem, 8, 4 * (sc.N - 1), 10**6)
     assert np.array_equal(again.node_path, r.node_path)
 
 
 def test_beam_respects_its_link_budget():
-    _, model, checker, pg = _setup(0)
+    _, problem, _, pg = _setup(0)
     hops = pg.hops()
     with pytest.raises(InfeasibleTrajectoryError, match="within"):
-        beam_search(pg.grid, pg.i_start, pg.i_goal, model, "C1", 4, hops - 1, 10**6, checker)
+        beam_search(problem, 4, hops - 1, 10**6)
 
 
 @pytest.mark.parametrize("i", [0, 3])
 def test_improve_path_reaches_a_local_optimum_and_never_worsens(i):
-    sc, model, checker, pg = _setup(i)
+    sc, problem, checker, pg = _setup(i)
     start = plan(sc, method="effort", cost="C1").node_path
-    before = path_cost(pg.grid, list(start), model, "C1")
-    r = improve_path(pg.grid, start, model, "C1", checker)
+    before = path_cost(problem, list(start))
+    r = improve_path(problem, start)
     _assert_valid_path(pg, r.node_path, checker)
     assert r.search_cost <= before
-    assert r.search_cost == path_cost(pg.grid, list(r.node_path), model, "C1")
+    assert r.search_cost == path_cost(problem, list(r.node_path))
     # no delete / replace / insert move is both cheaper (by tie key) and feasible
     g = pg.grid
     nbr = {m: set(g.indices[g.indptr[m] : g.indptr[m + 1]].tolist()) for m in range(len(g.sigma))}
     key = tie_round(r.search_cost)
     for mv in _moves([int(x) for x in r.node_path], nbr):
-        if tie_round(path_cost(g, mv, model, "C1")) < key:
+        if tie_round(path_cost(problem, mv)) < key:
             assert checker.path_margin(g.sigma[mv]) <= checker.mu
 
 
@@ -125,26 +122,20 @@ def test_beam_names_and_policies():
 
 @pytest.mark.parametrize("i", [0, 1, 5])
 def test_beam_from_a_prefix_keeps_it_and_prices_the_whole_path(i):
-    sc, model, checker, pg = _setup(i)
+    sc, problem, checker, pg = _setup(i)
     links = 4 * (sc.N - 1)
-    full = beam_search(pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, links, 10**6, checker)
-    default = beam_search(
-        pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, links, 10**6, checker, prefix=[pg.i_start]
-    )
+    full = beam_search(problem, 8, links, 10**6)
+    default = beam_search(problem, 8, links, 10**6, prefix=[pg.i_start])
     assert np.array_equal(default.node_path, full.node_path)
     path = [int(n) for n in full.node_path]
     if len(path) < 3:
         pytest.skip("a one-link path has no interior prefix")  # pragma: no cover
     prefix = path[:2]
-    r = beam_search(
-        pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, links, 10**6, checker, prefix=prefix
-    )
+    r = beam_search(problem, 8, links, 10**6, prefix=prefix)
     got = [int(n) for n in r.node_path]
     assert got[:2] == prefix
     _assert_valid_path(pg, got, checker)
-    assert r.search_cost == pytest.approx(path_cost(pg.grid, got, model, "C1"), rel=1e-12)
+    assert r.search_cost == pytest.approx(path_cost(problem, got), rel=1e-12)
     # the link budget counts the prefix: a budget of the prefix's links alone finds nothing
     with pytest.raises(InfeasibleTrajectoryError):
-        beam_search(
-            pg.grid, pg.i_start, pg.i_goal, model, "C1", 8, 1, 10**6, checker, prefix=prefix
-        )
+        beam_search(problem, 8, 1, 10**6, prefix=prefix)

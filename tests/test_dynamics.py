@@ -21,6 +21,7 @@ from attgym.model.costs import (
     quadrature_panels,
 )
 from attgym.model.mrp_grid import MRPGrid
+from attgym.model.objective import Objective
 from attgym.model.scenario import Scenario
 from attgym.model.spacecraft import Spacecraft
 from attgym.model.trajectory import Trajectory
@@ -336,7 +337,7 @@ def test_cost_model_equals_reference(sc: str, method: str, fit: str, law: str, n
     got = cm.costs(np.ascontiguousarray(wp))
     for k in ("C0", "C1", "C2"):
         assert got[k] == pytest.approx(ev.costs[k], rel=1e-12, abs=1e-9)
-    c0 = CostModel(s, c0_only=True).costs(np.ascontiguousarray(wp))["C0"]
+    c0 = CostModel(s, alone="C0").costs(np.ascontiguousarray(wp))["C0"]
     assert c0 == pytest.approx(ev.costs["C0"], rel=1e-12)
     # state output at the goal: rate and wheel speeds of the trajectory's end
     _, state = cm.parts(np.ascontiguousarray(wp), i_state=wp.shape[0] - 1)
@@ -346,15 +347,16 @@ def test_cost_model_equals_reference(sc: str, method: str, fit: str, law: str, n
 
 @pytest.mark.parametrize("samples", [20, 100, 777])
 def test_single_cost_models_give_the_full_models_bits(samples: int) -> None:
-    """``c0_only`` / ``c1_only`` integrate one part alone: bit for bit that part of the
+    """``alone="C0"`` / ``"C1"`` integrate one part alone: bit for bit that part of the
     full integration (searches and rollouts rank by it), the others zero; the state of
-    ``c1_only`` is the full one's. Paths, extensions and completions alike."""
+    the C1 model is the full one's. Paths, extensions and completions alike. The model
+    of an objective (:meth:`CostModel.for_objective`) is its cost's."""
     rng = np.random.default_rng(5)
     grid = MRPGrid(7)
     for k, wp in enumerate(_grid_paths(12, seed=11)):
         s = _random_scenario(wp, k, rng).replace(samples=samples)
         wp = np.ascontiguousarray(wp)
-        full, c0m, c1m = CostModel(s), CostModel(s, c0_only=True), CostModel(s, c1_only=True)
+        full, c0m, c1m = CostModel(s), CostModel(s, alone="C0"), CostModel(s, alone="C1")
         i_state = int(rng.integers(wp.shape[0]))
         p, st = full.parts(wp, i_state)
         p0, _ = c0m.parts(wp, i_state)
@@ -374,8 +376,11 @@ def test_single_cost_models_give_the_full_models_bits(samples: int) -> None:
         c = full.completions(*args)
         np.testing.assert_array_equal(c1m.completions(*args)[:, 1], c[:, 1])
         np.testing.assert_array_equal(c0m.completions(*args)[:, 0], c[:, 0])
-    with pytest.raises(ValueError, match="exclude each other"):
-        CostModel(Scenario(), c0_only=True, c1_only=True)
+    for cost, only in (("C0", 1), ("C1", 2), ("C2", 0), ("metric", 0)):
+        m = CostModel.for_objective(Scenario(), Objective(cost, eta=0.5))
+        assert m.par.only == only and m.eta == 0.5
+        assert m.alone == (cost if only else None)
+    assert CostModel.for_objective(Scenario(), Objective("C0"), alone=False).par.only == 0
 
 
 def test_extensions_equal_single_paths() -> None:

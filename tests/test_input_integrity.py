@@ -24,6 +24,7 @@ from attgym.benchmark.results import RunResult
 from attgym.constants import ENV_ID_V1
 from attgym.envs import ENV_ID, ConstrainedSlewEnv
 from attgym.envs.constrained_slew import MAX_STEPS, clear_instance_cache
+from attgym.model.objective import Objective
 from attgym.model.scenario import Scenario
 from attgym.scenarios import get_suite
 from tests.test_input_limits import (
@@ -97,8 +98,7 @@ def test_partial_line_of_another_suite_is_refused(tmp_path: Path) -> None:
 
 def _with_header_only_partial(out: Path, suite: Any) -> None:
     """A partial file holding only its header (a run that saved nothing yet)."""
-    head = runner._header(suite, "astar-metric", "metric", "C1", runner.REFERENCE_ETA,
-                          "continuous")  # fmt: skip
+    head = runner._header(suite, "astar-metric", "metric", Objective(eta=runner.REFERENCE_ETA))
     out.with_name(out.name + runner.PARTIAL_SUFFIX).write_text(json.dumps(head) + "\n")
 
 
@@ -544,8 +544,9 @@ def test_a_staged_folder_appears_whole_even_if_ctrl_c_comes_while_it_moves(
 
 def _lines_of(run: RunResult) -> list[str]:
     """The partial file of a run that saved all of ``run``'s results: header, then one a line."""
-    head = runner._header(get_suite("test", len(run)), run.solver, "metric", "C1",
-                          runner.REFERENCE_ETA, "continuous")  # fmt: skip
+    head = runner._header(
+        get_suite("test", len(run)), run.solver, "metric", Objective(eta=runner.REFERENCE_ETA)
+    )
     return [json.dumps(head)] + [json.dumps(r.to_dict()) for r in run.results]
 
 

@@ -133,8 +133,8 @@ def _search_outcome(search: Any, *args: Any) -> tuple[Any, ...]:
 
 def test_compiled_metric_astar_equals_the_python_reference() -> None:
     """Paths, expansions, costs and errors, both heuristics, with and without the checker."""
-    from attgym.model.certification import CurveChecker
     from attgym.model.costs import CostModel
+    from attgym.model.objective import Objective
     from attgym.model.problem import ProblemGraph
     from attgym.planning import astar
     from attgym.scenarios import get_suite
@@ -145,12 +145,12 @@ def test_compiled_metric_astar_equals_the_python_reference() -> None:
         for i in range(25):
             sc = s[i]
             pg = ProblemGraph.build(sc.N, sc.constraints, sc.sigma_start, sc.sigma_goal)
-            m = CostModel(sc)
-            checker = CurveChecker(m._w0, m._wq, m.par, sc.constraints, 0.0)
+            checker = CostModel(sc).curve_checker(sc.constraints, 0.0)
             for heuristic, chk, cap in itertools.product(
                 ("angle", "distance"), (None, checker), (4 * len(pg.grid), 6)
             ):
-                args = (pg.grid, pg.i_start, pg.i_goal, cap, heuristic, chk)
+                problem = astar.SearchProblem(pg, Objective("metric"), None, chk)
+                args = (problem, cap, heuristic)
                 got = _search_outcome(astar.metric_astar, *args)
                 assert got == _search_outcome(astar.metric_astar_reference, *args)
                 seen.add(got[0] if isinstance(got[0], str) else "path")

@@ -9,10 +9,8 @@ import pytest
 from attgym.constants import ENV_ID_V1
 from attgym.core.ties import tie_round
 from attgym.envs import register_envs
-from attgym.model.certification import CurveChecker
-from attgym.model.costs import CostModel
-from attgym.model.problem import problem_graph
-from attgym.planning import plan
+from attgym.model.objective import Objective
+from attgym.planning import SearchProblem, plan
 from attgym.planning.beam import beam_search, path_cost
 from attgym.policies import PolicyError, RecedingBeamPolicy
 from attgym.rollout import play_episode
@@ -39,14 +37,9 @@ def test_episode_is_feasible_and_no_dearer_than_its_first_plan(i):
     assert pol.fallbacks == 0
     # the incumbent is only ever replaced by a cheaper path: the episode's trajectory
     # costs no more than the plan of its first step
-    model = CostModel(sc, c1_only=True)
-    checker = CurveChecker(model._w0, model._wq, model.par, sc.constraints)
-    pg = problem_graph(sc)
-    first = beam_search(
-        pg.grid, pg.i_start, pg.i_goal, model, "C1", 4, 4 * (sc.N - 1), 4 * 4 * (sc.N - 1),
-        checker,
-    )  # fmt: skip
-    got = path_cost(pg.grid, [int(n) for n in path], model, "C1")
+    problem = SearchProblem.for_scenario(sc, Objective("C1"))
+    first = beam_search(problem, 4, 4 * (sc.N - 1), 4 * 4 * (sc.N - 1))
+    got = path_cost(problem, [int(n) for n in path])
     assert tie_round(got) <= tie_round(first.search_cost)
     # deterministic, and a second episode does not inherit the first one's incumbent
     ep2, path2 = _episode(pol, sc)
@@ -62,9 +55,7 @@ def test_with_astar_costs_no_more_than_effort_astar(i):
     ep, path = _episode(pol, sc)
     assert ep.info["is_success"]
     ref = plan(sc, method="effort", cost="C1")
-    model = CostModel(sc, c1_only=True)
-    pg = problem_graph(sc)
-    got = path_cost(pg.grid, [int(n) for n in path], model, "C1")
+    got = path_cost(SearchProblem.for_scenario(sc, Objective("C1")), [int(n) for n in path])
     assert tie_round(got) <= tie_round(ref.search_cost)
 
 

@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import InstanceResult
+    from attgym.model.objective import Objective
     from attgym.scenarios.suites import Suite
 
 __all__ = [
@@ -366,22 +367,16 @@ _WARMED: set[tuple[Any, ...]] = set()
 
 
 def _astar_batch(
-    batch: list[int],
-    suite: Suite,
-    method: str,
-    cost: str,
-    eta: float,
-    solver: str,
-    feasibility: str = "continuous",
+    batch: list[int], suite: Suite, method: str, objective: Objective, solver: str
 ) -> list[dict[str, Any]]:
     """Worker task: the local runner's ``_astar_task`` on each index (kernels warmed once)."""
     from attgym.benchmark.tasks import astar_task, warm_astar
 
-    key = ("astar", suite.id, len(suite), method, cost, eta, feasibility)
+    key = ("astar", suite.id, len(suite), method, objective)
     if key not in _WARMED:
-        warm_astar(suite, method, cost, eta, feasibility)
+        warm_astar(suite, method, objective)
         _WARMED.add(key)
-    return [astar_task(suite, i, method, cost, eta, solver, feasibility) for i in batch]
+    return [astar_task(suite, i, method, objective, solver) for i in batch]
 
 
 def _failed_result(suite: Suite, solver: str, index: int, text: str) -> InstanceResult:
@@ -401,10 +396,8 @@ def run_astar_tasks(
     suite: Suite,
     indices: Iterable[int],
     method: str,
-    cost: str,
-    eta: float,
+    objective: Objective,
     solver: str,
-    feasibility: str = "continuous",
 ) -> Generator[dict[str, Any], None, None]:
     """A* on ``indices`` of ``suite`` as Ray tasks; yields result dicts as they finish.
 
@@ -415,7 +408,7 @@ def run_astar_tasks(
         options,
         _astar_batch,
         indices,
-        (suite, method, cost, eta, solver, feasibility),
+        (suite, method, objective, solver),
         lambda i, text: _failed_result(suite, solver, i, text).to_dict(),
     )
 
@@ -429,9 +422,8 @@ def _policy_batch(
     batch: list[int],
     pol: Any,
     suite: Suite,
-    cost: str,
+    objective: Objective,
     seed: int,
-    eta: float | None,
     env_kwargs: Mapping[str, Any],
     store_waypoints: bool,
 ) -> list[InstanceResult]:
@@ -439,16 +431,16 @@ def _policy_batch(
     from attgym.benchmark.tasks import policy_env_class, policy_episode, warm_policy_run
 
     cls = policy_env_class(pol)
-    key = repr((cls.__name__, suite.id, len(suite), cost, eta, sorted(env_kwargs.items())))
+    key = repr((cls.__name__, suite.id, len(suite), objective, sorted(env_kwargs.items())))
     env = _ENVS.get(key)
     if env is None:
         _ENVS.clear()  # one environment per worker process
-        env = cls(suite=suite, cost=cost, eta=eta, **env_kwargs)
+        env = cls(suite=suite, cost=objective.cost, eta=objective.eta, **env_kwargs)
         _ENVS[key] = env
     if (key, pol.name) not in _WARMED:
         warm_policy_run(pol, env, suite, batch[0])
         _WARMED.add((key, pol.name))
-    return [policy_episode(pol, env, suite, i, seed, eta, store_waypoints) for i in batch]
+    return [policy_episode(pol, env, suite, i, seed, objective, store_waypoints) for i in batch]
 
 
 def run_policy_tasks(
@@ -456,9 +448,8 @@ def run_policy_tasks(
     pol: Any,
     suite: Suite,
     indices: Iterable[int],
-    cost: str,
+    objective: Objective,
     seed: int,
-    eta: float | None,
     env_kwargs: Mapping[str, Any],
     store_waypoints: bool,
 ) -> Generator[InstanceResult, None, None]:
@@ -471,7 +462,7 @@ def run_policy_tasks(
         options,
         _policy_batch,
         indices,
-        (pol, suite, cost, int(seed), eta, dict(env_kwargs), store_waypoints),
+        (pol, suite, objective, int(seed), dict(env_kwargs), store_waypoints),
         lambda i, text: _failed_result(suite, pol.name, i, text),
     )
 

@@ -28,8 +28,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats as sps
 
-from attgym.benchmark.results import COST_NAMES, InstanceKey, InstanceResult, RunResult
+from attgym.benchmark.results import InstanceKey, InstanceResult, RunResult
 from attgym.core.ties import TIE_RTOL
+from attgym.model.objective import Objective, trajectory_cost
 
 __all__ = [
     "TIE_RTOL",
@@ -133,7 +134,7 @@ def _fmt_keys(keys: Iterable[InstanceKey], limit: int = 5) -> str:
     return s + (f", ... ({len(ks)} in all)" if len(ks) > limit else "")
 
 
-def paired_costs(policy: RunResult, reference: RunResult, cost: str) -> PairedCosts:
+def paired_costs(policy: RunResult, reference: RunResult, cost: str | Objective) -> PairedCosts:
     """Match two runs instance by instance and pair their costs.
 
     Parameters
@@ -141,7 +142,8 @@ def paired_costs(policy: RunResult, reference: RunResult, cost: str) -> PairedCo
     policy, reference : RunResult
         Runs on the same instances: the same ``(suite, index)`` set, and equal
         ``instance_hash`` for every pair.
-    cost : {"C0", "C1", "C2"}
+    cost : {"C0", "C1", "C2"} or Objective
+        The compared cost (an objective's cost).
 
     Returns
     -------
@@ -155,8 +157,7 @@ def paired_costs(policy: RunResult, reference: RunResult, cost: str) -> PairedCo
         lacks ``cost``, or a ratio is undefined (reference cost <= 0 with a positive
         policy cost, or a negative policy cost).
     """
-    if cost not in COST_NAMES:
-        raise ValueError(f"cost must be one of {COST_NAMES}, got {cost!r}")
+    cost = trajectory_cost(cost, "a cost ratio")
     if policy.suite == reference.suite and policy.suite_version != reference.suite_version:
         raise ValueError(
             f"suite {policy.suite!r}: the policy run is on version {policy.suite_version}, "
@@ -228,14 +229,14 @@ def paired_costs(policy: RunResult, reference: RunResult, cost: str) -> PairedCo
     )
 
 
-def cost_ratios(policy: RunResult, reference: RunResult, cost: str) -> FloatArray:
+def cost_ratios(policy: RunResult, reference: RunResult, cost: str | Objective) -> FloatArray:
     """Per-instance cost ratios ``C_policy / C_reference``.
 
     Parameters
     ----------
     policy, reference : RunResult
         Runs on the same instances (matched by ``(suite, index)``, checked by hash).
-    cost : {"C0", "C1", "C2"}
+    cost : {"C0", "C1", "C2"} or Objective
 
     Returns
     -------
@@ -866,7 +867,7 @@ class Comparison:
 def compare(
     policy: RunResult,
     reference: RunResult,
-    cost: str,
+    cost: str | Objective,
     strata: Strata | None = None,
     n_boot: int = 2000,
     alpha: float = 0.05,
@@ -879,7 +880,8 @@ def compare(
     ----------
     policy, reference : RunResult
         Runs on the same instances (see :func:`paired_costs`).
-    cost : {"C0", "C1", "C2"}
+    cost : {"C0", "C1", "C2"} or Objective
+        The compared cost (an objective's cost).
     strata : mapping or callable, optional
         Stratum of each instance for the bootstrap: a mapping ``(suite, index) -> label``
         (e.g. :func:`wheel_cone_strata`) or a callable of the policy's
@@ -921,6 +923,7 @@ def compare(
           for a failure), ``success``, policy and reference cost and wall time.
     """
     pc = paired_costs(policy, reference, cost)
+    cost = pc.cost
     r = pc.ratios
     n = r.size
     s = summary(r)

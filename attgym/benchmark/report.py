@@ -43,12 +43,13 @@ from attgym.benchmark.metrics import (
     performance_profile,
 )
 from attgym.benchmark.results import (
-    COST_NAMES,
     InstanceKey,
     RunResult,
     atomic_write_bytes,
     atomic_write_text,
 )
+from attgym.constants import DEFAULT_COST
+from attgym.model.objective import Objective, trajectory_cost
 from attgym.plotting import _COLORS, _STYLES  # one palette for every figure
 
 __all__ = [
@@ -740,7 +741,7 @@ def write_report(
     out_dir: str | os.PathLike[str],
     runs: Sequence[RunResult],
     reference: RunResult,
-    cost: str = "C1",
+    cost: str | Objective = DEFAULT_COST,
     strata: Strata | None = None,
     examples: ExamplesArg | None = None,
     *,
@@ -760,8 +761,9 @@ def write_report(
         The solvers to score, with distinct ``solver`` names, on the reference's instances.
     reference : RunResult
         The A* reference run.
-    cost : {"C0", "C1", "C2"}
-        The cost compared (default ``"C1"``).
+    cost : {"C0", "C1", "C2"} or Objective
+        The cost compared (an objective's cost; default
+        :data:`~attgym.constants.DEFAULT_COST`, ``"C1"``).
     strata : mapping or callable, optional
         Bootstrap strata (see :func:`attgym.benchmark.metrics.compare`), e.g.
         :func:`attgym.benchmark.metrics.wheel_cone_strata`.
@@ -799,8 +801,7 @@ def write_report(
     runs = list(runs)
     if not runs:
         raise ValueError("write_report needs at least one run to score")
-    if cost not in COST_NAMES:
-        raise ValueError(f"cost must be one of {COST_NAMES}, got {cost!r}")
+    cost = trajectory_cost(cost, "a report")
     names = [r.solver for r in runs]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

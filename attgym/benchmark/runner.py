@@ -61,11 +61,13 @@ from attgym.benchmark.tasks import (
     instance_seed,
     policy_env,
     policy_episode,
+    run_objective,
     warm_astar,
     warm_policy_run,
 )
-from attgym.constants import ENV_ID, REFERENCE_ETA
+from attgym.constants import DEFAULT_COST, DEFAULT_FEASIBILITY, ENV_ID, REFERENCE_ETA
 from attgym.io import load_json
+from attgym.model.objective import Objective
 from attgym.policies.planner import astar_solver_name
 from attgym.scenarios.suites import Suite
 
@@ -192,7 +194,7 @@ def _side_by_side_instance(
     n: int,
     i: int,
     seed: int,
-    eta: float | None,
+    objective: Objective,
     store_waypoints: bool,
 ) -> list[InstanceResult]:
     """Every solver on instance ``i``, at position ``n`` of the run (ABBA order).
@@ -202,33 +204,32 @@ def _side_by_side_instance(
     out: list[InstanceResult | None] = [None] * len(pols)
     order = range(len(pols)) if n % 2 == 0 else range(len(pols) - 1, -1, -1)
     for k in order:
-        out[k] = policy_episode(pols[k], envs[k], s, i, seed, eta, store_waypoints)
+        out[k] = policy_episode(pols[k], envs[k], s, i, seed, objective, store_waypoints)
     return [r for r in out if r is not None]
 
 
 def _init_side_worker(
     pols: Sequence[Any],
     s: Suite,
-    cost: str,
-    eta: float | None,
+    objective: Objective,
     env_kwargs: Mapping[str, Any] | None,
     first: int,
 ) -> None:
     """Pool initializer of :func:`run_side_by_side`: the environments, warmed."""
     _detach_worker()
-    envs = [policy_env(p, s, cost=cost, eta=eta, env_kwargs=env_kwargs) for p in pols]
+    envs = [policy_env(p, s, env_kwargs=env_kwargs, objective=objective) for p in pols]
     for pol, env in zip(pols, envs, strict=True):
         warm_policy_run(pol, env, s, first)
     _SIDE.update(pols=pols, envs=envs, suite=s)
 
 
 def _side_chunk(
-    positions: Sequence[tuple[int, int]], seed: int, eta: float | None, store_waypoints: bool
+    positions: Sequence[tuple[int, int]], seed: int, objective: Objective, store_waypoints: bool
 ) -> dict[int, list[InstanceResult]]:
     """One pool task: the instances at these ``(position, index)`` pairs."""
     pols, envs, s = _SIDE["pols"], _SIDE["envs"], _SIDE["suite"]
     return {
-        n: _side_by_side_instance(pols, envs, s, n, i, seed, eta, store_waypoints)
+        n: _side_by_side_instance(pols, envs, s, n, i, seed, objective, store_waypoints)
         for n, i in positions
     }
 
@@ -274,7 +275,7 @@ def run_side_by_side(
     policies: Sequence[Any],
     suite: Suite | str,
     *,
-    cost: str = "C1",
+    cost: str = DEFAULT_COST,
     seed: int = 0,
     progress: bool | str = True,
     eta: float | None = REFERENCE_ETA,
@@ -282,6 +283,7 @@ def run_side_by_side(
     store_waypoints: bool = True,
     indices: Iterable[int] | None = None,
     workers: int = 1,
+    objective: Objective | None = None,
 ) -> list[RunResult]:
     """Run several solvers on every instance of a suite, timed side by side.
 
@@ -308,12 +310,14 @@ def run_side_by_side(
     suite : Suite or str
     cost : {"C1", "C2", "C0", "metric"}
         The environment's reward cost (what the policies see in their observation); all
-        three costs of each final path are recorded either way.
+        three costs of each final path are recorded either way. Default
+        :data:`~attgym.constants.DEFAULT_COST`.
     seed : int
         Run seed; instance ``i`` gets :func:`instance_seed` ``(seed, i)``.
     eta : float or None
         C2's regeneration efficiency for the environment and the recorded C2 (default
-        0, that of the stored references); None: each scenario's own.
+        :data:`REFERENCE_ETA`, 0, that of the stored references); None: each scenario's
+        own.
     env_kwargs : mapping, optional
         Further environment arguments (override each policy's
         :attr:`~attgym.policies.Policy.env_kwargs`).
@@ -329,6 +333,9 @@ def run_side_by_side(
     progress : bool or "lines"
         ``True``: a tqdm bar on stderr; ``"lines"``: a line on stdout at every tenth
         of the run (for logs); ``False``: nothing.
+    objective : Objective, optional
+        ``cost`` and ``eta`` in one :class:`~attgym.model.objective.Objective` (then
+        leave those at their defaults).
 
     Returns
     -------
@@ -358,14 +365,15 @@ def run_side_by_side(
     if len(set(names)) != len(names):
         raise ValueError(f"the policies' names must be distinct, got {names}")
     s = as_suite(suite)
+    obj = run_objective(objective, cost, eta)
     envs = []
     for pol in pols:
-        env = policy_env(pol, s, cost=cost, eta=eta, env_kwargs=env_kwargs)
+        env = policy_env(pol, s, env_kwargs=env_kwargs, objective=obj)
         training_cost = getattr(pol, "training_env_kwargs", {}).get("cost")
-        if training_cost is not None and training_cost != cost:
+        if training_cost is not None and training_cost != obj.cost:
             warnings.warn(
                 f"{pol.name} was trained with cost={training_cost!r} and is run with "
-                f"cost={cost!r}; its observation's cost_to_date field follows the run's cost",
+                f"cost={obj.cost!r}; its observation's cost_to_date field follows the run's cost",
                 stacklevel=2,
             )
         envs.append(env)
@@ -383,7 +391,7 @@ def run_side_by_side(
                 warm_policy_run(pol, env, s, idx[0])
         with bar:
             for n, i in positions:
-                rows[n] = _side_by_side_instance(pols, envs, s, n, i, seed, eta, store_waypoints)
+                rows[n] = _side_by_side_instance(pols, envs, s, n, i, seed, obj, store_waypoints)
                 bar.update(1)
     else:
         ctx = multiprocessing.get_context("spawn")  # numba's and torch's threads: no fork
@@ -391,11 +399,11 @@ def run_side_by_side(
             max_workers=n_workers,
             mp_context=ctx,
             initializer=_init_side_worker,
-            initargs=(pols, s, cost, eta, env_kwargs, idx[0]),
+            initargs=(pols, s, obj, env_kwargs, idx[0]),
         )
         try:
             chunks = [positions[a : a + _SIDE_CHUNK] for a in range(0, len(idx), _SIDE_CHUNK)]
-            futs = {ex.submit(_side_chunk, c, seed, eta, store_waypoints) for c in chunks}
+            futs = {ex.submit(_side_chunk, c, seed, obj, store_waypoints) for c in chunks}
             with bar:
                 while futs:
                     fin, futs = wait(futs, return_when=FIRST_COMPLETED)
@@ -427,7 +435,7 @@ def run_policy(
     policy: Any,
     suite: Suite | str,
     *,
-    cost: str = "C1",
+    cost: str = DEFAULT_COST,
     seed: int = 0,
     progress: bool = True,
     eta: float | None = REFERENCE_ETA,
@@ -435,6 +443,7 @@ def run_policy(
     store_waypoints: bool = True,
     indices: Iterable[int] | None = None,
     ray: RayOptions | None = None,
+    objective: Objective | None = None,
 ) -> RunResult:
     """Run one policy on every instance of a suite (:func:`run_side_by_side` of one).
 
@@ -457,30 +466,30 @@ def run_policy(
     PolicyError
         If the policy does not fit the environment's spaces.
     """
+    obj = run_objective(objective, cost, eta)
     if ray is None:
         return run_side_by_side(
             [policy],
             suite,
-            cost=cost,
             seed=seed,
             progress=progress,
-            eta=eta,
             env_kwargs=env_kwargs,
             store_waypoints=store_waypoints,
             indices=indices,
+            objective=obj,
         )[0]
     from attgym.benchmark.distributed import run_policy_tasks
 
     pol = _as_policy(policy, seed)
     s = as_suite(suite)
-    policy_env(pol, s, cost=cost, eta=eta, env_kwargs=env_kwargs)  # checks the policy
+    policy_env(pol, s, env_kwargs=env_kwargs, objective=obj)  # checks the policy
     kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
     idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
     from tqdm.auto import tqdm
 
     results = []
     with tqdm(total=len(idx), desc=pol.name, unit="inst", disable=not progress) as bar:
-        args = (pol, s, idx, cost, seed, eta, kw, store_waypoints)
+        args = (pol, s, idx, obj, seed, kw, store_waypoints)
         with contextlib.closing(run_policy_tasks(ray, *args)) as remote:
             for r in remote:
                 results.append(r)
@@ -543,12 +552,10 @@ def _detach_worker() -> None:
     threading.Thread(target=watch, name="attgym-watch-parent", daemon=True).start()
 
 
-def _init_astar_worker(
-    suite: Suite, method: str, cost: str, eta: float, feasibility: str = "continuous"
-) -> None:
+def _init_astar_worker(suite: Suite, method: str, objective: Objective) -> None:
     """Pool initializer of :func:`run_astar`: :func:`_detach_worker`, then warm the kernels."""
     _detach_worker()
-    warm_astar(suite, method, cost, eta, feasibility)
+    warm_astar(suite, method, objective)
 
 
 def _stop_pool(ex: ProcessPoolExecutor) -> None:
@@ -563,9 +570,8 @@ def _stop_pool(ex: ProcessPoolExecutor) -> None:
             proc.join(timeout=5.0)
 
 
-def _header(
-    suite: Suite, solver: str, method: str, cost: str, eta: float, feasibility: str
-) -> dict[str, Any]:
+def _header(suite: Suite, solver: str, method: str, objective: Objective) -> dict[str, Any]:
+    cost, eta, feasibility = objective.cost, objective.eta, objective.feasibility
     return {
         "attgym_partial": _PARTIAL_SCHEMA,
         "solver": solver,
@@ -575,7 +581,7 @@ def _header(
         "package_version": _package_version(),
         "method": method,
         "cost": None if method == "metric" else cost,
-        "eta": float(eta),
+        "eta": None if eta is None else float(eta),
         "feasibility": feasibility,
     }
 
@@ -745,7 +751,7 @@ def _subset(run: RunResult, suite: Suite) -> RunResult:
 def run_astar(
     suite: Suite | str,
     method: str = "effort",
-    cost: str = "C1",
+    cost: str = DEFAULT_COST,
     eta: float = REFERENCE_ETA,
     *,
     workers: int | None = None,
@@ -754,7 +760,8 @@ def run_astar(
     resume: bool = True,
     on_result: Callable[[InstanceResult], None] | None = None,
     ray: RayOptions | None = None,
-    feasibility: str = "continuous",
+    feasibility: str = DEFAULT_FEASIBILITY,
+    objective: Objective | None = None,
 ) -> RunResult:
     """Run A* on every instance of a suite (the reference of docs/design.md §8).
 
@@ -764,9 +771,11 @@ def run_astar(
     method : {"metric", "effort", "beam", "best"}
         :func:`attgym.planning.plan`'s method (``"best"``: the best-known search).
     cost : {"C0", "C1", "C2"}
-        The searched priority (ignored by metric A*).
+        The searched priority (ignored by metric A*); default
+        :data:`~attgym.constants.DEFAULT_COST`.
     eta : float
-        C2's regeneration efficiency, for the search (``cost="C2"``) and the recorded C2.
+        C2's regeneration efficiency, for the search (``cost="C2"``) and the recorded C2
+        (default :data:`REFERENCE_ETA`).
     workers : int, optional
         Worker processes (default: the machine's cores). ``1`` plans in this process.
     progress : bool
@@ -786,6 +795,9 @@ def run_astar(
     feasibility : {"continuous", "waypoints"}
         The planners' rule (docs/design.md §6.5); ``"waypoints"`` is the paper's.
         An instance where no feasible trajectory is found is a failure.
+    objective : Objective, optional
+        ``cost``, ``eta``, ``feasibility`` and a margin in one
+        :class:`~attgym.model.objective.Objective` (then leave those at their defaults).
 
     Returns
     -------
@@ -801,13 +813,12 @@ def run_astar(
         version, suite version or solver setting.
     """
     s = as_suite(suite)
-    solver = astar_solver_name(method, cost, eta, feasibility)
-    if method != "metric" and cost == "C2" and eta >= 1.0:
-        raise ValueError("cost='C2' with eta=1 gives effort A* no signal (docs/design.md §5)")
+    obj = run_objective(objective, cost, eta, feasibility)
+    solver = astar_solver_name(method, objective=obj)
     if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
         raise ValueError(f"workers={workers!r} must be a positive integer or None")
     n = len(s)
-    header = _header(s, solver, method, cost, eta, feasibility)
+    header = _header(s, solver, method, obj)
     done: dict[int, InstanceResult] = {}
     stored: list[InstanceResult] = []
     out_p = None if out is None else Path(out)
@@ -866,7 +877,7 @@ def run_astar(
         if ray is not None and todo:
             from attgym.benchmark.distributed import run_astar_tasks
 
-            args = (s, todo, method, cost, eta, solver, feasibility)
+            args = (s, todo, method, obj, solver)
             with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
                 with contextlib.closing(run_astar_tasks(ray, *args)) as remote:
                     for d in remote:
@@ -874,21 +885,20 @@ def run_astar(
                         bar.update(1)
         elif n_workers == 1:
             if todo:
-                warm_astar(s, method, cost, eta, feasibility)
+                warm_astar(s, method, obj)
             with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
                 for i in todo:
-                    finish(astar_task(s, i, method, cost, eta, solver, feasibility))
+                    finish(astar_task(s, i, method, obj, solver))
                     bar.update(1)
         elif todo:
             ex = ProcessPoolExecutor(
                 max_workers=n_workers,
                 initializer=_init_astar_worker,
-                initargs=(s, method, cost, eta, feasibility),
+                initargs=(s, method, obj),
             )
             try:
                 futs: set[Future[dict[str, Any]]] = {
-                    ex.submit(astar_task, s, i, method, cost, eta, solver, feasibility)
-                    for i in todo
+                    ex.submit(astar_task, s, i, method, obj, solver) for i in todo
                 }
                 with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
                     while futs:

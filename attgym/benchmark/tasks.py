@@ -21,8 +21,10 @@ from typing import Any
 import numpy as np
 
 from attgym.benchmark.results import InstanceResult
-from attgym.constants import ENV_ID_V1, REFERENCE_ETA
+from attgym.constants import DEFAULT_COST, DEFAULT_FEASIBILITY, ENV_ID_V1, REFERENCE_ETA
+from attgym.model.objective import Objective
 from attgym.policies import AStarPolicy, PlannerPolicy, PolicyError
+from attgym.policies.planner import REFERENCE_OBJECTIVE
 from attgym.rollout import FirstValidAction, play_episode
 from attgym.scenarios.suites import Suite, get_suite
 
@@ -34,6 +36,7 @@ __all__ = [
     "policy_env",
     "policy_env_class",
     "policy_episode",
+    "run_objective",
     "warm_astar",
     "warm_policy_run",
 ]
@@ -62,6 +65,23 @@ def error_text(exc: BaseException) -> str:
     """The ``failure`` text of an exception: ``"error: <Type>: <message>"``."""
     msg = str(exc).strip().replace("\n", " ")
     return f"error: {type(exc).__name__}: {msg}" if msg else f"error: {type(exc).__name__}"
+
+
+def run_objective(
+    objective: Objective | None,
+    cost: str = DEFAULT_COST,
+    eta: float | None = REFERENCE_ETA,
+    feasibility: str = DEFAULT_FEASIBILITY,
+) -> Objective:
+    """The objective of a run: ``objective``, or that of the run's keywords.
+
+    :meth:`Objective.of` with the runners' defaults
+    (:data:`~attgym.policies.planner.REFERENCE_OBJECTIVE`: ``eta`` is the stored
+    references'); with ``objective``, the keywords must be left at them.
+    """
+    return Objective.of(
+        objective, cost=cost, eta=eta, feasibility=feasibility, defaults=REFERENCE_OBJECTIVE
+    )
 
 
 def instance_seed(seed: int, index: int) -> int:
@@ -150,7 +170,11 @@ def planner_result(
     store_waypoints: bool,
     timed_failure: bool = True,
 ) -> InstanceResult:
-    """Solve one instance with a planner and score its path (wall time: the search)."""
+    """Solve one instance with a planner and score its path (wall time: the search).
+
+    ``eta``: C2's efficiency of the recorded costs (the run objective's; None: the
+    scenario's).
+    """
     try:
         sol = pol.solve(scenario)
     except POLICY_FAILURES as exc:
@@ -175,7 +199,7 @@ def policy_episode(
     suite: Suite,
     i: int,
     seed: int,
-    eta: float | None,
+    objective: Objective,
     store_waypoints: bool,
 ) -> InstanceResult:
     """Run ``pol`` on instance ``i`` of ``suite`` and score the path (never raises).
@@ -183,8 +207,10 @@ def policy_episode(
     ``env.reset(seed=instance_seed(seed, i), options={"index": i})``, then
     :func:`~attgym.rollout.play_episode`; the wall time is ``policy.reset`` plus every
     ``act`` + ``step`` (not ``env.reset``). A :class:`~attgym.policies.PlannerPolicy`
-    plans instead (:func:`planner_result`).
+    plans instead (:func:`planner_result`). The recorded C2 is at the run
+    ``objective``'s ``eta``.
     """
+    eta = objective.eta
     h = suite.hash_of(i)
     base = {"suite": suite.name, "index": i, "instance_hash": h, "solver": pol.name}
     s = instance_seed(seed, i)
@@ -251,9 +277,10 @@ def policy_env(
     pol: Any,
     suite: Suite | str,
     *,
-    cost: str = "C1",
+    cost: str = DEFAULT_COST,
     eta: float | None = REFERENCE_ETA,
     env_kwargs: Mapping[str, Any] | None = None,
+    objective: Objective | None = None,
 ) -> Any:
     """The environment a policy runs in, checked against the policy.
 
@@ -261,9 +288,10 @@ def policy_env(
     ----------
     pol : Policy
     suite : Suite or str
-    cost, eta, env_kwargs
-        As in :func:`attgym.benchmark.runner.run_policy`; ``env_kwargs`` override the
-        policy's :attr:`~attgym.policies.Policy.env_kwargs`.
+    cost, eta, env_kwargs, objective
+        As in :func:`attgym.benchmark.runner.run_policy` (the environment's reward
+        cost and ``eta``: its objective); ``env_kwargs`` override the policy's
+        :attr:`~attgym.policies.Policy.env_kwargs`.
 
     Returns
     -------
@@ -276,9 +304,10 @@ def policy_env(
         range in an ``.npz``'s ``env_kwargs_json``), or the policy does not fit the
         environment's spaces.
     """
+    obj = run_objective(objective, cost, eta)
     kw = {**pol.env_kwargs, **dict(env_kwargs or {})}
     try:
-        env = policy_env_class(pol)(suite=as_suite(suite), cost=cost, eta=eta, **kw)
+        env = policy_env_class(pol)(suite=as_suite(suite), cost=obj.cost, eta=obj.eta, **kw)
     except (TypeError, ValueError) as exc:
         raise PolicyError(
             f"{pol.name}: cannot build its environment with the arguments {kw}: {exc}"
@@ -288,18 +317,13 @@ def policy_env(
 
 
 def astar_task(
-    suite: Suite,
-    index: int,
-    method: str,
-    cost: str,
-    eta: float,
-    solver: str,
-    feasibility: str = "continuous",
+    suite: Suite, index: int, method: str, objective: Objective, solver: str
 ) -> dict[str, Any]:
     """Plan one instance (a worker task; deterministic). Failures become results.
 
-    The same :func:`planner_result` as a policy run's A* (:class:`AStarPolicy`), under
-    the stored solver name ``solver``.
+    The same :func:`planner_result` as a policy run's A* (:class:`AStarPolicy` with
+    ``objective``), under the stored solver name ``solver``; the recorded C2 is at the
+    objective's ``eta``.
     """
     base: dict[str, Any] = {"suite": suite.name, "index": index, "solver": solver}
     try:
@@ -310,15 +334,13 @@ def astar_task(
             **base, instance_hash="unavailable", success=False, failure=error_text(exc)
         ).to_dict()
     try:
-        pol = AStarPolicy(method, cost, eta=eta, feasibility=feasibility)
+        pol = AStarPolicy(method, objective=objective)
     except Exception as exc:
         return InstanceResult(**base, success=False, failure=error_text(exc)).to_dict()
-    return planner_result(pol, sc, base, eta, True, timed_failure=False).to_dict()
+    return planner_result(pol, sc, base, objective.eta, True, timed_failure=False).to_dict()
 
 
-def warm_astar(
-    suite: Suite, method: str, cost: str, eta: float, feasibility: str = "continuous"
-) -> None:
+def warm_astar(suite: Suite, method: str, objective: Objective) -> None:
     """Plan instance 0 once, untimed, so compiled kernels are loaded before timing.
 
     The first call of the compiled hot path in a process loads (or compiles) it, which
@@ -327,4 +349,4 @@ def warm_astar(
     """
     with contextlib.suppress(Exception), warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        AStarPolicy(method, cost, eta=eta, feasibility=feasibility).solve(suite[0])
+        AStarPolicy(method, objective=objective).solve(suite[0])

@@ -14,9 +14,14 @@ from typing import Any
 
 from attgym.benchmark.results import InstanceKey, RunResult
 from attgym.commands import _common as common
+from attgym.constants import COST_NAMES, DEFAULT_COST
+from attgym.model.objective import Objective
+from attgym.policies.planner import REFERENCE_OBJECTIVE
 
 __all__ = [
+    "add_cost_argument",
     "examples_for",
+    "objective_from_args",
     "progress_enabled",
     "restrict",
     "safe_name",
@@ -25,7 +30,31 @@ __all__ = [
     "suite_for_runs",
 ]
 
-#: Costs that runs are compared on.
+
+def add_cost_argument(parser: Any) -> None:
+    """``--cost``: the cost compared (checked by :func:`objective_from_args`)."""
+    parser.add_argument(
+        "--cost",
+        default=DEFAULT_COST,
+        metavar="{" + ",".join(COST_NAMES) + "}",
+        help=f"cost compared (default {DEFAULT_COST})",
+    )
+
+
+def objective_from_args(args: Any) -> Objective:
+    """The scored objective: ``--cost`` at the stored references' ``eta``.
+
+    Raises
+    ------
+    CLIError
+        For a cost that is not C0, C1 or C2 (the objective's message).
+    """
+    try:
+        objective = REFERENCE_OBJECTIVE.replace(cost=args.cost)
+        objective.trajectory_cost("a score")
+    except ValueError as exc:
+        raise common.CLIError(f"--cost {args.cost}: {exc}") from None
+    return objective
 
 
 def progress_enabled(quiet: bool) -> bool:

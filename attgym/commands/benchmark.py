@@ -35,7 +35,6 @@ from typing import TYPE_CHECKING
 
 from attgym.commands import _common as common
 from attgym.commands import _scoring
-from attgym.constants import COST_NAMES
 from attgym.io import staged_folder
 
 if TYPE_CHECKING:
@@ -76,7 +75,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default="attgym-benchmark",
         help="output folder (default ./attgym-benchmark)",
     )
-    p.add_argument("--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)")
+    _scoring.add_cost_argument(p)
     p.add_argument(
         "--policy",
         action="append",
@@ -110,7 +109,6 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``attgym benchmark``; returns the exit code."""
     from attgym.benchmark.report import format_table
     from attgym.benchmark.runner import (
-        REFERENCE_ETA,
         REFERENCE_SOLVERS,
         ReferenceNotFoundError,
         ResultsMismatchError,
@@ -123,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
     from attgym.policies import REFERENCE_POLICY_PATH, AStarPolicy, PolicyError, load_policy
 
     t0 = time.perf_counter()
+    objective = _scoring.objective_from_args(args)
     suite = _scoring.suite_from_args(args.suite, args.limit)
     progress: bool | str = _scoring.progress_enabled(args.quiet) or (
         "lines" if not args.quiet else False
@@ -132,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         raise common.CLIError(f"--workers {workers} must be >= 1")
     out = common.output_folder(args.out)
 
-    ref_name = astar_solver_name("effort", args.cost)
+    ref_name = astar_solver_name("effort", objective=objective)
 
     specs: list[str] = []
     notes: list[str] = []
@@ -158,11 +157,10 @@ def run(args: argparse.Namespace) -> int:
         fresh = run_side_by_side(
             [*pols, *timed_astar],
             suite,
-            cost=args.cost,
             seed=args.seed,
             progress=progress,
-            eta=REFERENCE_ETA,
             workers=workers,
+            objective=objective,
         )
     except PolicyError as exc:
         raise common.CLIError(f"--policy: {exc}") from None
@@ -200,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
                     stage,
                     runs,
                     reference,
-                    args.cost,
+                    objective,
                     examples=args.examples,
                     seed=args.seed,
                     timing_references=[timing_reference],

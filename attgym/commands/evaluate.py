@@ -30,10 +30,10 @@ from typing import TYPE_CHECKING, Any
 from attgym.benchmark import distributed
 from attgym.commands import _common as common
 from attgym.commands import _scoring
-from attgym.constants import COST_NAMES
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import RunResult
+    from attgym.model.objective import Objective
     from attgym.scenarios import Suite
 
 ORDER = 30
@@ -81,7 +81,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument(
         "--limit", type=int, default=None, metavar="N", help="only the first N instances"
     )
-    p.add_argument("--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)")
+    _scoring.add_cost_argument(p)
     p.add_argument(
         "--out", metavar="DIR", default="attgym-eval", help="output folder (default ./attgym-eval)"
     )
@@ -116,13 +116,17 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def load_reference_arg(
     path: str | None,
     suite: Suite,
-    cost: str,
+    objective: Objective,
     out: Path,
     workers: int | None,
     progress: bool,
     ray: distributed.RayOptions | None = None,
 ) -> tuple[RunResult, str]:
-    """The reference run: ``--reference`` or the stored one (computed if it does not fit)."""
+    """The reference run: ``--reference`` or the stored one (computed if it does not fit).
+
+    The stored one is effort A*'s on the scored ``objective`` (its cost at the
+    references' ``eta``).
+    """
     from attgym.benchmark.results import RunResult
     from attgym.benchmark.runner import astar_solver_name
 
@@ -141,6 +145,7 @@ def load_reference_arg(
                 f"on {suite.name}-v{suite.version}"
             )
         ref = _scoring.restrict(ref, keys)
+        cost = objective.cost
         for r in ref.results:  # checked before the work: every ratio divides by these
             c = r.costs.get(cost)
             if r.success and c is not None and not c > 0.0:
@@ -149,7 +154,7 @@ def load_reference_arg(
                     "reference cost must be positive (the cost ratio divides by it)"
                 )
         return ref, f"file {p}"
-    solver = astar_solver_name("effort", cost)
+    solver = astar_solver_name("effort", objective=objective)
     return stored_or_computed(suite, solver, out, workers, progress, ray)
 
 
@@ -190,15 +195,16 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``attgym evaluate``; returns the exit code."""
     from attgym.benchmark.metrics import compare
     from attgym.benchmark.report import format_table
-    from attgym.benchmark.runner import REFERENCE_ETA, policy_env, run_policy, run_side_by_side
+    from attgym.benchmark.runner import policy_env, run_policy, run_side_by_side
     from attgym.policies import AStarPolicy, PolicyError, load_policy
 
+    objective = _scoring.objective_from_args(args)
     suite = _scoring.suite_from_args(args.suite, args.limit)
     progress = _scoring.progress_enabled(args.quiet)
     out = common.output_folder(args.out)  # before the work, not after the whole run
     try:
         policy = load_policy(args.policy, trust=args.trust, activation=args.activation)
-        policy_env(policy, suite, cost=args.cost, eta=REFERENCE_ETA)  # its arguments fit
+        policy_env(policy, suite, objective=objective)  # the policy fits its environment
     except PolicyError as exc:
         raise common.CLIError(str(exc)) from None
     try:
@@ -208,32 +214,21 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, distributed.RayUnavailableError, distributed.RayConnectError) as exc:
         raise common.CLIError(str(exc)) from None
     ref, source = load_reference_arg(
-        args.reference, suite, args.cost, out, args.workers, progress, ray
+        args.reference, suite, objective, out, args.workers, progress, ray
     )
     timed: RunResult | None = None
     try:
         if ray is not None:  # many workers: no timing session, no speed-up
             result = run_policy(
-                policy,
-                suite,
-                cost=args.cost,
-                seed=args.seed,
-                progress=progress,
-                eta=REFERENCE_ETA,
-                ray=ray,
+                policy, suite, seed=args.seed, progress=progress, ray=ray, objective=objective
             )
         else:
             solvers: list[Any] = [policy]
-            timer = AStarPolicy("effort", args.cost, REFERENCE_ETA)
+            timer = AStarPolicy("effort", objective=objective)
             if not args.no_timing and policy.name != timer.name:  # A* is its own timing
                 solvers.append(timer)
             runs = run_side_by_side(
-                solvers,
-                suite,
-                cost=args.cost,
-                seed=args.seed,
-                progress=progress,
-                eta=REFERENCE_ETA,
+                solvers, suite, seed=args.seed, progress=progress, objective=objective
             )
             result = runs[0]
             timed = None if args.no_timing else runs[-1]
@@ -241,7 +236,7 @@ def run(args: argparse.Namespace) -> int:
         raise common.CLIError(str(exc)) from None
     strata = _scoring.strata_for(suite)
     try:
-        cmp = compare(result, ref, args.cost, strata, seed=args.seed, timing_reference=timed)
+        cmp = compare(result, ref, objective, strata, seed=args.seed, timing_reference=timed)
     except ValueError as exc:  # runs that cannot be paired (nothing is written)
         raise common.CLIError(str(exc)) from None
     stem = f"{_scoring.safe_name(result.solver)}-{suite.name}-v{suite.version}"

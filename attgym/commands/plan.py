@@ -27,8 +27,10 @@ import sys
 from pathlib import Path
 
 from attgym.commands import _common as common
+from attgym.constants import COST_NAMES, DEFAULT_COST
 from attgym.io import OutputFolder, OutputFolderError
 from attgym.model.costs import MAX_SERIES_SAMPLES, evaluate_path
+from attgym.model.objective import Objective
 
 ORDER = 10
 
@@ -71,9 +73,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument(
         "--cost",
-        choices=("C0", "C1", "C2"),
+        metavar="{" + ",".join(COST_NAMES) + "}",
         default=None,
-        help="effort A* priority (default C0); implies --method effort",
+        help=f"the search's priority (default {DEFAULT_COST}); implies --method effort",
     )
     p.add_argument(
         "--beam-width",
@@ -129,9 +131,12 @@ def run(args: argparse.Namespace) -> int:
         raise common.CLIError(
             f"--beam-width {args.beam_width}: a positive width, for --method beam or best only"
         )
-    cost: str = args.cost or "C0"
-    if args.eta is not None and not 0.0 <= args.eta <= 1.0:
-        raise common.CLIError(f"--eta {args.eta} is outside [0, 1] (the regeneration efficiency)")
+    try:
+        objective = Objective(args.cost or DEFAULT_COST, args.eta)
+        if method != "metric":
+            objective.trajectory_cost(f"--method {method}")
+    except ValueError as exc:
+        raise common.CLIError(str(exc)) from None
     if not 10 <= args.csv_samples <= MAX_SERIES_SAMPLES:
         raise common.CLIError(
             f"--csv-samples {args.csv_samples} must lie in [10, {MAX_SERIES_SAMPLES}]"
@@ -146,13 +151,13 @@ def run(args: argparse.Namespace) -> int:
     except OutputFolderError as exc:
         raise common.CLIError(str(exc)) from None
     with folder:
-        return _plan_into(args, method, cost, path, scenario, folder)
+        return _plan_into(args, method, objective, path, scenario, folder)
 
 
 def _plan_into(
     args: argparse.Namespace,
     method: str,
-    cost: str,
+    objective: Objective,
     path: Path,
     scenario: object,
     folder: OutputFolder,
@@ -160,16 +165,16 @@ def _plan_into(
     from attgym.planning import plan
 
     progress = not args.quiet and sys.stderr.isatty()
-    prefix = f"{path.stem}_{'metric' if method == 'metric' else method + '-' + cost}"
+    name = "metric" if method == "metric" else f"{method}-{objective.cost}"
+    prefix = f"{path.stem}_{name}"
     try:
         p = plan(
             scenario,  # type: ignore[arg-type]
             method=method,
-            cost=cost,
-            eta=args.eta,
             max_expansions=args.max_expansions,
             progress=progress,
             beam_width=args.beam_width,
+            objective=objective,
         )
         series = evaluate_path(p.scenario, p.waypoints, samples=args.csv_samples)
         csv_text = common.trajectory_csv_text(series)

@@ -19,10 +19,10 @@ from typing import TYPE_CHECKING
 
 from attgym.commands import _common as common
 from attgym.commands import _scoring
-from attgym.constants import COST_NAMES
 
 if TYPE_CHECKING:
     from attgym.benchmark.results import RunResult
+    from attgym.model.objective import Objective
 
 ORDER = 40
 
@@ -53,7 +53,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="A* reference run (default: the stored one for the runs' suite and --cost)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--cost", choices=COST_NAMES, default="C1", help="cost compared (default C1)")
+    _scoring.add_cost_argument(p)
     p.add_argument(
         "--examples", type=int, default=3, metavar="K", help="instances drawn (default 3; 0: none)"
     )
@@ -78,7 +78,7 @@ def write(
     out: Path,
     runs: list[RunResult],
     reference: RunResult,
-    cost: str,
+    objective: Objective,
     *,
     examples: int = 3,
     strata: bool = True,
@@ -87,9 +87,10 @@ def write(
 ) -> dict[str, Path]:
     """Write the report of ``runs`` against ``reference`` (restricted to the runs' instances).
 
+    The cost compared is the scored ``objective``'s (:func:`_scoring.objective_from_args`).
     ``timing_references`` are runs of the reference solver timed beside the runs (see
     :func:`attgym.benchmark.report.write_report`). The suite's stored best-known costs,
-    where they exist for ``cost`` and fit, add every solver's gap to them.
+    where they exist for the cost and fit, add every solver's gap to them.
     """
     from attgym.benchmark.report import write_report
 
@@ -101,12 +102,12 @@ def write(
             out,
             runs,
             ref,
-            cost,
+            objective,
             _scoring.strata_for(suite) if strata else None,
             _scoring.examples_for(suite, keys, examples),
             seed=seed,
             timing_references=timing_references,
-            best_known=_scoring.best_known_for(suite, keys, cost),
+            best_known=_scoring.best_known_for(suite, keys, objective.cost),
         )
     except ValueError as exc:
         raise common.CLIError(str(exc)) from None
@@ -123,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from attgym.scenarios.suites import SUITE_VERSIONS, get_suite
 
+    objective = _scoring.objective_from_args(args)
     if args.examples < 0:
         raise common.CLIError(f"--examples {args.examples} must be >= 0")
     out = common.output_folder(args.out)
@@ -142,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
             )
         try:
             reference = load_reference(
-                get_suite(name, version=version), astar_solver_name("effort", args.cost)
+                get_suite(name, version=version),
+                astar_solver_name("effort", objective=objective),
             )
         except (ReferenceNotFoundError, ResultsMismatchError) as exc:
             raise common.CLIError(f"{exc}; or pass --reference REF.json") from None
@@ -156,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
         out,
         runs,
         reference,
-        args.cost,
+        objective,
         examples=args.examples,
         strata=not args.no_strata,
         seed=args.seed,

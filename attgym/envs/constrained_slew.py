@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Iterable
-from typing import Any, Literal, SupportsFloat, SupportsInt
+from typing import Any, ClassVar, Literal, SupportsFloat, SupportsInt
 
 import gymnasium as gym
 import numpy as np
@@ -27,7 +27,7 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 from numpy.typing import NDArray
 
-from attgym.constants import ENV_ID
+from attgym.constants import DEFAULT_COST, ENV_ID, OBJECTIVE_COSTS, CostName
 from attgym.core import kernels
 from attgym.core.dynamics import c2_from_parts
 from attgym.core.grid import N_SLOTS, OFFSETS
@@ -52,6 +52,7 @@ from attgym.envs.spaces import (
     SlotSpace,
 )
 from attgym.model.limits import short_repr
+from attgym.model.objective import Objective
 from attgym.model.scenario import Scenario
 from attgym.scenarios.suites import Suite, get_suite
 
@@ -77,8 +78,8 @@ FloatArray = NDArray[np.float64]
 
 BoolArray = NDArray[np.bool_]
 
-#: Reward costs accepted by the ``cost`` argument.
-COSTS = ("C1", "C2", "C0", "metric")
+#: Reward costs accepted by the ``cost`` argument (those of an :class:`~attgym.Objective`).
+COSTS = OBJECTIVE_COSTS
 
 #: Largest ``max_steps`` (the episode arrays take about 32 bytes a step).
 MAX_STEPS = 100_000
@@ -90,16 +91,6 @@ _SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
 
 class InvalidActionError(ValueError):
     """A masked action (not a link of the current node) with ``invalid_action="raise"``."""
-
-
-def _check_eta(eta: float, cost: str, where: str) -> None:
-    if cost == "C2" and eta >= 1.0:
-        raise ValueError(
-            f"cost='C2' with eta=1 ({where}) gives no learning signal: with perfect regeneration "
-            "C2(1) = K(T) - K(0) is fixed by the end states (docs/design.md §5), so every path has "
-            "the same cost and every reward is 0. Use eta < 1 (all eta < 1 rank paths alike), "
-            "or cost='C1'."
-        )
 
 
 class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
@@ -297,6 +288,14 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     trajectory, or its length for metric), ``path_costs`` (``{"C0", "C1", "C2",
     "length"}``) and ``episode_return_check`` = ``-(path_cost - cost_direct) / scale``.
 
+    Attributes
+    ----------
+    objective : Objective
+        ``cost`` and ``eta`` as one :class:`~attgym.model.objective.Objective`, with the
+        feasibility rule of success: ``"waypoints"`` in v0 (the grid's nodes keep every
+        constraint; the curve is not checked), ``"continuous"`` in v1 (margin 0).
+        :attr:`cost` and :attr:`eta` are its fields.
+
     Version History
     ---------------
     * v0: initial release (attgym 0.1). Optional observation blocks added since, both off
@@ -306,6 +305,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "ansi"], "render_fps": 4}  # noqa: RUF012
 
+    #: The feasibility rule of success (:attr:`objective`): v0 checks the waypoints only.
+    feasibility: ClassVar[str] = "waypoints"
+
+    objective: Objective
     cost: str
     eta: float | None
     index: int | None
@@ -317,7 +320,6 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     _layout: _Layout
     _mask: BoolArray
     _metric: bool
-    _cost_col: int
     _inst: _Instance | None
     _inst_index: int
     _wp: FloatArray
@@ -353,7 +355,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         suite: str | Suite | None = None,
         suite_size: int | None = None,
         index: int | None = None,
-        cost: Literal["C1", "C2", "C0", "metric"] = "C1",
+        cost: CostName = DEFAULT_COST,
         eta: float | None = None,
         max_steps: int | None = None,
         invalid_action: Literal["raise", "noop"] = "raise",
@@ -364,17 +366,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         rollout_features: bool = False,
         render_mode: str | None = None,
     ) -> None:
-        if cost not in COSTS:
-            raise ValueError(f"cost={cost!r} must be one of {COSTS}")
-        if eta is not None:
-            if (
-                isinstance(eta, bool)
-                or not isinstance(eta, numbers.Real)
-                or not 0.0 <= float(eta) <= 1.0
-            ):
-                raise ValueError(f"eta={eta!r} must be None or a regeneration efficiency in [0, 1]")
-            eta = float(eta)
-            _check_eta(eta, cost, "the eta argument")
+        objective = Objective(cost, eta, type(self).feasibility)
         if max_steps is not None and (
             isinstance(max_steps, bool)
             or not isinstance(max_steps, numbers.Integral)
@@ -442,8 +434,9 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
                 self._suite.check_index(index)  # raises on a bad index
                 index = int(index) % len(self._suite)
 
-        self.cost = cost
-        self.eta = eta
+        self.objective = objective
+        self.cost = objective.cost
+        self.eta = objective.eta
         self.index = index
         self.max_steps = None if max_steps is None else int(max_steps)
         self.invalid_action = invalid_action
@@ -467,13 +460,12 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._rated_c = np.zeros(N_SLOTS)
         self._parts_buf = np.zeros(4)
         self.action_space._live_mask = self._mask.view(np.int8)
-        self._metric = cost == "metric"
-        self._cost_col = {"C0": 0, "C1": 1}.get(cost, -1)
+        self._metric = objective.is_metric
         # The episode's scalars (attgym.envs.transition's IV_/FV_/CFG_ slots).
         self._iv = np.zeros(tr.IV_SIZE, dtype=np.int64)
         self._iv[[tr.IV_CHECKS_AT, tr.IV_RATED_AT]] = -1
         self._fv = np.zeros(tr.FV_SIZE)
-        self._cfg = _config(self._layout, self._metric, self._cost_col, self.mask_visited)
+        self._cfg = _config(self._layout, objective, self.mask_visited)
         self._inst: _Instance | None = None
         self._inst_index = -1
         self._source: tuple[str, int] | str = ""
@@ -497,8 +489,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     def _set_instance(
         self, scenario: Scenario, key_hash: str, index: int, source: tuple[str, int] | str
     ) -> None:
-        eta = scenario.eta if self.eta is None else self.eta
-        _check_eta(eta, self.cost, f"scenario {scenario.name or key_hash!r} has eta={eta}")
+        eta = self.objective.eta_for(scenario)
         inst = _instance(scenario, key_hash, eta, self._layout)
         self._inst = inst
         self._scenario = scenario
@@ -551,8 +542,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         for i in idx:
             j = self._suite.check_index(i)
             sc = self._suite[j]
-            eta = sc.eta if self.eta is None else self.eta
-            _check_eta(eta, self.cost, f"scenario {sc.name!r} has eta={eta}")
+            eta = self.objective.eta_for(sc)
             _instance(sc, self._suite.hash_of(j), eta, self._layout).data  # noqa: B018
             n += 1
         return n
@@ -891,11 +881,11 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
             self._E = self._episode_data()
 
 
-def _config(lay: _Layout, metric: bool, col: int, mask_visited: bool) -> NDArray[np.int64]:
+def _config(lay: _Layout, objective: Objective, mask_visited: bool) -> NDArray[np.int64]:
     """The ``cfg`` slots of :mod:`attgym.envs.transition`: arguments and layout offsets."""
     cfg = np.zeros(tr.CFG_SIZE, dtype=np.int64)
-    cfg[tr.CFG_METRIC] = metric
-    cfg[tr.CFG_COL] = col
+    cfg[tr.CFG_METRIC] = objective.is_metric
+    cfg[tr.CFG_COL] = objective.cost_index
     cfg[tr.CFG_MASK_VISITED] = mask_visited
     cfg[tr.CFG_MASK_START] = lay.mask.start
     cfg[tr.CFG_P0] = lay.progress.start
@@ -1048,13 +1038,16 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     violation: str
     violation_penalty: float
 
+    #: The feasibility rule of success (:attr:`objective`): the whole curve, margin 0.
+    feasibility: ClassVar[str] = "continuous"
+
     def __init__(
         self,
         scenario: Scenario | None = None,
         suite: str | Suite | None = None,
         suite_size: int | None = None,
         index: int | None = None,
-        cost: Literal["C1", "C2", "C0", "metric"] = "C1",
+        cost: CostName = DEFAULT_COST,
         eta: float | None = None,
         max_steps: int | None = None,
         invalid_action: Literal["raise", "noop"] = "raise",

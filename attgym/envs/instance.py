@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse.csgraph
 from numpy.typing import NDArray
 
+from attgym.constants import COST_NAMES
 from attgym.core.feasibility import PackedCones
 from attgym.core.grid_kernels import slot_table16
 from attgym.core.ties import tie_round_array
@@ -137,7 +138,7 @@ class _Instance:
         self.eta = eta
         self.cost_model = CostModel(scenario, eta=eta)
         #: The step's model for a C1 reward: C1 and the state alone (the same bits).
-        self.c1_model = CostModel(scenario, eta=eta, c1_only=True)
+        self.c1_model = CostModel(scenario, eta=eta, alone="C1")
         direct = np.ascontiguousarray(self.sigma[[i0, i1]])
         self.parts_direct, _ = self.cost_model.parts(direct, 0)
         self.M = sc.M
@@ -185,8 +186,10 @@ class _Instance:
         self.d_graph = np.zeros(0)
         self.d_graph_key = np.zeros(0)  # tie keys of d_graph, for "nearer" (no float ==)
         self.rollout_model: CostModel | None = None
-        #: The same model integrating one cost alone (same bits), by ``_cost_col``
-        #: (0 C0, 1 C1); C2 (-1) uses :attr:`rollout_model`.
+        #: The rollout model of each trajectory cost, by
+        #: :attr:`~attgym.model.objective.Objective.cost_index` (0 C0, 1 C1, 2 C2): the
+        #: cost alone where the kernel integrates it alone (the same bits); C2's is
+        #: :attr:`rollout_model` (every part).
         self.rollout_models: dict[int, CostModel] = {}
         #: Certified check of the rollout completions (v1's feasibility_features), or None.
         self.rollout_checker: CurveChecker | None = None
@@ -203,19 +206,16 @@ class _Instance:
             self.d_graph = np.ascontiguousarray(dist, dtype=np.float64)
             self.d_graph_key = tie_round_array(self.d_graph)
             fast = scenario.replace(samples=min(scenario.samples, ROLLOUT_SAMPLES))
-            self.rollout_model = CostModel(fast, eta=eta)
             self.rollout_models = {
-                0: CostModel(fast, eta=eta, c0_only=True),
-                1: CostModel(fast, eta=eta, c1_only=True),
-                -1: self.rollout_model,
+                k: CostModel(fast, eta=eta, alone=name) for k, name in enumerate(COST_NAMES)
             }
+            self.rollout_model = self.rollout_models[COST_NAMES.index("C2")]  # every part
 
     @property
     def curve_checker(self) -> CurveChecker:
         """Certified check of this instance's curves (built once, on first use)."""
         if self._curve_checker is None:
-            cm = self.cost_model
-            self._curve_checker = CurveChecker(cm._w0, cm._wq, cm.par, self.scenario_constraints)
+            self._curve_checker = self.cost_model.curve_checker(self.scenario_constraints)
         return self._curve_checker
 
     @property
@@ -239,9 +239,9 @@ class _Instance:
                 self.i_start, self.i_goal, self.inv_step, float(self.eta),
                 self.cost_model.args, c1,
                 roll[0].args if roll else c1, roll[1].args if roll else c1,
-                roll[-1].args if roll else c1,
+                roll[2].args if roll else c1,
                 self.rollout_checker is not None, chk is not None,
-                chk._par if chk is not None else c1.par,
+                chk.par if chk is not None else c1.par,
                 chk.cones if chk is not None else NO_CONES,
                 chk.mu if chk is not None else 0.0, chk.tol if chk is not None else 0.0,
             )  # fmt: skip

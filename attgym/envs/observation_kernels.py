@@ -167,7 +167,7 @@ def _rated_costs(
     inh_j: int,
     inh_c: float,
 ) -> np.ndarray:  # pragma: no cover - compiled
-    """The rated cost of each completion: part ``col``, or C2 at ``eta`` (``col`` < 0).
+    """The rated cost of each completion: part ``col`` (0 C0, 1 C1), or C2 at ``eta`` (2).
 
     A candidate ``inh_j`` (-1: none) takes the cost ``inh_c`` without a fit: the caller
     knows it from the previous step, whose completion through the link taken is the
@@ -190,7 +190,7 @@ def _rated_costs(
         if cands[k] == inh_j:
             c[k] = inh_c
             continue
-        if col >= 0:
+        if col < 2:
             c[k] = parts[i, col]
         else:
             c[k] = kernels.c2_mix(parts[i, 2], parts[i, 3], eta)

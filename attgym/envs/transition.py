@@ -69,7 +69,7 @@ FV_SIZE = 4
 
 # -- slots of EpisodeData.cfg (int64) -------------------------------------------------------
 CFG_METRIC = 0  #: 1 for cost "metric"
-CFG_COL = 1  #: the cost's part: 0 C0, 1 C1, -1 C2 (and metric)
+CFG_COL = 1  #: the cost, Objective.cost_index: 0 C0, 1 C1 (parts 0, 1), 2 C2, 3 metric
 CFG_MASK_VISITED = 2
 CFG_MASK_START = 3  #: observation layout offsets ...
 CFG_P0 = 4
@@ -223,7 +223,7 @@ def transition(
         else:  # every part (at the goal: the final trajectory's, for info)
             kernels.path_costs(wp[:n], I.full, L, E.parts, E.state)
             iv[IV_HAS_PARTS] = 1
-        if c >= 0:
+        if c < 2:  # C0 or C1: a part
             p = E.parts[c]
         else:
             p = kernels.c2_mix(E.parts[2], E.parts[3], I.eta)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from attgym.constants import FEASIBILITY_RULES
 from attgym.core import feasibility as fk
 from attgym.core import kernels
 from attgym.core.feasibility import PackedCones
@@ -30,36 +31,12 @@ from attgym.model.constraints import Constraint, KeepIn, KeepOut, as_constraints
 FloatArray = NDArray[np.float64]
 
 #: Feasibility rules of the planners and the environment: ``"continuous"`` (the whole
-#: curve keeps the margin) or ``"waypoints"`` (the paper's rule: only the waypoints).
-FEASIBILITY = ("continuous", "waypoints")
+#: curve keeps the margin) or ``"waypoints"`` (the paper's rule: only the waypoints);
+#: validated by :class:`attgym.model.objective.Objective`.
+FEASIBILITY = FEASIBILITY_RULES
 
 #: Tolerance of the certified check, deg: a violation deeper than this cannot be missed.
 DEFAULT_TOL_DEG = 1e-3
-
-#: Packed constraints: ``(dirs, beta, keep_in, bores, bstart)``.
-
-
-def check_margin_deg(margin_deg: object) -> float:
-    """Validate a required margin: a finite, non-negative number of degrees.
-
-    Raises
-    ------
-    ValueError
-        Naming the value and the rule.
-    """
-    if isinstance(margin_deg, bool) or not isinstance(margin_deg, numbers.Real):
-        raise ValueError(f"margin_deg={margin_deg!r} must be a real number of degrees >= 0")
-    m = float(margin_deg)
-    if not math.isfinite(m) or m < 0.0:
-        raise ValueError(f"margin_deg={margin_deg!r} must be finite and >= 0 deg")
-    return m
-
-
-def check_feasibility(feasibility: object) -> str:
-    """Validate a feasibility rule (one of :data:`FEASIBILITY`)."""
-    if not isinstance(feasibility, str) or feasibility not in FEASIBILITY:
-        raise ValueError(f"feasibility={feasibility!r} is not one of {list(FEASIBILITY)}")
-    return feasibility
 
 
 def inflated(constraints: Sequence[Constraint], margin_deg: float) -> tuple[Constraint, ...]:
@@ -71,7 +48,8 @@ def inflated(constraints: Sequence[Constraint], margin_deg: float) -> tuple[Cons
     ----------
     constraints : sequence of KeepOut / KeepIn
     margin_deg : float
-        Non-negative margin, deg.
+        Margin, deg, finite and >= 0 (trusted: :class:`attgym.model.objective.Objective`
+        validates it).
 
     Returns
     -------
@@ -85,7 +63,7 @@ def inflated(constraints: Sequence[Constraint], margin_deg: float) -> tuple[Cons
         ``beta - margin <= 0``), naming the constraint.
     """
     cs = as_constraints(constraints)
-    m = check_margin_deg(margin_deg)
+    m = float(margin_deg)
     if m == 0.0:
         return cs
     out: list[Constraint] = []
@@ -193,14 +171,15 @@ def keeps_margin(
 
     True only when the rigorous lower bound of the margin exceeds ``margin_deg``
     (a violating curve never passes); False otherwise, which includes curves whose
-    true worst margin lies within ``tol_deg`` above ``margin_deg``.
+    true worst margin lies within ``tol_deg`` above ``margin_deg`` (finite and >= 0,
+    trusted).
     """
     cs = as_constraints(constraints)
     if not cs:
         return True
     brk, coef = _pp(knots, ctrl, degree)
     res = np.empty(5)
-    mu = math.radians(check_margin_deg(margin_deg))
+    mu = math.radians(float(margin_deg))
     fk.curve_margin(
         brk, coef, int(degree), 1.0, pack_constraints(cs), mu, math.radians(tol_deg), 1, res
     )
@@ -264,7 +243,9 @@ class CurveChecker:
     constraints : sequence of KeepOut / KeepIn
         The scenario's own (not inflated) constraints.
     margin_deg : float
-        Margin that the whole curve must keep, deg (>= 0).
+        Margin that the whole curve must keep, deg, finite and >= 0 (trusted:
+        :class:`attgym.model.objective.Objective` validates it, and
+        :meth:`attgym.model.objective.Objective.curve_checker` builds the checker).
     tol_deg : float
         Tolerance of the check, deg: a curve whose true worst margin is within ``tol_deg``
         of ``margin_deg`` may be rejected; a curve below ``margin_deg`` never passes.
@@ -284,11 +265,16 @@ class CurveChecker:
         self._par = par
         self.cones = pack_constraints(constraints)
         self.n_constraints = int(self.cones.beta.size)
-        self.margin_deg = check_margin_deg(margin_deg)
+        self.margin_deg = float(margin_deg)
         #: Threshold in rad.
         self.mu = math.radians(self.margin_deg)
         self.tol = math.radians(tol_deg)
         self.checks = 0
+
+    @property
+    def par(self) -> PathParams:
+        """The kernels' settings of the fitted curves (those of the cost model)."""
+        return self._par
 
     def extension_margins(
         self,

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.polynomial import legendre as leg
@@ -21,10 +22,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
 from attgym.constants import COST_NAMES as COST_NAMES
+from attgym.constants import DEFAULT_MARGIN_DEG
 from attgym.core import dynamics as dyn
 from attgym.core import kernels
 from attgym.core.mrp import mrp_distance, mrp_switch
-from attgym.model.certification import reported_margin_deg
+from attgym.model.certification import DEFAULT_TOL_DEG, CurveChecker, reported_margin_deg
+from attgym.model.constraints import Constraint
 from attgym.model.scenario import Scenario
 from attgym.model.trajectory import Trajectory
 
@@ -41,6 +44,18 @@ MIN_CHECK_SAMPLES_PER_SEGMENT = 20
 
 #: Default constraint-check samples (more on paths of over 100 waypoint intervals).
 DEFAULT_CHECK_SAMPLES = 2001
+
+
+class RankedCost(Protocol):
+    """What :meth:`CostModel.for_objective` reads of an objective (:class:`attgym.Objective`)."""
+
+    @property
+    def cost(self) -> str:
+        """The ranked cost's name."""
+
+    @property
+    def eta(self) -> float | None:
+        """C2's regeneration efficiency; None: the scenario's."""
 
 
 class NonFiniteResultError(ValueError):
@@ -413,35 +428,38 @@ def evaluate_path(
     )
 
 
+#: The kernels' ``PathParams.only`` of a cost integrated alone (:class:`CostModel`'s
+#: ``alone``): by :attr:`attgym.model.objective.Objective.cost_index`, 0 C0 and 1 C1;
+#: every other cost integrates every part (``only`` 0).
+_ALONE_PARTS = {0: 1, 1: 2}
+
+
 class CostModel:
     """Compiled cost evaluation of waypoint paths for one scenario (the hot path).
 
     Holds the scenario's arrays in the layout of :mod:`attgym.core.kernels`. Inputs are
     trusted (no checks): the planner and the environment build paths from the grid.
+    :meth:`for_objective` builds the model that ranks by an objective's cost.
 
     Parameters
     ----------
     scenario : Scenario
     eta : float, optional
         Regeneration efficiency for C2; default ``scenario.eta``.
-    c0_only : bool
-        Integrate C0 alone (no wheel dynamics; about 3x faster). The other parts and
-        the state are then zero. For the C0 planner, which needs nothing else.
-    c1_only : bool
-        Integrate C1 alone (and the state): C0, ``E_plus`` and ``W_net`` are then zero
-        (method "exact"; "rk4" integrates all). C1 has the same bits as with every part.
-        For searches and rollouts that rank by C1.
+    alone : {"C0", "C1"}, optional
+        Integrate this cost alone: ``"C0"`` without the wheel dynamics (about 3x
+        faster; the other parts and the state are then zero), for the C0 planner;
+        ``"C1"`` with the state (C0, ``E_plus`` and ``W_net`` are then zero; method
+        "exact", "rk4" integrates all), with the same bits as with every part, for
+        searches and steps that rank by C1. Default (and any other cost): every part.
     """
 
     def __init__(
         self,
         scenario: Scenario,
         eta: float | None = None,
-        c0_only: bool = False,
-        c1_only: bool = False,
+        alone: str | None = None,
     ) -> None:
-        if c0_only and c1_only:
-            raise ValueError("CostModel: c0_only and c1_only exclude each other")
         sc = scenario.spacecraft
         self.scenario = scenario
         self.eta = scenario.eta if eta is None else float(eta)
@@ -453,6 +471,9 @@ class CostModel:
         self._Om0 = np.array(scenario.Omega_start, dtype=np.float64)
         self._w0 = np.array(scenario.omega_BN_B_start, dtype=np.float64)
         self._wq = np.array(scenario.omega_BN_B_goal, dtype=np.float64)
+        index = COST_NAMES.index(alone) if alone in COST_NAMES else -1
+        #: The cost integrated alone (``"C0"``, ``"C1"``), or None: every part.
+        self.alone = COST_NAMES[index] if index in _ALONE_PARTS else None
         #: The kernels' scalar settings (:class:`attgym.core.kernels.PathParams`).
         self.par = kernels.PathParams(
             omega_avg=float(scenario.omega_avg),
@@ -462,16 +483,70 @@ class CostModel:
             rk4=0 if scenario.wheel_method == "exact" else 1,
             samples=int(scenario.samples),
             I_ws=float(sc.I_ws),
-            only=1 if c0_only else (2 if c1_only else 0),
+            only=_ALONE_PARTS.get(index, 0),
         )
-        self.c0_only = c0_only
-        self.c1_only = c1_only
         #: The kernels' scenario arguments (:class:`attgym.core.kernels.CostArgs`).
         self.args = kernels.CostArgs(
             self._w0, self._wq, self._I_B, self._I_RW, self._Gs, self._Gp, self._Om0, self.par
         )
         self._out = np.empty(4)
         self._state = np.empty(3 + self.M)
+
+    @classmethod
+    def for_objective(
+        cls, scenario: Scenario, objective: RankedCost, *, alone: bool = True
+    ) -> CostModel:
+        """The model that ranks paths by ``objective``'s cost on ``scenario``.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        objective : Objective
+            Its ``eta`` (None: the scenario's) is the model's C2 efficiency; its cost
+            (C0, C1) is integrated alone, with the same bits.
+        alone : bool
+            False: integrate every part whatever the cost (a model whose other costs
+            are read too).
+
+        Returns
+        -------
+        CostModel
+        """
+        return cls(scenario, objective.eta, objective.cost if alone else None)
+
+    @property
+    def omega_start(self) -> FloatArray:
+        """Start rate ``omega_BN_B`` of the fitted curves, rad/s, shape (3,) (a copy)."""
+        return self._w0.copy()
+
+    @property
+    def omega_goal(self) -> FloatArray:
+        """Goal rate ``omega_BN_B`` of the fitted curves, rad/s, shape (3,) (a copy)."""
+        return self._wq.copy()
+
+    def curve_checker(
+        self,
+        constraints: Sequence[Constraint],
+        margin_deg: float = DEFAULT_MARGIN_DEG,
+        tol_deg: float = DEFAULT_TOL_DEG,
+    ) -> CurveChecker:
+        """The certified check of this model's curves: its end rates and fit settings.
+
+        Parameters
+        ----------
+        constraints : sequence of KeepOut / KeepIn
+            The scenario's own (not inflated) constraints.
+        margin_deg : float
+            Margin the whole curve must keep, deg, finite and >= 0 (trusted; an
+            objective's: :meth:`attgym.model.objective.Objective.curve_checker`).
+        tol_deg : float
+            Tolerance of the check, deg.
+
+        Returns
+        -------
+        CurveChecker
+        """
+        return CurveChecker(self._w0, self._wq, self.par, constraints, margin_deg, tol_deg)
 
     def parts(self, waypoints: FloatArray, i_state: int = 0) -> tuple[FloatArray, FloatArray]:
         """``[C0, C1, E_plus, W_net]`` and ``[omega, Omega]`` at waypoint ``i_state``.

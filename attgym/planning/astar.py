@@ -62,13 +62,19 @@ from attgym.core.ties import tie_round, tie_round_array
 from attgym.model.certification import CurveChecker
 from attgym.model.costs import CostModel
 from attgym.model.mrp_grid import MRPGrid
-from attgym.model.problem import component_labels
+from attgym.model.objective import Objective
+from attgym.model.problem import ProblemGraph, component_labels, problem_graph
+from attgym.model.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 #: Heuristics of metric A*: ``"angle"`` (consistent, the default) or ``"distance"`` (Basilisk's).
 HEURISTICS = ("angle", "distance")
+
+#: Default expansion cap of effort A*. The paper's cases need 20-200 expansions at N = 7;
+#: every expansion costs about 0.3-1 ms, so the cap bounds a search to about 1-2 s.
+DEFAULT_MAX_EXPANSIONS_EFFORT = 2000
 
 
 class PlanningError(RuntimeError):
@@ -213,6 +219,86 @@ class SearchResult:
     search_cost: float
 
 
+@dataclass(frozen=True)
+class SearchProblem:
+    """What a search solves: the problem graph and the objective, with its compiled parts.
+
+    The searches trust it (no checks on their hot path): the objective is validated
+    when it is built, and :func:`attgym.planning.plan` checks the rest at the public
+    edge (reachability, a cost that fits the method).
+
+    Attributes
+    ----------
+    graph : ProblemGraph
+        The grid with the exact start and goal attitudes and their node indices.
+    objective : Objective
+        The ranked cost (C0, C1 or C2 at the model's eta for effort A* and beam search;
+        ignored by metric A*), the feasibility rule and the margin.
+    model : CostModel or None
+        The compiled cost the searches rank by (:meth:`CostModel.for_objective`); None
+        for metric A*, which fits no trajectory to rank.
+    checker : CurveChecker or None
+        The certified continuous-curve check at the objective's margin
+        (:meth:`Objective.curve_checker`): with it, only a path whose whole curve keeps
+        the margin is returned (docs/design.md §6.5); None for the waypoint rule or a
+        scenario without constraints.
+    """
+
+    graph: ProblemGraph
+    objective: Objective
+    model: CostModel | None = None
+    checker: CurveChecker | None = None
+
+    @classmethod
+    def for_scenario(
+        cls,
+        scenario: Scenario,
+        objective: Objective,
+        graph: ProblemGraph | None = None,
+        model: CostModel | None = None,
+    ) -> SearchProblem:
+        """The search problem of a scenario and an objective.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        objective : Objective
+        graph : ProblemGraph, optional
+            Default the scenario's cached :func:`~attgym.model.problem.problem_graph`
+            (its own constraints: a positive margin needs the inflated grid of
+            :func:`attgym.planning.plan`).
+        model : CostModel, optional
+            Default :meth:`CostModel.for_objective` (the objective's cost alone).
+
+        Returns
+        -------
+        SearchProblem
+        """
+        g = problem_graph(scenario) if graph is None else graph
+        m = CostModel.for_objective(scenario, objective) if model is None else model
+        return cls(g, objective, m, objective.curve_checker(scenario, m))
+
+    @property
+    def grid(self) -> MRPGrid:
+        """The grid with the exact endpoints."""
+        return self.graph.grid
+
+    @property
+    def i_start(self) -> int:
+        """Start node index."""
+        return self.graph.i_start
+
+    @property
+    def i_goal(self) -> int:
+        """Goal node index."""
+        return self.graph.i_goal
+
+    @property
+    def cost(self) -> str:
+        """The ranked cost's name (the objective's)."""
+        return self.objective.cost
+
+
 def _key(grid: MRPGrid, i: int) -> tuple[int, ...]:
     return tuple(int(x) for x in grid.keys[i])
 
@@ -295,12 +381,7 @@ def _limit_error(kind: str, expansions: int, cap: int, hint: str) -> ExpansionLi
 
 
 def metric_astar(
-    grid: MRPGrid,
-    i_start: int,
-    i_goal: int,
-    max_expansions: int,
-    heuristic: str = "angle",
-    checker: CurveChecker | None = None,
+    problem: SearchProblem, max_expansions: int, heuristic: str = "angle"
 ) -> SearchResult:
     """Shortest path of the grid graph by A* on the distance ``d`` (docs/design.md §6).
 
@@ -310,20 +391,17 @@ def metric_astar(
 
     Parameters
     ----------
-    grid : MRPGrid
-        Grid with the exact start and goal attitudes at ``i_start`` and ``i_goal``.
-    i_start, i_goal : int
-        Node indices (free, distinct).
+    problem : SearchProblem
+        The grid with the exact start and goal attitudes (free, distinct nodes); its
+        cost is ignored. With a ``checker`` (``feasibility="continuous"``), the goal is
+        relaxed from a node only when the whole curve through the path to it and the
+        goal is certified (docs/design.md §6.5). When the unchecked shortest path is
+        feasible the result is that path, node for node.
     max_expansions : int
         Cap on expansions (reopened nodes count again).
     heuristic : {"angle", "distance"}
         ``"angle"``: :func:`angle_heuristic`, consistent, so the result is a shortest path.
         ``"distance"``: ``d(n, goal)`` as Basilisk (not admissible, see module docstring).
-    checker : CurveChecker, optional
-        With a checker (``feasibility="continuous"``), the goal is relaxed from a node
-        only when the whole curve through the path to it and the goal is certified
-        (docs/design.md §6.5). When the unchecked shortest path is feasible the
-        result is that path, node for node.
 
     Returns
     -------
@@ -339,6 +417,7 @@ def metric_astar(
     InfeasibleTrajectoryError
         With a checker, instead of either.
     """
+    grid, i_start, i_goal, checker = problem.grid, problem.i_start, problem.i_goal, problem.checker
     sig = grid.sigma
     h = _metric_heuristic(sig, i_goal, heuristic)
     hk = tie_round_array(h)
@@ -412,17 +491,13 @@ def _metric_heuristic(sig: FloatArray, i_goal: int, heuristic: str) -> FloatArra
 
 
 def metric_astar_reference(
-    grid: MRPGrid,
-    i_start: int,
-    i_goal: int,
-    max_expansions: int,
-    heuristic: str = "angle",
-    checker: CurveChecker | None = None,
+    problem: SearchProblem, max_expansions: int, heuristic: str = "angle"
 ) -> SearchResult:
     """:func:`metric_astar` in Python with :mod:`heapq`: the reference of its compiled loop.
 
     Same parameters, result and errors as :func:`metric_astar`.
     """
+    grid, i_start, i_goal, checker = problem.grid, problem.i_start, problem.i_goal, problem.checker
     sig = grid.sigma
     h_arr = _metric_heuristic(sig, i_goal, heuristic)
     h = h_arr.tolist()
@@ -471,37 +546,28 @@ def metric_astar_reference(
 
 
 def effort_astar(
-    grid: MRPGrid,
-    i_start: int,
-    i_goal: int,
-    model: CostModel,
-    cost: str,
+    problem: SearchProblem,
     max_expansions: int,
     on_expansion: Callable[[int], object] | None = None,
-    checker: CurveChecker | None = None,
     prune: bool = False,
 ) -> SearchResult:
     """Effort-based A* (paper section 4, Basilisk's ``effortBasedAStar``; docs/design.md §6).
 
     Parameters
     ----------
-    grid : MRPGrid
-        Grid with the exact start and goal attitudes at ``i_start`` and ``i_goal``.
-    i_start, i_goal : int
-        Node indices (free, distinct, connected: see :func:`check_reachable`).
-    model : CostModel
-        Compiled cost of the scenario (its ``eta`` is the C2 efficiency).
-    cost : {"C0", "C1", "C2"}
-        Priority: eq. 26, 27 or 29.
+    problem : SearchProblem
+        The grid with the exact start and goal attitudes (free, distinct, connected
+        nodes: see :func:`check_reachable`); the priority is its objective's cost (C0,
+        C1 or C2, eq. 26, 27 or 29) by its ``model`` (whose ``eta`` is the C2
+        efficiency). With a ``checker`` (``feasibility="continuous"``), a goal candidate
+        is kept only when its whole curve is certified to keep the margin
+        (docs/design.md §6.5), so the goal's priority is that of the best feasible
+        trajectory found so far. When the unchecked search's path is feasible, the
+        result is that path, node for node.
     max_expansions : int
         Cap on expansions.
     on_expansion : callable, optional
         Called with the number of expansions after each (progress bars).
-    checker : CurveChecker, optional
-        With a checker (``feasibility="continuous"``), a goal candidate is kept only when
-        its whole curve is certified to keep the margin (docs/design.md §6.5), so
-        the goal's priority is that of the best feasible trajectory found so far. When
-        the unchecked search's path is feasible, the result is that path, node for node.
     prune : bool
         With a checker, also drop every candidate whose curve violates the margin up to
         the candidate's own waypoint.
@@ -521,6 +587,9 @@ def effort_astar(
     InfeasibleTrajectoryError
         With a checker, instead of either.
     """
+    grid, i_start, i_goal, checker = problem.grid, problem.i_start, problem.i_goal, problem.checker
+    model, cost = problem.model, problem.cost
+    assert model is not None
     sig = grid.sigma
     goal = np.ascontiguousarray(sig[i_goal])
     indptr = grid.indptr
@@ -597,3 +666,44 @@ def effort_astar(
         i_start,
         i_goal,
     )
+
+
+def effort_search(
+    problem: SearchProblem,
+    max_expansions: int = DEFAULT_MAX_EXPANSIONS_EFFORT,
+    on_expansion: Callable[[int], object] | None = None,
+    prune: bool | None = None,
+) -> SearchResult:
+    """Effort A* with the feasibility strategy of docs/design.md §6.5.
+
+    With a checker and ``prune=None``: :func:`effort_astar` without pruning (its path,
+    node for node, when the unchecked search's path is feasible), and, if it finds no
+    feasible trajectory, again with ``prune=True``. Without a checker, or with
+    ``prune`` given, one :func:`effort_astar`.
+
+    Parameters
+    ----------
+    problem : SearchProblem
+    max_expansions : int
+        Cap on expansions of each search (default
+        :data:`DEFAULT_MAX_EXPANSIONS_EFFORT`).
+    on_expansion : callable, optional
+        As in :func:`effort_astar`.
+    prune : bool, optional
+        Force one search with (True) or without (False) pruning.
+
+    Returns
+    -------
+    SearchResult
+
+    Raises
+    ------
+    PlanningError
+        The errors of :func:`effort_astar`.
+    """
+    if problem.checker is None or prune is not None:
+        return effort_astar(problem, max_expansions, on_expansion, bool(prune))
+    try:
+        return effort_astar(problem, max_expansions, on_expansion, False)
+    except InfeasibleTrajectoryError:
+        return effort_astar(problem, max_expansions, on_expansion, True)

@@ -41,9 +41,13 @@ from numpy.typing import NDArray
 
 from attgym.core.ties import tie_round
 from attgym.model.certification import CurveChecker
-from attgym.model.costs import CostModel
 from attgym.model.mrp_grid import MRPGrid
-from attgym.planning.astar import InfeasibleTrajectoryError, SearchResult, UnreachableGoalError
+from attgym.planning.astar import (
+    InfeasibleTrajectoryError,
+    SearchProblem,
+    SearchResult,
+    UnreachableGoalError,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -51,10 +55,12 @@ IntArray = NDArray[np.int64]
 __all__ = ["beam_search", "improve_path", "path_cost"]
 
 
-def path_cost(grid: MRPGrid, path: list[int], model: CostModel, cost: str) -> float:
-    """Cost (``cost``: C0, C1 or C2 at the model's eta) of the trajectory through ``path``."""
-    parts, _ = model.parts(np.ascontiguousarray(grid.sigma[path]), 0)
-    return float(model.select(parts, cost))
+def path_cost(problem: SearchProblem, path: list[int]) -> float:
+    """The problem's cost (C0, C1 or C2 at its model's eta) of the trajectory through ``path``."""
+    model = problem.model
+    assert model is not None
+    parts, _ = model.parts(np.ascontiguousarray(problem.grid.sigma[path]), 0)
+    return float(model.select(parts, problem.cost))
 
 
 def _feasible(grid: MRPGrid, path: list[int], checker: CurveChecker | None) -> bool:
@@ -64,29 +70,21 @@ def _feasible(grid: MRPGrid, path: list[int], checker: CurveChecker | None) -> b
 
 
 def beam_search(
-    grid: MRPGrid,
-    i_start: int,
-    i_goal: int,
-    model: CostModel,
-    cost: str,
+    problem: SearchProblem,
     width: int,
     max_links: int,
     max_expansions: int,
-    checker: CurveChecker | None = None,
     prefix: list[int] | None = None,
 ) -> SearchResult:
     """Beam search with effort A*'s priority (module docstring).
 
     Parameters
     ----------
-    grid : MRPGrid
-        Grid with the exact start and goal attitudes at ``i_start`` and ``i_goal``.
-    i_start, i_goal : int
-        Node indices (free, distinct, connected).
-    model : CostModel
-        Compiled cost of the scenario.
-    cost : {"C0", "C1", "C2"}
-        The ranked cost (eqs. 26, 27, 29).
+    problem : SearchProblem
+        The grid with the exact start and goal attitudes (free, distinct, connected
+        nodes); the ranked cost is its objective's (C0, C1 or C2, eqs. 26, 27, 29) by
+        its ``model``. With a ``checker``, a complete path counts only when its whole
+        curve is certified (docs/design.md §6.5).
     width : int
         Paths kept per layer (>= 1).
     max_links : int
@@ -94,9 +92,6 @@ def beam_search(
         ``4 (N - 1)``).
     max_expansions : int
         Cap on the paths extended (all layers together).
-    checker : CurveChecker, optional
-        With a checker, a complete path counts only when its whole curve is certified
-        (docs/design.md §6.5).
     prefix : list of int, optional
         A path already taken, from ``i_start`` (its first node) to the node the search
         continues from; it is kept, costs count the whole trajectory, and ``max_links``
@@ -115,6 +110,9 @@ def beam_search(
     UnreachableGoalError
         Without a checker, when no path reaches the goal.
     """
+    grid, i_start, i_goal, checker = problem.grid, problem.i_start, problem.i_goal, problem.checker
+    model, cost = problem.model, problem.cost
+    assert model is not None
     sig = grid.sigma
     goal = np.ascontiguousarray(sig[i_goal])
     indptr, indices = grid.indptr, grid.indices
@@ -214,26 +212,16 @@ def _moves(path: list[int], nbr: dict[int, set[int]]) -> list[list[int]]:
     return out
 
 
-def improve_path(
-    grid: MRPGrid,
-    path: IntArray,
-    model: CostModel,
-    cost: str,
-    checker: CurveChecker | None = None,
-    max_rounds: int = 200,
-) -> SearchResult:
+def improve_path(problem: SearchProblem, path: IntArray, max_rounds: int = 200) -> SearchResult:
     """Best-improvement local search on a path's waypoints (module docstring).
 
     Parameters
     ----------
-    grid : MRPGrid
-        The grid of ``path``.
+    problem : SearchProblem
+        The grid of ``path``, the ranked cost and, with a ``checker``, the rule that
+        moves keep the curve certified.
     path : ndarray of int, shape (k,)
         A path from the start to the goal node (feasible, with a checker).
-    model : CostModel
-    cost : {"C0", "C1", "C2"}
-    checker : CurveChecker, optional
-        Moves must keep the curve certified.
     max_rounds : int
         Cap on the applied moves.
 
@@ -243,6 +231,7 @@ def improve_path(
         The improved path (``path`` itself when no move helps); ``expansions``: the moves
         applied; ``evaluations``: the trajectories fitted; ``search_cost``: its cost.
     """
+    grid, checker = problem.grid, problem.checker
     indptr, indices = grid.indptr, grid.indices
     nbr: dict[int, set[int]] = {}
 
@@ -253,7 +242,7 @@ def improve_path(
         return s
 
     cur = [int(x) for x in path]
-    cur_cost = path_cost(grid, cur, model, cost)
+    cur_cost = path_cost(problem, cur)
     cur_key = tie_round(cur_cost)
     applied = evaluations = 0
     while applied < max_rounds:
@@ -263,7 +252,7 @@ def improve_path(
             links(m)
         scored = []
         for order, mv in enumerate(_moves(cur, nbr)):
-            c = path_cost(grid, mv, model, cost)
+            c = path_cost(problem, mv)
             evaluations += 1
             if tie_round(c) < cur_key:
                 scored.append((tie_round(c), order, c, mv))

@@ -24,15 +24,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from attgym.constants import BEST_KNOWN_BEAM_WIDTH, COST_NAMES, DEFAULT_BEAM_WIDTH
+from attgym.constants import (
+    BEST_KNOWN_BEAM_WIDTH,
+    DEFAULT_BEAM_WIDTH,
+    DEFAULT_COST,
+    DEFAULT_FEASIBILITY,
+    DEFAULT_MARGIN_DEG,
+)
 from attgym.core.mrp import mrp_distance
 from attgym.core.ties import tie_round
 from attgym.model.certification import (
     DEFAULT_TOL_DEG,
-    CurveChecker,
     MarginCheck,
-    check_feasibility,
-    check_margin_deg,
     inflated,
     keeps_margin,
     reported_margin_deg,
@@ -44,17 +47,18 @@ from attgym.model.costs import (
     NonFiniteResultError,
     evaluate_path,
 )
-from attgym.model.mrp_grid import MRPGrid
+from attgym.model.objective import Objective
 from attgym.model.problem import ProblemGraph, clear_caches
 from attgym.model.scenario import Scenario
 from attgym.model.trajectory import Trajectory
 from attgym.planning.astar import (
+    DEFAULT_MAX_EXPANSIONS_EFFORT,
     HEURISTICS,
-    InfeasibleTrajectoryError,
     PlanningError,
+    SearchProblem,
     SearchResult,
     check_reachable,
-    effort_astar,
+    effort_search,
     metric_astar,
 )
 from attgym.planning.beam import beam_search, improve_path
@@ -65,10 +69,6 @@ IntArray = NDArray[np.int64]
 #: Planning methods: metric A*, effort A*, beam search, and the best-known search
 #: (effort A* and a wide beam, each path then improved locally; the cheapest).
 METHODS = ("metric", "effort", "beam", "best")
-
-#: Default expansion cap of effort A*. The paper's cases need 20-200 expansions at N = 7;
-#: every expansion costs about 0.3-1 ms, so the cap bounds a search to about 1-2 s.
-DEFAULT_MAX_EXPANSIONS_EFFORT = 2000
 
 #: Default expansion cap of metric A*, per grid node (a consistent heuristic expands every
 #: node at most once; reopening with ``heuristic="distance"`` may need more).
@@ -175,8 +175,8 @@ class Plan:
     path_length: float
     timings: dict[str, float]
     scenario: Scenario = field(repr=False)
-    feasibility: str = "continuous"
-    margin_deg: float = 0.0
+    feasibility: str = DEFAULT_FEASIBILITY
+    margin_deg: float = DEFAULT_MARGIN_DEG
     feasible: bool = True
     margin_check: MarginCheck | None = field(default=None, repr=False)
 
@@ -238,7 +238,7 @@ def _check_choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
 def plan(
     scenario: Scenario,
     method: str = "metric",
-    cost: str = "C0",
+    cost: str = DEFAULT_COST,
     eta: float | None = None,
     fit: str | None = None,
     time_law: str | None = None,
@@ -246,9 +246,10 @@ def plan(
     max_expansions: int | None = None,
     progress: bool = False,
     heuristic: str = "angle",
-    feasibility: str = "continuous",
-    margin_deg: float = 0.0,
+    feasibility: str = DEFAULT_FEASIBILITY,
+    margin_deg: float = DEFAULT_MARGIN_DEG,
     beam_width: int | None = None,
+    objective: Objective | None = None,
     _prune: bool | None = None,
 ) -> Plan:
     """Plan a constraint-compliant slew on the MRP grid (docs/design.md §6 and §9).
@@ -267,9 +268,12 @@ def plan(
         by :func:`attgym.planning.beam.improve_path`; the cheapest (slow; for the
         stored best-known costs).
     cost : {"C0", "C1", "C2"}
-        Effort A*'s priority: eq. 26 (hub torque), eq. 27 (wheel torque), eq. 29 (motor
-        energy at ``eta``). Ignored by metric A* (``Plan.cost`` is then ``"distance"``).
-        All three are reported either way.
+        The searches' priority: eq. 26 (hub torque), eq. 27 (wheel torque), eq. 29
+        (motor energy at ``eta``). Default :data:`~attgym.constants.DEFAULT_COST`
+        (``"C1"``), the environment's and the commands' default (earlier versions
+        defaulted to ``"C0"``: pass ``cost="C0"`` for their effort, beam and best-known
+        results). Ignored by metric A* (``Plan.cost`` is then ``"distance"``). All three
+        are reported either way.
     eta : float, optional
         Regeneration efficiency ``0 <= eta <= 1`` of C2; default ``scenario.eta``. Effort
         A* refuses ``cost="C2"`` with ``eta=1`` (no signal, docs/design.md §5).
@@ -291,12 +295,16 @@ def plan(
         (docs/design.md §5.7 and 6.5). ``"waypoints"``: the paper's rule, only
         the waypoints are checked (to reproduce the paper; the curve may violate).
     margin_deg : float
-        Margin, deg (finite, >= 0), that the waypoints (and, with ``"continuous"``, the
-        whole curve) keep from every cone: keep-out cones are widened and keep-in cones
-        narrowed by it on the grid.
+        Margin, deg (finite, >= 0; default 0), that the waypoints (and, with
+        ``"continuous"``, the whole curve) keep from every cone: keep-out cones are
+        widened and keep-in cones narrowed by it on the grid.
     beam_width : int, optional
         Paths per layer of ``"beam"`` (default :data:`DEFAULT_BEAM_WIDTH`) and
         ``"best"`` (default :data:`BEST_KNOWN_BEAM_WIDTH`); ignored by A*.
+    objective : Objective, optional
+        ``cost``, ``eta``, ``feasibility`` and ``margin_deg`` in one
+        :class:`~attgym.model.objective.Objective` (those four are then left at their
+        defaults).
 
     Returns
     -------
@@ -309,6 +317,8 @@ def plan(
         ``margin_deg`` included), ``cost="C2"`` with ``eta=1`` for effort A*, start and
         goal on the same grid node, or a ``margin_deg`` that the start or the goal
         attitude does not keep (naming the constraint).
+    TypeError
+        With ``objective`` and one of its fields, or a scenario that is not a Scenario.
     ExpansionLimitError
         If the search hits ``max_expansions`` (no path is returned; ``"waypoints"``).
     UnreachableGoalError
@@ -336,10 +346,10 @@ def plan(
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be an attgym.Scenario, got {type(scenario).__name__}")
     method = _check_choice("method", method, METHODS)
-    cost = _check_choice("cost", cost, COST_NAMES)
+    obj = Objective.of(
+        objective, cost=cost, eta=eta, feasibility=feasibility, margin_deg=margin_deg
+    )
     heuristic = _check_choice("heuristic", heuristic, HEURISTICS)
-    feasibility = check_feasibility(feasibility)
-    margin = check_margin_deg(margin_deg)
     if max_expansions is not None and (
         isinstance(max_expansions, bool)
         or not isinstance(max_expansions, numbers.Integral)
@@ -352,21 +362,21 @@ def plan(
         or beam_width < 1
     ):
         raise ValueError(f"beam_width={beam_width!r} must be a positive integer or None")
-    if eta is not None and (isinstance(eta, bool) or not isinstance(eta, numbers.Real)):
-        raise ValueError(f"eta={eta!r} must be a real number in [0, 1] or None")
     overrides = {
         k: v
-        for k, v in (("eta", eta), ("fit", fit), ("time_law", time_law), ("samples", samples))
+        for k, v in (
+            ("eta", obj.eta),
+            ("fit", fit),
+            ("time_law", time_law),
+            ("samples", samples),
+        )
         if v is not None
     }
     sc = scenario.replace(**overrides) if overrides else scenario
-    if method != "metric" and cost == "C2" and sc.eta == 1.0:
-        raise ValueError(
-            f"cost='C2' with eta=1 (perfect regeneration) gives {method} search no signal: then "
-            "C2 = K(T) - K(0), the change in kinetic energy, which the end states fix "
-            "(docs/design.md §5), so every path has the same priority. Use eta < 1 (every "
-            "eta < 1 ranks paths as eta = 0 does) or cost='C1'"
-        )
+    if method != "metric":  # the searches rank fitted trajectories by the cost
+        obj.trajectory_cost(f"{method} search")
+        obj.eta_for(sc)  # refuses C2 at the scenario's eta = 1
+    margin = obj.margin_deg
 
     # -- grid, reachability, search --------------------------------------------------------
     grid_constraints = inflated(sc.constraints, margin)
@@ -380,61 +390,53 @@ def plan(
                     "(the cones here are widened, keep-in cones narrowed, by margin_deg); "
                     "lower margin_deg"
                 ) from None
-    checker = None
     model = CostModel(sc)
-    if feasibility == "continuous" and sc.constraints:
-        checker = CurveChecker(model._w0, model._wq, model.par, sc.constraints, margin)
+    checker = obj.curve_checker(sc, model)
     t0 = time.perf_counter()
     pg = ProblemGraph.build(sc.N, grid_constraints, sc.sigma_start, sc.sigma_goal)
-    grid, i_start, i_goal = pg.grid, pg.i_start, pg.i_goal
-    check_reachable(grid, i_start, i_goal, pg.labels)
+    check_reachable(pg.grid, pg.i_start, pg.i_goal, pg.labels)
     t1 = time.perf_counter()
     if method == "metric":
+        problem = SearchProblem(pg, obj, None, checker)
         cap = (
-            DEFAULT_MAX_EXPANSIONS_METRIC_PER_NODE * len(grid)
+            DEFAULT_MAX_EXPANSIONS_METRIC_PER_NODE * len(pg.grid)
             if max_expansions is None
             else int(max_expansions)
         )
-        res = metric_astar(grid, i_start, i_goal, cap, heuristic, checker)
+        res = metric_astar(problem, cap, heuristic)
         evaluations = 1
         cost_label = "distance"
     else:
         # the search ranks by one cost: integrate it alone (the same bits, faster)
-        if cost == "C0":
-            search_model = CostModel(sc, c0_only=True)
-        elif cost == "C1":
-            search_model = CostModel(sc, c1_only=True)
-        else:
-            search_model = model
+        problem = SearchProblem(pg, obj, CostModel.for_objective(sc, obj), checker)
+        cost_label = obj.cost
     if method in ("beam", "best"):
         width = beam_width or (DEFAULT_BEAM_WIDTH if method == "beam" else BEST_KNOWN_BEAM_WIDTH)
         links = 4 * (sc.N - 1)
         cap = width * links if max_expansions is None else int(max_expansions)
         if method == "beam":
-            res = beam_search(grid, i_start, i_goal, search_model, cost, width, links, cap, checker)
+            res = beam_search(problem, width, links, cap)
         else:
-            res = _best_search(grid, i_start, i_goal, search_model, cost, width, links, checker)
+            res = _best_search(problem, width, links)
         evaluations = res.evaluations + 1
-        cost_label = cost
     elif method == "effort":
         cap = DEFAULT_MAX_EXPANSIONS_EFFORT if max_expansions is None else int(max_expansions)
         bar = None
         if progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=cap, desc=f"effort A* {cost}", unit="exp", leave=False)
+            bar = tqdm(total=cap, desc=f"effort A* {obj.cost}", unit="exp", leave=False)
+        tick = None if bar is None else (lambda _n: bar.update(1))
         try:
-            res = _effort_search(
-                grid, i_start, i_goal, search_model, cost, cap, bar, checker, _prune
-            )
+            res = effort_search(problem, cap, tick, _prune)
         finally:
             if bar is not None:
                 bar.close()
         evaluations = res.evaluations + 1
-        cost_label = cost
     t2 = time.perf_counter()
 
     # -- final evaluation ------------------------------------------------------------------
+    grid = pg.grid
     waypoints = _ro(grid.sigma[res.node_path])
     trajectory = Trajectory.for_scenario(sc, waypoints)
     costs = model.costs(np.ascontiguousarray(waypoints))
@@ -487,7 +489,7 @@ def plan(
         path_length=length,
         timings={"grid_s": t1 - t0, "search_s": t2 - t1, "evaluation_s": t3 - t2},
         scenario=sc,
-        feasibility=feasibility,
+        feasibility=obj.feasibility,
         margin_deg=margin,
         feasible=feasible,
         margin_check=check,
@@ -504,37 +506,7 @@ def _keeps(check: MarginCheck, trajectory: Trajectory, sc: Scenario, margin: flo
     )
 
 
-def _effort_search(
-    grid: MRPGrid,
-    i_start: int,
-    i_goal: int,
-    model: CostModel,
-    cost: str,
-    cap: int,
-    bar: Any,
-    checker: CurveChecker | None,
-    prune: bool | None,
-) -> Any:
-    """Effort A*, with the feasibility strategy of docs/design.md §6.5."""
-    tick = None if bar is None else (lambda _n: bar.update(1))
-    if checker is None or prune is not None:
-        return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, bool(prune))
-    try:
-        return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, False)
-    except InfeasibleTrajectoryError:
-        return effort_astar(grid, i_start, i_goal, model, cost, cap, tick, checker, True)
-
-
-def _best_search(
-    grid: MRPGrid,
-    i_start: int,
-    i_goal: int,
-    model: CostModel,
-    cost: str,
-    width: int,
-    links: int,
-    checker: CurveChecker | None,
-) -> SearchResult:
+def _best_search(problem: SearchProblem, width: int, links: int) -> SearchResult:
     """The best-known search: effort A* and a beam, each improved locally; the cheapest.
 
     Ties go to effort A*'s path. Raises the beam's error when neither finds a path.
@@ -545,18 +517,13 @@ def _best_search(
     for run in ("effort", "beam"):
         try:
             if run == "effort":
-                r = _effort_search(
-                    grid, i_start, i_goal, model, cost, DEFAULT_MAX_EXPANSIONS_EFFORT, None,
-                    checker, None,
-                )  # fmt: skip
+                r = effort_search(problem, DEFAULT_MAX_EXPANSIONS_EFFORT)
             else:
-                r = beam_search(
-                    grid, i_start, i_goal, model, cost, width, links, width * links, checker
-                )
+                r = beam_search(problem, width, links, width * links)
         except PlanningError as exc:
             error = exc
             continue
-        better = improve_path(grid, r.node_path, model, cost, checker)
+        better = improve_path(problem, r.node_path)
         expansions += r.expansions + better.expansions
         evaluations += r.evaluations + better.evaluations
         found.append(better)

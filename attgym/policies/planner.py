@@ -11,10 +11,27 @@ from typing import Any
 
 import numpy as np
 
-from attgym.constants import BEST_KNOWN_BEAM_WIDTH, DEFAULT_BEAM_WIDTH, ENV_ID_V1, REFERENCE_ETA
+from attgym.constants import (
+    BEST_KNOWN_BEAM_WIDTH,
+    DEFAULT_BEAM_WIDTH,
+    DEFAULT_COST,
+    DEFAULT_FEASIBILITY,
+    DEFAULT_MARGIN_DEG,
+    ENV_ID_V1,
+    REFERENCE_ETA,
+)
 from attgym.core.ties import tie_round
-from attgym.model.certification import check_feasibility
+from attgym.model.objective import Objective
 from attgym.policies.base import BoolArray, PlannerPolicy, PlannerSolution, Policy, PolicyError
+
+#: Methods of :class:`AStarPolicy` (those of :func:`attgym.planning.plan`).
+METHODS = ("effort", "metric", "beam", "best")
+
+#: The objective of the stored reference ``astar-effort-C1``: the default cost at the
+#: references' ``eta`` (:data:`~attgym.constants.REFERENCE_ETA`). The runners' and
+#: :func:`astar_solver_name`'s keywords default to its fields, so that a run's C2
+#: compares with the references'.
+REFERENCE_OBJECTIVE = Objective(eta=REFERENCE_ETA)
 
 
 class AStarPolicy(PlannerPolicy):
@@ -25,7 +42,8 @@ class AStarPolicy(PlannerPolicy):
     method : {"effort", "metric", "beam", "best"}
         :func:`attgym.planning.plan`'s method: A*, beam search, or the best-known search.
     cost : {"C0", "C1", "C2"}
-        The searched priority (effort A*, beam, best).
+        The searched priority (effort A*, beam, best); default
+        :data:`~attgym.constants.DEFAULT_COST` (``"C1"``).
     eta : float, optional
         C2's regeneration efficiency; default the scenario's.
     max_expansions : int, optional
@@ -36,35 +54,59 @@ class AStarPolicy(PlannerPolicy):
     beam_width : int, optional
         Beam width of ``"beam"`` and ``"best"`` (default the planner's); a width other
         than the default is part of the name.
+    objective : Objective, optional
+        ``cost``, ``eta`` and ``feasibility`` (and a margin) in one
+        :class:`~attgym.model.objective.Objective` (those are then left at their
+        defaults).
+
+    Attributes
+    ----------
+    objective : Objective
+        What the planner minimises and keeps (:attr:`cost`, :attr:`eta` and
+        :attr:`feasibility` are its fields).
     """
 
     def __init__(
         self,
         method: str = "effort",
-        cost: str = "C1",
+        cost: str = DEFAULT_COST,
         eta: float | None = None,
         max_expansions: int | None = None,
-        feasibility: str = "continuous",
+        feasibility: str = DEFAULT_FEASIBILITY,
         beam_width: int | None = None,
+        *,
+        objective: Objective | None = None,
     ) -> None:
         super().__init__()
-        if method not in ("effort", "metric", "beam", "best"):
-            raise PolicyError(
-                f"method={method!r} is not one of ['effort', 'metric', 'beam', 'best']"
+        if method not in METHODS:
+            raise PolicyError(f"method={method!r} is not one of {list(METHODS)}")
+        try:
+            self.objective = Objective.of(objective, cost=cost, eta=eta, feasibility=feasibility)
+            # the names of the stored references (attgym.benchmark.runner.REFERENCE_SOLVERS);
+            # the name leaves eta out (a run at the scenarios' own eta has no eta suffix)
+            self.name = astar_solver_name(
+                method, beam_width=beam_width, objective=self.objective.replace(eta=None)
             )
-        if cost not in ("C0", "C1", "C2"):
-            raise PolicyError(f"cost={cost!r} is not one of ['C0', 'C1', 'C2']")
+        except (TypeError, ValueError) as exc:
+            raise PolicyError(str(exc)) from None
         self.method = method
-        self.cost = cost
-        self.eta = eta
         self.max_expansions = max_expansions
-        if feasibility not in ("continuous", "waypoints"):
-            raise PolicyError(f"feasibility={feasibility!r} is not 'continuous' or 'waypoints'")
-        self.feasibility = feasibility
         self.beam_width = beam_width
-        # the names of the stored references (attgym.benchmark.runner.REFERENCE_SOLVERS);
-        # the name leaves eta out (a run at the scenarios' own eta has no eta suffix)
-        self.name = astar_solver_name(method, cost, feasibility=feasibility, beam_width=beam_width)
+
+    @property
+    def cost(self) -> str:
+        """The searched cost (the objective's)."""
+        return self.objective.cost
+
+    @property
+    def eta(self) -> float | None:
+        """C2's efficiency of the search (the objective's; None: each scenario's)."""
+        return self.objective.eta
+
+    @property
+    def feasibility(self) -> str:
+        """The planner's feasibility rule (the objective's)."""
+        return self.objective.feasibility
 
     def solve(self, scenario: Any) -> PlannerSolution:
         """Run the planner (its constraint-violation warnings are silenced)."""
@@ -75,11 +117,9 @@ class AStarPolicy(PlannerPolicy):
             p = plan(
                 scenario,
                 method=self.method,
-                cost=self.cost,
-                eta=self.eta,
                 max_expansions=self.max_expansions,
-                feasibility=self.feasibility,
                 beam_width=self.beam_width,
+                objective=self.objective,
             )
         return PlannerSolution(
             waypoints=np.asarray(p.waypoints),
@@ -121,8 +161,11 @@ class RecedingBeamPolicy(Policy):
         super().__init__()
         if isinstance(width, bool) or not isinstance(width, int | np.integer) or width < 1:
             raise PolicyError(f"width={width!r} must be an integer >= 1")
-        if cost not in (None, "C0", "C1", "C2"):
-            raise PolicyError(f"cost={cost!r} is not None or one of ['C0', 'C1', 'C2']")
+        if cost is not None:
+            try:
+                Objective(cost).trajectory_cost("the receding beam")
+            except ValueError as exc:
+                raise PolicyError(str(exc)) from None
         self.width = int(width)
         self.cost = cost
         self.with_astar = bool(with_astar)
@@ -134,31 +177,27 @@ class RecedingBeamPolicy(Policy):
         self.env_id = ENV_ID_V1
         self.fallbacks = 0  # steps where the search found no feasible completion
         self._key: Any = None
-        self._ep: tuple[Any, Any, Any, str] | None = None
+        self._ep: tuple[Any, Any] | None = None
         self._plan: tuple[list[int], float] | None = None  # the incumbent: path, cost
 
-    def _episode(self, env: Any) -> tuple[Any, Any, Any, str]:
-        from attgym.model.certification import CurveChecker
-        from attgym.model.costs import CostModel
-        from attgym.model.problem import problem_graph
+    def _episode(self, env: Any) -> tuple[Any, Any]:
+        """The episode's search problem (the environment's scenario, cost and eta)."""
+        from attgym.planning.astar import SearchProblem
 
         sc = env.scenario
         cost = self.cost or str(env.cost)
         eta = sc.eta if env.eta is None else env.eta
         key = (sc.hash, cost, eta)
         if self._ep is None or self._key != key:
-            if cost not in ("C0", "C1", "C2"):
+            try:
+                objective = Objective(cost, eta)
+                objective.trajectory_cost("the receding beam")
+            except ValueError as exc:
                 raise PolicyError(
-                    f"{self.name}: the environment's cost {cost!r} is not C0, C1 or C2; "
-                    "pass cost='C1' (the search ranks fitted trajectories)"
-                )
-            model = CostModel(sc, eta=eta, c0_only=cost == "C0", c1_only=cost == "C1")
-            checker = (
-                CurveChecker(model._w0, model._wq, model.par, sc.constraints)
-                if sc.constraints
-                else None
-            )
-            self._key, self._ep = key, (problem_graph(sc), model, checker, cost)
+                    f"{self.name}: the environment's {exc}; or pass cost='C1' to the policy"
+                ) from None
+            problem = SearchProblem.for_scenario(sc, objective)
+            self._key, self._ep = key, (problem.graph, problem)
             self._plan = None
         return self._ep
 
@@ -168,7 +207,7 @@ class RecedingBeamPolicy(Policy):
         from attgym.planning.beam import beam_search
 
         u = getattr(env, "unwrapped", env)
-        pg, model, checker, cost = self._episode(u)
+        pg, problem = self._episode(u)
         mask = np.asarray(action_mask, dtype=bool)
         valid = np.flatnonzero(mask)
         if valid.size == 0:
@@ -179,16 +218,13 @@ class RecedingBeamPolicy(Policy):
         if plan is None or len(prefix) == 1 or plan[0][: len(prefix)] != prefix:
             plan = None  # a new episode, or the path left the incumbent
         try:
-            res = beam_search(
-                pg.grid, pg.i_start, pg.i_goal, model, cost, self.width, links,
-                self.width * links, checker, prefix=prefix,
-            )  # fmt: skip
+            res = beam_search(problem, self.width, links, self.width * links, prefix=prefix)
             if plan is None or tie_round(res.search_cost) < tie_round(plan[1]):
                 plan = ([int(n) for n in res.node_path], float(res.search_cost))
         except PlanningError:
             pass
         if self.with_astar and len(prefix) == 1:
-            a_star = self._astar(pg, model, checker, cost)
+            a_star = self._astar(problem)
             if a_star is not None and (plan is None or tie_round(a_star[1]) <= tie_round(plan[1])):
                 plan = a_star  # ties to A*'s path, as the best-known search
         if plan is None:
@@ -205,16 +241,12 @@ class RecedingBeamPolicy(Policy):
         return int(hit[0])
 
     @staticmethod
-    def _astar(pg: Any, model: Any, checker: Any, cost: str) -> tuple[list[int], float] | None:
+    def _astar(problem: Any) -> tuple[list[int], float] | None:
         """Feasible effort A*'s path and cost, or None where it finds none."""
-        from attgym.planning import PlanningError
-        from attgym.planning.plan import DEFAULT_MAX_EXPANSIONS_EFFORT, _effort_search
+        from attgym.planning import PlanningError, effort_search
 
         try:
-            r = _effort_search(
-                pg.grid, pg.i_start, pg.i_goal, model, cost, DEFAULT_MAX_EXPANSIONS_EFFORT,
-                None, checker, None,
-            )  # fmt: skip
+            r = effort_search(problem)
         except PlanningError:
             return None
         return [int(n) for n in r.node_path], float(r.search_cost)
@@ -235,33 +267,52 @@ class RecedingBeamPolicy(Policy):
 
 def astar_solver_name(
     method: str,
-    cost: str = "C1",
-    eta: float = REFERENCE_ETA,
-    feasibility: str = "continuous",
+    cost: str = DEFAULT_COST,
+    eta: float | None = REFERENCE_ETA,
+    feasibility: str = DEFAULT_FEASIBILITY,
     beam_width: int | None = None,
+    *,
+    objective: Objective | None = None,
 ) -> str:
     """Label of a planner run: ``astar-metric``, ``astar-effort-C1``, ``beam-C1``, ...
 
     ``astar-effort-C2[-eta0.5]``, ``beam-C1`` (the default width), ``beam32-C1``,
-    ``best-known-C1``.
+    ``best-known-C1``, then ``-waypoints`` and ``-margin<deg>`` where they apply.
 
     Parameters
     ----------
     method : {"metric", "effort", "beam", "best"}
     cost : {"C0", "C1", "C2"}
-    eta : float
-        Part of the label only when it matters (C2 with ``eta != 0``).
+        Default :data:`~attgym.constants.DEFAULT_COST`.
+    eta : float, optional
+        Part of the label only when it matters (not the references' ``REFERENCE_ETA``,
+        and not None: each scenario's own).
     feasibility : {"continuous", "waypoints"}
         ``"waypoints"`` (the paper's rule) appends ``-waypoints``.
     beam_width : int, optional
         Part of the label when it is not the method's default width.
+    objective : Objective, optional
+        ``cost``, ``eta``, ``feasibility`` and the margin in one object (then leave those
+        three at their defaults); a margin other than 0 appends ``-margin<deg>``.
 
     Returns
     -------
     str
+
+    Raises
+    ------
+    ValueError
+        For an unknown method, or an objective's invalid field
+        (:class:`~attgym.model.objective.Objective`).
+    TypeError
+        With ``objective`` and a field that is not at its default.
     """
-    if method != "metric" and cost not in ("C0", "C1", "C2"):
-        raise ValueError(f"cost={cost!r} is not one of ['C0', 'C1', 'C2']")
+    objective = Objective.of(
+        objective, cost=cost, eta=eta, feasibility=feasibility, defaults=REFERENCE_OBJECTIVE
+    )
+    cost = objective.cost
+    if method != "metric":
+        objective.trajectory_cost(f"{method} search")
     if method == "metric":
         name = "astar-metric"
     elif method == "effort":
@@ -273,9 +324,11 @@ def astar_solver_name(
         w = "" if beam_width in (None, BEST_KNOWN_BEAM_WIDTH) else f"-beam{beam_width}"
         name = f"best-known-{cost}{w}"
     else:
-        raise ValueError(f"method={method!r} is not one of ['metric', 'effort', 'beam', 'best']")
-    if eta != REFERENCE_ETA:
-        name += f"-eta{eta:g}"
-    if check_feasibility(feasibility) == "waypoints":
+        raise ValueError(f"method={method!r} is not one of {list(METHODS)}")
+    if objective.eta is not None and objective.eta != REFERENCE_ETA:
+        name += f"-eta{objective.eta:g}"
+    if not objective.continuous:
         name += "-waypoints"
+    if objective.margin_deg != DEFAULT_MARGIN_DEG:
+        name += f"-margin{objective.margin_deg:g}"
     return name

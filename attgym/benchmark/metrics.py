@@ -30,6 +30,7 @@ from scipy import stats as sps
 
 from attgym.benchmark.results import COST_NAMES, InstanceKey, InstanceResult, RunResult
 from attgym.core.ties import TIE_RTOL
+from attgym.records import from_fields, record_dict
 
 __all__ = [
     "TIE_RTOL",
@@ -583,12 +584,12 @@ class Estimate:
 
     def to_dict(self) -> dict[str, Any]:
         """``{"value", "ci"}`` (the interval as a list)."""
-        return {"value": self.value, "ci": list(self.ci)}
+        return record_dict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Estimate:
         """Inverse of :meth:`to_dict`."""
-        return cls(d["value"], _interval(d["ci"]))
+        return from_fields(cls, d, {"ci": _interval})
 
 
 @dataclass(frozen=True)
@@ -603,24 +604,12 @@ class RatioStats:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (keys as the attributes)."""
-        return {
-            "mean": self.mean.to_dict(),
-            "median": self.median.to_dict(),
-            "iqm": self.iqm.to_dict(),
-            "min": self.min,
-            "max": self.max,
-        }
+        return record_dict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RatioStats:
         """Inverse of :meth:`to_dict`."""
-        return cls(
-            Estimate.from_dict(d["mean"]),
-            Estimate.from_dict(d["median"]),
-            Estimate.from_dict(d["iqm"]),
-            d["min"],
-            d["max"],
-        )
+        return from_fields(cls, d, dict.fromkeys(("mean", "median", "iqm"), Estimate.from_dict))
 
 
 @dataclass(frozen=True)
@@ -644,18 +633,12 @@ class TimeStats:
 
     def to_dict(self) -> dict[str, Any]:
         """``{"median", "mean", "p90", "max", "total"}``."""
-        return {
-            "median": self.median,
-            "mean": self.mean,
-            "p90": self.p90,
-            "max": self.max,
-            "total": self.total,
-        }
+        return record_dict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> TimeStats:
         """Inverse of :meth:`to_dict`."""
-        return cls(d["median"], d["mean"], d["p90"], d["max"], d["total"])
+        return from_fields(cls, d)
 
 
 @dataclass(frozen=True)
@@ -670,23 +653,19 @@ class WallTimes:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (keys as the attributes)."""
-        return {
-            "policy": self.policy.to_dict(),
-            "reference": self.reference.to_dict(),
-            "speedup_median": self.speedup_median,
-            "speedup_ci": list(self.speedup_ci),
-            "timing": self.timing,
-        }
+        return record_dict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> WallTimes:
         """Inverse of :meth:`to_dict`."""
-        return cls(
-            TimeStats.from_dict(d["policy"]),
-            TimeStats.from_dict(d["reference"]),
-            d["speedup_median"],
-            _interval(d["speedup_ci"]),
-            d["timing"],
+        return from_fields(
+            cls,
+            d,
+            {
+                "policy": TimeStats.from_dict,
+                "reference": TimeStats.from_dict,
+                "speedup_ci": _interval,
+            },
         )
 
 
@@ -714,21 +693,13 @@ class ViolationStats:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (``instances`` as ``[suite, index]`` lists)."""
-        return {
-            "count": self.count,
-            "share_of_solved": self.share_of_solved,
-            "worst_margin_deg": self.worst_margin_deg,
-            "instances": [list(k) for k in self.instances],
-        }
+        return record_dict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ViolationStats:
         """Inverse of :meth:`to_dict`."""
-        return cls(
-            d["count"],
-            d["share_of_solved"],
-            d["worst_margin_deg"],
-            tuple((str(k[0]), int(k[1])) for k in d["instances"]),
+        return from_fields(
+            cls, d, {"instances": lambda v: tuple((str(k[0]), int(k[1])) for k in v)}
         )
 
 
@@ -743,12 +714,7 @@ class StratumStats:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (keys as the attributes)."""
-        return {
-            "n": self.n,
-            "success_rate": self.success_rate,
-            "median_ratio": self.median_ratio,
-            "iqm_ratio": self.iqm_ratio,
-        }
+        return record_dict(self)
 
 
 @dataclass(frozen=True)
@@ -769,7 +735,7 @@ class InstanceComparison:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (keys as the attributes, in this order)."""
-        return dict(self.__dict__)
+        return record_dict(self)
 
 
 @dataclass(frozen=True)
@@ -805,58 +771,44 @@ class Comparison:
     instances: tuple[InstanceComparison, ...]
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-able dict (undefined numbers are ``None``)."""
-        return {
-            "solver": self.solver,
-            "reference_solver": self.reference_solver,
-            "suite": self.suite,
-            "suite_version": self.suite_version,
-            "cost": self.cost,
-            "n_instances": self.n_instances,
-            "n_reference_failed": self.n_reference_failed,
-            "n_policy_only": self.n_policy_only,
-            "n_scored": self.n_scored,
-            "n_solved": self.n_solved,
-            "success_rate": self.success_rate.to_dict(),
-            "compliant_success_rate": self.compliant_success_rate.to_dict(),
-            "beats": self.beats.to_dict(),
-            "ties": self.ties.to_dict(),
-            "ratio": self.ratio.to_dict(),
-            "wall_time_s": self.wall_time_s.to_dict(),
-            "violations": {
-                "policy": self.violations_policy.to_dict(),
-                "reference": self.violations_reference.to_dict(),
-            },
-            "strata": {k: v.to_dict() for k, v in self.strata.items()},
-            "bootstrap": dict(self.bootstrap),
-            "instances": [i.to_dict() for i in self.instances],
-        }
+        """The JSON-able dict (undefined numbers are ``None``).
+
+        The keys are the attributes', except that the two violation statistics are
+        grouped under ``"violations": {"policy", "reference"}``.
+        """
+        out: dict[str, Any] = {}
+        for k, v in record_dict(self).items():
+            if k == "violations_policy":
+                out["violations"] = {"policy": v}
+            elif k == "violations_reference":
+                out["violations"]["reference"] = v
+            else:
+                out[k] = v
+        return out
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Comparison:
         """Inverse of :meth:`to_dict` (e.g. a report's ``runs[*].compare``)."""
-        return cls(
-            solver=d["solver"],
-            reference_solver=d["reference_solver"],
-            suite=d["suite"],
-            suite_version=d["suite_version"],
-            cost=d["cost"],
-            n_instances=d["n_instances"],
-            n_reference_failed=d["n_reference_failed"],
-            n_policy_only=d["n_policy_only"],
-            n_scored=d["n_scored"],
-            n_solved=d["n_solved"],
-            success_rate=Estimate.from_dict(d["success_rate"]),
-            compliant_success_rate=Estimate.from_dict(d["compliant_success_rate"]),
-            beats=Estimate.from_dict(d["beats"]),
-            ties=Estimate.from_dict(d["ties"]),
-            ratio=RatioStats.from_dict(d["ratio"]),
-            wall_time_s=WallTimes.from_dict(d["wall_time_s"]),
-            violations_policy=ViolationStats.from_dict(d["violations"]["policy"]),
-            violations_reference=ViolationStats.from_dict(d["violations"]["reference"]),
-            strata={k: StratumStats(**v) for k, v in d["strata"].items()},
-            bootstrap=dict(d["bootstrap"]),
-            instances=tuple(InstanceComparison(**i) for i in d["instances"]),
+        violations = d["violations"]
+        return from_fields(
+            cls,
+            {
+                **d,
+                "violations_policy": violations["policy"],
+                "violations_reference": violations["reference"],
+            },
+            {
+                **dict.fromkeys(
+                    ("success_rate", "compliant_success_rate", "beats", "ties"), Estimate.from_dict
+                ),
+                "ratio": RatioStats.from_dict,
+                "wall_time_s": WallTimes.from_dict,
+                "violations_policy": ViolationStats.from_dict,
+                "violations_reference": ViolationStats.from_dict,
+                "strata": lambda v: {k: StratumStats(**s) for k, s in v.items()},
+                "bootstrap": dict,
+                "instances": lambda v: tuple(InstanceComparison(**i) for i in v),
+            },
         )
 
     def __getitem__(self, key: str) -> Any:

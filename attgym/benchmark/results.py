@@ -26,6 +26,7 @@ import numpy as np
 
 from attgym.constants import COST_NAMES, ENV_ID
 from attgym.io import atomic_write_bytes, atomic_write_text, dist_version, load_json, machine_info
+from attgym.records import field_names, key_problems, record_dict
 
 __all__ = [
     "COST_NAMES",
@@ -221,39 +222,12 @@ class InstanceResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (all fields)."""
-        return {
-            "suite": self.suite,
-            "index": self.index,
-            "instance_hash": self.instance_hash,
-            "solver": self.solver,
-            "success": self.success,
-            "costs": dict(self.costs),
-            "wall_time_s": self.wall_time_s,
-            "min_margin_deg": self.min_margin_deg,
-            "steps": self.steps,
-            "expansions": self.expansions,
-            "waypoints": None if self.waypoints is None else [list(r) for r in self.waypoints],
-            "failure": self.failure,
-        }
+        return record_dict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> InstanceResult:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        known = {
-            "suite",
-            "index",
-            "instance_hash",
-            "solver",
-            "success",
-            "costs",
-            "wall_time_s",
-            "min_margin_deg",
-            "steps",
-            "expansions",
-            "waypoints",
-            "failure",
-        }
-        extra = sorted(set(d) - known)
+        extra, _ = key_problems(d, field_names(cls))
         if extra:
             raise ValueError(f"unknown InstanceResult fields {extra}")
         return cls(**dict(d))
@@ -400,21 +374,7 @@ class RunResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict, with the layout version under ``"schema"`` (``timing`` if set)."""
-        d = {
-            "schema": RESULTS_SCHEMA_VERSION,
-            "solver": self.solver,
-            "suite": self.suite,
-            "suite_version": self.suite_version,
-            "env_id": self.env_id,
-            "package_version": self.package_version,
-            "seed": self.seed,
-            "machine": dict(self.machine),
-            "created": self.created,
-            "results": [r.to_dict() for r in self.results],
-        }
-        if self.timing is not None:
-            d["timing"] = dict(self.timing)
-        return d
+        return {"schema": RESULTS_SCHEMA_VERSION, **record_dict(self, omit_none=("timing",))}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RunResult:

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from attgym.core import cones
 from attgym.core.mrp import mrp_to_dcm
 from attgym.model.limits import short_repr
+from attgym.records import field_names, from_fields, key_problems, record_dict
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -217,12 +218,7 @@ class KeepOut:
         dict
             ``from_dict(c.to_dict()) == c`` exactly.
         """
-        return {
-            "type": self.kind,
-            "boresight_B": list(self.boresight_B),
-            "direction_N": list(self.direction_N),
-            "half_angle_deg": self.half_angle_deg,
-        }
+        return {"type": self.kind, **record_dict(self)}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> KeepOut:
@@ -237,8 +233,8 @@ class KeepOut:
         -------
         KeepOut
         """
-        _check_fields(d, cls.kind, ("boresight_B", "direction_N", "half_angle_deg"))
-        return cls(d["boresight_B"], d["direction_N"], d["half_angle_deg"])
+        _check_fields(d, cls.kind, field_names(cls))
+        return from_fields(cls, d)
 
 
 @dataclass(frozen=True, init=False)
@@ -366,12 +362,7 @@ class KeepIn:
         dict
             ``from_dict(c.to_dict()) == c`` exactly.
         """
-        return {
-            "type": self.kind,
-            "boresights_B": [list(v) for v in self.boresights_B],
-            "direction_N": list(self.direction_N),
-            "half_angle_deg": self.half_angle_deg,
-        }
+        return {"type": self.kind, **record_dict(self)}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> KeepIn:
@@ -386,8 +377,8 @@ class KeepIn:
         -------
         KeepIn
         """
-        _check_fields(d, cls.kind, ("boresights_B", "direction_N", "half_angle_deg"))
-        return cls(d["boresights_B"], d["direction_N"], d["half_angle_deg"])
+        _check_fields(d, cls.kind, field_names(cls))
+        return from_fields(cls, d)
 
 
 #: Any attitude constraint.
@@ -402,10 +393,9 @@ def _check_fields(d: Mapping[str, Any], kind: str, fields: tuple[str, ...]) -> N
     t = d.get("type", kind)
     if t != kind:
         raise ValueError(f"dict has type={t!r}, expected {kind!r}")
-    missing = [f for f in fields if f not in d]
+    extra, missing = key_problems(d, (*fields, "type"), fields)
     if missing:
         raise ValueError(f"{kind} constraint dict lacks the field(s) {missing}; it has {list(d)}")
-    extra = sorted(set(d) - set(fields) - {"type"})
     if extra:
         raise ValueError(f"{kind} constraint dict has unknown field(s) {extra}")
 

@@ -7,7 +7,7 @@ import hashlib
 import json
 import math
 import numbers
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -32,6 +32,7 @@ from attgym.model.limits import (
     short_repr,
 )
 from attgym.model.spacecraft import Spacecraft
+from attgym.records import field_names, from_fields, key_problems, record_dict
 
 #: Version of the JSON schema written by :meth:`Scenario.to_dict`.
 SCHEMA_VERSION = 1
@@ -236,18 +237,7 @@ class Scenario:
     # -- serialisation -------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (schema version :data:`SCHEMA_VERSION`)."""
-        d: dict[str, Any] = {"schema": SCHEMA_VERSION}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name == "spacecraft":
-                d[f.name] = v.to_dict()
-            elif f.name == "constraints":
-                d[f.name] = [c.to_dict() for c in v]
-            elif isinstance(v, tuple):
-                d[f.name] = list(v)
-            else:
-                d[f.name] = v
-        return d
+        return {"schema": SCHEMA_VERSION, **record_dict(self)}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:
@@ -258,23 +248,21 @@ class Scenario:
             raise ValueError(
                 f"unsupported scenario schema {schema!r}; this attgym reads {SCHEMA_VERSION}"
             )
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
+        names = field_names(cls)
+        unknown, _ = key_problems(d, names)
         if unknown:
             raise ValueError(
                 f"unknown scenario field(s) {unknown}; valid fields are {sorted(names)}"
             )
-        kw: dict[str, Any] = {}
-        for k, v in d.items():
-            if k == "spacecraft":
-                kw[k] = Spacecraft.from_dict(v)
-            elif k == "constraints":
-                kw[k] = tuple(constraint_from_dict(c) for c in v)
-            elif isinstance(v, list):
-                kw[k] = tuple(v)
-            else:
-                kw[k] = v
-        return cls(**kw)
+        return from_fields(
+            cls,
+            d,
+            {
+                "spacecraft": Spacecraft.from_dict,
+                "constraints": lambda v: tuple(constraint_from_dict(c) for c in v),
+            },
+            default=lambda v: tuple(v) if isinstance(v, list) else v,
+        )
 
     def to_json(self) -> str:
         """Canonical JSON text (sorted keys)."""

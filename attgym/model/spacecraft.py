@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from attgym.core.dynamics import min_norm_map, rw_inertia
 from attgym.model.limits import I_B_EIG_MAX, I_B_EIG_MIN, I_W_MAX, I_W_MIN, real_array, real_in
+from attgym.records import field_names, from_fields, key_problems, record_dict
 
 FloatArray = NDArray[np.float64]
 
@@ -163,29 +164,25 @@ class Spacecraft:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict."""
-        return {
-            "I_B": [list(r) for r in self.I_B],
-            "Gs_B": [list(r) for r in self.Gs_B],
-            "I_ws": self.I_ws,
-            "I_wt": self.I_wt,
-        }
+        return record_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Spacecraft:
         """Inverse of :meth:`to_dict`; unknown or missing fields are an error naming them."""
-        names = {"I_B", "Gs_B", "I_ws", "I_wt"}
-        unknown = sorted(set(d) - names)
-        missing = sorted(names - set(d))
+        names = sorted(field_names(cls))
+        unknown, missing = key_problems(d, names, names)
         if unknown or missing:
             raise ValueError(
                 f"spacecraft dict: unknown field(s) {unknown}, missing field(s) {missing}; "
-                f"the fields are {sorted(names)}"
+                f"the fields are {names}"
             )
-        return cls(
-            I_B=_tup33(d["I_B"]),
-            Gs_B=tuple(tuple(float(x) for x in r) for r in real_array("Gs_B", d["Gs_B"])),
-            I_ws=d["I_ws"],
-            I_wt=d["I_wt"],
+        return from_fields(
+            cls,
+            d,
+            {
+                "I_B": _tup33,
+                "Gs_B": lambda v: tuple(tuple(float(x) for x in r) for r in real_array("Gs_B", v)),
+            },
         )
 
     def __getstate__(self) -> dict[str, Any]:

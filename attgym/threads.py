@@ -57,10 +57,12 @@ def set_thread_budget(torch_threads: int = 1, numba_threads: int | None = None) 
 
     import numba
 
+    from attgym.model.limits import is_integer
+
     cores = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     nt = cores if numba_threads is None else numba_threads
     for name, v, hi in (("torch_threads", torch_threads, cores), ("numba_threads", nt, cores)):
-        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+        if not is_integer(v, numpy=False) or not 1 <= v <= hi:
             raise ValueError(f"{name}={v!r} must be an integer in [1, {hi}] (the cores)")
     numba.set_num_threads(nt)
     if "torch" in sys.modules:

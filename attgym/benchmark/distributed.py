@@ -48,6 +48,8 @@ from dataclasses import dataclass
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
+from attgym.model.limits import is_integer
+
 if TYPE_CHECKING:
     from attgym.benchmark.results import InstanceResult
     from attgym.scenarios.suites import Suite
@@ -120,9 +122,9 @@ class RayOptions:
     def __post_init__(self) -> None:
         for name in ("num_cpus", "batch_size"):
             v = getattr(self, name)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            if v is not None and (not is_integer(v, numpy=False) or v < 1):
                 raise ValueError(f"RayOptions.{name}={v!r} must be a positive integer or None")
-        if isinstance(self.max_retries, bool) or not isinstance(self.max_retries, int):
+        if not is_integer(self.max_retries, numpy=False):
             raise TypeError(f"RayOptions.max_retries={self.max_retries!r} must be an int")
         if self.max_retries < 0:
             raise ValueError(f"RayOptions.max_retries={self.max_retries} must be >= 0")

@@ -30,6 +30,7 @@ from scipy import stats as sps
 
 from attgym.benchmark.results import COST_NAMES, InstanceKey, InstanceResult, RunResult
 from attgym.core.ties import TIE_RTOL
+from attgym.model.limits import is_bool
 from attgym.records import from_fields, record_dict
 
 __all__ = [
@@ -377,7 +378,7 @@ def stratified_bootstrap_indices(
         if n is not None and n != m:
             raise ValueError(f"strata has {m} labels for n = {n}")
         codes = _stratum_codes(strata, m)
-    if isinstance(n_boot, bool) or int(n_boot) != n_boot or n_boot < 1:
+    if is_bool(n_boot) or int(n_boot) != n_boot or n_boot < 1:
         raise ValueError(f"n_boot must be a positive int, got {n_boot!r}")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     out = np.empty((int(n_boot), codes.size), dtype=np.intp)

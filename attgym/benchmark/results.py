@@ -22,10 +22,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from attgym.constants import COST_NAMES, ENV_ID
 from attgym.io import atomic_write_bytes, atomic_write_text, dist_version, load_json, machine_info
+from attgym.model.limits import is_bool, is_integer
 from attgym.records import field_names, key_problems, record_dict
 
 __all__ = [
@@ -76,7 +75,7 @@ def _check_str(name: str, v: Any, allow_empty: bool = False) -> str:
 
 
 def _check_int(name: str, v: Any, minimum: int | None = None) -> int:
-    if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
+    if not is_integer(v):
         raise TypeError(f"{name} must be an int, got {type(v).__name__}")
     if minimum is not None and v < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {v}")
@@ -84,7 +83,7 @@ def _check_int(name: str, v: Any, minimum: int | None = None) -> int:
 
 
 def _check_float(name: str, v: Any) -> float:
-    if isinstance(v, bool | np.bool_):
+    if is_bool(v):
         raise TypeError(f"{name} must be a real number, got bool")
     try:
         x = float(v)
@@ -160,7 +159,7 @@ class InstanceResult:
         set_(self, "index", _check_int("index", self.index, 0))
         _check_str("instance_hash", self.instance_hash)
         _check_str("solver", self.solver)
-        if not isinstance(self.success, bool | np.bool_):
+        if not is_bool(self.success):
             raise TypeError(f"success must be a bool, got {type(self.success).__name__}")
         set_(self, "success", bool(self.success))
         where = f"{self.solver} on {self.suite}[{self.index}]"

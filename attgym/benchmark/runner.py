@@ -66,6 +66,7 @@ from attgym.benchmark.tasks import (
 )
 from attgym.constants import ENV_ID, REFERENCE_ETA
 from attgym.io import load_json
+from attgym.model.limits import is_bool, is_integer
 from attgym.policies.planner import astar_solver_name
 from attgym.scenarios.suites import Suite
 
@@ -370,7 +371,7 @@ def run_side_by_side(
             )
         envs.append(env)
     idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if not is_integer(workers, numpy=False) or workers < 1:
         raise ValueError(f"workers={workers!r} must be a positive integer (processes)")
     n_workers = max(1, min(workers, len(idx) // _SIDE_CHUNK))
     desc = f"{s.id}, " + (names[0] if len(names) == 1 else f"{len(names)} solvers")
@@ -804,7 +805,7 @@ def run_astar(
     solver = astar_solver_name(method, cost, eta, feasibility)
     if method != "metric" and cost == "C2" and eta >= 1.0:
         raise ValueError("cost='C2' with eta=1 gives effort A* no signal (docs/design.md §5)")
-    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
+    if workers is not None and (is_bool(workers) or int(workers) < 1):
         raise ValueError(f"workers={workers!r} must be a positive integer or None")
     n = len(s)
     header = _header(s, solver, method, cost, eta, feasibility)

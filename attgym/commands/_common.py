@@ -61,8 +61,6 @@ Example (TOML)::
 from __future__ import annotations
 
 import json
-import math
-import numbers
 import os
 import tomllib
 from collections.abc import Callable, Sequence
@@ -74,7 +72,7 @@ import numpy as np
 from attgym import io as _io
 from attgym.io import atomic_open, atomic_write_text, load_json
 from attgym.model.constraints import constraint_from_dict
-from attgym.model.limits import short_repr
+from attgym.model.limits import is_finite_real, is_integer, short_repr
 from attgym.model.scenario import Scenario
 from attgym.model.spacecraft import Spacecraft
 
@@ -115,17 +113,8 @@ _CHOICES = {
 }
 
 
-def _is_real(x: Any) -> bool:
-    if not isinstance(x, numbers.Real) or isinstance(x, bool):
-        return False
-    try:
-        return math.isfinite(float(x))
-    except OverflowError:  # an integer too large for a float
-        return False
-
-
-def _is_int(x: Any) -> bool:
-    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
+_is_real = is_finite_real
+_is_int = is_integer
 
 
 def _spacecraft(value: Any) -> Spacecraft:

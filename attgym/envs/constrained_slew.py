@@ -51,7 +51,7 @@ from attgym.envs.spaces import (
     SampledAction,
     SlotSpace,
 )
-from attgym.model.limits import short_repr
+from attgym.model.limits import check_bool, is_finite_real, is_integer, short_repr
 from attgym.model.scenario import Scenario
 from attgym.scenarios.suites import Suite, get_suite
 
@@ -375,37 +375,21 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
                 raise ValueError(f"eta={eta!r} must be None or a regeneration efficiency in [0, 1]")
             eta = float(eta)
             _check_eta(eta, cost, "the eta argument")
-        if max_steps is not None and (
-            isinstance(max_steps, bool)
-            or not isinstance(max_steps, numbers.Integral)
-            or not 1 <= max_steps <= MAX_STEPS
-        ):
+        if max_steps is not None and (not is_integer(max_steps) or not 1 <= max_steps <= MAX_STEPS):
             raise ValueError(
                 f"max_steps={short_repr(max_steps)} must be None or an integer in [1, {MAX_STEPS}]"
             )
         if invalid_action not in ("raise", "noop"):
             raise ValueError(f"invalid_action={invalid_action!r} must be 'raise' or 'noop'")
-        if (
-            isinstance(invalid_action_penalty, bool)
-            or not isinstance(invalid_action_penalty, numbers.Real)
-            or not math.isfinite(float(invalid_action_penalty))
-            or float(invalid_action_penalty) < 0.0
-        ):
+        if not is_finite_real(invalid_action_penalty) or float(invalid_action_penalty) < 0.0:
             raise ValueError(
                 f"invalid_action_penalty={invalid_action_penalty!r} must be a finite number >= 0"
             )
-        if not isinstance(mask_visited, bool | np.bool_):
-            raise ValueError(f"mask_visited={mask_visited!r} must be a bool")
-        if (
-            isinstance(max_cones, bool)
-            or not isinstance(max_cones, numbers.Integral)
-            or not 1 <= max_cones <= 64
-        ):
+        check_bool("mask_visited", mask_visited)
+        if not is_integer(max_cones) or not 1 <= max_cones <= 64:
             raise ValueError(f"max_cones={max_cones!r} must be an integer in [1, 64]")
-        if not isinstance(turn_features, bool | np.bool_):
-            raise ValueError(f"turn_features={turn_features!r} must be a bool")
-        if not isinstance(rollout_features, bool | np.bool_):
-            raise ValueError(f"rollout_features={rollout_features!r} must be a bool")
+        check_bool("turn_features", turn_features)
+        check_bool("rollout_features", rollout_features)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode={render_mode!r} must be None or one of "
@@ -915,7 +899,7 @@ def _action_index(action: Any) -> int:
     """An action as an int: Python and NumPy integers (and 0-d integer arrays) only."""
     if type(action) is int or type(action) is SampledAction:
         return action
-    if isinstance(action, int | np.integer) and not isinstance(action, bool | np.bool_):
+    if is_integer(action):
         return int(action)
     if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
         return int(action)
@@ -1068,8 +1052,7 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
         violation_penalty: float = 1.0,
         feasibility_features: bool = False,
     ) -> None:
-        if not isinstance(feasibility_features, bool | np.bool_):
-            raise ValueError(f"feasibility_features={feasibility_features!r} must be a bool")
+        check_bool("feasibility_features", feasibility_features)
         if feasibility_features and not rollout_features:
             raise ValueError(
                 "feasibility_features=True rates the rollout completions of rollout_features: "
@@ -1083,12 +1066,7 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
         self.feasibility_features = bool(feasibility_features)
         if violation not in VIOLATIONS:
             raise ValueError(f"violation={violation!r} must be one of {list(VIOLATIONS)}")
-        if (
-            isinstance(violation_penalty, bool)
-            or not isinstance(violation_penalty, numbers.Real)
-            or not math.isfinite(float(violation_penalty))
-            or float(violation_penalty) < 0.0
-        ):
+        if not is_finite_real(violation_penalty) or float(violation_penalty) < 0.0:
             raise ValueError(
                 f"violation_penalty={violation_penalty!r} must be a finite number >= 0"
             )

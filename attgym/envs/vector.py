@@ -11,7 +11,6 @@ threads. There is no second copy of the dynamics, the reward or the observation.
 
 from __future__ import annotations
 
-import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -28,6 +27,7 @@ from attgym.envs.constrained_slew import (
     ConstrainedSlewEnvV1,
     InvalidActionError,
 )
+from attgym.model.limits import is_integer
 
 __all__ = ["ConstrainedSlewVectorEnv", "ConstrainedSlewVectorEnvV1", "sub_info"]
 
@@ -157,11 +157,7 @@ class ConstrainedSlewVectorEnv(VectorEnv):
         autoreset_mode: str | AutoresetMode = "NextStep",
         **kwargs: Any,
     ) -> None:
-        if (
-            isinstance(num_envs, bool)
-            or not isinstance(num_envs, numbers.Integral)
-            or int(num_envs) < 1
-        ):
+        if not is_integer(num_envs) or int(num_envs) < 1:
             raise ValueError(f"num_envs={num_envs!r} must be an integer >= 1")
         try:
             mode = AutoresetMode(autoreset_mode)
@@ -190,7 +186,9 @@ class ConstrainedSlewVectorEnv(VectorEnv):
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.autoreset_mode = mode
         self.render_mode = None
-        D = int(self.single_observation_space.shape[0])
+        shape = self.single_observation_space.shape
+        assert shape is not None  # a Box of one dimension
+        D = int(shape[0])
         self._obs = np.zeros((B, D), dtype=np.float32)
         self._rew = np.zeros(B)
         self._term = np.zeros(B, dtype=bool)
@@ -218,7 +216,7 @@ class ConstrainedSlewVectorEnv(VectorEnv):
         B = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * B
-        elif isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+        elif is_integer(seed):
             seeds = [int(seed) + i for i in range(B)]
         elif isinstance(seed, list | tuple) and len(seed) == B:
             seeds = list(seed)

@@ -80,6 +80,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from attgym.model.constraints import KeepIn, KeepOut
+from attgym.model.limits import is_bool
 from attgym.model.scenario import Scenario
 from attgym.model.spacecraft import Spacecraft
 
@@ -258,7 +259,7 @@ class BasiliskProblem:
     lsq: bool = False
 
     def __post_init__(self) -> None:
-        if isinstance(self.N, bool) or int(self.N) != self.N or not 2 <= self.N <= _N_MAX:
+        if is_bool(self.N) or int(self.N) != self.N or not 2 <= self.N <= _N_MAX:
             raise ValueError(f"N must be an integer in [2, {_N_MAX}], got {self.N!r}")
         inertia = np.asarray(self.I_B, dtype=np.float64)
         if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from attgym.core import cones
 from attgym.core.mrp import mrp_to_dcm
-from attgym.model.limits import short_repr
+from attgym.model.limits import is_real, short_repr
 from attgym.records import field_names, from_fields, key_problems, record_dict
 
 FloatArray = NDArray[np.float64]
@@ -74,7 +74,7 @@ def _unit_vector(value: Any, name: str) -> Vector:
 
 def _half_angle(value: Any) -> float:
     """Validate a cone half-angle in degrees: finite, in (0, 180)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real(value):
         raise ValueError(f"half_angle_deg={short_repr(value)} must be a real number of degrees")
     try:
         x = float(value)

@@ -11,7 +11,6 @@ Two paths compute the same numbers:
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +24,7 @@ from attgym.core import dynamics as dyn
 from attgym.core import kernels
 from attgym.core.mrp import mrp_distance, mrp_switch
 from attgym.model.certification import reported_margin_deg
+from attgym.model.limits import is_integer
 from attgym.model.scenario import Scenario
 from attgym.model.trajectory import Trajectory
 
@@ -73,7 +73,7 @@ def check_samples_for(n_waypoints: int, check_samples: int | None = None) -> int
     minimum = MIN_CHECK_SAMPLES_PER_SEGMENT * (int(n_waypoints) - 1) + 1
     if check_samples is None:
         return max(DEFAULT_CHECK_SAMPLES, minimum)
-    if isinstance(check_samples, bool) or not isinstance(check_samples, numbers.Integral):
+    if not is_integer(check_samples):
         raise TypeError(f"check_samples must be an integer, got {check_samples!r}")
     if check_samples < minimum:
         raise ValueError(
@@ -346,9 +346,7 @@ def evaluate_path(
     """
     wp = np.asarray(waypoints, dtype=np.float64)
     _check_endpoints(scenario, wp)
-    if samples is not None and (
-        isinstance(samples, bool) or not isinstance(samples, numbers.Integral)
-    ):
+    if samples is not None and not is_integer(samples):
         raise TypeError(f"samples must be an integer, got {samples!r}")
     S = scenario.samples if samples is None else int(samples)
     if not 10 <= S <= MAX_SERIES_SAMPLES:

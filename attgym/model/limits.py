@@ -23,6 +23,10 @@ cone ``half_angle_deg``           open ``(0, 180)``       deg
 boresights, directions            finite, non-zero        - (stored normalised)
 ================================  ======================  ==============================
 
+The type checks of attgym's other arguments are here too: :func:`is_bool`,
+:func:`is_integer`, :func:`is_real` and :func:`is_finite_real` (a bool is never taken for
+a number, nor a number for a bool), and :func:`check_bool` for flags.
+
 This module imports nothing from attgym.
 """
 
@@ -30,7 +34,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,7 +54,12 @@ __all__ = [
     "OMEGA_WHEEL_MAX",
     "SAMPLES_MAX",
     "SAMPLES_MIN",
+    "check_bool",
     "integer_in",
+    "is_bool",
+    "is_finite_real",
+    "is_integer",
+    "is_real",
     "real_array",
     "real_in",
     "short_repr",
@@ -74,8 +83,95 @@ I_B_EIG_MIN, I_B_EIG_MAX = 1e-5, 1e9
 I_W_MIN, I_W_MAX = 1e-9, 1e3
 
 
-def _is_real_number(x: Any) -> bool:
-    return isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)
+def is_bool(value: Any) -> bool:
+    """Whether ``value`` is a bool (Python or NumPy).
+
+    Parameters
+    ----------
+    value : Any
+
+    Returns
+    -------
+    bool
+    """
+    return isinstance(value, bool | np.bool_)
+
+
+def is_integer(value: Any, *, numpy: bool = True) -> TypeGuard[int]:
+    """Whether ``value`` is an integer, not a bool.
+
+    Parameters
+    ----------
+    value : Any
+    numpy : bool
+        Also NumPy integers (any :class:`numbers.Integral`); ``False``: Python ints only.
+
+    Returns
+    -------
+    bool
+        (For type checkers, a NumPy integer counts as an ``int``.)
+    """
+    if is_bool(value):
+        return False
+    return isinstance(value, numbers.Integral if numpy else int)
+
+
+def is_real(value: Any) -> bool:
+    """Whether ``value`` is a real number (Python or NumPy, integers too), not a bool.
+
+    Parameters
+    ----------
+    value : Any
+
+    Returns
+    -------
+    bool
+        Strings and bools are not; NaN and infinities are (see :func:`is_finite_real`).
+    """
+    return isinstance(value, numbers.Real) and not is_bool(value)
+
+
+def is_finite_real(value: Any) -> bool:
+    """Whether ``value`` is a real number (not a bool) that is finite as a float.
+
+    Parameters
+    ----------
+    value : Any
+
+    Returns
+    -------
+    bool
+        False for NaN, infinities and an integer too large for a float.
+    """
+    if not is_real(value):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """A flag checked to be a bool (Python or NumPy; not an integer).
+
+    Parameters
+    ----------
+    name : str
+        Argument name, for the message.
+    value : Any
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ValueError
+        ``"{name}={value!r} must be a bool"``.
+    """
+    if not is_bool(value):
+        raise ValueError(f"{name}={value!r} must be a bool")
+    return bool(value)
 
 
 def real_in(
@@ -114,7 +210,7 @@ def real_in(
         If ``value`` is not a real number (bools and strings are not), not finite, too
         large for a float, or outside the range.
     """
-    if not _is_real_number(value):
+    if not is_real(value):
         raise ValueError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
     try:
         x = float(value)
@@ -135,7 +231,7 @@ def integer_in(name: str, value: Any, lo: int, hi: int) -> int:
     ValueError
         If ``value`` is not an integer or outside the range.
     """
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+    if not is_integer(value):
         raise ValueError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
     v = int(value)
     if not lo <= v <= hi:
@@ -174,7 +270,7 @@ def real_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> N
         raise ValueError(f"{name} must hold real numbers, not bools: {short_repr(value)}")
     if a.dtype == object:
         flat = a.reshape(-1).tolist()
-        bad = [x for x in flat if not _is_real_number(x)]
+        bad = [x for x in flat if not is_real(x)]
         if bad:
             raise ValueError(f"{name} must hold real numbers, got {short_repr(bad[0])}")
         try:
@@ -198,7 +294,7 @@ def real_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> N
 
 def _holds_bool(value: Any) -> bool:
     """Whether a nested list/tuple holds a bool (NumPy would read it as 0 or 1)."""
-    if isinstance(value, bool | np.bool_):
+    if is_bool(value):
         return True
     if isinstance(value, list | tuple):
         return any(_holds_bool(v) for v in value)
@@ -207,7 +303,7 @@ def _holds_bool(value: Any) -> bool:
 
 def short_repr(value: Any, limit: int = 80) -> str:
     """``repr`` cut to ``limit`` characters (a 5000-digit number is not echoed whole)."""
-    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+    if is_integer(value, numpy=False) and abs(value) > 10**30:
         return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
     try:
         text = repr(value)

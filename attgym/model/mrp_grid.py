@@ -12,7 +12,6 @@ the arrays come from :mod:`attgym.core.grid`.
 from __future__ import annotations
 
 import functools
-import numbers
 from collections.abc import Iterable
 from typing import Any, NamedTuple
 
@@ -26,6 +25,7 @@ from attgym.core.kernels import mrp_dist
 from attgym.core.mrp import SHADOW_EPS, mrp_to_dcm
 from attgym.model.constraints import Constraint, _attitudes, as_constraints, cone_arrays
 from attgym.model.constraints import require_compliant as _require_compliant
+from attgym.model.limits import is_integer
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -189,7 +189,7 @@ class MRPGrid:
     _moved: tuple[int, ...] | None
 
     def __init__(self, N: int, constraints: Iterable[Constraint] = ()) -> None:
-        if isinstance(N, bool) or not isinstance(N, numbers.Integral):
+        if not is_integer(N):
             raise TypeError(f"N={N!r} must be an int (nodes per semi-axis), in [{N_MIN}, {N_MAX}]")
         n = int(N)
         if not N_MIN <= n <= N_MAX:
@@ -330,7 +330,7 @@ class MRPGrid:
         )
 
     def _node(self, i: int) -> int:
-        if isinstance(i, bool) or not isinstance(i, numbers.Integral):
+        if not is_integer(i):
             raise TypeError(f"node index {i!r} must be an int")
         k = len(self)
         if not -k <= i < k:

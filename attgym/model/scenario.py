@@ -6,7 +6,6 @@ import functools
 import hashlib
 import json
 import math
-import numbers
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -27,6 +26,7 @@ from attgym.model.limits import (
     SAMPLES_MAX,
     SAMPLES_MIN,
     integer_in,
+    is_integer,
     real_array,
     real_in,
     short_repr,
@@ -195,11 +195,7 @@ class Scenario:
             raise ValueError(f"wheel_method must be 'exact' or 'rk4', got {self.wheel_method!r}")
         if self.n_ctrl is not None:
             nc = self.n_ctrl
-            if (
-                isinstance(nc, bool | np.bool_)
-                or not isinstance(nc, numbers.Integral)
-                or not N_CTRL_MIN <= int(nc) <= N_CTRL_MAX
-            ):
+            if not is_integer(nc) or not N_CTRL_MIN <= int(nc) <= N_CTRL_MAX:
                 raise ValueError(
                     f"n_ctrl must be None or an integer >= {N_CTRL_MIN} (degree 4 needs 5) and "
                     f"<= {N_CTRL_MAX}, got {short_repr(nc)}"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -20,6 +19,7 @@ from attgym.core.mrp import (
 )
 from attgym.model.certification import DEFAULT_TOL_DEG, MarginCheck, certified_margin
 from attgym.model.constraints import Constraint, margins_deg
+from attgym.model.limits import is_integer
 
 if TYPE_CHECKING:
     from attgym.model.scenario import Scenario
@@ -209,7 +209,7 @@ class Trajectory:
         which : int
             Index of the constraint attaining it (-1 without constraints).
         """
-        if isinstance(samples, bool) or not isinstance(samples, numbers.Integral):
+        if not is_integer(samples):
             raise TypeError(f"samples must be an integer, got {samples!r}")
         if samples < 2:
             raise ValueError(f"samples={samples} must be >= 2 (the curve's two ends at least)")

@@ -44,6 +44,7 @@ from attgym.model.costs import (
     NonFiniteResultError,
     evaluate_path,
 )
+from attgym.model.limits import is_integer
 from attgym.model.mrp_grid import MRPGrid
 from attgym.model.problem import ProblemGraph, clear_caches
 from attgym.model.scenario import Scenario
@@ -340,17 +341,9 @@ def plan(
     heuristic = _check_choice("heuristic", heuristic, HEURISTICS)
     feasibility = check_feasibility(feasibility)
     margin = check_margin_deg(margin_deg)
-    if max_expansions is not None and (
-        isinstance(max_expansions, bool)
-        or not isinstance(max_expansions, numbers.Integral)
-        or max_expansions < 1
-    ):
+    if max_expansions is not None and (not is_integer(max_expansions) or max_expansions < 1):
         raise ValueError(f"max_expansions={max_expansions!r} must be a positive integer or None")
-    if beam_width is not None and (
-        isinstance(beam_width, bool)
-        or not isinstance(beam_width, numbers.Integral)
-        or beam_width < 1
-    ):
+    if beam_width is not None and (not is_integer(beam_width) or beam_width < 1):
         raise ValueError(f"beam_width={beam_width!r} must be a positive integer or None")
     if eta is not None and (isinstance(eta, bool) or not isinstance(eta, numbers.Real)):
         raise ValueError(f"eta={eta!r} must be a real number in [0, 1] or None")

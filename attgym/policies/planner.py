@@ -14,6 +14,7 @@ import numpy as np
 from attgym.constants import BEST_KNOWN_BEAM_WIDTH, DEFAULT_BEAM_WIDTH, ENV_ID_V1, REFERENCE_ETA
 from attgym.core.ties import tie_round
 from attgym.model.certification import check_feasibility
+from attgym.model.limits import is_integer
 from attgym.policies.base import BoolArray, PlannerPolicy, PlannerSolution, Policy, PolicyError
 
 
@@ -119,7 +120,7 @@ class RecedingBeamPolicy(Policy):
 
     def __init__(self, width: int = 8, cost: str | None = None, with_astar: bool = False) -> None:
         super().__init__()
-        if isinstance(width, bool) or not isinstance(width, int | np.integer) or width < 1:
+        if not is_integer(width) or width < 1:
             raise PolicyError(f"width={width!r} must be an integer >= 1")
         if cost not in (None, "C0", "C1", "C2"):
             raise PolicyError(f"cost={cost!r} is not None or one of ['C0', 'C1', 'C2']")

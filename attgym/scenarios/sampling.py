@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from attgym.model.constraints import KeepIn, KeepOut, is_compliant
+from attgym.model.limits import is_bool, is_integer, is_real
 from attgym.model.mrp_grid import MRPGrid
 from attgym.model.problem import link_graph, problem_graph
 from attgym.model.scenario import Scenario
@@ -156,8 +157,8 @@ def _slew_cos_half(qa: tuple[float, ...], qb: tuple[float, ...]) -> float:
 def _range(name: str, v: Any, kind: type, lo: float, hi: float) -> tuple[Any, Any]:
     """Validate a scalar or a (lo, hi) pair within [lo, hi]; return the pair."""
     pair = tuple(v) if isinstance(v, Sequence) and not isinstance(v, str) else (v, v)
-    ok_type = numbers.Integral if kind is int else numbers.Real
-    if len(pair) != 2 or not all(isinstance(x, ok_type) and not isinstance(x, bool) for x in pair):
+    ok = is_integer if kind is int else is_real
+    if len(pair) != 2 or not all(ok(x) for x in pair):
         raise ValueError(
             f"{name}={v!r} must be a {kind.__name__} or a ({kind.__name__}, {kind.__name__}) range"
         )
@@ -168,13 +169,13 @@ def _range(name: str, v: Any, kind: type, lo: float, hi: float) -> tuple[Any, An
 
 
 def _prob(name: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0.0 <= float(v) <= 1.0:
+    if not is_real(v) or not 0.0 <= float(v) <= 1.0:
         raise ValueError(f"{name}={v!r} must be a probability in [0, 1]")
     return float(v)
 
 
 def _positive(name: str, v: Any, allow_zero: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+    if not is_real(v):
         raise ValueError(f"{name}={v!r} must be a real number")
     x = float(v)
     if not math.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
@@ -357,12 +358,12 @@ def sample(
     >>> s == sample(7) and s.hash == sample(7).hash
     True
     """
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or int(seed) < 0:
+    if not is_integer(seed) or int(seed) < 0:
         raise ValueError(f"seed={seed!r} must be a non-negative integer")
     nc_lo, nc_hi = _range("n_cones", n_cones, int, 1, 16)
     n_lo, n_hi = _range("N", N, int, 3, 20)
-    wl = (wheels,) if isinstance(wheels, numbers.Integral) else tuple(wheels)
-    if not wl or any(isinstance(w, bool) or w not in (3, 4) for w in wl):
+    wl = (wheels,) if isinstance(wheels, int | numbers.Integral) else tuple(wheels)
+    if not wl or any(is_bool(w) or w not in (3, 4) for w in wl):
         raise ValueError(f"wheels={wheels!r} must be 3, 4 or a non-empty sequence of them")
     p_in = _prob("keep_in_prob", keep_in_prob)
     p_rest = _prob("rest_to_rest_prob", rest_to_rest_prob)
@@ -381,13 +382,9 @@ def sample(
     slew = _positive("min_slew_deg", min_slew_deg, allow_zero=True)
     if slew >= 180.0:
         raise ValueError(f"min_slew_deg={min_slew_deg!r} must be below 180 deg")
-    if isinstance(min_hops, bool) or not isinstance(min_hops, numbers.Integral) or min_hops < 1:
+    if not is_integer(min_hops) or min_hops < 1:
         raise ValueError(f"min_hops={min_hops!r} must be a positive integer")
-    if (
-        isinstance(max_attempts, bool)
-        or not isinstance(max_attempts, numbers.Integral)
-        or max_attempts < 1
-    ):
+    if not is_integer(max_attempts) or max_attempts < 1:
         raise ValueError(f"max_attempts={max_attempts!r} must be a positive integer")
     cos_half_max = math.cos(math.radians(slew) / 2.0)
     label = f"sample:{int(seed)}" if name is None else str(name)

@@ -44,12 +44,12 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import numbers
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+from attgym.model.limits import is_bool, is_integer
 from attgym.model.scenario import Scenario
 from attgym.scenarios.sampling import sample
 from attgym.scenarios.store import StoredSuite, load
@@ -255,7 +255,7 @@ class Suite:
 
     def check_index(self, i: int) -> int:
         """Validate an instance index (negative counts from the end); return it in ``0..len-1``."""
-        if isinstance(i, bool) or not isinstance(i, numbers.Integral):
+        if not is_integer(i):
             raise TypeError(f"suite index {i!r} must be an int")
         n = len(self)
         if not -n <= int(i) < n:
@@ -373,7 +373,7 @@ def suite_spec(name: str, version: int | None = None) -> SuiteSpec:
     if version is None:
         return SUITES[base]
     spec = SUITE_VERSIONS.get(f"{base}-v{version}")
-    if spec is None or isinstance(version, bool):
+    if spec is None or is_bool(version):
         raise ValueError(
             f"suite {base!r} has no version {version!r}; the versions are "
             f"{sorted(k for k in SUITE_VERSIONS if SUITE_VERSIONS[k].name == base)}"
@@ -408,11 +408,7 @@ def get_suite(name: str, size: int | None = None, version: int | None = None) ->
     spec = suite_spec(name, version)
     if size is None:
         size = spec.default_size
-    if (
-        isinstance(size, bool)
-        or not isinstance(size, numbers.Integral)
-        or not 1 <= size <= spec.max_size
-    ):
+    if not is_integer(size) or not 1 <= size <= spec.max_size:
         raise ValueError(
             f"size={size!r} of suite {spec.name!r} must be an integer in [1, {spec.max_size}]"
         )

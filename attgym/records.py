@@ -10,8 +10,9 @@ renamed or grouped keys, validation of the keys on load):
   ``to_dict`` (or field by field), tuples and lists as lists, NumPy arrays and scalars as
   Python lists and numbers, mappings as new dicts; anything else as it is;
 * :func:`record_dict` - a record's fields as a dict (some fields only, in a given order;
-  fields that are ``None`` left out on request);
-* :func:`from_fields` - a record from a dict: each field read from its key and converted;
+  fields that are ``None`` left out on request; a field under another key, or in a
+  nested dict);
+* :func:`from_fields` - a record from such a dict: each field read and converted;
 * :func:`field_names`, :func:`key_problems` - the keys a record's dict may have, and the
   unknown and missing keys of a dict, for the record's own error messages.
 
@@ -22,6 +23,8 @@ text of a record is what its fields hold. This module imports nothing from attgy
 from __future__ import annotations
 
 import dataclasses
+import functools
+import operator
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any, TypeVar
 
@@ -36,6 +39,9 @@ __all__ = [
 ]
 
 T = TypeVar("T")
+
+#: Where a field is in the dict: a key, or the path of keys into nested dicts.
+Key = str | tuple[str, ...]
 
 
 def to_json_value(value: Any) -> Any:
@@ -84,7 +90,11 @@ def field_names(cls: Any) -> tuple[str, ...]:
 
 
 def record_dict(
-    obj: Any, names: Iterable[str] | None = None, *, omit_none: Iterable[str] = ()
+    obj: Any,
+    names: Iterable[str] | None = None,
+    *,
+    omit_none: Iterable[str] = (),
+    keys: Mapping[str, Key] | None = None,
 ) -> dict[str, Any]:
     """A dataclass record's fields as a JSON-able dict, keyed by field name.
 
@@ -95,20 +105,32 @@ def record_dict(
         The fields to write, in this order; default all fields, in declaration order.
     omit_none : iterable of str
         Fields left out of the dict when they are ``None``.
+    keys : mapping of str to str or tuple of str, optional
+        Field name -> the key it is written under, or the path of keys of a nested dict
+        (``("violations", "policy")``: ``d["violations"]["policy"]``, the nested dict
+        placed where its first field comes); default the field's name.
 
     Returns
     -------
     dict
         ``{name: to_json_value(getattr(obj, name))}``.
     """
-    keys = tuple(f.name for f in dataclasses.fields(obj)) if names is None else tuple(names)
+    fields = tuple(f.name for f in dataclasses.fields(obj)) if names is None else tuple(names)
     skip = frozenset(omit_none)
+    where = keys or {}
     out: dict[str, Any] = {}
-    for k in keys:
-        v = getattr(obj, k)
-        if v is None and k in skip:
+    for name in fields:
+        v = getattr(obj, name)
+        if v is None and name in skip:
             continue
-        out[k] = to_json_value(v)
+        key = where.get(name, name)
+        if isinstance(key, str):
+            out[key] = to_json_value(v)
+        else:
+            node = out
+            for k in key[:-1]:
+                node = node.setdefault(k, {})
+            node[key[-1]] = to_json_value(v)
     return out
 
 
@@ -118,13 +140,15 @@ def from_fields(
     convert: Mapping[str, Callable[[Any], Any]] | None = None,
     *,
     default: Callable[[Any], Any] | None = None,
+    keys: Mapping[str, Key] | None = None,
 ) -> T:
-    """A dataclass record built from a dict keyed by field name.
+    """A dataclass record built from a dict keyed by field name (:func:`record_dict`'s).
 
-    Fields are read in declaration order, each converted as it is read (so an error
-    names the first field that breaks a rule, as ``cls(f(d["a"]), g(d["b"]))`` would).
-    Keys that are not fields are not read: a record that refuses them checks them
-    first (:func:`key_problems`). The constructor validates the values.
+    Fields are read in declaration order with ``d[key]``, each converted as it is read,
+    so that an error is the one ``cls(f(d["a"]), g(d["b"]))`` would raise (on a missing
+    key, a ``d`` that is not a mapping, a value that breaks a rule). Keys that are not
+    fields are not read: a record that refuses them checks them first
+    (:func:`key_problems`). The constructor validates the values.
 
     Parameters
     ----------
@@ -135,11 +159,13 @@ def from_fields(
         Field name -> function of the JSON value (e.g. a nested record's ``from_dict``).
     default : callable, optional
         Applied to the values of the other fields (default: none, the value as it is).
+    keys : mapping of str to str or tuple of str, optional
+        Field name -> its key, or path of keys, in ``d`` (as in :func:`record_dict`).
 
     Returns
     -------
     object
-        ``cls(**kwargs)``.
+        ``cls(**kwargs)``; a field with a default that ``d`` lacks keeps its default.
 
     Raises
     ------
@@ -147,16 +173,20 @@ def from_fields(
         Naming a field without a default that ``d`` lacks.
     """
     conv = convert or {}
+    where = keys or {}
     kw: dict[str, Any] = {}
     for f in dataclasses.fields(cls):  # type: ignore[arg-type]
         if not f.init:
             continue
-        if f.name not in d:
+        key = where.get(f.name, f.name)
+        try:
+            v = d[key] if isinstance(key, str) else functools.reduce(operator.getitem, key, d)
+        except KeyError:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise KeyError(f.name)
+                raise
             continue
         fn = conv.get(f.name, default)
-        kw[f.name] = d[f.name] if fn is None else fn(d[f.name])
+        kw[f.name] = v if fn is None else fn(v)
     return cls(**kw)
 
 

@@ -112,3 +112,33 @@ def test_field_names_and_key_problems() -> None:
     assert field_names(Outer) == ("name", "inner", "items", "custom", "table", "note")
     assert key_problems({"b": 1, "z": 2, "y": 3}, ("a", "b"), ("b", "a")) == (["y", "z"], ["a"])
     assert key_problems({"a": 1}, ("a",)) == ([], [])
+
+
+@dataclass(frozen=True)
+class Grouped:
+    name: str
+    left: Inner
+    right: Inner
+    tail: int = 0
+
+
+KEYS = {"left": ("pair", "left"), "right": ("pair", "right"), "tail": "end"}
+
+
+def test_keys_rename_and_nest_both_ways() -> None:
+    g = Grouped("g", Inner(1.0), Inner(2.0), 3)
+    d = record_dict(g, keys=KEYS)
+    assert list(d) == ["name", "pair", "end"]
+    assert d["pair"] == {"left": {"a": 1.0, "b": []}, "right": {"a": 2.0, "b": []}}
+    inner = dict.fromkeys(("left", "right"), lambda v: from_fields(Inner, v, {"b": tuple}))
+    assert from_fields(Grouped, d, inner, keys=KEYS) == g
+    assert from_fields(Grouped, {k: d[k] for k in ("name", "pair")}, inner, keys=KEYS).tail == 0
+    with pytest.raises(KeyError, match="'pair'"):
+        from_fields(Grouped, {"name": "g"}, inner, keys=KEYS)
+
+
+def test_from_fields_errors_are_those_of_indexing() -> None:
+    with pytest.raises(TypeError, match="not subscriptable"):
+        from_fields(Inner, None)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="string indices"):
+        from_fields(Inner, "ab")  # type: ignore[arg-type]

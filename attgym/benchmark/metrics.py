@@ -739,6 +739,13 @@ class InstanceComparison:
         return record_dict(self)
 
 
+#: Where :meth:`Comparison.to_dict` writes the fields not under their own name.
+_COMPARISON_KEYS = {
+    "violations_policy": ("violations", "policy"),
+    "violations_reference": ("violations", "reference"),
+}
+
+
 @dataclass(frozen=True)
 class Comparison:
     """What :func:`compare` finds about one policy against the reference.
@@ -777,27 +784,14 @@ class Comparison:
         The keys are the attributes', except that the two violation statistics are
         grouped under ``"violations": {"policy", "reference"}``.
         """
-        out: dict[str, Any] = {}
-        for k, v in record_dict(self).items():
-            if k == "violations_policy":
-                out["violations"] = {"policy": v}
-            elif k == "violations_reference":
-                out["violations"]["reference"] = v
-            else:
-                out[k] = v
-        return out
+        return record_dict(self, keys=_COMPARISON_KEYS)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Comparison:
         """Inverse of :meth:`to_dict` (e.g. a report's ``runs[*].compare``)."""
-        violations = d["violations"]
         return from_fields(
             cls,
-            {
-                **d,
-                "violations_policy": violations["policy"],
-                "violations_reference": violations["reference"],
-            },
+            d,
             {
                 **dict.fromkeys(
                     ("success_rate", "compliant_success_rate", "beats", "ties"), Estimate.from_dict
@@ -810,6 +804,7 @@ class Comparison:
                 "bootstrap": dict,
                 "instances": lambda v: tuple(InstanceComparison(**i) for i in v),
             },
+            keys=_COMPARISON_KEYS,
         )
 
     def __getitem__(self, key: str) -> Any:

@@ -14,11 +14,11 @@ import dataclasses
 import importlib.metadata
 import json
 import platform
-import statistics
 import sys
 from dataclasses import dataclass
 
 import numpy as np
+from _timing import median  # bench/ is on sys.path
 
 from attgym.interop.basilisk import BasiliskProblem, run_basilisk, unit_test_problem
 
@@ -100,7 +100,7 @@ def time_basilisk(name: str, problem: BasiliskProblem, repeats: int = 5) -> Benc
         name=name,
         N=problem.N,
         method="effort" if problem.effort else "metric",
-        median_s=statistics.median(r.wall_time_s for r in results),
+        median_s=median(r.wall_time_s for r in results),
         times_s=tuple(r.wall_time_s for r in results),
         reached_goal=first.reached_goal,
         waypoints=int(first.path.shape[0]),

@@ -11,11 +11,10 @@ from __future__ import annotations
 import argparse
 import gc
 import os
-import statistics
-import time
 import tracemalloc
 
 import numpy as np
+from _timing import per_call  # bench/ is on sys.path
 
 from attgym import CostModel, Scenario, Spacecraft, evaluate_path
 
@@ -44,20 +43,6 @@ def scenario_for(craft: Spacecraft, wp: np.ndarray, method: str = "exact") -> Sc
     )
 
 
-def per_call_us(fn, n: int, repeats: int) -> float:
-    """Median over ``repeats`` of the mean time per call of ``n`` calls, us."""
-    fn()
-    runs = []
-    for _ in range(repeats):
-        gc.disable()
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        runs.append((time.perf_counter() - t0) / n * 1e6)
-        gc.enable()
-    return statistics.median(runs)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=7)
@@ -72,13 +57,13 @@ def main() -> None:
         for method in ("rk4", "exact"):
             s = scenario_for(craft, wp, method)
             cm = CostModel(s)
-            full = per_call_us(lambda cm=cm: cm.parts(wp), args.n, args.repeats)
+            full = 1e6 * per_call(lambda cm=cm: cm.parts(wp), args.n, args.repeats)
             print(f"{craft.M:>6} {method:>6} {'fit + C0, C1, C2 (compiled)':<28} {full:9.1f}")
             if method == "exact" and craft.M == 3:
                 c0 = CostModel(s, c0_only=True)
-                t0 = per_call_us(lambda c0=c0: c0.parts(wp), args.n, args.repeats)
+                t0 = 1e6 * per_call(lambda c0=c0: c0.parts(wp), args.n, args.repeats)
                 print(f"{craft.M:>6} {method:>6} {'fit + C0 only (compiled)':<28} {t0:9.1f}")
-                ref = per_call_us(lambda s=s: evaluate_path(s, wp), 50, args.repeats)
+                ref = 1e6 * per_call(lambda s=s: evaluate_path(s, wp), 50, args.repeats)
                 print(f"{craft.M:>6} {method:>6} {'evaluate_path (scipy ref.)':<28} {ref:9.1f}")
                 print(f"{'':>6} {'':>6} {'ratio reference / compiled':<28} {ref / full:9.1f}")
     # memory: the loop must not grow

@@ -23,11 +23,11 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import time
 from collections.abc import Callable
 
 import numpy as np
+from _timing import interleaved, median  # bench/ is on sys.path
 
 from attgym.envs.constrained_slew import ConstrainedSlewEnv
 
@@ -144,25 +144,28 @@ def main() -> None:
         cpu = [c for _, c in runs]
         what = f"{cost}, turn+rollout features (the reference policy's env)" if kw else cost
         print(
-            f"single process, {what:6s}: median {statistics.median(wall):8.0f} steps/s wall, "
-            f"{statistics.median(cpu):8.0f} steps per CPU-s  "
+            f"single process, {what:6s}: median {median(wall):8.0f} steps/s wall, "
+            f"{median(cpu):8.0f} steps per CPU-s  "
             f"(wall runs: {', '.join(f'{x:.0f}' for x in wall)})"
         )
-    ratios, sub_runs, one_runs = [], [], []
-    for r in range(args.repeats):
-        one = vec(1, False, args.steps // 2, args.suite, args.size, seed=r)
-        sub = vec(2, True, args.steps // 2, args.suite, args.size, seed=r)
-        one_runs.append(one)
-        sub_runs.append(sub)
-        ratios.append(sub / one)
-    print(f"DummyVecEnv(1), C1:      median {statistics.median(one_runs):8.0f} steps/s")
-    print(f"SubprocVecEnv(2), C1:    median {statistics.median(sub_runs):8.0f} steps/s")
-    print(f"SubprocVecEnv(2) / DummyVecEnv(1): median ratio {statistics.median(ratios):.2f} "
+    n = args.steps // 2
+    runs = interleaved(
+        {
+            "one": lambda r: vec(1, False, n, args.suite, args.size, seed=r),
+            "sub": lambda r: vec(2, True, n, args.suite, args.size, seed=r),
+        },
+        args.repeats,
+    )
+    one_runs, sub_runs = runs["one"], runs["sub"]
+    ratios = [s / o for s, o in zip(sub_runs, one_runs, strict=True)]
+    print(f"DummyVecEnv(1), C1:      median {median(one_runs):8.0f} steps/s")
+    print(f"SubprocVecEnv(2), C1:    median {median(sub_runs):8.0f} steps/s")
+    print(f"SubprocVecEnv(2) / DummyVecEnv(1): median ratio {median(ratios):.2f} "
           f"(runs: {', '.join(f'{x:.2f}' for x in ratios)})")  # fmt: skip
-    floor = statistics.median(ipc_floor(2, args.steps // 2) for _ in range(args.repeats))
+    floor = median(ipc_floor(2, n) for _ in range(args.repeats))
     print(
         f"SubprocVecEnv(2) over a no-op env (the IPC floor on this machine): median {floor:8.0f} "
-        f"steps/s; 1.6x DummyVecEnv(1) would need {1.6 * statistics.median(one_runs):.0f}"
+        f"steps/s; 1.6x DummyVecEnv(1) would need {1.6 * median(one_runs):.0f}"
     )
 
 

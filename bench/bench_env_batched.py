@@ -35,12 +35,12 @@ import argparse
 import os
 import platform
 import resource
-import statistics
 import time
 from typing import Any
 
 import numba
 import numpy as np
+from _timing import interleaved, median  # bench/ is on sys.path
 
 from attgym.envs import transition as tr
 from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
@@ -158,14 +158,19 @@ def main() -> None:
     for name, kw in SETTINGS.items():
         warm(args.suite, args.size, kw)
         batched(kw, args.batch * 4, args.batch, args.suite, args.size, args.seed)  # compile
-        s_rates, b_rates = [], []
-        for r in range(args.repeats):
-            s_rates.append(single(kw, args.steps, args.suite, args.size, args.seed + r))
-            b_rates.append(
-                batched(kw, args.steps, args.batch, args.suite, args.size, args.seed + r)[0]
-            )
-        s, b = statistics.median(s_rates), statistics.median(b_rates)
-        c = statistics.median(
+        rates = interleaved(
+            {
+                "single": lambda r, kw=kw: single(
+                    kw, args.steps, args.suite, args.size, args.seed + r
+                ),
+                "batched": lambda r, kw=kw: batched(
+                    kw, args.steps, args.batch, args.suite, args.size, args.seed + r
+                )[0],
+            },
+            args.repeats,
+        )
+        s, b = median(rates["single"]), median(rates["batched"])
+        c = median(
             compiled_seconds(kw, args.steps, args.batch, args.suite, args.size, args.seed + r)
             for r in range(args.repeats)
         )

@@ -17,12 +17,13 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from _timing import interleaved, median, median_ratio  # bench/ is on sys.path
 
 import attgym  # noqa: F401
 
 
-def episode(env: gym.Env, seed: int) -> tuple[float, int]:
-    """Time one masked random episode; returns (seconds in step, steps)."""
+def episode(env: gym.Env, seed: int) -> float:
+    """Time one masked random episode; returns the mean seconds per ``step``."""
     rng = np.random.default_rng(seed)
     _, info = env.reset(seed=seed, options={"index": seed % 2000})
     t = 0.0
@@ -34,7 +35,7 @@ def episode(env: gym.Env, seed: int) -> tuple[float, int]:
         t += time.perf_counter() - t0
         n += 1
         if term or trunc:
-            return t, n
+            return t / n
 
 
 def main() -> None:
@@ -53,16 +54,13 @@ def main() -> None:
     }
     for e in envs.values():
         episode(e, 0)  # warm-up: compile, instance cache
-    per: dict[str, list[float]] = {"v0": [], "v1": []}
-    for k in range(args.episodes):
-        order = ["v0", "v1"] if k % 2 == 0 else ["v1", "v0"]
-        for name in order:
-            t, n = episode(envs[name], k)
-            per[name].append(t / n)
-    m0, m1 = np.median(per["v0"]), np.median(per["v1"])
-    ratios = np.array(per["v1"]) / np.array(per["v0"])
+    per = interleaved(
+        {name: lambda k, e=e: episode(e, k) for name, e in envs.items()}, args.episodes, "alternate"
+    )
+    m0, m1 = median(per["v0"]), median(per["v1"])
+    ratio = median_ratio(per["v1"], per["v0"])
     print(f"median step v0 {1e6 * m0:.1f} us, v1 {1e6 * m1:.1f} us; ratio of medians "
-          f"{m1 / m0:.2f}x, median per-episode ratio {np.median(ratios):.2f}x")  # fmt: skip
+          f"{m1 / m0:.2f}x, median per-episode ratio {ratio:.2f}x")  # fmt: skip
 
 
 if __name__ == "__main__":

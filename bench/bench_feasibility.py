@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from _timing import median, ratio_of_medians  # bench/ is on sys.path
 
 from attgym.benchmark.metrics import feasible_success
 from attgym.benchmark.runner import run_side_by_side
@@ -55,13 +56,13 @@ def one_suite(name: str, limit: int | None) -> dict[str, float]:
         "waypoint_violating": violating / n,
         "waypoint_worst_margin_deg": min(margins) if margins else float("nan"),
         "feasible_solved": solved / n,
-        "c1_ratio_median": float(np.median(r)),
+        "c1_ratio_median": median(ratios),
         "c1_ratio_p90": float(np.percentile(r, 90)),
         "c1_ratio_worst": float(r.max()),
-        "time_ratio_median": float(np.median(t_ratio)),
-        "time_ratio_of_medians": float(np.median(tf) / np.median(tw)),
-        "t_feasible_median_ms": 1e3 * float(np.median(tf)),
-        "t_waypoints_median_ms": 1e3 * float(np.median(tw)),
+        "time_ratio_median": median(t_ratio),
+        "time_ratio_of_medians": ratio_of_medians(tf, tw),
+        "t_feasible_median_ms": 1e3 * median(tf),
+        "t_waypoints_median_ms": 1e3 * median(tw),
     }
 
 

@@ -35,9 +35,7 @@ import argparse
 import functools
 import json
 import platform
-import statistics
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -48,6 +46,8 @@ import scipy.sparse.csgraph
 
 if str(Path(__file__).resolve().parents[1]) not in sys.path:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _timing import interleaved, median, median_ratio, timed  # bench/ is on sys.path
 
 from attgym.core import grid as core_grid
 from attgym.core.mrp import mrp_distance, mrp_switch
@@ -176,21 +176,14 @@ def _same(a: Arrays, b: Arrays) -> bool:
     return all(np.array_equal(a[k], b[k]) for k in b)
 
 
-def interleaved(
+def old_and_new(
     old: Callable[[], Arrays], new: Callable[[], Arrays], repeats: int
 ) -> tuple[float, float]:
     """Median wall times (s) of ``old`` and ``new``, run alternately; checks equal arrays."""
     if not _same(old(), new()):
         raise AssertionError("the NumPy and the compiled build differ")
-    t_old, t_new = [], []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        old()
-        t_old.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        new()
-        t_new.append(time.perf_counter() - t)
-    return statistics.median(t_old), statistics.median(t_new)
+    t = interleaved({"old": lambda _: timed(old)[0], "new": lambda _: timed(new)[0]}, repeats)
+    return median(t["old"]), median(t["new"])
 
 
 def _row(label: str, K: int, t_old: float, t_new: float) -> dict[str, Any]:
@@ -214,7 +207,7 @@ def bench_grid(repeats: int, Ns: tuple[int, ...] = (5, 6, 7, 8, 9, 20)) -> list[
             _row(
                 f"build N={N}",
                 K,
-                *interleaved(
+                *old_and_new(
                     lambda N=N: numpy_base_grid(N, CONSTRAINTS),
                     lambda N=N: compiled_base_grid(N, CONSTRAINTS),
                     repeats,
@@ -225,7 +218,7 @@ def bench_grid(repeats: int, Ns: tuple[int, ...] = (5, 6, 7, 8, 9, 20)) -> list[
             _row(
                 f"cold N={N}",
                 K,
-                *interleaved(
+                *old_and_new(
                     lambda N=N: numpy_base_grid(N, CONSTRAINTS, cached=False),
                     lambda N=N: compiled_cold(N, CONSTRAINTS),
                     repeats,
@@ -243,7 +236,7 @@ def bench_problem_graphs(repeats: int, instances: int) -> list[dict[str, Any]]:
     for lengths in (False, True):
         args = [(sc.N, sc.constraints, sc.sigma_start, sc.sigma_goal, lengths) for sc in scs]
         per = [
-            interleaved(
+            old_and_new(
                 functools.partial(numpy_problem_graph, *a),
                 functools.partial(compiled_problem_graph, *a),
                 repeats,
@@ -251,16 +244,16 @@ def bench_problem_graphs(repeats: int, instances: int) -> list[dict[str, Any]]:
             for a in args
         ]
         nodes = [len(grid_module.MRPGrid(sc.N)) for sc in scs]
+        t_old, t_new = [p[0] for p in per], [p[1] for p in per]
         row = _row(
             "ProblemGraph.build" + (" + lengths" if lengths else ""),
-            int(statistics.median(nodes)),
-            statistics.median(p[0] for p in per),
-            statistics.median(p[1] for p in per),
+            int(median(nodes)),
+            median(t_old),
+            median(t_new),
         )
-        pairs = list(zip(per, nodes, strict=True))
-        row["numpy_us_per_node"] = 1e6 * statistics.median(p[0] / k for p, k in pairs)
-        row["compiled_us_per_node"] = 1e6 * statistics.median(p[1] / k for p, k in pairs)
-        row["ratio_numpy_over_compiled"] = statistics.median(p[0] / p[1] for p in per)
+        row["numpy_us_per_node"] = 1e6 * median_ratio(t_old, nodes)
+        row["compiled_us_per_node"] = 1e6 * median_ratio(t_new, nodes)
+        row["ratio_numpy_over_compiled"] = median_ratio(t_old, t_new)
         rows.append(row)
     return rows
 

@@ -20,30 +20,20 @@ from __future__ import annotations
 import argparse
 import functools
 import platform
-import statistics
 import sys
 import time
 import warnings
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 if str(Path(__file__).resolve().parents[1]) not in sys.path:  # the tests' instance generator
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _timing import median, median_time  # bench/ is on sys.path
+
 from attgym.planning import ConstraintViolationWarning, PlanningError, clear_grid_cache, plan
 from attgym.scenarios.paper import paper_case
 from tests.test_planning import random_instance
-
-
-def median_ms(f: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    out = f()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = f()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times), out
 
 
 def main() -> None:
@@ -60,20 +50,20 @@ def main() -> None:
 
     # -- metric A* at N = 9 ----------------------------------------------------------------------
     sc9 = paper_case("a").replace(N=9)
-    ms_warm, p9 = median_ms(lambda: plan(sc9), R)
+    t_warm, p9 = median_time(lambda: plan(sc9), R)
     search = [plan(sc9).timings["search_s"] for _ in range(R)]
 
     def cold() -> Any:
         clear_grid_cache()
         return plan(sc9)
 
-    ms_cold, pc = median_ms(cold, R)
+    t_cold, pc = median_time(cold, R)
     print("metric A*, paper constraints, N = 9")
-    s_ms = 1e3 * statistics.median(search)
+    s_ms = 1e3 * median(search)
     print(f"  search only                       {s_ms:8.2f} ms  (target < 50)")
-    print(f"  plan(), grid cached (+ evaluation) {ms_warm:8.2f} ms")
+    print(f"  plan(), grid cached (+ evaluation) {1e3 * t_warm:8.2f} ms")
     g_ms = 1e3 * pc.timings["grid_s"]
-    print(f"  plan(), grid built  (+ evaluation) {ms_cold:8.2f} ms  (grid {g_ms:.1f} ms)")
+    print(f"  plan(), grid built  (+ evaluation) {1e3 * t_cold:8.2f} ms  (grid {g_ms:.1f} ms)")
     k = len(p9.waypoints)
     print(f"  expansions {p9.expansions}, waypoints {k}, length {p9.path_length:.4f}\n")
 
@@ -84,7 +74,8 @@ def main() -> None:
         clear_grid_cache()
         return plan(sc20)
 
-    ms20, p20 = median_ms(cold20, R)
+    t20_s, p20 = median_time(cold20, R)
+    ms20 = 1e3 * t20_s
     t20 = {k: 1e3 * v for k, v in p20.timings.items()}
     print("metric A*, paper case (a), N = 20, plan() with the grid built")
     print(
@@ -100,12 +91,12 @@ def main() -> None:
     for case in ("a", "b", "c", "d"):
         sc = paper_case(case)
         for cost in ("C0", "C1", "C2"):
-            ms, p = median_ms(functools.partial(plan, sc, method="effort", cost=cost), R)
-            s_ms = 1e3 * statistics.median(
+            t, p = median_time(functools.partial(plan, sc, method="effort", cost=cost), R)
+            s_ms = 1e3 * median(
                 plan(sc, method="effort", cost=cost).timings["search_s"] for _ in range(R)
             )
             tgt = "  (target < 2000)" if (case, cost) == ("a", "C1") else ""
-            print(f"  ({case})  {cost:4s} {ms:10.2f} {s_ms:12.2f} {p.expansions:10d} "
+            print(f"  ({case})  {cost:4s} {1e3 * t:10.2f} {s_ms:12.2f} {p.expansions:10d} "
                   f"{p.evaluations:11d} {p.costs[cost]:12.2f}{tgt}")  # fmt: skip
     print()
 
@@ -133,7 +124,7 @@ def main() -> None:
     print(f"effort A* vs metric A* on {n} seeded random instances (N = 5), {dt:.1f} s")
     for c in worse:
         print(f"  {c}: effort NOT cheaper on {worse[c]}/{n} = {100 * worse[c] / max(n, 1):.0f} %;"
-              f" median cost ratio effort/metric {statistics.median(ratio[c]):.3f}")  # fmt: skip
+              f" median cost ratio effort/metric {median(ratio[c]):.3f}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -18,10 +18,9 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
-import time
 
 import numpy as np
+from _timing import interleaved, median, per_call  # bench/ is on sys.path
 
 from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
 from attgym.policies import SlotPolicy, load_policy
@@ -47,13 +46,6 @@ def observations(n: int) -> tuple[np.ndarray, np.ndarray]:
             obs, _, term, trunc, info = env.step(pol.act(obs, info["action_mask"], env))
             done = term or trunc
     return np.array(X), np.array(M)
-
-
-def per_call(f, reps: int) -> float:  # type: ignore[no-untyped-def]
-    t = time.perf_counter()
-    for _ in range(reps):
-        f()
-    return (time.perf_counter() - t) / reps
 
 
 def main() -> None:
@@ -84,12 +76,15 @@ def main() -> None:
 
     for f in (mlp_single, slot_single, slot_batch):
         f()  # compile / warm
-    res: dict[str, list[float]] = {"mlp": [], "single": [], "batch": []}
-    for _ in range(args.repeats):  # interleaved
-        res["mlp"].append(per_call(mlp_single, 20) / B)
-        res["single"].append(per_call(slot_single, 20) / B)
-        res["batch"].append(per_call(slot_batch, 20) / B)
-    m = {k: statistics.median(v) * 1e6 for k, v in res.items()}
+    runs = {"mlp": mlp_single, "single": slot_single, "batch": slot_batch}
+    res = interleaved(
+        {
+            k: lambda _, f=f: per_call(f, 20, warmup=False, gc_off=False) / B
+            for k, f in runs.items()
+        },
+        args.repeats,
+    )
+    m = {k: median(v) * 1e6 for k, v in res.items()}
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; {B} "
           f"observations of test episodes, median of {args.repeats} interleaved runs")  # fmt: skip
     print(f"MLPPolicy (shipped), one a call:   {m['mlp']:7.1f} us a decision")

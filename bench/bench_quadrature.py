@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
-import statistics
 import subprocess
 import tempfile
 from collections.abc import Callable
@@ -22,7 +21,8 @@ from pathlib import Path
 from types import ModuleType
 
 import numpy as np
-from bench_core import path10, per_call_us, scenario_for  # bench/ is on sys.path
+from _timing import interleaved, median, per_call  # bench/ is on sys.path
+from bench_core import path10, scenario_for
 
 from attgym import CostModel, Spacecraft
 from attgym.core import kernels
@@ -49,13 +49,10 @@ def abba(
     fa: Callable[[], object], fb: Callable[[], object], n: int, rounds: int
 ) -> tuple[float, float]:
     """Median us per call of ``fa`` and ``fb`` over ``rounds`` ABBA rounds of ``n`` calls."""
-    ta: list[float] = []
-    tb: list[float] = []
-    order = ((fa, ta), (fb, tb), (fb, tb), (fa, ta))
-    for r in range(rounds):
-        for f, acc in order if r % 2 == 0 else order[::-1]:
-            acc.append(per_call_us(f, n, 1))
-    return statistics.median(ta), statistics.median(tb)
+    t = interleaved(
+        {"a": lambda _: per_call(fa, n), "b": lambda _: per_call(fb, n)}, rounds, "abba"
+    )
+    return 1e6 * median(t["a"]), 1e6 * median(t["b"])
 
 
 def main() -> None:

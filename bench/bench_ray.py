@@ -31,9 +31,12 @@ import platform
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # a loopback-only Ray
+
+from _timing import interleaved, median, timed
 
 from attgym.benchmark import distributed
 from attgym.benchmark.results import InstanceResult
@@ -52,23 +55,23 @@ def compare_runners(n: int, repeats: int, tmp: Path) -> dict[str, list[float]]:
         "pool2": lambda s, out: run_astar(s, workers=2, progress=False, out=out),
         "ray2": lambda s, out: run_astar(s, progress=False, out=out, ray=opts),
     }
-    names = list(runners)
-    times: dict[str, list[float]] = {k: [] for k in names}
     # warm: compiled kernels in this process, the Ray workers started (not timed)
     run_astar(get_suite("test", 8), workers=1, progress=False)
     run_astar(get_suite("test", 8), progress=False, ray=opts)
+
+    def measure(k: str) -> Callable[[int], tuple[float, list[dict]]]:
+        def run(r: int) -> tuple[float, list[dict]]:
+            s, out = get_suite("test", n + r), tmp / f"{k}-{r}.json"
+            t, res = timed(lambda: runners[k](s, out))
+            print(f"  round {r + 1}: {k:6s} {t:7.2f} s", flush=True)
+            return t, _strip(res)
+
+        return run
+
+    got = interleaved({k: measure(k) for k in runners}, repeats, "rotate")
     for r in range(repeats):
-        s = get_suite("test", n + r)
-        order = names[r % 3 :] + names[: r % 3]
-        got = {}
-        for k in order:
-            out = tmp / f"{k}-{r}.json"
-            t0 = time.perf_counter()
-            got[k] = runners[k](s, out)
-            times[k].append(time.perf_counter() - t0)
-            print(f"  round {r + 1}: {k:6s} {times[k][-1]:7.2f} s", flush=True)
-        assert _strip(got["ray2"]) == _strip(got["single"]) == _strip(got["pool2"])
-    return times
+        assert got["ray2"][r][1] == got["single"][r][1] == got["pool2"][r][1]
+    return {k: [t for t, _ in v] for k, v in got.items()}
 
 
 def _noop(batch: list[int]) -> list[int]:
@@ -89,7 +92,7 @@ def driver_figures(tmp: Path) -> None:
               f"({1e3 * dt / tasks:.2f} ms/task)")  # fmt: skip
     run = run_astar(get_suite("test", 50), workers=1, progress=False)
     dicts = [r.to_dict() for r in run.results]
-    size = statistics.median(len(json.dumps(d)) + 1 for d in dicts)
+    size = median(len(json.dumps(d)) + 1 for d in dicts)
     reps = 20
     for fsync in (True, False):
         path = tmp / f"lines-{fsync}.jsonl"
@@ -106,7 +109,7 @@ def driver_figures(tmp: Path) -> None:
         what = "decode + line + flush + fsync" if fsync else "decode + line, no fsync   "
         print(f"  driver per result, {what}: {1e6 * dt:7.1f} us -> {1 / dt:8.0f} results/s")
     times = sorted(r.wall_time_s for r in run.results)
-    med, mean = 1e3 * times[len(times) // 2], 1e3 * statistics.fmean(times)
+    med, mean = 1e3 * median(times), 1e3 * statistics.fmean(times)
     print(f"  partial-file line: median {size:.0f} bytes; effort A* search time on test: "
           f"median {med:.1f} ms, mean {mean:.1f} ms")  # fmt: skip
 
@@ -125,7 +128,7 @@ def main() -> None:
     ):
         tmp = Path(d)
         t = compare_runners(args.n, args.repeats, tmp)
-        med = {k: statistics.median(v) for k, v in t.items()}
+        med = {k: median(v) for k, v in t.items()}
         print(f"median wall: single {med['single']:.2f} s, pool2 {med['pool2']:.2f} s, "
               f"ray2 {med['ray2']:.2f} s")  # fmt: skip
         print(

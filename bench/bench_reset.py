@@ -18,11 +18,11 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import time
 from typing import Any
 
 import numpy as np
+from _timing import median, timed  # bench/ is on sys.path
 
 from attgym.envs import instance as inst_mod
 from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
@@ -55,19 +55,15 @@ def run(n: int, offset: int, **kwargs: Any) -> tuple[float, float, float]:
     env.reset(options={"index": 0})  # compilation
     first, cached = [], []
     for i in range(offset, offset + n):
-        t = time.perf_counter()
-        env.reset(options={"index": i})
-        first.append(time.perf_counter() - t)
+        first.append(timed(lambda i=i: env.reset(options={"index": i}))[0])
         env.reset(options={"index": i - 1})
-        t = time.perf_counter()
-        env.reset(options={"index": i})
-        cached.append(time.perf_counter() - t)
+        cached.append(timed(lambda i=i: env.reset(options={"index": i}))[0])
     seen: set[int] = set()
     insts = list(inst_mod._CACHE.values())[-n:]
     for x in insts:
         x.data  # noqa: B018  (the compiled data of a stepped instance)
     mib = sum(_nbytes(x, seen) for x in insts) / len(insts) / 2**20
-    return statistics.median(first), statistics.median(cached), mib
+    return median(first), median(cached), mib
 
 
 def main() -> None:

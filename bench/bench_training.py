@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import subprocess
 import sys
 import time
@@ -36,6 +35,7 @@ from typing import Any
 import numba
 import numpy as np
 import torch
+from _timing import interleaved, median  # bench/ is on sys.path
 
 if str(Path(__file__).resolve().parents[1]) not in sys.path:  # training/ is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -134,13 +134,19 @@ def main() -> None:
             warm.reset(options={"index": i})
         setup = time.perf_counter() - t
         venv = BatchedVecEnv(ENV_ID_V1, env_kwargs, st["n_envs"])
-        rnd, ppo, upd = [], [], []
-        for r in range(args.repeats):
-            rnd.append(random_rate(venv, 8 * int(kwargs["n_steps"]) * venv.num_envs, r))
-            p, u = ppo_rate(venv, kwargs, args.rollouts, args.seed + r)
-            ppo.append(p)
-            upd.append(u)
-        R, P = statistics.median(rnd), statistics.median(ppo)
+        steps = 8 * int(kwargs["n_steps"]) * venv.num_envs
+        runs = interleaved(
+            {
+                "random": lambda r, venv=venv, steps=steps: random_rate(venv, steps, r),
+                "ppo": lambda r, venv=venv, kwargs=kwargs: ppo_rate(
+                    venv, kwargs, args.rollouts, args.seed + r
+                ),
+            },
+            args.repeats,
+        )
+        rnd = runs["random"]
+        ppo, upd = [p for p, _ in runs["ppo"]], [u for _, u in runs["ppo"]]
+        R, P = median(rnd), median(ppo)
         runs_r, runs_p = (", ".join(f"{x:,.0f}" for x in xs) for xs in (rnd, ppo))
         print(
             f"{what}: n_envs {st['n_envs']}, n_steps {kwargs['n_steps']}, batch "
@@ -149,7 +155,7 @@ def main() -> None:
             f"{env_kwargs.get('suite_size')} instances {setup:.1f} s\n"
             f"  random actions {R:9,.0f} env-steps/s  (runs {runs_r})\n"
             f"  MaskablePPO    {P:9,.0f} env-steps/s  (runs {runs_p}; "
-            f"updates {100 * statistics.median(upd):.0f}% of the time)\n"
+            f"updates {100 * median(upd):.0f}% of the time)\n"
             f"  MaskablePPO / random actions: {P / R:.2f}",
             flush=True,
         )

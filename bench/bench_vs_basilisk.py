@@ -42,13 +42,10 @@ import os
 import platform
 import pstats
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -60,6 +57,7 @@ for _p in (str(ROOT), str(ROOT / "bench")):
     if _p not in sys.path:
         sys.path.insert(0, _p)
 
+from _timing import median, median_time, timed  # noqa: E402
 from bench_basilisk import paper_like_problem  # noqa: E402
 
 from attgym import MRPGrid, evaluate_path  # noqa: E402
@@ -234,10 +232,10 @@ def _count_worker(repeats: int) -> None:
             out[f"{name}|{method}"] = {
                 "expansions": sorts,
                 "evaluations": evals - 1,  # the last one is Reset's final cost
-                "grid_s": statistics.median(r[2] for r in runs),
-                "search_s": statistics.median(r[3] for r in runs),
-                "rest_s": statistics.median(r[4] - r[2] - r[3] for r in runs),
-                "reset_s": statistics.median(r[4] for r in runs),
+                "grid_s": median(r[2] for r in runs),
+                "search_s": median(r[3] for r in runs),
+                "rest_s": median(r[4] - r[2] - r[3] for r in runs),
+                "reset_s": median(r[4] for r in runs),
             }
     json.dump(out, sys.stdout)
 
@@ -295,10 +293,6 @@ class Row:
     basilisk_phases_ms: dict[str, float] = field(default_factory=dict)
 
 
-def _median_ms(values: list[float]) -> float:
-    return 1e3 * statistics.median(values)
-
-
 def time_case(
     name: str,
     prob: BasiliskProblem,
@@ -315,12 +309,11 @@ def time_case(
     for _ in range(repeats):  # interleaved, so that drifts in machine load hit both
         bsk.append(run_basilisk(p))
         clear_grid_cache()
-        t0 = time.perf_counter()
-        ours = plan(sc, method=method, cost="C0")
-        wall.append(time.perf_counter() - t0)
+        t, ours = timed(lambda: plan(sc, method=method, cost="C0"))
+        wall.append(t)
         phases.append(ours.timings)
     res = bsk[0]
-    t_ours, t_bsk = _median_ms(wall), _median_ms([r.wall_time_s for r in bsk])
+    t_ours, t_bsk = 1e3 * median(wall), 1e3 * median(r.wall_time_s for r in bsk)
     c = None if counts is None else counts.get(f"{name}|{method}")
     # the same attitudes (a boundary node and its antipodal twin are one attitude)
     same = ours.waypoints.shape == res.path.shape and bool(
@@ -355,9 +348,9 @@ def time_case(
         basilisk_reached_goal=res.reached_goal,
         same_path=same,
         attgym_phases_ms={
-            "grid": _median_ms([t["grid_s"] for t in phases]),
-            "search": _median_ms([t["search_s"] for t in phases]),
-            "evaluation": _median_ms([t["evaluation_s"] for t in phases]),
+            "grid": 1e3 * median(t["grid_s"] for t in phases),
+            "search": 1e3 * median(t["search_s"] for t in phases),
+            "evaluation": 1e3 * median(t["evaluation_s"] for t in phases),
         },
         basilisk_phases_ms=bsk_phases,
     )
@@ -366,37 +359,28 @@ def time_case(
 # --------------------------------------------------------------------------- profile
 
 
-def _timeit(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    out = fn()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return _median_ms(ts), out
-
-
 def attgym_phases(prob: BasiliskProblem, method: str, repeats: int) -> dict[str, float]:
     """Time attgym's planning phases one by one (ms, medians), as :func:`attgym.plan` runs them.
 
     Uses attgym's internals (the steps of ``plan`` and of ``evaluate_path``); profiling only.
+    The time per evaluation of an effort search is in us.
     """
     from attgym.model.costs import _series, quadrature_nodes
 
     p = dataclasses.replace(prob, effort=method == "effort")
     sc = scenario_from_problem(p)
-    out: dict[str, float] = {}
-    out["MRPGrid build"], base = _timeit(lambda: MRPGrid(sc.N, sc.constraints), repeats)
-    out["component_labels"], labels = _timeit(lambda: astar.component_labels(base), repeats)
-    out["with_endpoints"], (grid, i0, i1) = _timeit(
+    out: dict[str, float] = {}  # s
+    out["MRPGrid build"], base = median_time(lambda: MRPGrid(sc.N, sc.constraints), repeats)
+    out["component_labels"], labels = median_time(lambda: astar.component_labels(base), repeats)
+    out["with_endpoints"], (grid, i0, i1) = median_time(
         lambda: base.with_endpoints(sc.sigma_start, sc.sigma_goal), repeats
     )
-    out["check_reachable"], _ = _timeit(
+    out["check_reachable"], _ = median_time(
         lambda: astar.check_reachable(grid, i0, i1, labels), repeats
     )
     if method == "metric":
         cap = 4 * len(grid)
-        out["search"], res = _timeit(
+        out["search"], res = median_time(
             lambda: astar.metric_astar(grid, i0, i1, cap, "angle"), repeats
         )
     else:
@@ -405,35 +389,35 @@ def attgym_phases(prob: BasiliskProblem, method: str, repeats: int) -> dict[str,
             model = CostModel(sc, c0_only=True)
             return astar.effort_astar(grid, i0, i1, model, "C0", 2000)
 
-        out["search"], res = _timeit(search, repeats)
-        out["  per evaluation (us)"] = 1e3 * out["search"] / max(res.evaluations, 1)
+        out["search"], res = median_time(search, repeats)
+        out["  per evaluation (us)"] = out["search"] / max(res.evaluations, 1)
     wp = grid.sigma[res.node_path]
-    out["evaluate_path (total)"], _ = _timeit(lambda: evaluate_path(sc, wp), repeats)
-    out["  Trajectory.fit"], traj = _timeit(
+    out["evaluate_path (total)"], _ = median_time(lambda: evaluate_path(sc, wp), repeats)
+    out["  Trajectory.fit"], traj = median_time(
         lambda: Trajectory.fit(
             wp, sc.omega_BN_B_start, sc.omega_BN_B_goal, sc.omega_avg, sc.time_law, sc.fit
         ),
         repeats,
     )
-    out["  worst_margin (2001 samples)"], _ = _timeit(
+    out["  worst_margin (2001 samples)"], _ = median_time(
         lambda: traj.worst_margin(sc.constraints, 2001), repeats
     )
     tt = traj.uniform_times(2001)
-    out["    of which traj.states(2001)"], _ = _timeit(lambda: traj.states(tt), repeats)
+    out["    of which traj.states(2001)"], _ = median_time(lambda: traj.states(tt), repeats)
     spl = bspline.spline_of(traj.knots, traj.ctrl, traj.degree)
-    out["    (spline value alone, 2001)"], _ = _timeit(lambda: spl(tt / traj.T), repeats)
+    out["    (spline value alone, 2001)"], _ = median_time(lambda: spl(tt / traj.T), repeats)
     om0 = np.array(sc.Omega_start)
-    out["  series + wheels, 100 uniform"], _ = _timeit(
+    out["  series + wheels, 100 uniform"], _ = median_time(
         lambda: _series(sc, traj, traj.uniform_times(sc.samples), "exact", om0), repeats
     )
     tq, _w = quadrature_nodes(traj.knots, sc.samples, traj.T)
-    out["  series + wheels, GL nodes"], _ = _timeit(
+    out["  series + wheels, GL nodes"], _ = median_time(
         lambda: _series(sc, traj, tq, "exact", om0), repeats
     )
-    out["  C0 alone (CostModel, compiled)"], _ = _timeit(
+    out["  C0 alone (CostModel, compiled)"], _ = median_time(
         lambda: CostModel(sc, c0_only=True).costs(np.ascontiguousarray(wp)), repeats
     )
-    return out
+    return {k: (1e6 if k.endswith("(us)") else 1e3) * v for k, v in out.items()}
 
 
 def cprofile_plan(prob: BasiliskProblem, method: str, top: int = 18) -> str:

@@ -50,6 +50,7 @@ from attgym.benchmark.results import (
     atomic_write_text,
 )
 from attgym.plotting import _COLORS, _STYLES  # one palette for every figure
+from attgym.tables import text_table
 
 __all__ = [
     "REPORT_SCHEMA_VERSION",
@@ -275,21 +276,11 @@ def format_table(
     results = [c if isinstance(c, Comparison) else Comparison.from_dict(c) for c in items]
     gap_list = None if gaps is None else [_as_comparison(g) for g in gaps]
     header, rows = _table_rows(results, gap_list)
-    widths = [max(len(x) for x in col) for col in zip(header, *rows, strict=True)]
-
-    def line(cells: list[str]) -> str:
-        return "  ".join(
-            c.ljust(w) if j == 0 else c.rjust(w)
-            for j, (c, w) in enumerate(zip(cells, widths, strict=True))
-        ).rstrip()
-
     title = ""
     if results:
         c0 = results[0]
         title = f"{c0.cost} cost ratio vs {c0.reference_solver} on {c0.suite}-v{c0.suite_version}\n"
-    return title + "\n".join(
-        [line(header), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
-    )
+    return title + text_table(rows, header, align="l" + "r" * (len(header) - 1))
 
 
 # --------------------------------------------------------------------------- figures

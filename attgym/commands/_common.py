@@ -1,4 +1,4 @@
-"""Helpers the ``attgym`` subcommands share: errors, scenario files, output, tables.
+"""Helpers the ``attgym`` subcommands share: errors, scenario files, output, CSV.
 
 :class:`CLIError` is a usage or input error (one line, exit 2). The command modules import
 these from here, never from :mod:`attgym.cli` (which imports them: no cycle).
@@ -63,7 +63,7 @@ from __future__ import annotations
 import json
 import os
 import tomllib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -82,7 +82,6 @@ __all__ = [
     "atomic_open",
     "atomic_savefig",
     "atomic_write_text",
-    "format_table",
     "load_scenario_file",
     "output_folder",
     "parse_scenario_dict",
@@ -300,57 +299,7 @@ def atomic_savefig(fig: Any, path: str | os.PathLike[str], dpi: float = 120.0) -
     return Path(path)
 
 
-# -- tables and CSV ---------------------------------------------------------------------------
-def format_table(rows: Sequence[Sequence[Any]], headers: Sequence[str] | None = None) -> str:
-    """Plain-text table with aligned columns (numbers right-aligned).
-
-    Parameters
-    ----------
-    rows : sequence of sequences
-        Cells; floats are printed with 6 significant digits.
-    headers : sequence of str, optional
-
-    Returns
-    -------
-    str
-    """
-
-    def cell(x: Any) -> str:
-        if isinstance(x, float):
-            return f"{x:.6g}"
-        return str(x)
-
-    table = [[cell(x) for x in r] for r in rows]
-    if headers is not None:
-        table.insert(0, list(headers))
-    if not table:
-        return ""
-    widths = [
-        max(len(r[c]) for r in table if c < len(r)) for c in range(max(len(r) for r in table))
-    ]
-    numeric = [
-        all(_looks_numeric(r[c]) for r in table[1 if headers else 0 :] if c < len(r))
-        for c in range(len(widths))
-    ]
-    lines = []
-    for n, r in enumerate(table):
-        parts = [
-            (v.rjust(widths[c]) if numeric[c] else v.ljust(widths[c])) for c, v in enumerate(r)
-        ]
-        lines.append("  ".join(parts).rstrip())
-        if n == 0 and headers is not None:
-            lines.append("  ".join("-" * w for w in widths))
-    return "\n".join(lines)
-
-
-def _looks_numeric(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
-
-
+# -- CSV ------------------------------------------------------------------------------------------
 def trajectory_csv_text(evaluation: Any) -> str:
     """Time series of an evaluation as CSV, one header row with units.
 

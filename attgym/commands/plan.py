@@ -29,6 +29,7 @@ from pathlib import Path
 from attgym.commands import _common as common
 from attgym.io import OutputFolder, OutputFolderError
 from attgym.model.costs import MAX_SERIES_SAMPLES, evaluate_path
+from attgym.tables import text_table
 
 ORDER = 10
 
@@ -218,7 +219,7 @@ def summary(p: object, name: str) -> str:
         ("evaluations", str(p.evaluations)),
         ("wall time [ms]", f"{1e3 * p.wall_time_s:.1f}"),
     ]
-    return common.format_table(rows)
+    return text_table(rows)
 
 
 def _figures(p: object, folder: OutputFolder, prefix: str, series: object) -> None:

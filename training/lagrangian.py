@@ -17,6 +17,8 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 
+from attgym.model.limits import is_bool
+
 __all__ = ["LagrangianPenalty"]
 
 
@@ -45,7 +47,7 @@ class LagrangianPenalty(gym.Wrapper[Any, Any, Any, Any]):
     ) -> None:
         super().__init__(env)
         for name, v in (("lam", lam), ("lr", lr), ("cost_limit", cost_limit)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            if is_bool(v) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"{name}={v!r} must be a finite number")
             if v < 0:
                 raise ValueError(f"{name}={v!r} must be >= 0")

@@ -30,6 +30,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from attgym.envs import ENV_ID
 from attgym.io import sha256_file
+from attgym.model.limits import is_bool
 from training.envs import parse_wrappers
 
 #: Algorithms by CLI name.
@@ -134,7 +135,7 @@ def _schedule(key: str, value: Any) -> Any:
     if isinstance(value, str) and value.startswith("lin_"):
         return LinearSchedule(float(value[4:]), 0.0, 1.0)
     value = _number(value)
-    if not isinstance(value, int | float) or isinstance(value, bool):
+    if not isinstance(value, int | float) or is_bool(value):
         raise ValueError(f"{key}={value!r}: expected a number or 'lin_<number>'")
     return float(value)
 

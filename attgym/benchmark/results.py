@@ -22,10 +22,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from attgym.constants import COST_NAMES, ENV_ID
 from attgym.io import atomic_write_bytes, atomic_write_text, dist_version, load_json, machine_info
+from attgym.model.limits import is_bool, is_integer
+from attgym.records import field_names, key_problems, record_dict
 
 __all__ = [
     "COST_NAMES",
@@ -75,7 +75,7 @@ def _check_str(name: str, v: Any, allow_empty: bool = False) -> str:
 
 
 def _check_int(name: str, v: Any, minimum: int | None = None) -> int:
-    if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
+    if not is_integer(v):
         raise TypeError(f"{name} must be an int, got {type(v).__name__}")
     if minimum is not None and v < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {v}")
@@ -83,7 +83,7 @@ def _check_int(name: str, v: Any, minimum: int | None = None) -> int:
 
 
 def _check_float(name: str, v: Any) -> float:
-    if isinstance(v, bool | np.bool_):
+    if is_bool(v):
         raise TypeError(f"{name} must be a real number, got bool")
     try:
         x = float(v)
@@ -159,7 +159,7 @@ class InstanceResult:
         set_(self, "index", _check_int("index", self.index, 0))
         _check_str("instance_hash", self.instance_hash)
         _check_str("solver", self.solver)
-        if not isinstance(self.success, bool | np.bool_):
+        if not is_bool(self.success):
             raise TypeError(f"success must be a bool, got {type(self.success).__name__}")
         set_(self, "success", bool(self.success))
         where = f"{self.solver} on {self.suite}[{self.index}]"
@@ -221,39 +221,12 @@ class InstanceResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (all fields)."""
-        return {
-            "suite": self.suite,
-            "index": self.index,
-            "instance_hash": self.instance_hash,
-            "solver": self.solver,
-            "success": self.success,
-            "costs": dict(self.costs),
-            "wall_time_s": self.wall_time_s,
-            "min_margin_deg": self.min_margin_deg,
-            "steps": self.steps,
-            "expansions": self.expansions,
-            "waypoints": None if self.waypoints is None else [list(r) for r in self.waypoints],
-            "failure": self.failure,
-        }
+        return record_dict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> InstanceResult:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        known = {
-            "suite",
-            "index",
-            "instance_hash",
-            "solver",
-            "success",
-            "costs",
-            "wall_time_s",
-            "min_margin_deg",
-            "steps",
-            "expansions",
-            "waypoints",
-            "failure",
-        }
-        extra = sorted(set(d) - known)
+        extra, _ = key_problems(d, field_names(cls))
         if extra:
             raise ValueError(f"unknown InstanceResult fields {extra}")
         return cls(**dict(d))
@@ -400,21 +373,7 @@ class RunResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict, with the layout version under ``"schema"`` (``timing`` if set)."""
-        d = {
-            "schema": RESULTS_SCHEMA_VERSION,
-            "solver": self.solver,
-            "suite": self.suite,
-            "suite_version": self.suite_version,
-            "env_id": self.env_id,
-            "package_version": self.package_version,
-            "seed": self.seed,
-            "machine": dict(self.machine),
-            "created": self.created,
-            "results": [r.to_dict() for r in self.results],
-        }
-        if self.timing is not None:
-            d["timing"] = dict(self.timing)
-        return d
+        return {"schema": RESULTS_SCHEMA_VERSION, **record_dict(self, omit_none=("timing",))}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RunResult:

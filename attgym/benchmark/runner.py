@@ -67,6 +67,7 @@ from attgym.benchmark.tasks import (
 )
 from attgym.constants import DEFAULT_COST, DEFAULT_FEASIBILITY, ENV_ID, REFERENCE_ETA
 from attgym.io import load_json
+from attgym.model.limits import is_bool, is_integer
 from attgym.model.objective import Objective
 from attgym.policies.planner import astar_solver_name
 from attgym.scenarios.suites import Suite
@@ -378,7 +379,7 @@ def run_side_by_side(
             )
         envs.append(env)
     idx = list(range(len(s))) if indices is None else [s.check_index(i) for i in indices]
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if not is_integer(workers, numpy=False) or workers < 1:
         raise ValueError(f"workers={workers!r} must be a positive integer (processes)")
     n_workers = max(1, min(workers, len(idx) // _SIDE_CHUNK))
     desc = f"{s.id}, " + (names[0] if len(names) == 1 else f"{len(names)} solvers")
@@ -815,7 +816,7 @@ def run_astar(
     s = as_suite(suite)
     obj = run_objective(objective, cost, eta, feasibility)
     solver = astar_solver_name(method, objective=obj)
-    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
+    if workers is not None and (is_bool(workers) or int(workers) < 1):
         raise ValueError(f"workers={workers!r} must be a positive integer or None")
     n = len(s)
     header = _header(s, solver, method, obj)

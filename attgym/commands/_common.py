@@ -1,4 +1,4 @@
-"""Helpers the ``attgym`` subcommands share: errors, scenario files, output, tables.
+"""Helpers the ``attgym`` subcommands share: errors, scenario files, output, CSV.
 
 :class:`CLIError` is a usage or input error (one line, exit 2). The command modules import
 these from here, never from :mod:`attgym.cli` (which imports them: no cycle).
@@ -61,11 +61,9 @@ Example (TOML)::
 from __future__ import annotations
 
 import json
-import math
-import numbers
 import os
 import tomllib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -74,7 +72,7 @@ import numpy as np
 from attgym import io as _io
 from attgym.io import atomic_open, atomic_write_text, load_json
 from attgym.model.constraints import constraint_from_dict
-from attgym.model.limits import short_repr
+from attgym.model.limits import is_finite_real, is_integer, short_repr
 from attgym.model.scenario import Scenario
 from attgym.model.spacecraft import Spacecraft
 
@@ -84,7 +82,6 @@ __all__ = [
     "atomic_open",
     "atomic_savefig",
     "atomic_write_text",
-    "format_table",
     "load_scenario_file",
     "output_folder",
     "parse_scenario_dict",
@@ -115,17 +112,8 @@ _CHOICES = {
 }
 
 
-def _is_real(x: Any) -> bool:
-    if not isinstance(x, numbers.Real) or isinstance(x, bool):
-        return False
-    try:
-        return math.isfinite(float(x))
-    except OverflowError:  # an integer too large for a float
-        return False
-
-
-def _is_int(x: Any) -> bool:
-    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
+_is_real = is_finite_real
+_is_int = is_integer
 
 
 def _spacecraft(value: Any) -> Spacecraft:
@@ -311,57 +299,7 @@ def atomic_savefig(fig: Any, path: str | os.PathLike[str], dpi: float = 120.0) -
     return Path(path)
 
 
-# -- tables and CSV ---------------------------------------------------------------------------
-def format_table(rows: Sequence[Sequence[Any]], headers: Sequence[str] | None = None) -> str:
-    """Plain-text table with aligned columns (numbers right-aligned).
-
-    Parameters
-    ----------
-    rows : sequence of sequences
-        Cells; floats are printed with 6 significant digits.
-    headers : sequence of str, optional
-
-    Returns
-    -------
-    str
-    """
-
-    def cell(x: Any) -> str:
-        if isinstance(x, float):
-            return f"{x:.6g}"
-        return str(x)
-
-    table = [[cell(x) for x in r] for r in rows]
-    if headers is not None:
-        table.insert(0, list(headers))
-    if not table:
-        return ""
-    widths = [
-        max(len(r[c]) for r in table if c < len(r)) for c in range(max(len(r) for r in table))
-    ]
-    numeric = [
-        all(_looks_numeric(r[c]) for r in table[1 if headers else 0 :] if c < len(r))
-        for c in range(len(widths))
-    ]
-    lines = []
-    for n, r in enumerate(table):
-        parts = [
-            (v.rjust(widths[c]) if numeric[c] else v.ljust(widths[c])) for c, v in enumerate(r)
-        ]
-        lines.append("  ".join(parts).rstrip())
-        if n == 0 and headers is not None:
-            lines.append("  ".join("-" * w for w in widths))
-    return "\n".join(lines)
-
-
-def _looks_numeric(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
-
-
+# -- CSV ------------------------------------------------------------------------------------------
 def trajectory_csv_text(evaluation: Any) -> str:
     """Time series of an evaluation as CSV, one header row with units.
 

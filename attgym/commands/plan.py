@@ -31,6 +31,7 @@ from attgym.constants import COST_NAMES, DEFAULT_COST
 from attgym.io import OutputFolder, OutputFolderError
 from attgym.model.costs import MAX_SERIES_SAMPLES, evaluate_path
 from attgym.model.objective import Objective
+from attgym.tables import text_table
 
 ORDER = 10
 
@@ -223,7 +224,7 @@ def summary(p: object, name: str) -> str:
         ("evaluations", str(p.evaluations)),
         ("wall time [ms]", f"{1e3 * p.wall_time_s:.1f}"),
     ]
-    return common.format_table(rows)
+    return text_table(rows)
 
 
 def _figures(p: object, folder: OutputFolder, prefix: str, series: object) -> None:

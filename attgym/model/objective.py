@@ -41,7 +41,7 @@ from attgym.constants import (
     FEASIBILITY_RULES,
     OBJECTIVE_COSTS,
 )
-from attgym.model.limits import short_repr
+from attgym.model.limits import is_bool, short_repr
 
 if TYPE_CHECKING:
     from attgym.model.certification import CurveChecker
@@ -57,7 +57,7 @@ METRIC_INDEX = OBJECTIVE_COSTS.index("metric")
 
 def _as_float(value: object) -> float | None:
     """A real number (not a bool) as a float; ``inf`` for an integer too large for one."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if is_bool(value) or not isinstance(value, numbers.Real):
         return None
     try:
         return float(value)
@@ -69,7 +69,7 @@ def _is_default(value: object, default: object) -> bool:
     """Whether a keyword was left at (or set to) its default: a plain equal value."""
     if value is default:
         return True
-    if isinstance(value, bool) or not isinstance(value, str | int | float):
+    if is_bool(value) or not isinstance(value, str | int | float):
         return False
     return isinstance(value, str) == isinstance(default, str) and value == default
 

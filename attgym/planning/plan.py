@@ -14,7 +14,6 @@ read-only), so planning many instances on the same grid skips the build.
 from __future__ import annotations
 
 import math
-import numbers
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -47,6 +46,7 @@ from attgym.model.costs import (
     NonFiniteResultError,
     evaluate_path,
 )
+from attgym.model.limits import is_integer
 from attgym.model.objective import Objective
 from attgym.model.problem import ProblemGraph, clear_caches
 from attgym.model.scenario import Scenario
@@ -350,17 +350,9 @@ def plan(
         objective, cost=cost, eta=eta, feasibility=feasibility, margin_deg=margin_deg
     )
     heuristic = _check_choice("heuristic", heuristic, HEURISTICS)
-    if max_expansions is not None and (
-        isinstance(max_expansions, bool)
-        or not isinstance(max_expansions, numbers.Integral)
-        or max_expansions < 1
-    ):
+    if max_expansions is not None and (not is_integer(max_expansions) or max_expansions < 1):
         raise ValueError(f"max_expansions={max_expansions!r} must be a positive integer or None")
-    if beam_width is not None and (
-        isinstance(beam_width, bool)
-        or not isinstance(beam_width, numbers.Integral)
-        or beam_width < 1
-    ):
+    if beam_width is not None and (not is_integer(beam_width) or beam_width < 1):
         raise ValueError(f"beam_width={beam_width!r} must be a positive integer or None")
     overrides = {
         k: v

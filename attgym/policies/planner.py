@@ -21,6 +21,7 @@ from attgym.constants import (
     REFERENCE_ETA,
 )
 from attgym.core.ties import tie_round
+from attgym.model.limits import is_integer
 from attgym.model.objective import Objective
 from attgym.policies.base import BoolArray, PlannerPolicy, PlannerSolution, Policy, PolicyError
 
@@ -159,7 +160,7 @@ class RecedingBeamPolicy(Policy):
 
     def __init__(self, width: int = 8, cost: str | None = None, with_astar: bool = False) -> None:
         super().__init__()
-        if isinstance(width, bool) or not isinstance(width, int | np.integer) or width < 1:
+        if not is_integer(width) or width < 1:
             raise PolicyError(f"width={width!r} must be an integer >= 1")
         if cost is not None:
             try:

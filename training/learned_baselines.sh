@@ -6,11 +6,14 @@
 # run record beside the curves. A finished run is read back and an interrupted one
 # resumes, so the script can be rerun until it completes. Groups:
 #   default  MaskablePPO from scratch, default observation, 3 seeds x 1M
-#   turn     the same with the per-action turn features, 3 seeds x 1M
+#   turn     the same with the per-action turn features and ProgressShaping, 3 seeds x 1M
 #   shipped  MaskablePPO from scratch, the shipped policy's observation, 5 seeds x 2M
 #   penalty  the shipped group with violation:penalty (the violation depth in the reward)
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   shaping  reward ablation: the default group with the v0 block's ProgressShaping
+#   imitation  the 40k-step runs from imitation starts (SlotPolicy: behaviour cloning of
+#            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
+#            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
 # SEEDS="0 1" limits the shipped and penalty groups to those seeds (the curves use the finished runs).
 set -e
@@ -51,9 +54,11 @@ for G in $GROUPS; do
     ;;
   turn)
     OUT=docs/results/learning/scratch-turn
-    for S in 0 1 2; do run runs/scratch_turnplain_$S $OUT maskable_ppo 1000000 $S --env-kwargs $TURN_OBS; done
+    for S in 0 1 2; do
+      run runs/scratch_turn_$S $OUT maskable_ppo 1000000 $S --hyperparams "$SHAPING" --env-kwargs $TURN_OBS
+    done
     $PY -m training.curves $BASE --out $OUT \
-      --group "MaskablePPO from scratch, turn features (v1)=$(dirs scratch_turnplain 0 1 2)"
+      --group "MaskablePPO from scratch, turn features, with ProgressShaping (v1)=$(dirs scratch_turn 0 1 2)"
     ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped
@@ -88,6 +93,44 @@ for G in $GROUPS; do
       --group "with ProgressShaping (training-time wrapper)=$(dirs scratch_shaped 0 1 2)" \
       --group "the registered environment's reward=$(dirs scratch_plain 0 1 2)"
     ;;
-  *) echo "unknown group $G (default, turn, shipped, penalty, noop, shaping)" >&2; exit 2 ;;
+  imitation)
+    SLOT=training/hyperparams/maskable_ppo_slot.yml
+    E40="-n 40000 --eval-freq 10000 --eval-suite val --eval-episodes 50 --no-progress --no-tensorboard -v 0"
+    for S in 0 1 2 3 4; do
+      BC=runs/slot_bc_$S
+      mkdir -p $BC
+      if [ "$S" != "0" ] && [ ! -f $BC/demos.npz ]; then  # the demonstrations of seed 0, reused
+        cp runs/slot_bc_0/demos.npz runs/slot_bc_0/demos.json $BC/
+      fi
+      [ -f $BC/pretrained.zip ] || $PY -m training.pretrain --env $ENV --expert best-known \
+        --conf-file $SLOT --seed $S --log-dir $BC --no-progress
+      FT=runs/slot_ft_$S
+      [ -f $FT/run.json ] || $PY -m training.train --algo maskable_ppo --env $ENV --conf-file $SLOT \
+        --seed $S --init-from $BC/pretrained.zip $E40 --log-dir $FT
+      mkdir -p $FT/eval/policies
+      cp $BC/pretrained_policy.npz $FT/eval/policies/policy_000000000.npz  # step 0: the clone
+    done
+    for S in 0 1 2; do
+      [ -f runs/abl_mppo_$S/run.json ] || $PY -m training.train --algo maskable_ppo --env $ENV \
+        --seed $S $E40 --hyperparams "$SHAPING" --env-kwargs $DEFAULT_OBS --log-dir runs/abl_mppo_$S
+      [ -f runs/abl_ppo_$S/run.json ] || $PY -m training.train --algo ppo --env $ENV --seed $S \
+        $E40 --log-dir runs/abl_ppo_$S
+      [ -f runs/abl_dqn_$S/run.json ] || $PY -m training.train --algo dqn --env $ENV --seed $S \
+        $E40 --log-dir runs/abl_dqn_$S
+    done
+    for S in 0 1 2; do  # resumes a run cut short; a finished one is read back
+      $PY -m training.dagger --conf-file $SLOT --env-kwargs suite_size:6000 --seed $S \
+        --rounds 6 --first 1500 --per-round 750 --log-dir runs/dagger_$S
+    done
+    $PY -m training.curves \
+      --group "SlotPolicy, BC of best-known + MaskablePPO (v1, shipped observation)=$(dirs slot_ft 0 1 2 3 4)" \
+      --group "MaskablePPO, MLP, default observation=$(dirs abl_mppo 0 1 2)" \
+      --group "PPO, MLP, no-op variant=$(dirs abl_ppo 0 1 2)" \
+      --group "DQN, MLP, no-op variant=$(dirs abl_dqn 0 1 2)" \
+      --group "SlotPolicy, DAgger of the receding-beam expert (v1, shipped observation)=$(dirs dagger 0 1 2)" \
+      --baseline "shipped policy=reference" --baseline "rollout-feasible=rollout-feasible" \
+      --out docs/results/learning
+    ;;
+  *) echo "unknown group $G (default, turn, shipped, penalty, noop, shaping, imitation)" >&2; exit 2 ;;
   esac
 done

@@ -3,6 +3,7 @@
 Scores, against effort A* with ``--cost`` (the stored reference):
 
 * the shipped reference policy (``attgym/data/policies/reference.npz``), if present;
+* the shipped from-scratch policy (``attgym/data/policies/ppo-scratch.npz``), if present;
 * the built-in baselines ``greedy``, ``rollout``, ``rollout-feasible``, ``beam`` (beam
   search of width 16 with effort A*'s priority) and ``random`` (seeded);
 * metric A* and effort A* under every cost;
@@ -43,7 +44,8 @@ if TYPE_CHECKING:
 ORDER = 25
 
 _DESCRIPTION = """\
-Run the benchmark on a suite: the shipped reference policy (if present), the greedy,
+Run the benchmark on a suite: the shipped policies (the reference clone and the
+from-scratch MaskablePPO, where present), the greedy,
 rollout, beam and random baselines, and the stored A* runs, each scored against effort
 A* with --cost (docs/design.md §8), with their gap to the stored best-known costs (C1).
 Prints the summary table and writes the report (Markdown + JSON + PNG) and the runs
@@ -118,7 +120,13 @@ def run(args: argparse.Namespace) -> int:
         run_side_by_side,
     )
     from attgym.commands.report import write
-    from attgym.policies import REFERENCE_POLICY_PATH, AStarPolicy, PolicyError, load_policy
+    from attgym.policies import (
+        PPO_SCRATCH_POLICY_PATH,
+        REFERENCE_POLICY_PATH,
+        AStarPolicy,
+        PolicyError,
+        load_policy,
+    )
 
     t0 = time.perf_counter()
     objective = _scoring.objective_from_args(args)
@@ -142,6 +150,8 @@ def run(args: argparse.Namespace) -> int:
             f"no shipped reference policy at {REFERENCE_POLICY_PATH} (train one with the tools "
             "in training/ and export it as .npz); scored the baselines only"
         )
+    if PPO_SCRATCH_POLICY_PATH.is_file():
+        specs.append("ppo-scratch")
     if not args.no_baselines:
         specs += ["greedy", "rollout", "rollout-feasible", "beam", "random"]
     specs += list(args.policy)

@@ -30,6 +30,8 @@ Policies
 spec                       policy
 =========================  ==================================================================
 ``"reference"``            the shipped ``attgym/data/policies/reference.npz``
+``"ppo-scratch"``          the shipped ``attgym/data/policies/ppo-scratch.npz``: MaskablePPO
+                           trained from scratch (no imitation), selected on ``val``
 ``path/to/policy.npz``     :meth:`MLPPolicy.from_npz`, or :meth:`SlotPolicy.from_npz` for a
                            file of format ``attgym-slot-policy`` (safe: arrays only, no
                            code runs)
@@ -163,6 +165,7 @@ __all__ = [
     "NPZ_FORMAT",
     "NPZ_FORMAT_VERSION",
     "OBSERVATION_ENV_KWARGS",
+    "PPO_SCRATCH_POLICY_PATH",
     "REFERENCE_POLICY_PATH",
     "SLOT_NPZ_FORMAT",
     "AStarPolicy",
@@ -196,10 +199,14 @@ __all__ = [
 #: The shipped reference policy (may be absent in a source checkout).
 REFERENCE_POLICY_PATH = Path(__file__).resolve().parents[1] / "data" / "policies" / "reference.npz"
 
+#: The shipped policy that reinforcement learning reached alone: MaskablePPO from scratch.
+PPO_SCRATCH_POLICY_PATH = REFERENCE_POLICY_PATH.with_name("ppo-scratch.npz")
+
 
 #: Names accepted by :func:`load_policy` besides paths and ``module:function``.
 BUILTIN_POLICIES = (
     "reference",
+    "ppo-scratch",
     "greedy",
     "rollout",
     "rollout-feasible",
@@ -295,6 +302,13 @@ def load_policy(
                 "your own .npz with --policy"
             )
         return MLPPolicy.from_npz(REFERENCE_POLICY_PATH, name="reference")
+    if spec == "ppo-scratch":
+        if not PPO_SCRATCH_POLICY_PATH.is_file():
+            raise PolicyError(
+                f"no from-scratch policy is shipped at {str(PPO_SCRATCH_POLICY_PATH)!r}; "
+                "sh training/learned_baselines.sh trains the candidates (docs/learning.md)"
+            )
+        return MLPPolicy.from_npz(PPO_SCRATCH_POLICY_PATH, name="ppo-scratch")
     if spec == "greedy":
         return GreedyPolicy()
     if spec == "rollout":

@@ -92,11 +92,18 @@ def test_train_runs_on_the_batched_env(tmp_path):
     assert len(logs) == 1 and len(logs[0].read_text().splitlines()) > 2  # header + episodes
     record = json.loads((tmp_path / "run.json").read_text())
     assert record["vec"] == "batched" and record["num_timesteps"] >= 256
-    wrapper = "env_wrapper:training.lagrangian.LagrangianPenalty"
-    lagrangian = [wrapper if a == "env_wrapper:null" else a for a in args]
+    lagrangian = [*args, "--lagrangian", "lam:0.5", "lr:0.01"]
     lagrangian[lagrangian.index("--log-dir") + 1] = str(tmp_path / "w")
-    with pytest.raises(ValueError, match="LagrangianPenalty"):
-        T.main(lagrangian)
+    assert T.main(lagrangian) == 0  # on the batched environment, one multiplier
+    config = json.loads((tmp_path / "w" / "config.json").read_text())
+    assert config["hyperparams"]["env_wrapper"] == [
+        {"training.lagrangian.LagrangianPenalty": {"lam": 0.5, "lr": 0.01}}
+    ]
+    assert json.loads((tmp_path / "w" / "run.json").read_text())["vec"] == "batched"
+    bad = [*args, "--lagrangian", "mu:1"]
+    bad[bad.index("--log-dir") + 1] = str(tmp_path / "bad")
+    with pytest.raises(SystemExit, match="unknown \\['mu'\\]"):
+        T.main(bad)
 
 
 def test_auto_vec_is_batched_unless_a_wrapper_needs_single_envs():
@@ -106,8 +113,39 @@ def test_auto_vec_is_batched_unless_a_wrapper_needs_single_envs():
     lagrangian = [("training.lagrangian.LagrangianPenalty", {})]
     assert resolve_vec("auto", []) == "batched"
     assert resolve_vec("auto", shaping) == "batched"  # the shipped YAML's wrapper
-    assert resolve_vec("auto", shaping + lagrangian) == "subproc"
+    assert resolve_vec("auto", shaping + lagrangian) == "batched"  # both batched
+    assert resolve_vec("auto", [("training.shaping.SomethingElse", {})]) == "subproc"
     assert resolve_vec("dummy", []) == "dummy"
+
+
+def test_vec_lagrangian_penalty_equals_the_single_wrapper_at_a_fixed_multiplier():
+    """lr = 0: the batch's rewards are DummyVecEnv(LagrangianPenalty)'s; lr > 0 moves lambda."""
+    from training.lagrangian import VecLagrangianPenalty
+
+    kw = {**KW, "max_steps": 9}
+    n = 3
+    bat = VecLagrangianPenalty(BatchedVecEnv(ENV_ID_V1, kw, n), lam=2.0, lr=0.0)
+    wrappers = [("training.lagrangian.LagrangianPenalty", {"lam": 2.0, "lr": 0.0})]
+    dum = DummyVecEnv([lambda: make_env(ENV_ID_V1, kw, wrappers=wrappers) for _ in range(n)])
+    moving = VecLagrangianPenalty(BatchedVecEnv(ENV_ID_V1, kw, n), lam=0.0, lr=1.0)
+    for v in (bat, dum, moving):
+        v.seed(5)
+        v.reset()
+    rng = np.random.default_rng(2)
+    costs = 0.0
+    for _ in range(60):
+        m = get_action_masks(dum)
+        a = np.array([rng.choice(np.flatnonzero(m[b])) for b in range(n)])
+        _, r1, d1, i1 = bat.step(a)
+        _, r2, d2, _ = dum.step(a)
+        moving.step(a)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        costs += sum(float(i.get("constraint_cost", 0.0)) for i in i1)
+    assert costs > 0  # some random episodes violate, so the penalty acted
+    assert moving.lam > 0.0  # and dual ascent raised the multiplier
+    with pytest.raises(ValueError, match="lam=-1"):
+        VecLagrangianPenalty(BatchedVecEnv(ENV_ID_V1, kw, 1), lam=-1.0)
 
 
 def test_vec_progress_shaping_equals_the_single_wrapper():

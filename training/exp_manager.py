@@ -68,6 +68,7 @@ from training.utils import (
     _rng_state,
     build_model,
     load_policy_weights,
+    parse_key_values,
     prepare_hyperparams,
 )
 
@@ -77,9 +78,19 @@ _fail = run_setup.fail
 def _new_config(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     algo = args.algo or "maskable_ppo"
     env_id = args.env or ENV_ID_V1
-    hp = run_setup.resolve(
-        algo, env_id, args, updates={"n_envs": args.n_envs, "n_timesteps": args.n_timesteps}
-    )
+    updates: dict[str, Any] = {"n_envs": args.n_envs, "n_timesteps": args.n_timesteps}
+    hp = run_setup.resolve(algo, env_id, args, updates=updates)
+    if args.lagrangian is not None:  # the YAML's wrappers, then the Lagrangian penalty
+        try:
+            dual = parse_key_values(args.lagrangian, "--lagrangian")
+        except ValueError as exc:
+            raise _fail(str(exc)) from None
+        unknown = sorted(set(dual) - {"lam", "lr", "cost_limit"})
+        if unknown:
+            raise _fail(f"--lagrangian: unknown {unknown}; use lam, lr and cost_limit")
+        chain = [{name: dict(kw)} for name, kw in hp.settings["env_wrapper"]]
+        updates["env_wrapper"] = [*chain, {LAGRANGIAN_WRAPPER: dual}]
+        hp = run_setup.resolve(algo, env_id, args, updates=updates)
     settings = hp.settings
     init_from = _init_from(args.init_from, algo, settings)
     train_size = int(settings["env_kwargs"].get("suite_size") or SUITES["train"].default_size)
@@ -145,6 +156,7 @@ def _check_resume_args(args: argparse.Namespace, config: Mapping[str, Any]) -> N
         ("--env-kwargs", args.env_kwargs),
         ("--conf-file", args.conf_file),
         ("--eval-episodes", args.eval_episodes),
+        ("--lagrangian", args.lagrangian),
     ):
         if value is not None:
             raise _fail(f"{opt} cannot change on --resume (the run's config.json is used)")
@@ -174,7 +186,12 @@ def _load_state(run_dir: Path, algo: str) -> dict[str, Any]:
 _VEC_KINDS = {"BatchedVecEnv": "batched", "SubprocVecEnv": "subproc", "DummyVecEnv": "dummy"}
 
 #: env_wrapper entries the batched environment applies for the whole batch.
-VECTORISED_WRAPPERS = frozenset({"training.shaping.ProgressShaping"})
+VECTORISED_WRAPPERS = frozenset(
+    {"training.shaping.ProgressShaping", "training.lagrangian.LagrangianPenalty"}
+)
+
+#: The wrapper applied with ``--lagrangian`` (batched: :class:`VecLagrangianPenalty`).
+LAGRANGIAN_WRAPPER = "training.lagrangian.LagrangianPenalty"
 
 
 def resolve_vec(vec: str, wrappers: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
@@ -218,7 +235,13 @@ def _make_vec(
         from stable_baselines3.common.vec_env import VecMonitor
 
         from training.batched import BatchedVecEnv
+        from training.lagrangian import VecLagrangianPenalty
         from training.shaping import VecProgressShaping
+
+        batch_wrappers: dict[str, Callable[..., VecEnv]] = {
+            "training.shaping.ProgressShaping": VecProgressShaping,
+            LAGRANGIAN_WRAPPER: VecLagrangianPenalty,
+        }
 
         batched = BatchedVecEnv(env_id, env_kwargs, n_envs)
         batched.prepare_instances()  # set up the training suite once: no stalls, flat memory
@@ -233,8 +256,8 @@ def _make_vec(
                 k += 1
                 name = f"train_batched_{k}.monitor.csv"
             venv = VecMonitor(venv, str(monitor_dir / name), info_keywords=("is_success",))
-        for _, kwargs in wrappers:  # outside the monitor, as the single envs' wrappers
-            venv = VecProgressShaping(venv, **kwargs)
+        for name, kwargs in wrappers:  # outside the monitor, as the single envs' wrappers
+            venv = batch_wrappers[name](venv, **kwargs)
         return venv
     if vec == "subproc" and n_envs > 1:
         sub = SubprocVecEnv(fns)

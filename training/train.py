@@ -178,6 +178,16 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "written by training.pretrain (only its policy parameters are read, without "
         "unpickling; spaces and network shapes must match)",
     )
+    p.add_argument(
+        "--lagrangian",
+        nargs="*",
+        default=None,
+        metavar="KEY:VALUE",
+        help="train on r - lambda * constraint_cost with lambda learned by dual ascent "
+        "(training.lagrangian; one multiplier for the batched environment), after the "
+        "YAML's env_wrapper; optional lam (initial, default 0.1), lr (dual step a finished "
+        "episode, default 0.05), cost_limit (deg, default 0), e.g. --lagrangian lam:1 lr:0.01",
+    )
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument(
         "--torch-threads",

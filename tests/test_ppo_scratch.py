@@ -26,7 +26,7 @@ def test_it_is_a_builtin_weights_only_file():
 
 def test_a_missing_file_says_how_to_train_it(tmp_path, monkeypatch):
     monkeypatch.setattr(P, "PPO_SCRATCH_POLICY_PATH", tmp_path / "ppo-scratch.npz")
-    with pytest.raises(PolicyError, match="learned_baselines.sh"):
+    with pytest.raises(PolicyError, match=r"learned_baselines\.sh"):
         load_policy("ppo-scratch")
 
 
@@ -34,6 +34,7 @@ def test_it_solves_val_instances_feasibly_more_often_than_greedy():
     suite = get_suite("val", 40)
     ppo = run_policy("ppo-scratch", suite, progress=False)
     greedy = run_policy("greedy", suite, progress=False)
+
     def rate(run):
         return np.mean([feasible_success(r) for r in run.results])
 

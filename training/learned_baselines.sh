@@ -7,15 +7,16 @@
 # resumes, so the script can be rerun until it completes. Groups:
 #   default  MaskablePPO from scratch, default observation, 3 seeds x 1M
 #   turn     the same with the per-action turn features and ProgressShaping, 3 seeds x 1M
-#   shipped  MaskablePPO from scratch, the shipped policy's observation, 5 seeds x 2M
-#   penalty  the shipped group with violation:penalty (the violation depth in the reward)
+#   penalty  MaskablePPO from scratch, the shipped policy's observation and the YAML's
+#            violation:penalty (the violation depth in the reward), 3 seeds x 2M
+#   shipped  the same with violation:fail (a violating arrival only fails), 5 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   shaping  reward ablation: the default group with the v0 block's ProgressShaping
 #   imitation  the 40k-step runs from imitation starts (SlotPolicy: behaviour cloning of
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the shipped and penalty groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the penalty and shipped groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -43,7 +44,7 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default turn shipped penalty noop shaping}
+GROUPS=${*:-default turn penalty shipped noop shaping}
 for G in $GROUPS; do
   case $G in
   default)
@@ -62,9 +63,11 @@ for G in $GROUPS; do
     ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped
-    for S in ${SEEDS:-0 1 2 3 4}; do run runs/scratch_shipped_$S $OUT maskable_ppo 2000000 $S; done
+    for S in ${SEEDS:-0 1 2 3 4}; do
+      run runs/scratch_shipped_$S $OUT maskable_ppo 2000000 $S --env-kwargs violation:fail
+    done
     $PY -m training.curves $BASE --out $OUT \
-      --group "MaskablePPO from scratch, shipped observation (v1)=$(dirs scratch_shipped 0 1 2 3 4)"
+      --group "MaskablePPO from scratch, shipped observation, violation fail (v1)=$(dirs scratch_shipped 0 1 2 3 4)"
     ;;
   penalty)
     OUT=docs/results/learning/scratch-shipped-penalty

@@ -64,4 +64,6 @@ attgym/ConstrainedSlew-v1:
     turn_features: true
     rollout_features: true
     feasibility_features: true  # per action: does the rollout completion keep every constraint
-    violation: fail             # a violating arrival is no success (no reward change)
+    violation: penalty          # the violation depth in the reward (1 unit a degree): from
+                                # scratch 97% feasible success on val at 2M against 87% with
+                                # violation: fail (no reward change; docs/learning.md)

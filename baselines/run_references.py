@@ -1,11 +1,11 @@
 """Compute and store the A* references of benchmark suites (docs/design.md §8).
 
-For each suite, four solvers (:data:`attgym.benchmark.runner.REFERENCE_SOLVERS`):
+For each suite, four solvers (:data:`attgym.benchmark.references.REFERENCE_SOLVERS`):
 ``astar-metric``, ``astar-effort-C0``, ``astar-effort-C1`` and ``astar-effort-C2``
 (eta = 0), all with ``feasibility="continuous"`` (every success is a feasible trajectory,
 docs/design.md §6.5), and the paper's waypoint-only ``astar-effort-C1-waypoints``
-(:data:`~attgym.benchmark.runner.WAYPOINT_SOLVERS`, for the cost of feasibility), and
-the best-known costs ``best-known-C1`` (:data:`~attgym.benchmark.runner.BEST_KNOWN_SOLVERS`:
+(:data:`~attgym.benchmark.references.WAYPOINT_SOLVERS`, for the cost of feasibility), and
+the best-known costs ``best-known-C1`` (:data:`~attgym.benchmark.references.BEST_KNOWN_SOLVERS`:
 effort A* and a beam of width 64 over the same graph, each path improved by local
 search, the cheapest feasible one; about 10x effort A*'s time). Each is written to
 ``<root>/<suite>-v<version>/<solver>.json`` (a :class:`attgym.benchmark.RunResult`:
@@ -40,8 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from attgym.benchmark import distributed
-from attgym.benchmark.results import RunResult, atomic_write_text
-from attgym.benchmark.runner import (
+from attgym.benchmark.references import (
     BEST_KNOWN_SOLVERS,
     ENV_ID,
     PARTIAL_SUFFIX,
@@ -55,6 +54,7 @@ from attgym.benchmark.runner import (
     run_astar,
     solver_setting,
 )
+from attgym.benchmark.results import RunResult, atomic_write_text
 from attgym.scenarios import SUITES, get_suite
 from attgym.scenarios.suites import SUITE_VERSIONS
 

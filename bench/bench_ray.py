@@ -39,8 +39,8 @@ os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # a loopback-on
 from _timing import interleaved, median, timed
 
 from attgym.benchmark import distributed
+from attgym.benchmark.references import _append, run_astar
 from attgym.benchmark.results import InstanceResult
-from attgym.benchmark.runner import _append, run_astar
 from attgym.scenarios import get_suite
 
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-import attgym.benchmark.runner as runner
+import attgym.benchmark.references as references
 from attgym.cli import main
 
 PNGS = ("performance_profile.png", "cost_scatter.png", "examples.png")
@@ -113,7 +113,7 @@ def test_evaluate_npz_then_report(tmp_path, bench, capsys):
 
 
 def test_evaluate_computes_a_missing_reference(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(runner, "REFERENCES_ROOT", tmp_path / "empty")
+    monkeypatch.setattr(references, "REFERENCES_ROOT", tmp_path / "empty")
     rc = main(["evaluate", "--policy", "greedy", "--limit", "2", "--out", str(tmp_path), "--quiet"])
     assert rc == 0
     cap = capsys.readouterr()
@@ -124,7 +124,7 @@ def test_evaluate_computes_a_missing_reference(tmp_path, monkeypatch, capsys):
 def test_cli_errors(tmp_path, capsys):
     assert main(["evaluate", "--policy", "nonsense", "--limit", "1", "--out", str(tmp_path)]) == 2
     assert "unknown policy 'nonsense'" in capsys.readouterr().err
-    paper_ref = runner.reference_path("paper", "astar-effort-C1")
+    paper_ref = references.reference_path("paper", "astar-effort-C1")
     rc = main(
         [
             "evaluate",

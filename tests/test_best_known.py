@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from attgym.benchmark import write_report
-from attgym.benchmark.runner import (
+from attgym.benchmark.references import (
     BEST_KNOWN_SOLVERS,
     ResultsMismatchError,
     load_reference,
     reference_path,
-    run_side_by_side,
 )
+from attgym.benchmark.runner import run_side_by_side
 from attgym.commands import _scoring
 from attgym.policies import AStarPolicy
 from attgym.scenarios import get_suite

@@ -21,8 +21,9 @@ os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # before Ray is
 ray = pytest.importorskip("ray")
 
 from attgym.benchmark import distributed  # noqa: E402
+from attgym.benchmark.references import PARTIAL_SUFFIX, run_astar  # noqa: E402
 from attgym.benchmark.results import InstanceResult, RunResult  # noqa: E402
-from attgym.benchmark.runner import PARTIAL_SUFFIX, run_astar, run_policy  # noqa: E402
+from attgym.benchmark.runner import run_policy  # noqa: E402
 from attgym.scenarios import get_suite  # noqa: E402
 from baselines import run_references  # noqa: E402
 

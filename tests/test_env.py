@@ -765,7 +765,7 @@ def test_greedy_on_rollout_rank_is_near_effort_astar():
     """The block carries the cost signal: its argmin matches A*'s C1 on most instances."""
     import json
 
-    from attgym.benchmark.runner import REFERENCES_ROOT
+    from attgym.benchmark.references import REFERENCES_ROOT
 
     path = REFERENCES_ROOT / "test-v2" / "astar-effort-C1.json"
     ref = {

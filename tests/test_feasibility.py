@@ -193,7 +193,7 @@ def test_margin_that_a_cone_cannot_keep_is_refused() -> None:
 
 def test_stored_references_have_no_violating_success() -> None:
     """Feasible by default: 0 violating trajectories among the references' successes."""
-    from attgym.benchmark.runner import REFERENCE_SOLVERS, load_reference
+    from attgym.benchmark.references import REFERENCE_SOLVERS, load_reference
 
     for name in ("test", "hard", "paper", "val"):
         suite = get_suite(name)

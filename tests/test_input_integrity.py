@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from attgym.benchmark import runner
+from attgym.benchmark import references, runner
 from attgym.benchmark.results import RunResult
 from attgym.constants import ENV_ID_V1
 from attgym.envs import ENV_ID, ConstrainedSlewEnv
@@ -49,7 +49,7 @@ def _stripped(run: RunResult) -> list[dict[str, Any]]:
 @pytest.fixture(scope="module")
 def metric4() -> RunResult:
     """Metric A* on the first 4 instances of ``test``, without a file."""
-    return runner.run_astar(get_suite("test", 4), "metric", workers=1, progress=False)
+    return references.run_astar(get_suite("test", 4), "metric", workers=1, progress=False)
 
 
 # ------------------------------------------------------------------ partial-result lines
@@ -58,7 +58,7 @@ def metric4() -> RunResult:
 def _forge(tmp_path: Path, **changes: Any) -> tuple[Path, Any]:
     """An interrupted run (results 0 and 1 saved) with a copy of line 1 appended, changed."""
     out, suite = _partial_run(tmp_path, stop_after=2)
-    partial = out.with_name(out.name + runner.PARTIAL_SUFFIX)
+    partial = out.with_name(out.name + references.PARTIAL_SUFFIX)
     lines = partial.read_text().splitlines()
     rec = json.loads(lines[2])
     assert rec["index"] == 1
@@ -72,8 +72,8 @@ def test_partial_line_outside_the_suite_is_never_merged(
     tmp_path: Path, metric4: RunResult, index: int
 ) -> None:
     out, suite = _forge(tmp_path, index=index)
-    with pytest.warns(runner.PartialFileRepairedWarning, match=f"index {index} is outside"):
-        run = runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    with pytest.warns(references.PartialFileRepairedWarning, match=f"index {index} is outside"):
+        run = references.run_astar(suite, "metric", workers=1, progress=False, out=out)
     stored = RunResult.load(out)
     assert [r.index for r in stored.results] == [0, 1, 2, 3]
     assert _stripped(stored) == _stripped(run) == _stripped(metric4)
@@ -83,8 +83,8 @@ def test_a_second_line_for_an_index_never_replaces_the_first(
     tmp_path: Path, metric4: RunResult
 ) -> None:
     out, suite = _forge(tmp_path, costs={"C0": 1, "C1": 1, "C2": 1})
-    with pytest.warns(runner.PartialFileRepairedWarning, match="second result for index 1"):
-        runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    with pytest.warns(references.PartialFileRepairedWarning, match="second result for index 1"):
+        references.run_astar(suite, "metric", workers=1, progress=False, out=out)
     stored = RunResult.load(out)
     assert stored.results[1].costs == metric4.results[1].costs != {"C0": 1, "C1": 1, "C2": 1}
     assert _stripped(stored) == _stripped(metric4)
@@ -92,14 +92,16 @@ def test_a_second_line_for_an_index_never_replaces_the_first(
 
 def test_partial_line_of_another_suite_is_refused(tmp_path: Path) -> None:
     out, suite = _forge(tmp_path, suite="hard", index=2)
-    with pytest.raises(runner.ResultsMismatchError, match="suite 'hard'"):
-        runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    with pytest.raises(references.ResultsMismatchError, match="suite 'hard'"):
+        references.run_astar(suite, "metric", workers=1, progress=False, out=out)
 
 
 def _with_header_only_partial(out: Path, suite: Any) -> None:
     """A partial file holding only its header (a run that saved nothing yet)."""
-    head = runner._header(suite, "astar-metric", "metric", Objective(eta=runner.REFERENCE_ETA))
-    out.with_name(out.name + runner.PARTIAL_SUFFIX).write_text(json.dumps(head) + "\n")
+    head = references._header(
+        suite, "astar-metric", "metric", Objective(eta=references.REFERENCE_ETA)
+    )
+    out.with_name(out.name + references.PARTIAL_SUFFIX).write_text(json.dumps(head) + "\n")
 
 
 @pytest.mark.parametrize(
@@ -120,16 +122,16 @@ def test_every_reference_is_checked_when_written(
     dataclasses.replace(metric4, results=(*metric4.results, forged)).save(out)
     before = out.read_bytes()
     _with_header_only_partial(out, suite)
-    with pytest.raises(runner.ResultsMismatchError, match=needle):
-        runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    with pytest.raises(references.ResultsMismatchError, match=needle):
+        references.run_astar(suite, "metric", workers=1, progress=False, out=out)
     assert out.read_bytes() == before
 
 
 def test_a_larger_stored_reference_is_kept_whole(tmp_path: Path) -> None:
     out = tmp_path / "ref.json"
-    six = runner.run_astar(get_suite("test", 6), "metric", workers=1, progress=False, out=out)
+    six = references.run_astar(get_suite("test", 6), "metric", workers=1, progress=False, out=out)
     _with_header_only_partial(out, get_suite("test", 4))
-    runner.run_astar(get_suite("test", 4), "metric", workers=1, progress=False, out=out)
+    references.run_astar(get_suite("test", 4), "metric", workers=1, progress=False, out=out)
     assert _stripped(RunResult.load(out)) == _stripped(six)
 
 
@@ -147,7 +149,7 @@ def test_evaluate_refuses_a_reference_cost_that_is_not_positive(
         raise AssertionError("the policy ran before the reference was checked")
 
     monkeypatch.setattr(runner, "run_side_by_side", boom)
-    ref = runner.load_reference(get_suite("test", 2), "astar-effort-C1")
+    ref = references.load_reference(get_suite("test", 2), "astar-effort-C1")
     r0 = ref.results[0]
     assert r0.success
     broken = dataclasses.replace(r0, costs={**r0.costs, "C1": bad})
@@ -421,13 +423,13 @@ def test_run_files_partial_lines_and_policy_json_refuse_a_key_twice(
     assert_one_line_error(rc, err, "duplicate key 'solver'")
     # a partial line with a key twice is a damaged line
     out, suite = _partial_run(tmp_path, stop_after=2)
-    partial = out.with_name(out.name + runner.PARTIAL_SUFFIX)
+    partial = out.with_name(out.name + references.PARTIAL_SUFFIX)
     lines = partial.read_text().splitlines()
     rec = json.loads(lines[2])
     lines[2] = json.dumps(rec)[:-1] + ', "index": 3}'
     partial.write_text("\n".join(lines) + "\n")
-    with pytest.warns(runner.PartialFileRepairedWarning, match="duplicate key 'index'"):
-        run = runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    with pytest.warns(references.PartialFileRepairedWarning, match="duplicate key 'index'"):
+        run = references.run_astar(suite, "metric", workers=1, progress=False, out=out)
     assert _stripped(run) == _stripped(metric4)
     # a policy's env_kwargs_json
     f = _npz(tmp_path, {"env_kwargs_json": np.array('{"max_cones": 8, "max_cones": 1000}')})
@@ -544,8 +546,8 @@ def test_a_staged_folder_appears_whole_even_if_ctrl_c_comes_while_it_moves(
 
 def _lines_of(run: RunResult) -> list[str]:
     """The partial file of a run that saved all of ``run``'s results: header, then one a line."""
-    head = runner._header(
-        get_suite("test", len(run)), run.solver, "metric", Objective(eta=runner.REFERENCE_ETA)
+    head = references._header(
+        get_suite("test", len(run)), run.solver, "metric", Objective(eta=references.REFERENCE_ETA)
     )
     return [json.dumps(head)] + [json.dumps(r.to_dict()) for r in run.results]
 
@@ -617,14 +619,14 @@ def test_fuzz_partial_lines_never_reach_a_stored_reference(
         out = tmp_path / f"d{draw}" / "ref.json"
         out.parent.mkdir()
         torn = not lines[-1].endswith("}")
-        out.with_name(out.name + runner.PARTIAL_SUFFIX).write_text(
+        out.with_name(out.name + references.PARTIAL_SUFFIX).write_text(
             "\n".join(lines) + ("" if torn else "\n")
         )
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", runner.PartialFileRepairedWarning)
+            warnings.simplefilter("ignore", references.PartialFileRepairedWarning)
             try:
-                run = runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
-            except runner.ResultsMismatchError as exc:
+                run = references.run_astar(suite, "metric", workers=1, progress=False, out=out)
+            except references.ResultsMismatchError as exc:
                 assert relabelled, (draw, lines, exc)
                 assert not out.exists()
                 refused += 1

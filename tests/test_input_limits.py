@@ -29,8 +29,8 @@ from gymnasium.error import ResetNeeded
 
 import attgym.envs  # noqa: F401  (registers the id)
 from attgym import cli, policies
+from attgym.benchmark import references, runner
 from attgym.benchmark import results as results_mod
-from attgym.benchmark import runner
 from attgym.envs import ENV_ID, ConstrainedSlewEnv
 from attgym.envs.constrained_slew import SlotSpace
 from attgym.model.constraints import KeepOut
@@ -187,7 +187,7 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(attgym.planning, "plan", boom)
     monkeypatch.setattr(runner, "run_policy", boom)
-    monkeypatch.setattr(runner, "run_astar", boom)
+    monkeypatch.setattr(references, "run_astar", boom)
 
 
 @pytest.mark.parametrize("where", ["file", "under-a-file"])
@@ -737,13 +737,13 @@ def _partial_run(tmp_path: Path, stop_after: int) -> tuple[Path, Any]:
 
     def stop(r: Any) -> None:
         if (
-            len(out.with_name(out.name + runner.PARTIAL_SUFFIX).read_text().splitlines())
+            len(out.with_name(out.name + references.PARTIAL_SUFFIX).read_text().splitlines())
             > stop_after
         ):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt, match="run the same command again"):
-        runner.run_astar(suite, "metric", workers=1, progress=False, out=out, on_result=stop)
+        references.run_astar(suite, "metric", workers=1, progress=False, out=out, on_result=stop)
     return out, suite
 
 
@@ -760,13 +760,13 @@ def test_13_damaged_partial_keeps_the_valid_prefix(
     tmp_path: Path, damage: bytes, line: int
 ) -> None:
     out, suite = _partial_run(tmp_path, stop_after=2)  # header + 2 results
-    partial = out.with_name(out.name + runner.PARTIAL_SUFFIX)
+    partial = out.with_name(out.name + references.PARTIAL_SUFFIX)
     with open(partial, "ab") as fh:
         fh.write(damage)
-    with pytest.warns(runner.PartialFileRepairedWarning, match=f"before line {line}") as rec:
-        run = runner.run_astar(suite, "metric", workers=1, progress=False, out=out)
+    with pytest.warns(references.PartialFileRepairedWarning, match=f"before line {line}") as rec:
+        run = references.run_astar(suite, "metric", workers=1, progress=False, out=out)
     assert "kept the 2 valid result(s)" in str(rec[0].message)
-    fresh = runner.run_astar(suite, "metric", workers=1, progress=False)
+    fresh = references.run_astar(suite, "metric", workers=1, progress=False)
     assert [r.waypoints for r in run.results] == [r.waypoints for r in fresh.results]
     assert not partial.exists()
 
@@ -801,7 +801,7 @@ def _start_references(tmp_path: Path, workers: int) -> tuple[subprocess.Popen[st
         cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,
     )  # fmt: skip
-    partial = root / get_suite("test").id / f"astar-effort-C1.json{runner.PARTIAL_SUFFIX}"
+    partial = root / get_suite("test").id / f"astar-effort-C1.json{references.PARTIAL_SUFFIX}"
     t_end = time.monotonic() + 60.0
     while time.monotonic() < t_end:  # until a result is saved (the workers are running)
         if partial.exists() and len(partial.read_text().splitlines()) >= 2:

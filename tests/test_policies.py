@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from attgym.benchmark.runner import load_reference, run_policy
+from attgym.benchmark.references import load_reference
+from attgym.benchmark.runner import run_policy
 from attgym.envs import ConstrainedSlewEnv
 from attgym.policies import (
     AStarPolicy,
@@ -504,7 +505,8 @@ def test_load_policy_specs(tmp_path, monkeypatch, suite3):
 
 def test_no_rl_framework_imported_at_module_level():
     code = (
-        "import sys, attgym, attgym.policies, attgym.benchmark.runner, attgym.cli\n"
+        "import sys, attgym, attgym.policies, attgym.cli\n"
+        "import attgym.benchmark.runner, attgym.benchmark.references\n"
         "import attgym.commands.evaluate, attgym.commands.benchmark, attgym.commands.report\n"
         "attgym.cli.build_parser()\n"
         "bad = [m for m in ('torch', 'stable_baselines3', 'sb3_contrib') if m in sys.modules]\n"

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 import attgym.benchmark.runner as runner
-from attgym.benchmark.results import InstanceResult, RunResult
-from attgym.benchmark.runner import (
+from attgym.benchmark.references import (
     PARTIAL_SUFFIX,
     REFERENCE_SOLVERS,
     ReferenceNotFoundError,
@@ -18,8 +17,9 @@ from attgym.benchmark.runner import (
     load_reference,
     reference_path,
     run_astar,
-    run_policy,
 )
+from attgym.benchmark.results import InstanceResult, RunResult
+from attgym.benchmark.runner import run_policy
 from attgym.policies import AStarPolicy
 from attgym.scenarios import get_suite
 

@@ -37,8 +37,9 @@ from typing import Any
 import numpy as np
 
 from attgym.benchmark.metrics import compare
+from attgym.benchmark.references import load_reference
 from attgym.benchmark.results import RunResult, atomic_write_text
-from attgym.benchmark.runner import load_reference, run_policy
+from attgym.benchmark.runner import run_policy
 from attgym.policies import load_policy
 from attgym.scenarios import get_suite
 

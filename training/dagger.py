@@ -296,7 +296,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit status."""
     from sb3_contrib import MaskablePPO
 
-    from attgym.benchmark.runner import load_reference
+    from attgym.benchmark.references import load_reference
     from training.curves import score
 
     argv = list(sys.argv[1:] if argv is None else argv)

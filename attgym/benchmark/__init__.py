@@ -6,6 +6,10 @@ Pure NumPy/SciPy/matplotlib; no RL framework is imported here, so results of any
 * :mod:`.results` - :class:`InstanceResult` (one solver on one instance) and
   :class:`RunResult` (one solver on one suite, with seeds, versions and the machine),
   strict-JSON round trip, atomic :meth:`RunResult.save`.
+* :mod:`.runner` - :func:`run_policy` (and ``run_side_by_side``): policies over a suite,
+  timed side by side.
+* :mod:`.references` - :func:`run_astar` (resumable), :func:`load_reference` and
+  :func:`get_reference`: the A* references stored with the package.
 * :mod:`.metrics` - per-instance cost ratios C(policy) / C(A*) (:func:`cost_ratios`),
   :func:`iqm`, :func:`summary`, the stratified bootstrap
   (:func:`stratified_bootstrap_ci`), :func:`performance_profile` and :func:`compare`,
@@ -38,6 +42,14 @@ from attgym.benchmark.metrics import (
     summary,
     wheel_cone_strata,
 )
+from attgym.benchmark.references import (
+    REFERENCE_SOLVERS,
+    ReferenceNotFoundError,
+    ResultsMismatchError,
+    get_reference,
+    load_reference,
+    run_astar,
+)
 from attgym.benchmark.report import Example, examples_from_runs, format_table, write_report
 from attgym.benchmark.results import (
     RESULTS_SCHEMA_VERSION,
@@ -47,15 +59,7 @@ from attgym.benchmark.results import (
     atomic_write_text,
     machine_info,
 )
-from attgym.benchmark.runner import (
-    REFERENCE_SOLVERS,
-    ReferenceNotFoundError,
-    ResultsMismatchError,
-    get_reference,
-    load_reference,
-    run_astar,
-    run_policy,
-)
+from attgym.benchmark.runner import run_policy
 
 __all__ = [
     "REFERENCE_SOLVERS",

@@ -1,6 +1,6 @@
 """The suite runners on a Ray cluster: A* references and policy scoring.
 
-:func:`attgym.benchmark.runner.run_astar` and :func:`attgym.benchmark.runner.run_policy`
+:func:`attgym.benchmark.references.run_astar` and :func:`attgym.benchmark.runner.run_policy`
 take ``ray=RayOptions(...)``; the instances then run as Ray tasks instead of in local
 processes, and everything else stays in the driver and is unchanged: the same progress
 bar, the same resumable partial file (written by the driver only, one fsynced line per
@@ -404,7 +404,7 @@ def run_astar_tasks(
     """A* on ``indices`` of ``suite`` as Ray tasks; yields result dicts as they finish.
 
     The dicts are those of the local runner (``InstanceResult.to_dict()``); the caller
-    (:func:`attgym.benchmark.runner.run_astar`) writes them to its partial file.
+    (:func:`attgym.benchmark.references.run_astar`) writes them to its partial file.
     """
     yield from run_batches(
         options,

@@ -772,7 +772,7 @@ def write_report(
         (a stored reference's times are never divided by fresh ones).
     best_known : RunResult, optional
         The stored best-known costs of the instances
-        (:data:`attgym.benchmark.runner.BEST_KNOWN_SOLVERS`): the table then gives every
+        (:data:`attgym.benchmark.references.BEST_KNOWN_SOLVERS`): the table then gives every
         solver's, the reference's included, gap to them, and ``report.json`` each run's
         ``best_known_compare`` (a comparison against them, without the per-instance
         list) and ``reference_best_known_compare``.

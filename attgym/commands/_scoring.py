@@ -80,7 +80,11 @@ def check_against_stored(run: RunResult, suite: Any) -> list[str]:
     Paths are promised node for node on every machine (docs/design.md §6.4), so
     any instance whose fresh waypoints differ from the stored ones is named.
     """
-    from attgym.benchmark.runner import ReferenceNotFoundError, ResultsMismatchError, load_reference
+    from attgym.benchmark.references import (
+        ReferenceNotFoundError,
+        ResultsMismatchError,
+        load_reference,
+    )
 
     try:
         stored = load_reference(suite, run.solver)
@@ -164,7 +168,7 @@ def best_known_for(suite: Any, keys: Iterable[InstanceKey], cost: str) -> RunRes
     None where the suite is not a stored one, no best-known costs are stored for
     ``cost`` (only C1 is), or the file does not fit this attgym (stale).
     """
-    from attgym.benchmark.runner import (
+    from attgym.benchmark.references import (
         BEST_KNOWN_SOLVERS,
         ReferenceNotFoundError,
         ResultsMismatchError,

@@ -107,16 +107,16 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``attgym benchmark``; returns the exit code."""
-    from attgym.benchmark.report import format_table
-    from attgym.benchmark.runner import (
+    from attgym.benchmark.references import (
         REFERENCE_SOLVERS,
         ReferenceNotFoundError,
         ResultsMismatchError,
         astar_solver_name,
         load_reference,
         reference_path,
-        run_side_by_side,
     )
+    from attgym.benchmark.report import format_table
+    from attgym.benchmark.runner import run_side_by_side
     from attgym.commands.report import write
     from attgym.policies import REFERENCE_POLICY_PATH, AStarPolicy, PolicyError, load_policy
 

@@ -127,8 +127,8 @@ def load_reference_arg(
     The stored one is effort A*'s on the scored ``objective`` (its cost at the
     references' ``eta``).
     """
+    from attgym.benchmark.references import astar_solver_name
     from attgym.benchmark.results import RunResult
-    from attgym.benchmark.runner import astar_solver_name
 
     keys = [(suite.name, i) for i in range(len(suite))]
     if path is not None:
@@ -168,10 +168,10 @@ def stored_or_computed(
 ) -> tuple[RunResult, str]:
     """The stored reference ``solver`` of ``suite``; if it does not fit, A* is run.
 
-    :func:`attgym.benchmark.runner.get_reference`: a computed reference goes to
+    :func:`attgym.benchmark.references.get_reference`: a computed reference goes to
     ``out/reference/`` (resumable); the reason is printed on stderr first.
     """
-    from attgym.benchmark.runner import ResultsMismatchError, get_reference
+    from attgym.benchmark.references import ResultsMismatchError, get_reference
 
     def announce(why: str, compute_to: Path | None) -> None:
         print(f"attgym: {why}\nattgym: running {solver} now (into {compute_to})", file=sys.stderr)

@@ -115,13 +115,13 @@ def write(
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``attgym report``; returns the exit code."""
-    from attgym.benchmark.report import format_table
-    from attgym.benchmark.runner import (
+    from attgym.benchmark.references import (
         ReferenceNotFoundError,
         ResultsMismatchError,
         astar_solver_name,
         load_reference,
     )
+    from attgym.benchmark.report import format_table
     from attgym.scenarios.suites import SUITE_VERSIONS, get_suite
 
     objective = _scoring.objective_from_args(args)

@@ -83,7 +83,7 @@ class AStarPolicy(PlannerPolicy):
             raise PolicyError(f"method={method!r} is not one of {list(METHODS)}")
         try:
             self.objective = Objective.of(objective, cost=cost, eta=eta, feasibility=feasibility)
-            # the names of the stored references (attgym.benchmark.runner.REFERENCE_SOLVERS);
+            # the names of the stored references (attgym.benchmark.references.REFERENCE_SOLVERS);
             # the name leaves eta out (a run at the scenarios' own eta has no eta suffix)
             self.name = astar_solver_name(
                 method, beam_width=beam_width, objective=self.objective.replace(eta=None)

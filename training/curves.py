@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from attgym.benchmark.metrics import compare
+from attgym.benchmark.comparison import compare
 from attgym.benchmark.references import load_reference
 from attgym.benchmark.results import RunResult, atomic_write_text
 from attgym.benchmark.runner import run_policy

@@ -12,8 +12,9 @@ Pure NumPy/SciPy/matplotlib; no RL framework is imported here, so results of any
   :func:`get_reference`: the A* references stored with the package.
 * :mod:`.metrics` - per-instance cost ratios C(policy) / C(A*) (:func:`cost_ratios`),
   :func:`iqm`, :func:`summary`, the stratified bootstrap
-  (:func:`stratified_bootstrap_ci`), :func:`performance_profile` and :func:`compare`,
-  which gathers everything a report shows.
+  (:func:`stratified_bootstrap_ci`) and :func:`performance_profile`.
+* :mod:`.comparison` - :func:`compare`, which gathers everything a report shows about
+  one policy against the reference into a typed ``Comparison``.
 * :mod:`.report` - :func:`write_report` (``report.md``, ``report.json`` and PNG figures)
   and :func:`format_table` for the console.
 
@@ -28,10 +29,10 @@ Example
 
 from __future__ import annotations
 
+from attgym.benchmark.comparison import compare, wheel_cone_strata
 from attgym.benchmark.metrics import (
     TIE_RTOL,
     PairedCosts,
-    compare,
     cost_ratios,
     feasible_success,
     iqm,
@@ -40,7 +41,6 @@ from attgym.benchmark.metrics import (
     stratified_bootstrap_ci,
     stratified_bootstrap_indices,
     summary,
-    wheel_cone_strata,
 )
 from attgym.benchmark.references import (
     REFERENCE_SOLVERS,

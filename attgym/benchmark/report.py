@@ -1,7 +1,7 @@
 """Benchmark reports: Markdown + JSON + PNG from stored runs (docs/design.md §8).
 
 :func:`write_report` scores one or more solver runs against the A* reference with
-:func:`attgym.benchmark.metrics.compare` and writes, atomically, into one folder:
+:func:`attgym.benchmark.comparison.compare` and writes, atomically, into one folder:
 
 ==========================  ===========================================================
 ``report.md``               summary table, how to read it, provenance (seeds, versions,
@@ -33,15 +33,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from attgym.benchmark.metrics import (
-    Comparison,
-    Estimate,
-    Strata,
-    ViolationStats,
-    compare,
-    feasible_success,
-    performance_profile,
-)
+from attgym.benchmark.comparison import Comparison, Estimate, Strata, ViolationStats, compare
+from attgym.benchmark.metrics import feasible_success, performance_profile
 from attgym.benchmark.results import (
     InstanceKey,
     RunResult,
@@ -256,8 +249,8 @@ def format_table(
     Parameters
     ----------
     compare_results : Comparison or sequence of Comparison
-        Output(s) of :func:`attgym.benchmark.metrics.compare`, or their
-        :meth:`~attgym.benchmark.metrics.Comparison.to_dict` (a report's
+        Output(s) of :func:`attgym.benchmark.comparison.compare`, or their
+        :meth:`~attgym.benchmark.comparison.Comparison.to_dict` (a report's
         ``runs[*].compare``).
     gaps : sequence of Comparison, optional
         Each solver's comparison against the best-known costs (a report's
@@ -756,8 +749,8 @@ def write_report(
         The cost compared (an objective's cost; default
         :data:`~attgym.constants.DEFAULT_COST`, ``"C1"``).
     strata : mapping or callable, optional
-        Bootstrap strata (see :func:`attgym.benchmark.metrics.compare`), e.g.
-        :func:`attgym.benchmark.metrics.wheel_cone_strata`.
+        Bootstrap strata (see :func:`attgym.benchmark.comparison.compare`), e.g.
+        :func:`attgym.benchmark.comparison.wheel_cone_strata`.
     examples : sequence of Example, mapping or callable, optional
         Instances to draw in ``examples.png``: :class:`Example` objects; a mapping
         ``{(suite, index): scenario or None}`` (paths from the runs' stored waypoints,

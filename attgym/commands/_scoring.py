@@ -147,7 +147,7 @@ def suite_for_runs(runs: Iterable[RunResult]) -> Any:
 
 def strata_for(suite: Any) -> dict[InstanceKey, tuple[int, int]] | None:
     """Bootstrap strata ``(wheels, cones)`` of a suite's instances."""
-    from attgym.benchmark.metrics import wheel_cone_strata
+    from attgym.benchmark.comparison import wheel_cone_strata
 
     if suite is None:
         return None

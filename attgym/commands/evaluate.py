@@ -3,7 +3,7 @@
 Runs the policy on every instance of the suite, timed side by side with effort A*
 (:func:`attgym.benchmark.runner.run_side_by_side`: one process, interleaved instance by
 instance), scores it against the stored effort A* reference with the same cost
-(:func:`attgym.benchmark.metrics.compare`: success rate, cost ratios with 95 %
+(:func:`attgym.benchmark.comparison.compare`: success rate, cost ratios with 95 %
 stratified-bootstrap intervals, share of instances where it beats A*, planning time and
 the speed-up over A* from this run's timings, constraint violations), prints the summary
 table and writes into ``--out``:
@@ -193,7 +193,7 @@ def stored_or_computed(
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``attgym evaluate``; returns the exit code."""
-    from attgym.benchmark.metrics import compare
+    from attgym.benchmark.comparison import compare
     from attgym.benchmark.report import format_table
     from attgym.benchmark.runner import policy_env, run_policy, run_side_by_side
     from attgym.policies import AStarPolicy, PolicyError, load_policy

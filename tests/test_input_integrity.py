@@ -488,7 +488,7 @@ def test_an_interrupted_benchmark_leaves_no_part_of_its_report_set(
     def ctrl_c(*a: Any, **k: Any) -> Any:  # Ctrl-C while the last figure is drawn
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(report, "_plot_examples", ctrl_c)
+    monkeypatch.setattr(report, "plot_examples", ctrl_c)
     out = tmp_path / "b"
     out.mkdir()
     (out / "notes.txt").write_text("mine")

@@ -263,9 +263,9 @@ def plot(doc: dict[str, Any], path: Path) -> Path:
     """``curves.png``: one panel per statistic, a line and a band per group."""
     from matplotlib.ticker import FuncFormatter
 
-    from attgym.benchmark.report import _new_figure, _save_png
+    from attgym.benchmark.report_figures import new_figure, save_png
 
-    fig = _new_figure((13.0, 4.6))
+    fig = new_figure((13.0, 4.6))
     axes = fig.subplots(1, len(STATS))
     handles = []
     for ax, (key, label) in zip(axes, STATS.items(), strict=True):
@@ -297,7 +297,7 @@ def plot(doc: dict[str, Any], path: Path) -> Path:
         ax.grid(alpha=0.3, which="both")
     fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False)
     fig.subplots_adjust(bottom=0.28, wspace=0.25)
-    return _save_png(fig, path)
+    return save_png(fig, path)
 
 
 def _parse_group(text: str) -> tuple[str, list[Path]]:

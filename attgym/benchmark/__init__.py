@@ -15,8 +15,9 @@ Pure NumPy/SciPy/matplotlib; no RL framework is imported here, so results of any
   (:func:`stratified_bootstrap_ci`) and :func:`performance_profile`.
 * :mod:`.comparison` - :func:`compare`, which gathers everything a report shows about
   one policy against the reference into a typed ``Comparison``.
-* :mod:`.report` - :func:`write_report` (``report.md``, ``report.json`` and PNG figures)
-  and :func:`format_table` for the console.
+* :mod:`.report` - :func:`write_report` (``report.md``, ``report.json`` and PNG figures);
+  :mod:`.report_text` - :func:`format_table` for the console and the text of
+  ``report.md``; :mod:`.report_figures` - the figures (:class:`Example`).
 
 Example
 -------
@@ -50,7 +51,9 @@ from attgym.benchmark.references import (
     load_reference,
     run_astar,
 )
-from attgym.benchmark.report import Example, examples_from_runs, format_table, write_report
+from attgym.benchmark.report import write_report
+from attgym.benchmark.report_figures import Example, examples_from_runs
+from attgym.benchmark.report_text import format_table
 from attgym.benchmark.results import (
     RESULTS_SCHEMA_VERSION,
     InstanceResult,

@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         load_reference,
         reference_path,
     )
-    from attgym.benchmark.report import format_table
+    from attgym.benchmark.report_text import format_table
     from attgym.benchmark.runner import run_side_by_side
     from attgym.commands.report import write
     from attgym.policies import REFERENCE_POLICY_PATH, AStarPolicy, PolicyError, load_policy

@@ -194,7 +194,7 @@ def stored_or_computed(
 def run(args: argparse.Namespace) -> int:
     """Execute ``attgym evaluate``; returns the exit code."""
     from attgym.benchmark.comparison import compare
-    from attgym.benchmark.report import format_table
+    from attgym.benchmark.report_text import format_table
     from attgym.benchmark.runner import policy_env, run_policy, run_side_by_side
     from attgym.policies import AStarPolicy, PolicyError, load_policy
 

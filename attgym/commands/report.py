@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         astar_solver_name,
         load_reference,
     )
-    from attgym.benchmark.report import format_table
+    from attgym.benchmark.report_text import format_table
     from attgym.scenarios.suites import SUITE_VERSIONS, get_suite
 
     objective = _scoring.objective_from_args(args)

@@ -43,7 +43,7 @@ import numpy as np
 from _timing import interleaved, median  # bench/ is on sys.path
 
 from attgym.envs import transition as tr
-from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from attgym.envs.vector import ConstrainedSlewVectorEnvV1
 
 SETTINGS: dict[str, dict[str, Any]] = {

@@ -22,7 +22,7 @@ import platform
 import numpy as np
 from _timing import interleaved, median, per_call  # bench/ is on sys.path
 
-from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from attgym.policies import SlotPolicy, load_policy
 from attgym.policies.slot import slot_layout
 

@@ -25,7 +25,7 @@ import numpy as np
 from _timing import median, timed  # bench/ is on sys.path
 
 from attgym.envs import instance as inst_mod
-from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from attgym.model.problem import clear_caches
 from attgym.scenarios import store
 from attgym.scenarios.suites import SUITE_VERSIONS

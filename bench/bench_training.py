@@ -41,7 +41,7 @@ if str(Path(__file__).resolve().parents[1]) not in sys.path:  # training/ is not
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from attgym.envs import ENV_ID_V1
-from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from attgym.threads import set_thread_budget
 from training.batched import BatchedVecEnv
 from training.utils import build_model, prepare_hyperparams, resolve_hyperparams

@@ -19,7 +19,8 @@ from gymnasium.vector import AutoresetMode
 
 import attgym.envs
 from attgym.envs import ENV_ID, ENV_ID_V1, InvalidActionError
-from attgym.envs.constrained_slew import ConstrainedSlewEnv, ConstrainedSlewEnvV1
+from attgym.envs.constrained_slew import ConstrainedSlewEnv
+from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from attgym.envs.vector import ConstrainedSlewVectorEnv, ConstrainedSlewVectorEnvV1, sub_info
 from attgym.scenarios import get_suite
 from tests.spec import arguments_table, signature_defaults

@@ -11,7 +11,8 @@ from gymnasium.utils.env_checker import check_env
 
 import attgym  # noqa: F401  (registers the ids)
 from attgym.envs import ENV_ID_V1
-from attgym.envs.constrained_slew import ConstrainedSlewEnv, ConstrainedSlewEnvV1
+from attgym.envs.constrained_slew import ConstrainedSlewEnv
+from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from attgym.policies import AStarPolicy
 from tests.spec import arguments_table, signature_defaults
 

@@ -32,7 +32,7 @@ from attgym.constants import (
     CostName,
 )
 from attgym.envs import ConstrainedSlewEnv
-from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from attgym.model.costs import CostModel
 from attgym.model.objective import METRIC_INDEX, trajectory_cost
 from attgym.planning import SearchProblem, plan

@@ -543,7 +543,8 @@ def test_rollout_policy_is_greedy_on_the_rollout_rank():
 
 def test_rollout_feasible_policy_follows_the_feasibility_hint():
     from attgym.benchmark.runner import policy_env
-    from attgym.envs.constrained_slew import ConstrainedSlewEnvV1, observation_layout
+    from attgym.envs.constrained_slew import observation_layout
+    from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
     from attgym.policies import FeasibleRolloutPolicy, PolicyError, load_policy
 
     pol = load_policy("rollout-feasible")
@@ -577,7 +578,8 @@ def test_rollout_feasible_policy_follows_the_feasibility_hint():
 def test_v1_policy_with_feasibility_features_runs_in_v1(tmp_path, suite3):
     """An ``.npz`` trained in v1 (env_id, feasibility_features) is run in v1, not v0."""
     from attgym.benchmark.runner import policy_env
-    from attgym.envs.constrained_slew import ConstrainedSlewEnvV1, observation_layout
+    from attgym.envs.constrained_slew import observation_layout
+    from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 
     kw = {"rollout_features": True, "mask_visited": True, "feasibility_features": True}
     n_obs = observation_layout(8, False, True, True)["slot_rollout_feasible_best"].stop

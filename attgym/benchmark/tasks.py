@@ -264,11 +264,12 @@ def policy_env_class(pol: Any) -> type[Any]:
 
     A policy whose ``env_id`` is ``attgym/ConstrainedSlew-v1`` (an ``.npz`` trained
     there, whose observation may hold v1's ``feasibility_features``) runs in
-    :class:`~attgym.envs.constrained_slew.ConstrainedSlewEnvV1`; every other policy in
+    :class:`~attgym.envs.constrained_slew_v1.ConstrainedSlewEnvV1`; every other policy in
     v0's :class:`~attgym.envs.constrained_slew.ConstrainedSlewEnv` (the episodes, and
     hence the paths, are the same; scores judge feasibility from the path).
     """
-    from attgym.envs.constrained_slew import ConstrainedSlewEnv, ConstrainedSlewEnvV1
+    from attgym.envs.constrained_slew import ConstrainedSlewEnv
+    from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 
     return ConstrainedSlewEnvV1 if getattr(pol, "env_id", None) == ENV_ID_V1 else ConstrainedSlewEnv
 

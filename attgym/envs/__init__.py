@@ -1,10 +1,11 @@
 """Gymnasium environments of attgym (docs/design.md §7).
 
 ``attgym/ConstrainedSlew-v0`` (:class:`~attgym.envs.constrained_slew.ConstrainedSlewEnv`)
-and ``-v1`` are registered by :func:`register_envs`, which ``import attgym`` calls, with
-their batched environments (:mod:`attgym.envs.vector`) as ``vector_entry_point``:
+and ``-v1`` (:class:`~attgym.envs.constrained_slew_v1.ConstrainedSlewEnvV1`) are
+registered by :func:`register_envs`, which ``import attgym`` calls, with their batched
+environments (:mod:`attgym.envs.vector`) as ``vector_entry_point``:
 ``gymnasium.make_vec(ENV_ID_V1, num_envs=B)`` steps B instances in one compiled call. Registering
-imports only Gymnasium; the environment module is imported on first use
+imports only Gymnasium; the environment modules are imported on first use
 (``gymnasium.make`` or attribute access here).
 
 Step limit policy: the id is registered without ``max_episode_steps``, so
@@ -26,11 +27,8 @@ import gymnasium
 from attgym.constants import ENV_ID, ENV_ID_V1
 
 if TYPE_CHECKING:
-    from attgym.envs.constrained_slew import (
-        ConstrainedSlewEnv,
-        ConstrainedSlewEnvV1,
-        InvalidActionError,
-    )
+    from attgym.envs.constrained_slew import ConstrainedSlewEnv, InvalidActionError
+    from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
     from attgym.envs.vector import ConstrainedSlewVectorEnv, ConstrainedSlewVectorEnvV1
 
 __all__ = [
@@ -52,14 +50,20 @@ __all__ = [
 ENTRY_POINT = "attgym.envs.constrained_slew:ConstrainedSlewEnv"
 
 #: Its entry point.
-ENTRY_POINT_V1 = "attgym.envs.constrained_slew:ConstrainedSlewEnvV1"
+ENTRY_POINT_V1 = "attgym.envs.constrained_slew_v1:ConstrainedSlewEnvV1"
 
 #: The batched environments' entry points (``gymnasium.make_vec``).
 VECTOR_ENTRY_POINT = "attgym.envs.vector:ConstrainedSlewVectorEnv"
 VECTOR_ENTRY_POINT_V1 = "attgym.envs.vector:ConstrainedSlewVectorEnvV1"
 
-_LAZY = {"ConstrainedSlewEnv", "ConstrainedSlewEnvV1", "InvalidActionError"}
-_LAZY_VECTOR = {"ConstrainedSlewVectorEnv", "ConstrainedSlewVectorEnvV1"}
+#: The names imported on first use, and the module of each.
+_LAZY = {
+    "ConstrainedSlewEnv": "attgym.envs.constrained_slew",
+    "InvalidActionError": "attgym.envs.constrained_slew",
+    "ConstrainedSlewEnvV1": "attgym.envs.constrained_slew_v1",
+    "ConstrainedSlewVectorEnv": "attgym.envs.vector",
+    "ConstrainedSlewVectorEnvV1": "attgym.envs.vector",
+}
 
 
 def register_envs() -> None:
@@ -79,7 +83,5 @@ def register_envs() -> None:
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
-        return getattr(importlib.import_module("attgym.envs.constrained_slew"), name)
-    if name in _LAZY_VECTOR:
-        return getattr(importlib.import_module("attgym.envs.vector"), name)
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'attgym.envs' has no attribute {name!r}")

@@ -6,17 +6,18 @@ priority, telescoped, so that an episode's return is the (negated, scaled) extra
 its trajectory over the direct start-goal trajectory, the quantity A* minimises.
 See :class:`ConstrainedSlewEnv` for the full specification.
 
-This module holds the environments; beside it, :mod:`attgym.envs.instance` holds the
-per-instance set-up (cached by scenario hash), :mod:`attgym.envs.transition` the
-compiled transition that every step calls (move, cost, reward, mask, observation),
+This module holds the v0 environment, which ``attgym/ConstrainedSlew-v1``
+(:mod:`attgym.envs.constrained_slew_v1`) subclasses; beside it,
+:mod:`attgym.envs.instance` holds the per-instance set-up (cached by scenario hash),
+:mod:`attgym.envs.transition` the compiled transition that every step calls (move,
+cost, reward, mask, observation) and the slots of its arguments,
 :mod:`attgym.envs.observation` and :mod:`attgym.envs.observation_kernels` the
 observation's layout and compiled blocks, and :mod:`attgym.envs.spaces` the action
-space. Their public names are re-exported here.
+space and how an action is read. Their public names are re-exported here.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from typing import Any, ClassVar, Literal, SupportsFloat, SupportsInt
 
@@ -28,7 +29,7 @@ from numpy.typing import NDArray
 
 from attgym.constants import DEFAULT_COST, ENV_ID, OBJECTIVE_COSTS, CostName
 from attgym.core.dynamics import c2_from_parts
-from attgym.core.grid import N_SLOTS, OFFSETS
+from attgym.core.grid import N_SLOTS
 from attgym.core.mrp import pair_distances
 from attgym.envs import transition as tr
 from attgym.envs.instance import (
@@ -49,6 +50,8 @@ from attgym.envs.observation import (
 from attgym.envs.spaces import (
     SampledAction,
     SlotSpace,
+    action_index,
+    slot_description,
 )
 from attgym.model.limits import check_bool, is_finite_real, is_integer, short_repr
 from attgym.model.objective import Objective
@@ -65,7 +68,6 @@ __all__ = [
     "MAX_WHEELS",
     "ROLLOUT_SAMPLES",
     "ConstrainedSlewEnv",
-    "ConstrainedSlewEnvV1",
     "InvalidActionError",
     "SampledAction",
     "SlotSpace",
@@ -82,10 +84,6 @@ COSTS = OBJECTIVE_COSTS
 
 #: Largest ``max_steps`` (the episode arrays take about 32 bytes a step).
 MAX_STEPS = 100_000
-
-_SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
-    (int(o[0]), int(o[1]), int(o[2])) for o in OFFSETS.tolist()
-)
 
 
 class InvalidActionError(ValueError):
@@ -448,7 +446,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._iv = np.zeros(tr.IV_SIZE, dtype=np.int64)
         self._iv[[tr.IV_CHECKS_AT, tr.IV_RATED_AT]] = -1
         self._fv = np.zeros(tr.FV_SIZE)
-        self._cfg = _config(self._layout, objective, self.mask_visited)
+        self._cfg = tr.new_config(self._layout, objective, self.mask_visited)
         self._inst: _Instance | None = None
         self._inst_index = -1
         self._source: tuple[str, int] | str = ""
@@ -647,7 +645,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
                 if self._started
                 else "call env.reset() before the first env.step()"
             )
-        a = _action_index(action)
+        a = action_index(action)
         target = int(self._targets_row[a]) if 0 <= a < N_SLOTS else -1
         if target < 0 or not self._mask[a]:
             if type(action) is SampledAction:  # drawn at another node: same-ranked valid one
@@ -687,7 +685,7 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
                 else "its target was already visited (mask_visited=True)"
             )
             raise InvalidActionError(
-                f"action {a} (to {_slot_description(a)}) is masked at node {self._node} "
+                f"action {a} (to {slot_description(a)}) is masked at node {self._node} "
                 f"(key {key}): {why}. "
                 f"Valid actions here: {valid}. Take actions from info['action_mask'] / "
                 "env.action_masks() (MaskablePPO), or pass invalid_action='noop' to make masked "
@@ -862,252 +860,3 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         if self._inst is not None:
             self._I = self._inst.data
             self._E = self._episode_data()
-
-
-def _config(lay: _Layout, objective: Objective, mask_visited: bool) -> NDArray[np.int64]:
-    """The ``cfg`` slots of :mod:`attgym.envs.transition`: arguments and layout offsets."""
-    cfg = np.zeros(tr.CFG_SIZE, dtype=np.int64)
-    cfg[tr.CFG_METRIC] = objective.is_metric
-    cfg[tr.CFG_COL] = objective.cost_index
-    cfg[tr.CFG_MASK_VISITED] = mask_visited
-    cfg[tr.CFG_MASK_START] = lay.mask.start
-    cfg[tr.CFG_P0] = lay.progress.start
-    cfg[tr.CFG_PROGRESS_START] = lay.slot_progress.start
-    cfg[tr.CFG_TURN_START] = lay.slot_turn.start if lay.turns else -1
-    cfg[tr.CFG_NODE_COLS] = lay.sigma_rel.stop
-    cfg[tr.CFG_STATE_START] = lay.omega.start
-    cfg[tr.CFG_ROLLOUT] = lay.rollout
-    cfg[tr.CFG_A0] = lay.slot_rollout.start
-    cfg[tr.CFG_R0] = lay.slot_rollout_rank.start
-    cfg[tr.CFG_B0] = lay.slot_rollout_best.start
-    cfg[tr.CFG_FB] = lay.slot_rollout_feasible_best.start if lay.feasible else -1
-    return cfg
-
-
-def _action_index(action: Any) -> int:
-    """An action as an int: Python and NumPy integers (and 0-d integer arrays) only."""
-    if type(action) is int or type(action) is SampledAction:
-        return action
-    if is_integer(action):
-        return int(action)
-    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
-        return int(action)
-    raise TypeError(
-        f"action must be an integer (Python or NumPy int) of Discrete({N_SLOTS}), got "
-        f"{type(action).__name__} {action!r}"
-    )
-
-
-def _slot_description(a: int) -> str:
-    """Target of action ``a`` in words: ``key + (dx, dy, dz)`` or ``-key + (dx, dy, dz)``."""
-    return ("key + " if a < 26 else "-key + ") + str(_SLOT_OFFSETS[a % 26])
-
-
-#: What a violation does in ``attgym/ConstrainedSlew-v1`` (argument ``violation``).
-VIOLATIONS = ("fail", "penalty")
-
-
-class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
-    """``attgym/ConstrainedSlew-v1``: v0 with feasible success and a constraint signal.
-
-    Description
-    -----------
-    The episode of :class:`ConstrainedSlewEnv` (v0): the same actions, observations,
-    rewards and step limit. What changes is what success means and what the agent is
-    told about constraints (docs/design.md §5.7 and 7.7).
-
-    Action Space
-    ------------
-    As v0: ``Discrete(52)``, the link slots of the current node, masked.
-
-    Observation Space
-    -----------------
-    As v0 (229 entries by default). With ``feasibility_features=True`` (which needs
-    ``rollout_features=True`` and a cost other than ``"metric"``) one block of 52 follows
-    ``slot_rollout_best`` (:func:`observation_layout` with ``feasibility_features=True``;
-    541 entries with ``turn_features`` and the default ``max_cones``):
-
-    ==========  ====  ==============================  ==================================  ======
-    Index       Size  Name                            Meaning                             Bounds
-    ==========  ====  ==============================  ==================================  ======
-    next 52     52    ``slot_rollout_feasible_best``  1 for the rated action(s) of least  [0, 1]
-                                                      ``R(a)`` among those whose rollout
-                                                      completion's whole curve is
-                                                      certified to keep every
-                                                      constraint (ties within 1e-9
-                                                      relative), 0 elsewhere (all 0 if
-                                                      none is feasible)
-    ==========  ====  ==============================  ==================================  ======
-
-    The curve checked is the one whose cost ``R(a)`` the rollout block rates: the
-    trajectory through ``{start, ..., n, target(a)}`` completed by the metric shortest
-    path to the goal; feasible means its certified decision margin at 0 deg is positive
-    (:meth:`attgym.model.certification.CurveChecker.path_margin`, tolerance 1e-3 deg: a
-    violating curve is never marked). The completions are checked in ascending order of
-    ``R(a)`` up to the first feasible one and its ties, so a step usually checks one
-    curve. When no rated action (those nearer the goal) has a feasible completion, the
-    block rates the other valid actions the same way (completions that detour); the v0
-    blocks are unchanged. Taking the marked action keeps a feasible completion in hand
-    (the next hop of that completion has the same curve), so greedy on this block stays
-    feasible once it is; it is all 0 only where no one-link completion is feasible.
-    Step time: ``bench/bench_env_v1.py --features``.
-
-    Rewards
-    -------
-    As v0, plus, with ``violation="penalty"``, ``-violation_penalty * constraint_cost``
-    on the last step of an episode.
-
-    Constraint signal (Safety-Gymnasium convention: a cost beside the reward)
-    ``info["constraint_cost"]`` (float, >= 0, degrees) on every step and reset. It is 0
-    until the episode ends; on its last step it is the violation depth of the final
-    trajectory, ``max(0, -m)`` with ``m`` its certified worst margin in degrees
-    (:func:`attgym.model.certification.reported_margin_deg`; for a truncated episode the
-    trajectory ``{start, ..., n_T, goal}``, as the truncated return uses). So an
-    episode's sum of ``constraint_cost`` is exactly the final trajectory's violation
-    measure, and an episode with sum 0 is feasible: a constrained-RL method bounds its
-    expected sum (Lagrangian PPO, CPO). The signal is sparse because a dense difference
-    of the intermediate trajectories' depths would be negative whenever a later waypoint
-    repairs the curve, and Safety-Gymnasium's costs are non-negative.
-    ``info["cost"]`` is still v0's path cost ``p(n)``, not this signal.
-
-    Starting State
-    --------------
-    As v0.
-
-    Episode End
-    -----------
-    As v0: termination at the goal node, truncation after ``max_steps``. At the goal
-    ``info["reached_goal"]`` is True, and ``info["is_success"]`` is True only when the
-    final trajectory is feasible (its whole continuous curve keeps every constraint,
-    certified to 1e-3 deg). ``info["constraint_margin_deg"]`` is set at the end of every
-    episode: for a violating trajectory its certified worst margin (within 1e-3 deg), for
-    a feasible one a certified positive lower bound of it.
-
-    Arguments
-    ---------
-    ===========================  ============  ================================================
-    Argument                     Default       Meaning
-    ===========================  ============  ================================================
-    ``scenario``                 ``None``      fixed instance (a Scenario); excludes ``suite``
-    ``suite``                    ``None``      suite name or Suite; None = "train" unless fixed
-    ``suite_size``               ``None``      instances of the named suite (default its size)
-    ``index``                    ``None``      fixed suite instance; None = drawn per reset
-    ``cost``                     ``'C1'``      reward cost: "C1", "C2", "C0" or "metric"
-    ``eta``                      ``None``      C2 regeneration efficiency; None = scenario's
-    ``max_steps``                ``None``      step limit, 1..100000; None = 4 (N - 1)
-    ``invalid_action``           ``'raise'``   masked action: "raise" or "noop" (penalised)
-    ``invalid_action_penalty``   ``0.1``       reward cost of a no-op step (reward units)
-    ``mask_visited``             ``False``     also mask links to visited nodes
-    ``max_cones``                ``8``         cone rows of the observation
-    ``turn_features``            ``False``     add the per-action turn cosines (104 entries)
-    ``rollout_features``         ``False``     add the per-action rollout costs (156 entries)
-    ``render_mode``              ``None``      None, "rgb_array" or "ansi"
-    ``violation``                ``'fail'``    "fail": a violating episode is no success;
-                                               "penalty": also reward -penalty * depth
-    ``violation_penalty``        ``1.0``       reward units per degree of violation depth
-    ``feasibility_features``     ``False``     add the least-cost feasible rollout action
-                                               (52 entries; needs ``rollout_features``)
-    ===========================  ============  ================================================
-
-    Version History
-    ---------------
-    * v1: success means a feasible final trajectory; ``info["constraint_cost"]``,
-      ``info["constraint_margin_deg"]``, ``info["reached_goal"]``; the ``violation`` and
-      ``violation_penalty`` arguments; the optional ``feasibility_features`` observation
-      block ``slot_rollout_feasible_best`` (off by default).
-    * v0: initial release (attgym 0.1); unchanged and reproducible.
-    """
-
-    violation: str
-    violation_penalty: float
-
-    #: The feasibility rule of success (:attr:`objective`): the whole curve, margin 0.
-    feasibility: ClassVar[str] = "continuous"
-
-    def __init__(
-        self,
-        scenario: Scenario | None = None,
-        suite: str | Suite | None = None,
-        suite_size: int | None = None,
-        index: int | None = None,
-        cost: CostName = DEFAULT_COST,
-        eta: float | None = None,
-        max_steps: int | None = None,
-        invalid_action: Literal["raise", "noop"] = "raise",
-        invalid_action_penalty: float = 0.1,
-        mask_visited: bool = False,
-        max_cones: int = 8,
-        turn_features: bool = False,
-        rollout_features: bool = False,
-        render_mode: str | None = None,
-        violation: Literal["fail", "penalty"] = "fail",
-        violation_penalty: float = 1.0,
-        feasibility_features: bool = False,
-    ) -> None:
-        check_bool("feasibility_features", feasibility_features)
-        if feasibility_features and not rollout_features:
-            raise ValueError(
-                "feasibility_features=True rates the rollout completions of rollout_features: "
-                "pass rollout_features=True too"
-            )
-        if feasibility_features and cost == "metric":
-            raise ValueError(
-                "feasibility_features=True needs a fitted rollout curve: cost='metric' fits "
-                "none; use cost 'C1', 'C2' or 'C0'"
-            )
-        self.feasibility_features = bool(feasibility_features)
-        if violation not in VIOLATIONS:
-            raise ValueError(f"violation={violation!r} must be one of {list(VIOLATIONS)}")
-        if not is_finite_real(violation_penalty) or float(violation_penalty) < 0.0:
-            raise ValueError(
-                f"violation_penalty={violation_penalty!r} must be a finite number >= 0"
-            )
-        self.violation = violation
-        self.violation_penalty = float(violation_penalty)
-        super().__init__(
-            scenario, suite, suite_size, index, cost, eta, max_steps, invalid_action,
-            invalid_action_penalty, mask_visited, max_cones, turn_features,
-            rollout_features, render_mode,
-        )  # fmt: skip
-
-    def _feasibility_obs(self) -> bool:
-        return self.feasibility_features
-
-    def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
-        info = super()._info(dead_end, invalid, success)
-        info["constraint_cost"] = 0.0
-        info["reached_goal"] = success
-        return info
-
-    def _episode_end(
-        self, info: dict[str, Any], reward: float, at_goal: bool, margin: float | None = None
-    ) -> float:
-        """End the episode (as v0) and score the final trajectory's constraints."""
-        reward = super()._episode_end(info, reward, at_goal)
-        margin = self._final_margin(at_goal) if margin is None else math.degrees(margin)
-        depth = max(0.0, -margin) if math.isfinite(margin) else 0.0
-        info["constraint_margin_deg"] = margin
-        info["constraint_cost"] = depth
-        info["is_success"] = at_goal and margin > 0.0
-        if self.violation == "penalty" and depth > 0.0:
-            reward = float(reward) - self.violation_penalty * depth
-        return reward
-
-    def _final_margin(self, at_goal: bool) -> float:
-        """Certified worst margin (deg) of the episode's final trajectory."""
-        inst = self._inst
-        assert inst is not None
-        if not inst.scenario_constraints:
-            return math.inf
-        wp = inst.sigma[self._nodes[: self._n_path]]
-        if not at_goal:
-            wp = np.vstack([wp, inst.sigma_goal[None, :]])
-        checker = inst.curve_checker  # built once per instance
-        quick = None
-        if at_goal:  # the last step checked it?
-            quick = self._known_margin(inst.i_goal, self._n_path - 1)
-        if quick is None:
-            quick = checker.path_margin(wp)  # decision at 0, stops early: cheap when feasible
-        if quick > 0.0:
-            return math.degrees(quick)  # a certified positive lower bound
-        return checker.reported_margin_deg(wp)  # the depth, certified to 1e-3 deg

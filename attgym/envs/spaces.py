@@ -1,4 +1,9 @@
-"""The environment's action space: :class:`SlotSpace` (52 link slots, masked sampling)."""
+"""The environment's action space: :class:`SlotSpace` (52 link slots, masked sampling).
+
+Beside it, how the environment reads an action: :func:`action_index` (the integer types
+an action may have) and :func:`slot_description` (an action's target in words, for the
+error of a masked action).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,12 @@ from gymnasium import spaces
 from gymnasium.spaces.space import MaskNDArray
 from numpy.typing import NDArray
 
-from attgym.core.grid import N_SLOTS
+from attgym.core.grid import N_SLOTS, OFFSETS
+from attgym.model.limits import is_integer
+
+_SLOT_OFFSETS: tuple[tuple[int, int, int], ...] = tuple(
+    (int(o[0]), int(o[1]), int(o[2])) for o in OFFSETS.tolist()
+)
 
 
 class SampledAction(int):
@@ -72,3 +82,22 @@ class SlotSpace(spaces.Discrete):
         state = dict(self.__dict__)
         state["_live_mask"] = None  # the environment re-links its own copy
         return state
+
+
+def action_index(action: Any) -> int:
+    """An action as an int: Python and NumPy integers (and 0-d integer arrays) only."""
+    if type(action) is int or type(action) is SampledAction:
+        return action
+    if is_integer(action):
+        return int(action)
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        return int(action)
+    raise TypeError(
+        f"action must be an integer (Python or NumPy int) of Discrete({N_SLOTS}), got "
+        f"{type(action).__name__} {action!r}"
+    )
+
+
+def slot_description(a: int) -> str:
+    """Target of action ``a`` in words: ``key + (dx, dy, dz)`` or ``-key + (dx, dy, dz)``."""
+    return ("key + " if a < 26 else "-key + ") + str(_SLOT_OFFSETS[a % 26])

@@ -21,11 +21,12 @@ No input checks: the environment builds every argument and validates actions fir
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit, prange, types
 from numba.experimental import structref
+from numpy.typing import NDArray
 
 from attgym.core import feasibility as fk
 from attgym.core.dynamics import c2_mix
@@ -33,7 +34,10 @@ from attgym.core.mrp import mrp_dist
 from attgym.core.paths import path_costs
 from attgym.core.ties import TIE_RTOL
 from attgym.envs import observation_kernels as ok
-from attgym.envs.observation import COST_BOUND, RATE_BOUND, SLOT_PROGRESS_BOUND
+from attgym.envs.observation import COST_BOUND, RATE_BOUND, SLOT_PROGRESS_BOUND, _Layout
+
+if TYPE_CHECKING:
+    from attgym.model.objective import Objective
 
 __all__ = [
     "EpisodeData",
@@ -43,6 +47,7 @@ __all__ = [
     "batch_goal_distances",
     "batch_targets",
     "batch_transition",
+    "new_config",
     "observe",
     "reset_episode",
     "transition",
@@ -85,6 +90,26 @@ CFG_R0 = 11
 CFG_B0 = 12
 CFG_FB = 13  #: start of slot_rollout_feasible_best, -1 without feasibility_features
 CFG_SIZE = 14
+
+
+def new_config(lay: _Layout, objective: Objective, mask_visited: bool) -> NDArray[np.int64]:
+    """The ``cfg`` slots (``CFG_*``) of an environment: its arguments and layout offsets."""
+    cfg = np.zeros(CFG_SIZE, dtype=np.int64)
+    cfg[CFG_METRIC] = objective.is_metric
+    cfg[CFG_COL] = objective.cost_index
+    cfg[CFG_MASK_VISITED] = mask_visited
+    cfg[CFG_MASK_START] = lay.mask.start
+    cfg[CFG_P0] = lay.progress.start
+    cfg[CFG_PROGRESS_START] = lay.slot_progress.start
+    cfg[CFG_TURN_START] = lay.slot_turn.start if lay.turns else -1
+    cfg[CFG_NODE_COLS] = lay.sigma_rel.stop
+    cfg[CFG_STATE_START] = lay.omega.start
+    cfg[CFG_ROLLOUT] = lay.rollout
+    cfg[CFG_A0] = lay.slot_rollout.start
+    cfg[CFG_R0] = lay.slot_rollout_rank.start
+    cfg[CFG_B0] = lay.slot_rollout_best.start
+    cfg[CFG_FB] = lay.slot_rollout_feasible_best.start if lay.feasible else -1
+    return cfg
 
 
 @structref.register

@@ -22,11 +22,8 @@ from numpy.typing import NDArray
 
 from attgym.core.grid import N_SLOTS
 from attgym.envs import transition as tr
-from attgym.envs.constrained_slew import (
-    ConstrainedSlewEnv,
-    ConstrainedSlewEnvV1,
-    InvalidActionError,
-)
+from attgym.envs.constrained_slew import ConstrainedSlewEnv, InvalidActionError
+from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from attgym.model.limits import is_integer
 
 __all__ = ["ConstrainedSlewVectorEnv", "ConstrainedSlewVectorEnvV1", "sub_info"]

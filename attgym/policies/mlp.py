@@ -29,7 +29,7 @@ _ACT_CODES = {"tanh": 1, "relu": 2}
 
 def _env_id_of(env: Any) -> str:
     """The id of an environment built directly (no ``spec``): v1 for its class, else v0."""
-    from attgym.envs.constrained_slew import ConstrainedSlewEnvV1
+    from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 
     v1 = isinstance(getattr(env, "unwrapped", env), ConstrainedSlewEnvV1)
     return ENV_ID_V1 if v1 else ENV_ID

@@ -6,12 +6,18 @@ Pure NumPy/SciPy/matplotlib; no RL framework is imported here, so results of any
 * :mod:`.results` - :class:`InstanceResult` (one solver on one instance) and
   :class:`RunResult` (one solver on one suite, with seeds, versions and the machine),
   strict-JSON round trip, atomic :meth:`RunResult.save`.
+* :mod:`.runner` - :func:`run_policy` (and ``run_side_by_side``): policies over a suite,
+  timed side by side.
+* :mod:`.references` - :func:`run_astar` (resumable), :func:`load_reference` and
+  :func:`get_reference`: the A* references stored with the package.
 * :mod:`.metrics` - per-instance cost ratios C(policy) / C(A*) (:func:`cost_ratios`),
   :func:`iqm`, :func:`summary`, the stratified bootstrap
-  (:func:`stratified_bootstrap_ci`), :func:`performance_profile` and :func:`compare`,
-  which gathers everything a report shows.
-* :mod:`.report` - :func:`write_report` (``report.md``, ``report.json`` and PNG figures)
-  and :func:`format_table` for the console.
+  (:func:`stratified_bootstrap_ci`) and :func:`performance_profile`.
+* :mod:`.comparison` - :func:`compare`, which gathers everything a report shows about
+  one policy against the reference into a typed ``Comparison``.
+* :mod:`.report` - :func:`write_report` (``report.md``, ``report.json`` and PNG figures);
+  :mod:`.report_text` - :func:`format_table` for the console and the text of
+  ``report.md``; :mod:`.report_figures` - the figures (:class:`Example`).
 
 Example
 -------
@@ -24,10 +30,10 @@ Example
 
 from __future__ import annotations
 
+from attgym.benchmark.comparison import compare, wheel_cone_strata
 from attgym.benchmark.metrics import (
     TIE_RTOL,
     PairedCosts,
-    compare,
     cost_ratios,
     feasible_success,
     iqm,
@@ -36,9 +42,18 @@ from attgym.benchmark.metrics import (
     stratified_bootstrap_ci,
     stratified_bootstrap_indices,
     summary,
-    wheel_cone_strata,
 )
-from attgym.benchmark.report import Example, examples_from_runs, format_table, write_report
+from attgym.benchmark.references import (
+    REFERENCE_SOLVERS,
+    ReferenceNotFoundError,
+    ResultsMismatchError,
+    get_reference,
+    load_reference,
+    run_astar,
+)
+from attgym.benchmark.report import write_report
+from attgym.benchmark.report_figures import Example, examples_from_runs
+from attgym.benchmark.report_text import format_table
 from attgym.benchmark.results import (
     RESULTS_SCHEMA_VERSION,
     InstanceResult,
@@ -47,15 +62,7 @@ from attgym.benchmark.results import (
     atomic_write_text,
     machine_info,
 )
-from attgym.benchmark.runner import (
-    REFERENCE_SOLVERS,
-    ReferenceNotFoundError,
-    ResultsMismatchError,
-    get_reference,
-    load_reference,
-    run_astar,
-    run_policy,
-)
+from attgym.benchmark.runner import run_policy
 
 __all__ = [
     "REFERENCE_SOLVERS",

@@ -3,7 +3,7 @@
 Runs the policy on every instance of the suite, timed side by side with effort A*
 (:func:`attgym.benchmark.runner.run_side_by_side`: one process, interleaved instance by
 instance), scores it against the stored effort A* reference with the same cost
-(:func:`attgym.benchmark.metrics.compare`: success rate, cost ratios with 95 %
+(:func:`attgym.benchmark.comparison.compare`: success rate, cost ratios with 95 %
 stratified-bootstrap intervals, share of instances where it beats A*, planning time and
 the speed-up over A* from this run's timings, constraint violations), prints the summary
 table and writes into ``--out``:
@@ -127,8 +127,8 @@ def load_reference_arg(
     The stored one is effort A*'s on the scored ``objective`` (its cost at the
     references' ``eta``).
     """
+    from attgym.benchmark.references import astar_solver_name
     from attgym.benchmark.results import RunResult
-    from attgym.benchmark.runner import astar_solver_name
 
     keys = [(suite.name, i) for i in range(len(suite))]
     if path is not None:
@@ -168,10 +168,10 @@ def stored_or_computed(
 ) -> tuple[RunResult, str]:
     """The stored reference ``solver`` of ``suite``; if it does not fit, A* is run.
 
-    :func:`attgym.benchmark.runner.get_reference`: a computed reference goes to
+    :func:`attgym.benchmark.references.get_reference`: a computed reference goes to
     ``out/reference/`` (resumable); the reason is printed on stderr first.
     """
-    from attgym.benchmark.runner import ResultsMismatchError, get_reference
+    from attgym.benchmark.references import ResultsMismatchError, get_reference
 
     def announce(why: str, compute_to: Path | None) -> None:
         print(f"attgym: {why}\nattgym: running {solver} now (into {compute_to})", file=sys.stderr)
@@ -193,8 +193,8 @@ def stored_or_computed(
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``attgym evaluate``; returns the exit code."""
-    from attgym.benchmark.metrics import compare
-    from attgym.benchmark.report import format_table
+    from attgym.benchmark.comparison import compare
+    from attgym.benchmark.report_text import format_table
     from attgym.benchmark.runner import policy_env, run_policy, run_side_by_side
     from attgym.policies import AStarPolicy, PolicyError, load_policy
 

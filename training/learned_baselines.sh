@@ -5,7 +5,7 @@
 # (training.curves, cached beside each checkpoint) and copies its val-selected policy and
 # run record beside the curves. A finished run is read back and an interrupted one
 # resumes, so the script can be rerun until it completes. Groups:
-#   default  MaskablePPO from scratch, default observation, 3 seeds x 1M
+#   default  MaskablePPO from scratch, default observation, violation:fail, 3 seeds x 1M
 #   turn     the same with the per-action turn features and ProgressShaping, 3 seeds x 1M
 #   penalty  MaskablePPO from scratch, the shipped policy's observation and the YAML's
 #            violation:penalty (the violation depth in the reward), 3 seeds x 2M
@@ -22,8 +22,8 @@ PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
 COMMON="--eval-freq 100000 --save-freq 100000 --eval-suite val --eval-episodes 50 --no-progress --no-tensorboard -v 0"
 BASE="--baseline shipped-policy=reference --baseline rollout-feasible=rollout-feasible --baseline greedy=greedy"
-DEFAULT_OBS="turn_features:False rollout_features:False feasibility_features:False"
-TURN_OBS="turn_features:True rollout_features:False feasibility_features:False"
+DEFAULT_OBS="turn_features:False rollout_features:False feasibility_features:False violation:fail"
+TURN_OBS="turn_features:True rollout_features:False feasibility_features:False violation:fail"
 SHAPING="env_wrapper:[{training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}}]"
 run() {  # run RUN OUT ALGO STEPS SEED [ARGS...]: one resumable run; its export copied to OUT
   RUN=$1; OUT=$2; ALGO=$3; STEPS=$4; S=$5; shift 5

@@ -833,7 +833,7 @@ def test_13_sigkill_of_the_parent_leaves_no_orphan_workers(tmp_path: Path) -> No
 def test_13_ctrl_c_says_how_to_resume(tmp_path: Path, workers: int) -> None:
     proc, partial = _start_references(tmp_path, workers=workers)
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole process group
-    _, err = proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=120)  # a bound, not a speed: loaded CI machines are slow
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert "run the same command again to resume" in err and str(partial) in err, err

@@ -7,9 +7,9 @@
 # resumes, so the script can be rerun until it completes. Groups:
 #   default  MaskablePPO from scratch, default observation, violation:fail, 3 seeds x 1M
 #   turn     the same with the per-action turn features and ProgressShaping, 3 seeds x 1M
-#   penalty  MaskablePPO from scratch, the shipped policy's observation and the YAML's
-#            violation:penalty (the violation depth in the reward), 3 seeds x 2M
-#   shipped  the same with violation:fail (a violating arrival only fails), 5 seeds x 2M
+#   penalty  the main agent: MaskablePPO from scratch, the shipped policy's observation and
+#            the YAML's violation:penalty (the violation depth in the reward), 5 seeds x 2M
+#   shipped  the same with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   shaping  reward ablation: the default group with the v0 block's ProgressShaping
 #   imitation  the 40k-step runs from imitation starts (SlotPolicy: behaviour cloning of
@@ -63,19 +63,19 @@ for G in $GROUPS; do
     ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped
-    for S in ${SEEDS:-0 1 2 3 4}; do
+    for S in ${SEEDS:-0 1 2}; do
       run runs/scratch_shipped_$S $OUT maskable_ppo 2000000 $S --env-kwargs violation:fail
     done
     $PY -m training.curves $BASE --out $OUT \
-      --group "MaskablePPO from scratch, shipped observation, violation fail (v1)=$(dirs scratch_shipped 0 1 2 3 4)"
+      --group "MaskablePPO from scratch, shipped observation, violation fail (v1)=$(dirs scratch_shipped 0 1 2)"
     ;;
   penalty)
     OUT=docs/results/learning/scratch-shipped-penalty
-    for S in ${SEEDS:-0 1 2}; do
+    for S in ${SEEDS:-0 1 2 3 4}; do
       run runs/scratch_shippen_$S $OUT maskable_ppo 2000000 $S --env-kwargs violation:penalty
     done
     $PY -m training.curves $BASE --out $OUT \
-      --group "MaskablePPO from scratch, shipped observation, violation penalty (v1)=$(dirs scratch_shippen 0 1 2)"
+      --group "MaskablePPO from scratch, shipped observation, violation penalty (v1)=$(dirs scratch_shippen 0 1 2 3 4)"
     ;;
   noop)
     OUT=docs/results/learning/noop-ppo

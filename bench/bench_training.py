@@ -13,8 +13,10 @@ shipped policy's observation (turn, rollout and feasibility features), it prints
 
 as medians of ``--repeats`` interleaved runs in this process, after every instance of
 the 3000-instance training suite was set up once (timed and printed apart: a training
-run pays it once per process). The thread budget is attgym's default
-(:mod:`attgym.threads`: numba on the cores, torch on one thread, passive OpenMP waits);
+run pays it once per process). The process starts as ``training.train`` starts it
+(:func:`training.run_setup.start_up`: torch's distribution argument checks off, attgym's
+thread budget of :mod:`attgym.threads`: numba on the cores, torch on one thread, passive
+OpenMP waits);
 ``--wait-policy-active`` reruns the default observation in a child process with
 ``OMP_WAIT_POLICY=ACTIVE`` for comparison.
 
@@ -42,8 +44,8 @@ if str(Path(__file__).resolve().parents[1]) not in sys.path:  # training/ is not
 
 from attgym.envs import ENV_ID_V1
 from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
-from attgym.threads import set_thread_budget
 from training.batched import BatchedVecEnv
+from training.run_setup import start_up
 from training.utils import build_model, prepare_hyperparams, resolve_hyperparams
 
 OBSERVATIONS: dict[str, dict[str, bool]] = {
@@ -113,7 +115,7 @@ def main() -> None:
     ap.add_argument("--only", choices=sorted(OBSERVATIONS), default=None)
     ap.add_argument("--wait-policy-active", action="store_true")
     args = ap.parse_args()
-    budget = set_thread_budget(1)
+    budget = start_up(1)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average "

@@ -11,12 +11,16 @@
 #            the YAML's violation:penalty (the violation depth in the reward), 5 seeds x 2M
 #   shipped  the same with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
+#   finetune MaskablePPO from the shipped policy's start (behaviour cloning of
+#            rollout-feasible, the command of attgym/data/policies/README.md), the main
+#            agent's settings (violation:penalty), 3 seeds x 2M; step 0 of the curves is
+#            the clone
 #   shaping  reward ablation: the default group with the v0 block's ProgressShaping
 #   imitation  the 40k-step runs from imitation starts (SlotPolicy: behaviour cloning of
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the penalty and shipped groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the penalty, shipped and finetune groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -44,7 +48,7 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default turn penalty shipped noop shaping}
+GROUPS=${*:-default turn penalty shipped noop finetune shaping}
 for G in $GROUPS; do
   case $G in
   default)
@@ -86,6 +90,20 @@ for G in $GROUPS; do
     for S in 0 1 2; do run runs/noop_dqn_$S $OUT dqn 1000000 $S; done
     $PY -m training.curves $BASE --out $OUT \
       --group "DQN from scratch, no-op variant (v1)=$(dirs noop_dqn 0 1 2)"
+    ;;
+  finetune)
+    OUT=docs/results/learning/finetune-clone
+    REF=runs/ref_v1  # the shipped policy's pretraining run
+    [ -f $REF/pretrained.zip ] || $PY -m training.pretrain --env $ENV --expert rollout-feasible \
+      --log-dir $REF --workers 2 --no-progress
+    for S in ${SEEDS:-0 1 2}; do
+      run runs/ft_clone_$S $OUT maskable_ppo 2000000 $S --init-from $REF/pretrained.zip \
+        --env-kwargs violation:penalty
+      mkdir -p runs/ft_clone_$S/eval/policies
+      cp $REF/pretrained_policy.npz runs/ft_clone_$S/eval/policies/policy_000000000.npz
+    done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from the shipped clone, violation penalty (v1)=$(dirs ft_clone 0 1 2)"
     ;;
   shaping)
     OUT=docs/results/learning/ablation-shaping
@@ -134,6 +152,6 @@ for G in $GROUPS; do
       --baseline "shipped policy=reference" --baseline "rollout-feasible=rollout-feasible" \
       --out docs/results/learning
     ;;
-  *) echo "unknown group $G (default, turn, shipped, penalty, noop, shaping, imitation)" >&2; exit 2 ;;
+  *) echo "unknown group $G (default, turn, shipped, penalty, noop, finetune, shaping, imitation)" >&2; exit 2 ;;
   esac
 done

@@ -52,7 +52,9 @@ attgym/ConstrainedSlew-v1:
   ent_coef: 0.01
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"
+  # fused Adam: one kernel updates every parameter (the same Adam; ~15% faster updates on
+  # CPU, bench/bench_training.py)
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, optimizer_kwargs=dict(fused=True))"
   # No reward wrapper: training optimises the registered environment's own reward (with
   # the v0 block's ProgressShaping it learned no better: docs/learning.md, reward ablation).
   env_kwargs:

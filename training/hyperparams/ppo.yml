@@ -38,7 +38,7 @@ attgym/ConstrainedSlew-v1:
   ent_coef: 0.005
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh, optimizer_kwargs=dict(fused=True))"  # fused Adam
   env_kwargs:
     suite: train
     cost: C1

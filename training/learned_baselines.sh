@@ -6,6 +6,7 @@
 # run record beside the curves. A finished run is read back and an interrupted one
 # resumes, so the script can be rerun until it completes. Groups:
 #   default  MaskablePPO from scratch, default observation, violation:fail, 3 seeds x 1M
+#   default-penalty  the same with the YAML's violation:penalty, 3 seeds x 2M
 #   turn     the same with the per-action turn features and ProgressShaping, 3 seeds x 1M
 #   penalty  the main agent: MaskablePPO from scratch, the shipped policy's observation and
 #            the YAML's violation:penalty (the violation depth in the reward), 5 seeds x 2M
@@ -20,13 +21,14 @@
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the penalty, shipped and finetune groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the default-penalty, penalty, shipped and finetune groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
 COMMON="--eval-freq 100000 --save-freq 100000 --eval-suite val --eval-episodes 50 --no-progress --no-tensorboard -v 0"
 BASE="--baseline shipped-policy=reference --baseline rollout-feasible=rollout-feasible --baseline greedy=greedy"
-DEFAULT_OBS="turn_features:False rollout_features:False feasibility_features:False violation:fail"
+DEFAULT_FEATURES="turn_features:False rollout_features:False feasibility_features:False"
+DEFAULT_OBS="$DEFAULT_FEATURES violation:fail"
 TURN_OBS="turn_features:True rollout_features:False feasibility_features:False violation:fail"
 SHAPING="env_wrapper:[{training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}}]"
 run() {  # run RUN OUT ALGO STEPS SEED [ARGS...]: one resumable run; its export copied to OUT
@@ -48,7 +50,7 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default turn penalty shipped noop finetune shaping}
+GROUPS=${*:-default default-penalty turn penalty shipped noop finetune shaping}
 for G in $GROUPS; do
   case $G in
   default)
@@ -56,6 +58,14 @@ for G in $GROUPS; do
     for S in 0 1 2; do run runs/scratch_plain_$S $OUT maskable_ppo 1000000 $S --env-kwargs $DEFAULT_OBS; done
     $PY -m training.curves $BASE --out $OUT \
       --group "MaskablePPO from scratch, default observation (v1)=$(dirs scratch_plain 0 1 2)"
+    ;;
+  default-penalty)
+    OUT=docs/results/learning/scratch-default-penalty
+    for S in ${SEEDS:-0 1 2}; do
+      run runs/scratch_plainpen_$S $OUT maskable_ppo 2000000 $S --env-kwargs $DEFAULT_FEATURES violation:penalty
+    done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, default observation, violation penalty (v1)=$(dirs scratch_plainpen 0 1 2)"
     ;;
   turn)
     OUT=docs/results/learning/scratch-turn
@@ -152,6 +162,6 @@ for G in $GROUPS; do
       --baseline "shipped policy=reference" --baseline "rollout-feasible=rollout-feasible" \
       --out docs/results/learning
     ;;
-  *) echo "unknown group $G (default, turn, shipped, penalty, noop, finetune, shaping, imitation)" >&2; exit 2 ;;
+  *) echo "unknown group $G (default, default-penalty, turn, shipped, penalty, noop, finetune, shaping, imitation)" >&2; exit 2 ;;
   esac
 done

@@ -13,7 +13,7 @@
 #   shipped  the same with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   finetune MaskablePPO from the shipped policy's start (behaviour cloning of
-#            rollout-feasible, the command of attgym/data/policies/README.md), the main
+#            rollout-feasible by the command of attgym/data/policies/README.md), the main
 #            agent's settings (violation:penalty), 3 seeds x 2M; step 0 of the curves is
 #            the clone
 #   shaping  reward ablation: the default group with the v0 block's ProgressShaping
@@ -105,7 +105,7 @@ for G in $GROUPS; do
     OUT=docs/results/learning/finetune-clone
     REF=runs/ref_v1  # the shipped policy's pretraining run
     [ -f $REF/pretrained.zip ] || $PY -m training.pretrain --env $ENV --expert rollout-feasible \
-      --log-dir $REF --workers 2 --no-progress
+      --env-kwargs violation:fail --log-dir $REF --workers 2 --no-progress
     for S in ${SEEDS:-0 1 2}; do
       run runs/ft_clone_$S $OUT maskable_ppo 2000000 $S --init-from $REF/pretrained.zip \
         --env-kwargs violation:penalty

@@ -7,11 +7,15 @@ Each kernel is the compiled twin of a NumPy reference and gives the same bits:
 :func:`cone_free`       :func:`attgym.model.constraints.is_compliant` on precomputed DCMs
 :func:`build_links`     :func:`attgym.core.grid.slot_table` then ``links_csr``
 :func:`filter_links`    the same, from the links of the all-free grid
+:func:`link_table`      :func:`attgym.core.grid.slot_table` of the links (the environment's
+                        table), from the all-free grid's
 :func:`link_components` ``scipy.sparse.csgraph.connected_components`` (undirected) labels
+:func:`linked`          whether two nodes have the same label
 :func:`link_lengths`    :func:`attgym.core.grid.edge_lengths`
 :func:`patch_lengths`   ``mrp_distance`` of the links at a few nodes
 :func:`nearest_scan`    the distances, ties and twins of ``MRPGrid.nearest_free``
 :func:`pick_tie`        its tie rule (:func:`tie_key` is :func:`attgym.core.ties.tie_round`)
+:func:`endpoint_nodes`  both, for the start and the goal, and their twins
 ======================  ==================================================================
 
 The floating-point operations are those of the references, in the same order
@@ -161,8 +165,72 @@ def build_links(
 
 
 @njit(cache=True)
-def link_components(indptr: np.ndarray, indices: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """Connected component of every node of a symmetric link graph.
+def link_table(
+    table0: np.ndarray, reverse0: np.ndarray, free: np.ndarray
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Target node of each of the 52 slots of every node, -1 where the slot is not a link.
+
+    A slot is a link when its target exists and both nodes are free, and the structural
+    conditions of the slot hold whatever the free flags (:func:`filter_links`), so the
+    table of a free set is the all-free grid's table with the slots into, and out of,
+    the nodes that are not free cleared: a copy, then work at those nodes only.
+
+    Parameters
+    ----------
+    table0 : ndarray of int16, shape (K, 52)
+        The all-free grid's table.
+    reverse0 : ndarray of int8, shape (K, 52)
+        For each of its links, the slot of the reverse link at the target (-1: no link).
+    free : ndarray of bool, shape (K,)
+
+    Returns
+    -------
+    ndarray of int16, shape (K, 52)
+        The environment's link table (``K <= 32399`` nodes at ``N = 20``).
+    """
+    table = table0.copy()
+    for b in range(table0.shape[0]):
+        if not free[b]:
+            for s in range(_N_SLOTS):
+                t = table0[b, s]
+                if t >= 0:
+                    table[t, reverse0[b, s]] = -1
+                table[b, s] = -1
+    return table
+
+
+@njit(cache=True)
+def _search(
+    table: np.ndarray, v: int, lab: int, labels: np.ndarray, queue: np.ndarray, stop: int
+) -> bool:  # pragma: no cover - compiled
+    """Breadth-first search from ``v`` over a slot table, labelling with ``lab``.
+
+    Labels the nodes it reaches (``labels < 0``: not reached yet) and returns True as
+    soon as it reaches ``stop`` (-1: search the whole component); ``queue`` (K,) is
+    scratch space.
+    """
+    labels[v] = lab
+    if v == stop:
+        return True
+    queue[0] = v
+    head, tail = 0, 1
+    while head < tail:
+        u = queue[head]
+        head += 1
+        for s in range(_N_SLOTS):
+            w = table[u, s]
+            if w >= 0 and labels[w] < 0:
+                if w == stop:
+                    return True
+                labels[w] = lab
+                queue[tail] = w
+                tail += 1
+    return False
+
+
+@njit(cache=True)
+def link_components(table: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Connected component of every node of a symmetric slot table.
 
     Components are numbered in the order of their smallest node, as scipy's
     ``connected_components(..., directed=False)`` numbers them (it starts a search at
@@ -170,35 +238,34 @@ def link_components(indptr: np.ndarray, indices: np.ndarray) -> np.ndarray:  # p
 
     Parameters
     ----------
-    indptr : ndarray of int64, shape (K + 1,)
-    indices : ndarray of int64, shape (E,)
-        Compressed sparse rows; every link appears in both directions.
+    table : ndarray of int16, shape (K, 52)
+        :func:`link_table`; every link appears in both directions.
 
     Returns
     -------
     ndarray of int64, shape (K,)
+        A node without links is a component of its own.
     """
-    K = indptr.shape[0] - 1
+    K = table.shape[0]
     labels = np.full(K, -1, dtype=np.int64)
     queue = np.empty(K, dtype=np.int64)
     lab = 0
     for v in range(K):
-        if labels[v] >= 0:
-            continue
-        labels[v] = lab
-        queue[0] = v
-        head, tail = 0, 1
-        while head < tail:
-            u = queue[head]
-            head += 1
-            for e in range(indptr[u], indptr[u + 1]):
-                w = indices[e]
-                if labels[w] < 0:
-                    labels[w] = lab
-                    queue[tail] = w
-                    tail += 1
-        lab += 1
+        if labels[v] < 0:
+            _search(table, v, lab, labels, queue, -1)
+            lab += 1
     return labels
+
+
+@njit(cache=True)
+def linked(table: np.ndarray, a: int, b: int) -> bool:  # pragma: no cover - compiled
+    """Whether a chain of links joins nodes ``a`` and ``b`` of a symmetric slot table.
+
+    The test of :func:`link_components` (equal labels), by a search from ``a`` that stops
+    at ``b``.
+    """
+    K = table.shape[0]
+    return _search(table, a, 0, np.full(K, -1, dtype=np.int64), np.empty(K, dtype=np.int64), b)
 
 
 @njit(cache=True)
@@ -472,6 +539,63 @@ def pick_tie(sigma: np.ndarray, ties: np.ndarray, s: np.ndarray) -> int:  # prag
 
 
 @njit(cache=True)
+def endpoint_nodes(
+    sigma: np.ndarray,
+    free: np.ndarray,
+    s0: np.ndarray,
+    s1: np.ndarray,
+    tol: float,
+    same: float,
+    eps2: float,
+) -> tuple[int, int, np.ndarray]:  # pragma: no cover - compiled
+    """The nodes of two attitudes by the rule of ``MRPGrid.nearest_free``, and their twins.
+
+    :func:`nearest_scan` and :func:`pick_tie` of each attitude, in one call.
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (K, 3)
+    free : ndarray of bool, shape (K,)
+    s0, s1 : ndarray, shape (3,)
+        The two attitudes (short sets).
+    tol, same, eps2 : float
+        As :func:`nearest_scan`.
+
+    Returns
+    -------
+    i0, i1 : int
+        The nodes of ``s0`` and ``s1``; both -1 when no node is free.
+    twins : ndarray of int64, shape (t,)
+        The free nodes at ``d < same`` of ``s0`` or of ``s1``, other than ``i0`` and
+        ``i1``, ascending.
+    """
+    ties0, same0 = nearest_scan(sigma, free, s0, tol, same, eps2)
+    if ties0.shape[0] == 0:
+        return -1, -1, same0
+    ties1, same1 = nearest_scan(sigma, free, s1, tol, same, eps2)
+    i0 = ties0[0] if ties0.shape[0] == 1 else pick_tie(sigma, ties0, s0)
+    i1 = ties1[0] if ties1.shape[0] == 1 else pick_tie(sigma, ties1, s1)
+    n0, n1 = same0.shape[0], same1.shape[0]
+    twins = np.empty(n0 + n1, dtype=np.int64)
+    n = 0
+    a = 0
+    b = 0
+    while a < n0 or b < n1:  # merge the two ascending lists, once each
+        if b >= n1 or (a < n0 and same0[a] <= same1[b]):
+            v = same0[a]
+            a += 1
+            if b < n1 and same1[b] == v:
+                b += 1
+        else:
+            v = same1[b]
+            b += 1
+        if v != i0 and v != i1:
+            twins[n] = v
+            n += 1
+    return i0, i1, twins[:n].copy()
+
+
+@njit(cache=True)
 def lattice(N: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     """:func:`attgym.core.grid.lattice_nodes`: keys and MRPs of all nodes, key order.
 
@@ -548,29 +672,3 @@ def lattice(N: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - comp
                     sigma[m, d] = (x if key[d] > 0 else (-x if key[d] < 0 else 0.0 * x)) + 0.0
                 m += 1
     return keys, sigma
-
-
-@njit(cache=True)
-def slot_table16(
-    indptr: np.ndarray, indices: np.ndarray, slots: np.ndarray
-) -> np.ndarray:  # pragma: no cover - compiled
-    """Target node of each of the 52 slots of every node (-1: no link), as int16.
-
-    Parameters
-    ----------
-    indptr : ndarray of int64, shape (K + 1,)
-    indices : ndarray of int, shape (E,)
-    slots : ndarray of int8, shape (E,)
-        Links in compressed rows, as :class:`attgym.model.mrp_grid.MRPGrid` holds them.
-
-    Returns
-    -------
-    ndarray of int16, shape (K, 52)
-        The environment's link table (``K <= 32399`` nodes at ``N = 20``).
-    """
-    K = indptr.shape[0] - 1
-    out = np.full((K, 52), -1, dtype=np.int16)
-    for a in range(K):
-        for f in range(indptr[a], indptr[a + 1]):
-            out[a, slots[f]] = indices[f]
-    return out

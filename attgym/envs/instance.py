@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 
 from attgym.constants import COST_NAMES
 from attgym.core.feasibility import PackedCones
-from attgym.core.grid_kernels import slot_table16
 from attgym.core.ties import tie_round_array
 from attgym.envs.observation import (
     CONE_BORESIGHT,
@@ -114,8 +113,9 @@ class _Instance:
         self.sigma: FloatArray = np.ascontiguousarray(grid.sigma, dtype=np.float64)
         self.sigma_goal: FloatArray = self.sigma[i1].copy()
         self.keys = grid.keys
-        # int16 for every instance (one compiled type): K <= 32399 nodes at N_MAX = 20
-        self.targets = slot_table16(grid.indptr, grid.indices, grid.slots)
+        # int16 for every instance (one compiled type): K <= 32399 nodes at N_MAX = 20;
+        # the grid's own (read-only), built from its free flags without its links
+        self.targets = grid.slot_table()
         # Per-node observation block [sigma_BN, sigma_GB, d_B of every cone row] and the
         # distance of every node to the goal, in one compiled pass (the operations of
         # mrp_to_dcm, dcm_to_mrp, mrp_switch and mrp_distance: the same bits).

@@ -76,11 +76,13 @@ class _Topology(NamedTuple):
     indptr: IntArray  # (K + 1,) links of the grid with every node free ...
     indices: NDArray[np.int32]  # (E0,) ... their targets
     slots: NDArray[np.int8]  # (E0,) ... and slots
+    table: NDArray[np.int16]  # (K, 52) ... as a slot table (-1: no link)
+    reverse: NDArray[np.int8]  # (K, 52) slot of each link's reverse at its target (-1: none)
 
 
 @functools.lru_cache(maxsize=32)
 def _topology(N: int) -> _Topology:
-    """Keys, attitudes, boundary flags, key lookup, DCMs and links of the lattice, all free.
+    """Keys, attitudes, boundary flags, key lookup, DCMs, links and slot tables of the lattice.
 
     They depend on ``N`` alone, so they are built once per ``N`` and shared (read-only);
     the links of a constrained grid are those of the all-free grid between free nodes
@@ -94,6 +96,15 @@ def _topology(N: int) -> _Topology:
     indptr, indices, slots = _gk.build_links(
         keys, np.ones(len(keys), dtype=bool), boundary, flat, N, offsets
     )
+    src = _g.edge_sources(indptr)
+    table = np.full((len(keys), _g.N_SLOTS), -1, dtype=np.int16)
+    table[src, slots] = indices
+    # The links are symmetric, so the links sorted by (source, target) and by (target,
+    # source) pair each link with its reverse.
+    back = np.empty_like(src)
+    back[np.lexsort((indices, src))] = np.lexsort((src, indices))
+    reverse = np.full((len(keys), _g.N_SLOTS), -1, dtype=np.int8)
+    reverse[src, slots] = slots[back]
     return _Topology(
         keys=_frozen(keys),
         sigma=_frozen(sigma),
@@ -103,6 +114,8 @@ def _topology(N: int) -> _Topology:
         indptr=_frozen(indptr),
         indices=_frozen(indices.astype(np.int32)),
         slots=_frozen(slots),
+        table=_frozen(table),
+        reverse=_frozen(reverse),
     )
 
 
@@ -134,10 +147,19 @@ def _check_endpoints(constraints: tuple[Constraint, ...], s0: FloatArray, s1: Fl
                 _require_compliant(constraints, s, what)  # raises, naming the constraints
 
 
-def _links(N: int, free: BoolArray) -> tuple[IntArray, IntArray, NDArray[np.int8]]:
+class _Links(NamedTuple):
+    """A grid's links in compressed sparse rows (read-only arrays)."""
+
+    indptr: IntArray  # (K + 1,)
+    indices: IntArray  # (E,)
+    slots: NDArray[np.int8]  # (E,)
+
+
+def _links(N: int, free: BoolArray) -> _Links:
     """CSR links of the free nodes (:func:`attgym.core.grid.slot_table`, ``links_csr``)."""
     top = _topology(N)
-    return _gk.filter_links(top.indptr, top.indices, top.slots, free)
+    indptr, indices, slots = _gk.filter_links(top.indptr, top.indices, top.slots, free)
+    return _Links(_frozen(indptr), _frozen(indices), _frozen(slots))
 
 
 class MRPGrid:
@@ -181,11 +203,18 @@ class MRPGrid:
     -----
     All arrays are read-only. The links depend on the keys and the free flags only, so a
     grid from :meth:`with_endpoints` shares them and only recomputes ``edge_length``.
+    The links, :meth:`slot_table` and the component labels are built on first use, from
+    the free flags and the all-free grid's links and table (shared by every grid of the
+    same ``N``), and shared with the grid they came from.
     """
 
     N: int
     constraints: tuple[Constraint, ...]
     _moved: tuple[int, ...] | None
+    _like: MRPGrid | None
+    _links: _Links | None
+    _table: NDArray[np.int16] | None
+    _labels: IntArray | None
 
     def __init__(self, N: int, constraints: Iterable[Constraint] = ()) -> None:
         if not is_integer(N):
@@ -198,10 +227,7 @@ class MRPGrid:
         cs = as_constraints(constraints)
         top = _topology(n)
         free = _free_flags(cs, top.C_BN)
-        indptr, indices, slots = _links(n, free)
-        self._set(
-            n, cs, top.keys, top.sigma, free, top.boundary, indptr, indices, slots, None, top.lookup
-        )
+        self._set(n, cs, top.keys, top.sigma, free, top.boundary, None, None, top.lookup)
         self._moved = ()
 
     def _set(
@@ -212,27 +238,30 @@ class MRPGrid:
         sigma: FloatArray,
         free: BoolArray,
         boundary: BoolArray,
-        indptr: IntArray,
-        indices: IntArray,
-        slots: NDArray[np.int8],
+        links: _Links | None,
         edge_length: FloatArray | None,
         lookup: IntArray | None = None,
-        labels: IntArray | None = None,
+        like: MRPGrid | None = None,
     ) -> None:
+        """Set the arrays.
+
+        The links (if None), the slot table and the component labels are built on first
+        use, or taken from ``like``, a grid with the same keys and free flags.
+        """
         self.N = N
         self.constraints = constraints
         self._keys = _frozen(keys)
         self._sigma = _frozen(sigma)
         self._free = _frozen(free)
         self._boundary = _frozen(boundary)
-        self._indptr = _frozen(indptr)
-        self._indices = _frozen(indices)
-        self._slots = _frozen(slots)
+        self._like = like
+        self._links = links
         # computed on first use: the effort planner and the env never need them
         self._edge_length = None if edge_length is None else _frozen(edge_length)
         self._lookup = _frozen(_g.key_lookup(keys, N)) if lookup is None else lookup
-        # connected components of the links, computed on first use
-        self._labels = labels
+        # slot table and connected components of the links, computed on first use
+        self._table = None
+        self._labels = None
         # nodes whose sigma is not the lattice's (None: not known, lengths computed anew)
         self._moved = None
 
@@ -257,20 +286,27 @@ class MRPGrid:
         """Lattice nodes on the unit sphere, shape (K,)."""
         return self._boundary
 
+    def _csr(self) -> _Links:
+        """The links, built (or taken from the grid with the same links) on first use."""
+        if self._links is None:
+            like = self._like
+            self._links = _links(self.N, self._free) if like is None else like._csr()
+        return self._links
+
     @property
     def indptr(self) -> IntArray:
         """CSR row pointers of the links, shape (K + 1,)."""
-        return self._indptr
+        return self._csr().indptr
 
     @property
     def indices(self) -> IntArray:
         """CSR link targets, shape (E,)."""
-        return self._indices
+        return self._csr().indices
 
     @property
     def slots(self) -> NDArray[np.int8]:
         """Slot 0..51 of each link, shape (E,)."""
-        return self._slots
+        return self._csr().slots
 
     @property
     def edge_length(self) -> FloatArray:
@@ -282,7 +318,7 @@ class MRPGrid:
     def _lengths(self) -> FloatArray:
         """Link lengths: those of the all-free grid between free nodes, the moved nodes' anew."""
         if self._moved is None:
-            return _gk.link_lengths(self._sigma, self._indptr, self._indices, _EPS2_KERNEL)
+            return _gk.link_lengths(self._sigma, self.indptr, self.indices, _EPS2_KERNEL)
         top = _topology(self.N)
         out = _gk.filter_values(top.indptr, top.indices, self._free, _lengths_all_free(self.N))
         if self._moved:
@@ -296,16 +332,48 @@ class MRPGrid:
         differs from it only for ``|sigma|^2`` in ``(1e-16, SHADOW_EPS**2]``, where the
         shadow set (``|sigma^S| > 1e8``) is never the nearer one, so both give the same bits.
         """
+        links = self._csr()
         _gk.patch_lengths(
-            self._sigma, self._indptr, self._indices, np.array(nodes, dtype=np.int64),
+            self._sigma, links.indptr, links.indices, np.array(nodes, dtype=np.int64),
             _EPS2_MRP, lengths,
         )  # fmt: skip
+
+    def slot_table(self) -> NDArray[np.int16]:
+        """Target node of each of the 52 slots of every node; -1 where a slot is not a link.
+
+        From the free flags and the all-free grid's table (the links are not needed).
+
+        Returns
+        -------
+        ndarray of int16, shape (K, 52)
+            Row ``i`` is :meth:`slot_targets` of node ``i`` (``K <= 32399`` at ``N = 20``);
+            read-only, computed once.
+        """
+        if self._table is None:
+            if self._like is not None:
+                self._table = self._like.slot_table()
+            else:
+                top = _topology(self.N)
+                self._table = _frozen(_gk.link_table(top.table, top.reverse, self._free))
+        return self._table
 
     def _component_labels(self) -> IntArray:
         """Connected component of every node, numbered as scipy's ``connected_components``."""
         if self._labels is None:
-            self._labels = _frozen(_gk.link_components(self._indptr, self._indices))
+            if self._like is not None:
+                self._labels = self._like._component_labels()
+            else:
+                self._labels = _frozen(_gk.link_components(self.slot_table()))
         return self._labels
+
+    def _linked(self, a: int, b: int) -> bool:
+        """Whether nodes ``a`` and ``b`` are in the same component (labels kept or not)."""
+        labels = self._labels
+        if labels is None and self._like is not None:
+            labels = self._like._labels
+        if labels is not None:
+            return bool(labels[a] == labels[b])
+        return bool(_gk.linked(self.slot_table(), a, b))
 
     @property
     def lookup(self) -> IntArray:
@@ -315,7 +383,7 @@ class MRPGrid:
     @property
     def n_links(self) -> int:
         """Number of directed links ``E`` (twice the number of undirected edges)."""
-        return int(self._indices.size)
+        return int(self.indices.size)
 
     # -- queries ---------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -350,7 +418,8 @@ class MRPGrid:
             Empty for a node that is not free.
         """
         i = self._node(i)
-        return self._indices[self._indptr[i] : self._indptr[i + 1]]
+        links = self._csr()
+        return links.indices[links.indptr[i] : links.indptr[i + 1]]
 
     def neighbor_slots(self, i: int) -> NDArray[np.int8]:
         """Slot ``0..51`` of each link of node ``i`` (same order as :meth:`neighbors`).
@@ -365,7 +434,8 @@ class MRPGrid:
         ndarray of int8, shape (n_i,)
         """
         i = self._node(i)
-        return self._slots[self._indptr[i] : self._indptr[i + 1]]
+        links = self._csr()
+        return links.slots[links.indptr[i] : links.indptr[i + 1]]
 
     def slot_targets(self, i: int) -> IntArray:
         """Target node of each of the 52 slots of node ``i``; -1 where a slot is not a link.
@@ -381,9 +451,10 @@ class MRPGrid:
             ``slot_targets(i) >= 0`` is the environment's action mask at node ``i``.
         """
         i = self._node(i)
-        a, b = self._indptr[i], self._indptr[i + 1]
+        links = self._csr()
+        a, b = links.indptr[i], links.indptr[i + 1]
         out = np.full(_g.N_SLOTS, -1, dtype=np.int64)
-        out[self._slots[a:b]] = self._indices[a:b]
+        out[links.slots[a:b]] = links.indices[a:b]
         return out
 
     def index_of(self, key: ArrayLike) -> int:
@@ -501,16 +572,35 @@ class MRPGrid:
         s0 = _gk.short_set(_one_attitude(sigma_start, "sigma_start"))
         s1 = _gk.short_set(_one_attitude(sigma_goal, "sigma_goal"))
         _check_endpoints(self.constraints, s0, s1)
+        return self._with_endpoints(s0, s1)
+
+    def _with_endpoints(self, s0: FloatArray, s1: FloatArray) -> tuple[MRPGrid, int, int]:
+        """:meth:`with_endpoints` of two short-set attitudes known to keep the constraints.
+
+        The caller has checked them (a :class:`~attgym.model.scenario.Scenario` checks its
+        own); the remaining errors are those that depend on the grid.
+
+        Parameters
+        ----------
+        s0, s1 : ndarray, shape (3,)
+            Start and goal attitudes ``sigma_BN``, finite short sets ``|sigma| <= 1``.
+
+        Returns
+        -------
+        grid : MRPGrid
+        i_start, i_goal : int
+        """
         d01 = mrp_dist(s0, s1, _EPS2_MRP)
         if d01 < SAME_ATTITUDE_TOL:
             raise ValueError(
                 f"start sigma_BN={s0.tolist()} and goal sigma_BN={s1.tolist()} are the same "
                 f"attitude (shadow-aware distance d = {d01:.3g}); there is nothing to plan"
             )
-        ties0, same0 = self._scan(s0)
-        ties1, same1 = self._scan(s1)
-        i0 = self._pick(s0, ties0)
-        i1 = self._pick(s1, ties1)
+        i0, i1, twins = _gk.endpoint_nodes(
+            self._sigma, self._free, s0, s1, TIE_TOL, TWIN_TOL, _EPS2_MRP
+        )
+        if i0 < 0:
+            self._scan(s0)  # raises: no free node
         if i0 == i1:
             raise ValueError(
                 f"start sigma_BN={s0.tolist()} and goal sigma_BN={s1.tolist()} map to the same "
@@ -520,43 +610,21 @@ class MRPGrid:
         sigma = self._sigma.copy()
         sigma[i0] = s0
         sigma[i1] = s1
-        twins = np.union1d(same0, same1) if same0.size or same1.size else same0
-        twins = twins[(twins != i0) & (twins != i1)]
         moved = None if self._moved is None else tuple(sorted({*self._moved, i0, i1}))
         new = MRPGrid.__new__(MRPGrid)
         if twins.size:
             free = self._free.copy()
             free[twins] = False
-            indptr, indices, slots = _links(self.N, free)
             new._set(
-                self.N,
-                self.constraints,
-                self._keys,
-                sigma,
-                free,
-                self._boundary,
-                indptr,
-                indices,
-                slots,
-                None,
+                self.N, self.constraints, self._keys, sigma, free, self._boundary, None, None,
                 self._lookup,
-            )
+            )  # fmt: skip
             new._moved = moved
             return new, i0, i1
         new._set(
-            self.N,
-            self.constraints,
-            self._keys,
-            sigma,
-            self._free,
-            self._boundary,
-            self._indptr,
-            self._indices,
-            self._slots,
-            None,
-            self._lookup,
-            self._labels,
-        )
+            self.N, self.constraints, self._keys, sigma, self._free, self._boundary,
+            self._links, None, self._lookup, self,
+        )  # fmt: skip
         new._moved = moved
         if self._edge_length is not None:
             edge_length = self._edge_length.copy()
@@ -574,7 +642,7 @@ class MRPGrid:
         """
         k = len(self)
         return scipy.sparse.csr_matrix(
-            (self.edge_length.copy(), self._indices.copy(), self._indptr.copy()), shape=(k, k)
+            (self.edge_length.copy(), self.indices.copy(), self.indptr.copy()), shape=(k, k)
         )
 
     # -- pickling (restores the read-only flags) ----------------------------------------------
@@ -584,4 +652,9 @@ class MRPGrid:
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self._set(state["N"], state["constraints"], *(np.array(state[name]) for name in _ARRAYS))
+        a = {name: np.array(state[name]) for name in _ARRAYS}
+        links = _Links(_frozen(a["indptr"]), _frozen(a["indices"]), _frozen(a["slots"]))
+        self._set(
+            state["N"], state["constraints"], a["keys"], a["sigma"], a["free"], a["boundary"],
+            links, a["edge_length"],
+        )  # fmt: skip

@@ -18,15 +18,17 @@ here:
 =========================  ==========================================================
 
 A grid from :meth:`~attgym.model.mrp_grid.MRPGrid.with_endpoints` keeps the base grid's keys,
-free flags and links (and recomputes only the links at the two endpoints), so
-reachability is read from the base grid's labels unless ``with_endpoints`` removed an
-endpoint's twin node (then the links differ and the labels are computed again).
+free flags and links (and recomputes only the lengths of the links at the two
+endpoints), so it shares the base grid's links, slot table and labels unless
+``with_endpoints`` removed an endpoint's twin node (then the links differ and are built
+again). The links and the labels are built on first use: reachability alone is a search
+from the start node that stops at the goal node.
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -34,6 +36,7 @@ import scipy.sparse
 import scipy.sparse.csgraph
 from numpy.typing import NDArray
 
+from attgym.core.grid_kernels import short_set
 from attgym.model.constraints import Constraint
 from attgym.model.mrp_grid import MRPGrid
 from attgym.model.scenario import Scenario
@@ -106,10 +109,9 @@ def scipy_component_labels(grid: MRPGrid) -> IntArray:
 
 
 @lru_cache(maxsize=BASE_GRID_CACHE)
-def _links_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, IntArray]:
-    """``MRPGrid(N, constraints)`` and its component labels; link lengths on first use."""
-    grid = MRPGrid(N, constraints)
-    return grid, component_labels(grid)
+def _links_grid(N: int, constraints: tuple[Constraint, ...]) -> MRPGrid:
+    """``MRPGrid(N, constraints)``; its links, labels and link lengths on first use."""
+    return MRPGrid(N, constraints)
 
 
 def base_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, IntArray]:
@@ -121,9 +123,9 @@ def base_grid(N: int, constraints: tuple[Constraint, ...]) -> tuple[MRPGrid, Int
     :meth:`ProblemGraph.build` shares the cached grid but does not compute the lengths:
     a grid from it computes them when they are first used (metric A*).
     """
-    grid, labels = _links_grid(N, constraints)
+    grid = _links_grid(N, constraints)
     grid.edge_length  # noqa: B018
-    return grid, labels
+    return grid, component_labels(grid)
 
 
 @dataclass(frozen=True)
@@ -136,14 +138,11 @@ class ProblemGraph:
         The grid with the exact start and goal attitudes.
     i_start, i_goal : int
         Their node indices.
-    labels : ndarray of int, shape (K,)
-        :func:`component_labels` of ``grid``.
     """
 
     grid: MRPGrid
     i_start: int
     i_goal: int
-    labels: IntArray = field(repr=False)
 
     @classmethod
     def build(
@@ -161,16 +160,18 @@ class ProblemGraph:
             If start and goal map to the same grid node (and the other errors of
             :meth:`~attgym.model.mrp_grid.MRPGrid.with_endpoints`).
         """
-        base, labels = _links_grid(N, constraints)
-        grid, i0, i1 = base.with_endpoints(sigma_start, sigma_goal)
-        if grid.indices is not base.indices:  # an endpoint's twin was removed: new links
-            labels = component_labels(grid)
-        return cls(grid, int(i0), int(i1), labels)
+        grid, i0, i1 = _links_grid(N, constraints).with_endpoints(sigma_start, sigma_goal)
+        return cls(grid, int(i0), int(i1))
+
+    @property
+    def labels(self) -> IntArray:
+        """:func:`component_labels` of ``grid``, shape (K,) (computed on first use)."""
+        return component_labels(self.grid)
 
     @property
     def reachable(self) -> bool:
-        """Whether the goal node is reachable from the start node."""
-        return bool(self.labels[self.i_start] == self.labels[self.i_goal])
+        """Whether the goal node is reachable from the start node (equal :attr:`labels`)."""
+        return self.grid._linked(self.i_start, self.i_goal)
 
     def link_graph(self) -> scipy.sparse.csr_matrix:
         """:func:`link_graph` of the grid."""
@@ -206,9 +207,12 @@ def problem_graph(scenario: Scenario) -> ProblemGraph:
     if hit is not None:
         _GRAPHS.move_to_end(key)
         return hit
-    out = ProblemGraph.build(
-        scenario.N, scenario.constraints, scenario.sigma_start, scenario.sigma_goal
-    )
+    # A scenario's attitudes are finite and keep its constraints (it checked them when it
+    # was built): the grid's own checks of them are skipped.
+    s0 = short_set(np.array(scenario.sigma_BN_start, dtype=np.float64))
+    s1 = short_set(np.array(scenario.sigma_BN_goal, dtype=np.float64))
+    grid, i0, i1 = _links_grid(scenario.N, scenario.constraints)._with_endpoints(s0, s1)
+    out = ProblemGraph(grid, int(i0), int(i1))
     _GRAPHS[key] = out
     while len(_GRAPHS) > PROBLEM_GRAPH_CACHE:
         _GRAPHS.popitem(last=False)

@@ -117,8 +117,7 @@ class _Instance:
         # the grid's own (read-only), built from its free flags without its links
         self.targets = grid.slot_table()
         # Per-node observation block [sigma_BN, sigma_GB, d_B of every cone row] and the
-        # distance of every node to the goal, in one compiled pass (the operations of
-        # mrp_to_dcm, dcm_to_mrp, mrp_switch and mrp_distance: the same bits).
+        # distance of every node to the goal, in one compiled pass.
         d_N = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 3)
         self.node_obs = np.empty((K, 6 + 3 * len(rows)), dtype=np.float32)
         self.d_goal: FloatArray = np.empty(K)

@@ -497,77 +497,110 @@ def update_mask(
     return False
 
 
-@njit(cache=True)
-def _mrp_dcm(s0: float, s1: float, s2: float, C: np.ndarray, S: np.ndarray) -> None:
-    """``[BN]`` of one MRP into ``C`` (3, 3): the operations of ``mrp.mrp_to_dcm``.
+@njit(cache=True, inline="always")
+def _mrp_dcm(s0: float, s1: float, s2: float) -> tuple[float, ...]:  # pragma: no cover
+    """``[BN]`` of one MRP, row by row (9 floats, ``C00, C01, ..., C22``).
 
-    ``S`` (3, 3) is scratch space.
+    ``[BN] = I + (8 [s~]^2 - 4 (1 - s^2) [s~]) / (1 + s^2)^2`` (docs/design.md §2) with
+    ``S = [s~] = [[0, -s2, s1], [s2, 0, -s0], [-s1, s0, 0]]``, entry by entry:
+    ``delta_ij + (8 (S_i0 S_0j + S_i1 S_1j + S_i2 S_2j) - a S_ij) / (1 + q)^2`` with
+    ``q = s0^2 + s1^2 + s2^2`` and ``a = 4 (1 - q)``, summed left to right. Every product
+    is kept, zeros included (``0.0 + x`` and ``a * 0.0`` keep the sign of a zero).
     """
     q = s0 * s0 + s1 * s1 + s2 * s2
-    S[0, 0], S[0, 1], S[0, 2] = 0.0, -s2, s1
-    S[1, 0], S[1, 1], S[1, 2] = s2, 0.0, -s0
-    S[2, 0], S[2, 1], S[2, 2] = -s1, s0, 0.0
     a = 4.0 * (1.0 - q)
     den = (1.0 + q) * (1.0 + q)
-    for i in range(3):
-        for j in range(3):
-            ss = S[i, 0] * S[0, j] + S[i, 1] * S[1, j] + S[i, 2] * S[2, j]
-            C[i, j] = (1.0 if i == j else 0.0) + (8.0 * ss - a * S[i, j]) / den
+    m0, m1, m2 = -s0, -s1, -s2
+    return (
+        1.0 + (8.0 * (0.0 * 0.0 + m2 * s2 + s1 * m1) - a * 0.0) / den,
+        0.0 + (8.0 * (0.0 * m2 + m2 * 0.0 + s1 * s0) - a * m2) / den,
+        0.0 + (8.0 * (0.0 * s1 + m2 * m0 + s1 * 0.0) - a * s1) / den,
+        0.0 + (8.0 * (s2 * 0.0 + 0.0 * s2 + m0 * m1) - a * s2) / den,
+        1.0 + (8.0 * (s2 * m2 + 0.0 * 0.0 + m0 * s0) - a * 0.0) / den,
+        0.0 + (8.0 * (s2 * s1 + 0.0 * m0 + m0 * 0.0) - a * m0) / den,
+        0.0 + (8.0 * (m1 * 0.0 + s0 * s2 + 0.0 * m1) - a * m1) / den,
+        0.0 + (8.0 * (m1 * m2 + s0 * 0.0 + 0.0 * s0) - a * s0) / den,
+        1.0 + (8.0 * (m1 * s1 + s0 * m0 + 0.0 * 0.0) - a * 0.0) / den,
+    )
 
 
-@njit(cache=True)
-def _dcm_mrp_short(C: np.ndarray, out: np.ndarray, b2: np.ndarray, b: np.ndarray) -> None:
-    """Short MRP of a DCM into ``out`` (3,): Sheppard's quaternion, then the short set.
+@njit(cache=True, inline="always")
+def _dcm_mrp_short(
+    C00: float,
+    C01: float,
+    C02: float,
+    C10: float,
+    C11: float,
+    C12: float,
+    C20: float,
+    C21: float,
+    C22: float,
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """Short MRP of a DCM given row by row: Sheppard's quaternion, then the short set.
 
     The operations of :func:`attgym.core.mrp.dcm_to_mrp` followed by
-    :func:`attgym.core.mrp.mrp_switch`; ``b2`` and ``b`` (4,) are scratch space.
+    :func:`attgym.core.mrp.mrp_switch`.
     """
-    tr = C[0, 0] + C[1, 1] + C[2, 2]
-    b2[0] = (1.0 + tr) / 4.0
-    b2[1] = (1.0 + 2.0 * C[0, 0] - tr) / 4.0
-    b2[2] = (1.0 + 2.0 * C[1, 1] - tr) / 4.0
-    b2[3] = (1.0 + 2.0 * C[2, 2] - tr) / 4.0
+    tr = C00 + C11 + C22
+    qk = (1.0 + tr) / 4.0
+    q1 = (1.0 + 2.0 * C00 - tr) / 4.0
+    q2 = (1.0 + 2.0 * C11 - tr) / 4.0
+    q3 = (1.0 + 2.0 * C22 - tr) / 4.0
     k = 0
-    for m in range(1, 4):
-        if b2[m] > b2[k]:
-            k = m
-    c01 = (C[1, 2] - C[2, 1]) / 4.0
-    c02 = (C[2, 0] - C[0, 2]) / 4.0
-    c03 = (C[0, 1] - C[1, 0]) / 4.0
-    c12 = (C[0, 1] + C[1, 0]) / 4.0
-    c13 = (C[2, 0] + C[0, 2]) / 4.0
-    c23 = (C[1, 2] + C[2, 1]) / 4.0
-    bk = np.sqrt(max(b2[k], 0.0))
+    if q1 > qk:
+        k, qk = 1, q1
+    if q2 > qk:
+        k, qk = 2, q2
+    if q3 > qk:
+        k, qk = 3, q3
+    c01 = (C12 - C21) / 4.0
+    c02 = (C20 - C02) / 4.0
+    c03 = (C01 - C10) / 4.0
+    c12 = (C01 + C10) / 4.0
+    c13 = (C20 + C02) / 4.0
+    c23 = (C12 + C21) / 4.0
+    bk = np.sqrt(max(qk, 0.0))
     if k == 0:
-        b[0], b[1], b[2], b[3] = bk, c01 / bk, c02 / bk, c03 / bk
+        b0, b1, b2, b3 = bk, c01 / bk, c02 / bk, c03 / bk
     elif k == 1:
-        b[0], b[1], b[2], b[3] = c01 / bk, bk, c12 / bk, c13 / bk
+        b0, b1, b2, b3 = c01 / bk, bk, c12 / bk, c13 / bk
     elif k == 2:
-        b[0], b[1], b[2], b[3] = c02 / bk, c12 / bk, bk, c23 / bk
+        b0, b1, b2, b3 = c02 / bk, c12 / bk, bk, c23 / bk
     else:
-        b[0], b[1], b[2], b[3] = c03 / bk, c13 / bk, c23 / bk, bk
-    if b[0] < 0.0:
-        for m in range(4):
-            b[m] = b[m] * -1.0
-    n = np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + b[3] * b[3])
-    for m in range(4):
-        b[m] = b[m] / n
-    if b[0] < 0.0:
-        for m in range(4):
-            b[m] = b[m] * -1.0
-    for m in range(3):
-        out[m] = b[m + 1] / (1.0 + b[0])
-    q = out[0] * out[0] + out[1] * out[1] + out[2] * out[2]
+        b0, b1, b2, b3 = c03 / bk, c13 / bk, c23 / bk, bk
+    if b0 < 0.0:
+        b0, b1, b2, b3 = b0 * -1.0, b1 * -1.0, b2 * -1.0, b3 * -1.0
+    n = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3)
+    b0, b1, b2, b3 = b0 / n, b1 / n, b2 / n, b3 / n
+    if b0 < 0.0:
+        b0, b1, b2, b3 = b0 * -1.0, b1 * -1.0, b2 * -1.0, b3 * -1.0
+    o0, o1, o2 = b1 / (1.0 + b0), b2 / (1.0 + b0), b3 / (1.0 + b0)
+    q = o0 * o0 + o1 * o1 + o2 * o2
     if q > 1.0:
         d = q if q > 0.0 else 1.0
-        for m in range(3):
-            out[m] = -out[m] / d
+        o0, o1, o2 = -o0 / d, -o1 / d, -o2 / d
+    return o0, o1, o2
+
+
+@njit(cache=True, inline="always")
+def _clip1(x: float) -> float:  # pragma: no cover - compiled
+    """``x`` clipped to ``[-1, 1]``."""
+    return min(max(x, -1.0), 1.0)
+
+
+@njit(cache=True, inline="always")
+def _dist3(
+    a0: float, a1: float, a2: float, b0: float, b1: float, b2: float
+) -> float:  # pragma: no cover - compiled
+    """``|a - b|`` of two 3-vectors, the squares summed left to right."""
+    x, y, z = a0 - b0, a1 - b1, a2 - b2
+    return np.sqrt(x * x + y * y + z * z)
 
 
 @njit(cache=True)
 def node_block(
     sigma: np.ndarray, i_goal: int, d_N: np.ndarray, node_obs: np.ndarray, d_goal: np.ndarray
-) -> None:
+) -> None:  # pragma: no cover - compiled
     """Per-node observation block and distance to the goal of every node.
 
     Parameters
@@ -586,51 +619,50 @@ def node_block(
 
     Notes
     -----
-    The operations, and their order, of the NumPy definition in
-    :class:`attgym.envs.instance._Instance` (``mrp_to_dcm``, ``dcm_to_mrp``,
-    ``mrp_switch``, ``mrp_distance``), so the block keeps its bits.
+    ``[GB] = [GN] [BN]^T`` entry by entry (``sum_k G_ik C_jk`` left to right) from the DCMs
+    of :func:`_mrp_dcm`; the relative MRP by the operations of
+    :func:`attgym.core.mrp.dcm_to_mrp` and ``mrp_switch``, the distance by those of
+    ``mrp_distance``. On scalars: the matrices stay in registers.
     """
     K = sigma.shape[0]
     R = d_N.shape[0]
-    S = np.empty((3, 3))
-    C_GN = np.empty((3, 3))
-    _mrp_dcm(sigma[i_goal, 0], sigma[i_goal, 1], sigma[i_goal, 2], C_GN, S)
-    C = np.empty((3, 3))
-    M = np.empty((3, 3))
-    rel = np.empty(3)
-    b2 = np.empty(4)
-    b = np.empty(4)
-    g = sigma[i_goal]
-    g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2]
-    gS = np.empty(3)
-    for m in range(3):
-        gS[m] = -g[m] / g2 if g2 > SHADOW_EPS2 else g[m]
-    aS = np.empty(3)
+    g0, g1, g2 = sigma[i_goal, 0], sigma[i_goal, 1], sigma[i_goal, 2]
+    G00, G01, G02, G10, G11, G12, G20, G21, G22 = _mrp_dcm(g0, g1, g2)
+    gg = g0 * g0 + g1 * g1 + g2 * g2
+    h0, h1, h2 = g0, g1, g2  # the goal's shadow set, where it has one
+    if gg > SHADOW_EPS2:
+        h0, h1, h2 = -g0 / gg, -g1 / gg, -g2 / gg
     for k in range(K):
-        s = sigma[k]
-        _mrp_dcm(s[0], s[1], s[2], C, S)
-        for i in range(3):
-            for j in range(3):
-                M[i, j] = C_GN[i, 0] * C[j, 0] + C_GN[i, 1] * C[j, 1] + C_GN[i, 2] * C[j, 2]
-        _dcm_mrp_short(M, rel, b2, b)
-        for m in range(3):
-            node_obs[k, m] = min(max(s[m], -1.0), 1.0)
-            node_obs[k, 3 + m] = min(max(rel[m], -1.0), 1.0)
+        s0, s1, s2 = sigma[k, 0], sigma[k, 1], sigma[k, 2]
+        C00, C01, C02, C10, C11, C12, C20, C21, C22 = _mrp_dcm(s0, s1, s2)
+        r0, r1, r2 = _dcm_mrp_short(
+            G00 * C00 + G01 * C01 + G02 * C02,
+            G00 * C10 + G01 * C11 + G02 * C12,
+            G00 * C20 + G01 * C21 + G02 * C22,
+            G10 * C00 + G11 * C01 + G12 * C02,
+            G10 * C10 + G11 * C11 + G12 * C12,
+            G10 * C20 + G11 * C21 + G12 * C22,
+            G20 * C00 + G21 * C01 + G22 * C02,
+            G20 * C10 + G21 * C11 + G22 * C12,
+            G20 * C20 + G21 * C21 + G22 * C22,
+        )
+        node_obs[k, 0] = _clip1(s0)
+        node_obs[k, 1] = _clip1(s1)
+        node_obs[k, 2] = _clip1(s2)
+        node_obs[k, 3] = _clip1(r0)
+        node_obs[k, 4] = _clip1(r1)
+        node_obs[k, 5] = _clip1(r2)
         for r in range(R):
-            for i in range(3):
-                v = C[i, 0] * d_N[r, 0] + C[i, 1] * d_N[r, 1] + C[i, 2] * d_N[r, 2]
-                node_obs[k, 6 + 3 * r + i] = min(max(v, -1.0), 1.0)
+            e0, e1, e2 = d_N[r, 0], d_N[r, 1], d_N[r, 2]
+            node_obs[k, 6 + 3 * r] = _clip1(C00 * e0 + C01 * e1 + C02 * e2)
+            node_obs[k, 7 + 3 * r] = _clip1(C10 * e0 + C11 * e1 + C12 * e2)
+            node_obs[k, 8 + 3 * r] = _clip1(C20 * e0 + C21 * e1 + C22 * e2)
         # shadow-aware distance, the four terms in mrp_distance's order
-        a2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
-        for m in range(3):
-            aS[m] = -s[m] / a2 if a2 > SHADOW_EPS2 else s[m]
-        d = _norm_diff(s, g)
-        d = min(d, _norm_diff(s, gS))
-        d = min(d, _norm_diff(aS, g))
-        d_goal[k] = min(d, _norm_diff(aS, gS))
-
-
-@njit(cache=True)
-def _norm_diff(a: np.ndarray, b: np.ndarray) -> float:
-    x, y, z = a[0] - b[0], a[1] - b[1], a[2] - b[2]
-    return np.sqrt(x * x + y * y + z * z)
+        a2 = s0 * s0 + s1 * s1 + s2 * s2
+        t0, t1, t2 = s0, s1, s2
+        if a2 > SHADOW_EPS2:
+            t0, t1, t2 = -s0 / a2, -s1 / a2, -s2 / a2
+        d = _dist3(s0, s1, s2, g0, g1, g2)
+        d = min(d, _dist3(s0, s1, s2, h0, h1, h2))
+        d = min(d, _dist3(t0, t1, t2, g0, g1, g2))
+        d_goal[k] = min(d, _dist3(t0, t1, t2, h0, h1, h2))

@@ -138,8 +138,10 @@ class _Instance:
         self.cost_model = CostModel(scenario, eta=eta)
         #: The step's model for a C1 reward: C1 and the state alone (the same bits).
         self.c1_model = CostModel(scenario, eta=eta, alone="C1")
-        direct = np.ascontiguousarray(self.sigma[[i0, i1]])
-        self.parts_direct, _ = self.cost_model.parts(direct, 0)
+        #: The direct start-goal path, shape (2, 3); its cost is fitted on first use
+        #: (:meth:`p_direct`), by the model of the cost asked for.
+        self.direct: FloatArray = np.ascontiguousarray(self.sigma[[i0, i1]])
+        self._p_direct: dict[str, float] = {}
         self.M = sc.M
         self.state0: FloatArray = np.array(
             list(scenario.omega_BN_B_start) + list(scenario.Omega_start or ())
@@ -253,10 +255,19 @@ class _Instance:
         return (_instance, (self.scenario, self.key_hash, self.eta, self.layout))
 
     def p_direct(self, cost: str) -> float:
-        """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""
+        """Priority of the start node: cost of the direct start-goal trajectory (or distance).
+
+        Fitted once per cost: C1 by the C1 model (C1 alone, the same bits), the others by
+        the model of every part.
+        """
         if cost == "metric":
             return self.d_direct
-        return float(self.cost_model.select(self.parts_direct, cost))
+        p = self._p_direct.get(cost)
+        if p is None:
+            model = self.c1_model if cost == "C1" else self.cost_model
+            parts, _ = model.parts(self.direct, 0)
+            p = self._p_direct[cost] = float(self.cost_model.select(parts, cost))
+        return p
 
     def scale(self, cost: str) -> float:
         """Reward scale: ``max(|p_direct|, SCALE_FLOOR * reference)``."""

@@ -56,8 +56,10 @@ def cone_free(
 
     Parameters
     ----------
-    C_BN : ndarray, shape (K, 3, 3)
-        DCMs ``[BN]`` of the attitudes.
+    C_BN : ndarray, shape (3, 3, K)
+        DCMs ``[BN]`` of the attitudes, attitude last (``C_BN[i, j, k]`` is entry
+        ``(i, j)`` of attitude ``k``), so that the loops over the attitudes read
+        contiguous memory and vectorise.
     keep_in : ndarray of bool, shape (n,)
         Per constraint: keep-in (True) or keep-out (False).
     bore_ptr : ndarray of int64, shape (n + 1,)
@@ -71,23 +73,25 @@ def cone_free(
     out : ndarray of bool, shape (K,)
         Written: True where all constraints hold.
     """
-    for k in range(C_BN.shape[0]):
-        ok = True
-        for c in range(keep_in.shape[0]):
-            d0, d1, d2 = directions_N[c, 0], directions_N[c, 1], directions_N[c, 2]
-            inside = False
-            for m in range(bore_ptr[c], bore_ptr[c + 1]):
-                b0, b1, b2 = boresights_B[m, 0], boresights_B[m, 1], boresights_B[m, 2]
-                x0 = C_BN[k, 0, 0] * b0 + C_BN[k, 1, 0] * b1 + C_BN[k, 2, 0] * b2
-                x1 = C_BN[k, 0, 1] * b0 + C_BN[k, 1, 1] * b1 + C_BN[k, 2, 1] * b2
-                x2 = C_BN[k, 0, 2] * b0 + C_BN[k, 1, 2] * b1 + C_BN[k, 2, 2] * b2
-                if x0 * d0 + x1 * d1 + x2 * d2 >= cos_beta[c]:
-                    inside = True
-                    break
-            if inside != keep_in[c]:
-                ok = False
-                break
-        out[k] = ok
+    K = C_BN.shape[2]
+    inside = np.empty(K, dtype=np.bool_)
+    for k in range(K):
+        out[k] = True
+    for c in range(keep_in.shape[0]):
+        d0, d1, d2 = directions_N[c, 0], directions_N[c, 1], directions_N[c, 2]
+        cb = cos_beta[c]
+        for k in range(K):
+            inside[k] = False
+        for m in range(bore_ptr[c], bore_ptr[c + 1]):
+            b0, b1, b2 = boresights_B[m, 0], boresights_B[m, 1], boresights_B[m, 2]
+            for k in range(K):  # ([BN]^T b_B) . d_N >= cos(beta)
+                x0 = C_BN[0, 0, k] * b0 + C_BN[1, 0, k] * b1 + C_BN[2, 0, k] * b2
+                x1 = C_BN[0, 1, k] * b0 + C_BN[1, 1, k] * b1 + C_BN[2, 1, k] * b2
+                x2 = C_BN[0, 2, k] * b0 + C_BN[1, 2, k] * b1 + C_BN[2, 2, k] * b2
+                inside[k] |= x0 * d0 + x1 * d1 + x2 * d2 >= cb
+        kin = keep_in[c]
+        for k in range(K):
+            out[k] &= inside[k] == kin
 
 
 @njit(cache=True)
@@ -200,35 +204,6 @@ def link_table(
 
 
 @njit(cache=True)
-def _search(
-    table: np.ndarray, v: int, lab: int, labels: np.ndarray, queue: np.ndarray, stop: int
-) -> bool:  # pragma: no cover - compiled
-    """Breadth-first search from ``v`` over a slot table, labelling with ``lab``.
-
-    Labels the nodes it reaches (``labels < 0``: not reached yet) and returns True as
-    soon as it reaches ``stop`` (-1: search the whole component); ``queue`` (K,) is
-    scratch space.
-    """
-    labels[v] = lab
-    if v == stop:
-        return True
-    queue[0] = v
-    head, tail = 0, 1
-    while head < tail:
-        u = queue[head]
-        head += 1
-        for s in range(_N_SLOTS):
-            w = table[u, s]
-            if w >= 0 and labels[w] < 0:
-                if w == stop:
-                    return True
-                labels[w] = lab
-                queue[tail] = w
-                tail += 1
-    return False
-
-
-@njit(cache=True)
 def link_components(table: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Connected component of every node of a symmetric slot table.
 
@@ -251,9 +226,21 @@ def link_components(table: np.ndarray) -> np.ndarray:  # pragma: no cover - comp
     queue = np.empty(K, dtype=np.int64)
     lab = 0
     for v in range(K):
-        if labels[v] < 0:
-            _search(table, v, lab, labels, queue, -1)
-            lab += 1
+        if labels[v] >= 0:
+            continue
+        labels[v] = lab
+        queue[0] = v
+        head, tail = 0, 1
+        while head < tail:
+            u = queue[head]
+            head += 1
+            for s in range(_N_SLOTS):
+                w = table[u, s]
+                if w >= 0 and labels[w] < 0:
+                    labels[w] = lab
+                    queue[tail] = w
+                    tail += 1
+        lab += 1
     return labels
 
 
@@ -261,11 +248,33 @@ def link_components(table: np.ndarray) -> np.ndarray:  # pragma: no cover - comp
 def linked(table: np.ndarray, a: int, b: int) -> bool:  # pragma: no cover - compiled
     """Whether a chain of links joins nodes ``a`` and ``b`` of a symmetric slot table.
 
-    The test of :func:`link_components` (equal labels), by a search from ``a`` that stops
-    at ``b``.
+    The test of :func:`link_components` (equal labels), by two breadth-first searches,
+    from ``a`` and from ``b``, that take turns by the shorter queue and stop where they
+    meet (or when one has searched its whole component).
     """
+    if a == b:
+        return True
     K = table.shape[0]
-    return _search(table, a, 0, np.full(K, -1, dtype=np.int64), np.empty(K, dtype=np.int64), b)
+    seen = np.zeros(K, dtype=np.int8)  # 1: reached from a, 2: from b
+    queue = np.empty((2, K), dtype=np.int64)
+    head = np.zeros(2, dtype=np.int64)
+    tail = np.ones(2, dtype=np.int64)
+    seen[a], seen[b] = 1, 2
+    queue[0, 0], queue[1, 0] = a, b
+    while head[0] < tail[0] and head[1] < tail[1]:
+        q = 0 if tail[0] - head[0] <= tail[1] - head[1] else 1
+        u = queue[q, head[q]]
+        head[q] += 1
+        for s in range(_N_SLOTS):
+            w = table[u, s]
+            if w >= 0:
+                if seen[w] == 0:
+                    seen[w] = q + 1
+                    queue[q, tail[q]] = w
+                    tail[q] += 1
+                elif seen[w] != q + 1:
+                    return True
+    return False
 
 
 @njit(cache=True)

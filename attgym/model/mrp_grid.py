@@ -72,7 +72,7 @@ class _Topology(NamedTuple):
     sigma: FloatArray  # (K, 3)
     boundary: BoolArray  # (K,)
     lookup: IntArray  # (2N-1,) * 3, key -> index or -1
-    C_BN: FloatArray  # (K, 3, 3) node DCMs, mrp_to_dcm(sigma)
+    C_BN: FloatArray  # (3, 3, K) node DCMs, mrp_to_dcm(sigma), node last
     indptr: IntArray  # (K + 1,) links of the grid with every node free ...
     indices: NDArray[np.int32]  # (E0,) ... their targets
     slots: NDArray[np.int8]  # (E0,) ... and slots
@@ -110,7 +110,7 @@ def _topology(N: int) -> _Topology:
         sigma=_frozen(sigma),
         boundary=_frozen(boundary),
         lookup=_frozen(_g.key_lookup(keys, N)),
-        C_BN=_frozen(mrp_to_dcm(sigma)),
+        C_BN=_frozen(_node_last(mrp_to_dcm(sigma))),
         indptr=_frozen(indptr),
         indices=_frozen(indices.astype(np.int32)),
         slots=_frozen(slots),
@@ -126,9 +126,17 @@ def _lengths_all_free(N: int) -> FloatArray:
     return _frozen(_gk.link_lengths(top.sigma, top.indptr, top.indices, _EPS2_KERNEL))
 
 
+def _node_last(C_BN: FloatArray) -> FloatArray:
+    """DCMs (K, 3, 3) as (3, 3, K), C-contiguous (the layout of ``grid_kernels.cone_free``)."""
+    return np.ascontiguousarray(np.moveaxis(C_BN, 0, -1))
+
+
 def _free_flags(constraints: tuple[Constraint, ...], C_BN: FloatArray) -> BoolArray:
-    """:func:`attgym.model.constraints.is_compliant` of the attitudes of ``C_BN`` (compiled)."""
-    out = np.ones(C_BN.shape[0], dtype=bool)
+    """:func:`attgym.model.constraints.is_compliant` of the attitudes of ``C_BN`` (compiled).
+
+    ``C_BN`` has shape (3, 3, K) (:func:`_node_last`).
+    """
+    out = np.ones(C_BN.shape[2], dtype=bool)
     if constraints:
         _gk.cone_free(C_BN, *cone_arrays(constraints), out)
     return out
@@ -141,7 +149,7 @@ def _check_endpoints(constraints: tuple[Constraint, ...], s0: FloatArray, s1: Fl
     ``matmul`` multiplies each matrix as a single one does, so they are the same bits.
     """
     if constraints:
-        ok = _free_flags(constraints, mrp_to_dcm(np.stack([s0, s1])))
+        ok = _free_flags(constraints, _node_last(mrp_to_dcm(np.stack([s0, s1]))))
         for s, what, good in ((s0, "start attitude", ok[0]), (s1, "goal attitude", ok[1])):
             if not good:
                 _require_compliant(constraints, s, what)  # raises, naming the constraints

@@ -21,8 +21,8 @@ A grid from :meth:`~attgym.model.mrp_grid.MRPGrid.with_endpoints` keeps the base
 free flags and links (and recomputes only the lengths of the links at the two
 endpoints), so it shares the base grid's links, slot table and labels unless
 ``with_endpoints`` removed an endpoint's twin node (then the links differ and are built
-again). The links and the labels are built on first use: reachability alone is a search
-from the start node that stops at the goal node.
+again). The links and the labels are built on first use: reachability alone is two
+searches, from the start node and from the goal node, that stop where they meet.
 """
 
 from __future__ import annotations

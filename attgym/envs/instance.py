@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 
 from attgym.constants import COST_NAMES
 from attgym.core.feasibility import PackedCones
-from attgym.core.grid_kernels import slot_table16
 from attgym.core.ties import tie_round_array
 from attgym.envs.observation import (
     CONE_BORESIGHT,
@@ -114,11 +113,11 @@ class _Instance:
         self.sigma: FloatArray = np.ascontiguousarray(grid.sigma, dtype=np.float64)
         self.sigma_goal: FloatArray = self.sigma[i1].copy()
         self.keys = grid.keys
-        # int16 for every instance (one compiled type): K <= 32399 nodes at N_MAX = 20
-        self.targets = slot_table16(grid.indptr, grid.indices, grid.slots)
+        # int16 for every instance (one compiled type): K <= 32399 nodes at N_MAX = 20;
+        # the grid's own (read-only), built from its free flags without its links
+        self.targets = grid.slot_table()
         # Per-node observation block [sigma_BN, sigma_GB, d_B of every cone row] and the
-        # distance of every node to the goal, in one compiled pass (the operations of
-        # mrp_to_dcm, dcm_to_mrp, mrp_switch and mrp_distance: the same bits).
+        # distance of every node to the goal, in one compiled pass.
         d_N = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 3)
         self.node_obs = np.empty((K, 6 + 3 * len(rows)), dtype=np.float32)
         self.d_goal: FloatArray = np.empty(K)
@@ -139,8 +138,10 @@ class _Instance:
         self.cost_model = CostModel(scenario, eta=eta)
         #: The step's model for a C1 reward: C1 and the state alone (the same bits).
         self.c1_model = CostModel(scenario, eta=eta, alone="C1")
-        direct = np.ascontiguousarray(self.sigma[[i0, i1]])
-        self.parts_direct, _ = self.cost_model.parts(direct, 0)
+        #: The direct start-goal path, shape (2, 3); its cost is fitted on first use
+        #: (:meth:`p_direct`), by the model of the cost asked for.
+        self.direct: FloatArray = np.ascontiguousarray(self.sigma[[i0, i1]])
+        self._p_direct: dict[str, float] = {}
         self.M = sc.M
         self.state0: FloatArray = np.array(
             list(scenario.omega_BN_B_start) + list(scenario.Omega_start or ())
@@ -254,10 +255,19 @@ class _Instance:
         return (_instance, (self.scenario, self.key_hash, self.eta, self.layout))
 
     def p_direct(self, cost: str) -> float:
-        """Priority of the start node: cost of the direct start-goal trajectory (or distance)."""
+        """Priority of the start node: cost of the direct start-goal trajectory (or distance).
+
+        Fitted once per cost: C1 by the C1 model (C1 alone, the same bits), the others by
+        the model of every part.
+        """
         if cost == "metric":
             return self.d_direct
-        return float(self.cost_model.select(self.parts_direct, cost))
+        p = self._p_direct.get(cost)
+        if p is None:
+            model = self.c1_model if cost == "C1" else self.cost_model
+            parts, _ = model.parts(self.direct, 0)
+            p = self._p_direct[cost] = float(self.cost_model.select(parts, cost))
+        return p
 
     def scale(self, cost: str) -> float:
         """Reward scale: ``max(|p_direct|, SCALE_FLOOR * reference)``."""

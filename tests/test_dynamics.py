@@ -11,7 +11,16 @@ from scipy.integrate import simpson, solve_ivp
 from scipy.optimize import brentq
 
 from attgym.core import dynamics as dyn
-from attgym.core.quadrature import GL_X, panel_integrals, quadrature_nodes, quadrature_panels
+from attgym.core.quadrature import (
+    FINE_SUB,
+    GL_MAX,
+    GL_X,
+    N_FINE_ROWS,
+    _panel_integrals,
+    panel_integrals,
+    quadrature_nodes,
+    quadrature_panels,
+)
 from attgym.model.costs import COST_NAMES, CostModel, evaluate_path
 from attgym.model.mrp_grid import MRPGrid
 from attgym.model.objective import Objective
@@ -258,6 +267,29 @@ def test_panel_rule_integrates_kinks_exactly() -> None:
     c0 = panel_integrals(L0, L0, W, 2.0)[0]
     exact = simpson(np.sqrt(xx**2 + (xx**2 - 0.3) ** 2 + 1e-4), x=xx)
     assert c0 == pytest.approx(exact, rel=1e-4)
+
+
+@pytest.mark.parametrize("only", [0, 1, 2])
+def test_compiled_panel_rule_equals_reference(only: int) -> None:
+    """:func:`_panel_integrals` (node-major sums over the fine points) is the reference
+    :func:`panel_integrals` to 1e-12, at every panel order, for each ``only``."""
+    rng = np.random.default_rng(11)
+    M = 4
+    n_comp = 3 if only == 1 else 6 + M
+    for g in range(1, GL_MAX + 1):
+        xi = 2.0 * GL_X[g, :g] - 1.0
+        F = np.empty((n_comp, GL_MAX))
+        F[:, :g] = rng.standard_normal((n_comp, g)) + np.cos(3.0 * xi)
+        L0, Lr = F[0:3, :g].T, F[3:6, :g].T if n_comp > 3 else F[0:3, :g].T
+        W = F[6:, :g].T if n_comp > 3 else np.zeros((g, 0))
+        ref = np.array(panel_integrals(L0, Lr, W, 0.7))
+        acc = np.zeros(4)
+        V = np.empty((2 * GL_MAX + 1, M))
+        E = np.empty((N_FINE_ROWS, FINE_SUB * GL_MAX // 2))
+        _panel_integrals(F, g, n_comp, 0.7, V, np.empty(GL_MAX), E, acc, only)
+        keep = {0: [0, 1, 2, 3], 1: [0], 2: [1]}[only]
+        np.testing.assert_allclose(acc[keep], ref[keep], rtol=1e-12, atol=1e-14)
+        assert np.all(acc[[i for i in range(4) if i not in keep]] == 0.0)
 
 
 def test_c1_without_momentum_is_inertial_torque() -> None:

@@ -165,6 +165,26 @@ def test_pp_form_equals_scipy() -> None:
         np.testing.assert_allclose(out[6:9], wd[k], atol=1e-13)
 
 
+@pytest.mark.parametrize("name", ["walk25", "walk3", "two"])
+def test_points_into_gives_the_bits_of_point(name: str) -> None:
+    """The column-wise evaluation equals :func:`bspline._point` bit for bit: at nodes
+    inside one span (the vectorised loops) and at points spread over several spans."""
+    tr = Trajectory.fit(PATHS[name], W0, WQ, 0.03)
+    brk, coef = bspline.to_pp(tr.knots, tr.ctrl, tr.degree)
+    rng = np.random.default_rng(3)
+    spread = np.sort(rng.uniform(0.0, 1.0, 40))
+    k = brk.size // 2 - 1
+    inside = brk[k] + (brk[k + 1] - brk[k]) * np.sort(rng.uniform(0.0, 1.0, 33))
+    ends = np.array([0.0, 1.0, brk[k], brk[-1], -0.01, 1.01])
+    out = np.empty(9)
+    for u in (spread, inside, inside[:1], ends, ends[3:4]):
+        P = np.empty((2 * bspline.N_POINT_ROWS, u.size))
+        bspline.points_into(brk, coef, tr.degree, tr.T, u, u.size, P)
+        for e, ue in enumerate(u):
+            bspline._point(brk, coef, tr.degree, tr.T, ue, out)
+            np.testing.assert_array_equal(P[: bspline.N_POINT_ROWS, e], out)
+
+
 def test_knots_are_averaged() -> None:
     uk = np.array([0.0, 0.1, 0.3, 0.6, 0.8, 1.0])
     U = bspline.interp_knots(uk)

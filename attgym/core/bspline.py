@@ -425,7 +425,7 @@ def fit(
         rows = q - 1
         A = np.zeros((rows, m_in))
         rhs = np.empty((rows, 3))
-        ders = np.empty((3, p + 1))
+        ders = np.empty((1, p + 1))  # the basis functions alone, no derivatives
         scratch = np.empty((p + 5, p + 1))
         for r in range(rows):
             u = uk[r + 1]
@@ -518,48 +518,44 @@ def to_pp(
     return brk, coef
 
 
-@njit(cache=True)
-def _point(
-    brk: np.ndarray, coef: np.ndarray, p: int, T: float, u: float, out: np.ndarray
-) -> None:  # pragma: no cover
-    """sigma, omega, omega_dot at ``u`` into ``out[0:3]``, ``out[3:6]``, ``out[6:9]``."""
-    ns = coef.shape[0]
-    i = 0
+@njit(cache=True, inline="always")
+def _span_of(brk: np.ndarray, u: float) -> int:  # pragma: no cover
+    """Span ``i`` of :func:`to_pp`'s breaks that holds ``u``: ``brk[i] <= u < brk[i + 1]``.
+
+    ``u`` below the first break goes to span 0, ``u`` at or past the last to the last span.
+    """
+    ns = brk.shape[0] - 1
     if u >= brk[ns]:
-        i = ns - 1
-    else:
-        lo = 0
-        hi = ns
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if u >= brk[mid]:
-                lo = mid
-            else:
-                hi = mid
-        i = lo
-    x = u - brk[i]
-    s0 = coef[i, p, 0]
-    s1 = coef[i, p, 1]
-    s2 = coef[i, p, 2]
-    d0 = p * coef[i, p, 0]
-    d1 = p * coef[i, p, 1]
-    d2 = p * coef[i, p, 2]
-    a0 = p * (p - 1) * coef[i, p, 0]
-    a1 = p * (p - 1) * coef[i, p, 1]
-    a2 = p * (p - 1) * coef[i, p, 2]
-    for k in range(p - 1, -1, -1):
-        s0 = s0 * x + coef[i, k, 0]
-        s1 = s1 * x + coef[i, k, 1]
-        s2 = s2 * x + coef[i, k, 2]
-        if k >= 1:
-            d0 = d0 * x + k * coef[i, k, 0]
-            d1 = d1 * x + k * coef[i, k, 1]
-            d2 = d2 * x + k * coef[i, k, 2]
-        if k >= 2:
-            f = k * (k - 1)
-            a0 = a0 * x + f * coef[i, k, 0]
-            a1 = a1 * x + f * coef[i, k, 1]
-            a2 = a2 * x + f * coef[i, k, 2]
+        return ns - 1
+    lo = 0
+    hi = ns
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if u >= brk[mid]:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, inline="always")
+def _rates(
+    s0: float,
+    s1: float,
+    s2: float,
+    d0: float,
+    d1: float,
+    d2: float,
+    a0: float,
+    a1: float,
+    a2: float,
+    T: float,
+) -> tuple[float, float, float, float, float, float]:  # pragma: no cover
+    """``omega`` (eq. 4) and ``omega_dot`` (eq. 8) from ``sigma``, ``sigma'(u)``, ``sigma''(u)``.
+
+    ``d`` and ``a`` are the derivatives in ``u = t / T``; returns ``(w0, w1, w2, wd0, wd1,
+    wd2)`` in rad/s and rad/s^2.
+    """
     d0 /= T
     d1 /= T
     d2 /= T
@@ -586,12 +582,154 @@ def _point(
     x1 = a1 - 0.25 * y1
     x2 = a2 - 0.25 * y2
     sxx = s0 * x0 + s1 * x1 + s2 * x2
+    return (
+        w0,
+        w1,
+        w2,
+        f * (g * x0 - 2.0 * (s1 * x2 - s2 * x1) + 2.0 * s0 * sxx),
+        f * (g * x1 - 2.0 * (s2 * x0 - s0 * x2) + 2.0 * s1 * sxx),
+        f * (g * x2 - 2.0 * (s0 * x1 - s1 * x0) + 2.0 * s2 * sxx),
+    )
+
+
+@njit(cache=True, inline="always")
+def _leading_terms(
+    coef: np.ndarray, i: int, p: int
+) -> tuple[float, float, float, float, float, float, float, float, float]:  # pragma: no cover
+    """Horner's starting values on span ``i``: ``c_p``, ``p c_p`` and ``p (p - 1) c_p``.
+
+    The leading coefficients of ``sigma``, ``sigma'`` and ``sigma''`` (3 components each).
+    """
+    return (
+        coef[i, p, 0],
+        coef[i, p, 1],
+        coef[i, p, 2],
+        p * coef[i, p, 0],
+        p * coef[i, p, 1],
+        p * coef[i, p, 2],
+        p * (p - 1) * coef[i, p, 0],
+        p * (p - 1) * coef[i, p, 1],
+        p * (p - 1) * coef[i, p, 2],
+    )
+
+
+@njit(cache=True)
+def _point(
+    brk: np.ndarray, coef: np.ndarray, p: int, T: float, u: float, out: np.ndarray
+) -> None:  # pragma: no cover
+    """sigma, omega, omega_dot at ``u`` into ``out[0:3]``, ``out[3:6]``, ``out[6:9]``."""
+    i = _span_of(brk, u)
+    x = u - brk[i]
+    s0, s1, s2, d0, d1, d2, a0, a1, a2 = _leading_terms(coef, i, p)
+    for k in range(p - 1, -1, -1):
+        s0 = s0 * x + coef[i, k, 0]
+        s1 = s1 * x + coef[i, k, 1]
+        s2 = s2 * x + coef[i, k, 2]
+        if k >= 1:
+            d0 = d0 * x + k * coef[i, k, 0]
+            d1 = d1 * x + k * coef[i, k, 1]
+            d2 = d2 * x + k * coef[i, k, 2]
+        if k >= 2:
+            f = k * (k - 1)
+            a0 = a0 * x + f * coef[i, k, 0]
+            a1 = a1 * x + f * coef[i, k, 1]
+            a2 = a2 * x + f * coef[i, k, 2]
     out[0] = s0
     out[1] = s1
     out[2] = s2
-    out[3] = w0
-    out[4] = w1
-    out[5] = w2
-    out[6] = f * (g * x0 - 2.0 * (s1 * x2 - s2 * x1) + 2.0 * s0 * sxx)
-    out[7] = f * (g * x1 - 2.0 * (s2 * x0 - s0 * x2) + 2.0 * s1 * sxx)
-    out[8] = f * (g * x2 - 2.0 * (s0 * x1 - s1 * x0) + 2.0 * s2 * sxx)
+    out[3], out[4], out[5], out[6], out[7], out[8] = _rates(s0, s1, s2, d0, d1, d2, a0, a1, a2, T)
+
+
+@njit(cache=True, inline="always")
+def _horner_step(
+    V0: np.ndarray,
+    V1: np.ndarray,
+    V2: np.ndarray,
+    X: np.ndarray,
+    n: int,
+    coef: np.ndarray,
+    i: int,
+    k: int,
+    m: int,
+) -> None:  # pragma: no cover
+    """One Horner step over ``n`` columns: ``V[e] = V[e] X[e] + m coef[i, k]`` (3 components).
+
+    ``m`` is the derivative's factor of the power ``k`` (1, ``k`` or ``k (k - 1)``).
+    """
+    c0 = m * coef[i, k, 0]
+    c1 = m * coef[i, k, 1]
+    c2 = m * coef[i, k, 2]
+    for e in range(n):
+        V0[e] = V0[e] * X[e] + c0
+        V1[e] = V1[e] * X[e] + c1
+        V2[e] = V2[e] * X[e] + c2
+
+
+#: Rows of :func:`points_into`'s output: ``sigma`` (3), ``omega`` (3), ``omega_dot`` (3).
+N_POINT_ROWS = 9
+
+
+@njit(cache=True, error_model="numpy")
+def points_into(
+    brk: np.ndarray, coef: np.ndarray, p: int, T: float, u: np.ndarray, n: int, P: np.ndarray
+) -> None:  # pragma: no cover
+    """:func:`_point` at ``u[:n]``, column by column, with the same bits.
+
+    ``P[0:3, e]`` receives sigma, ``P[3:6, e]`` omega (eq. 4) and ``P[6:9, e]``
+    omega_dot (eq. 8) at ``u[e]``. When every ``u[e]`` lies in one span (a quadrature
+    panel), the polynomial is evaluated for all of them at once, one Horner step at a
+    time over the columns (loops the compiler vectorises: its divisions follow IEEE
+    arithmetic, without Python's zero-division check, so ``T`` must be positive);
+    otherwise point by point. ``P`` has shape (2 * N_POINT_ROWS, >= n): rows 9-16 are
+    work rows.
+    """
+    i = _span_of(brk, u[0])
+    ns = brk.shape[0] - 1
+    lo = brk[i]
+    hi = brk[i + 1]
+    for e in range(n):  # the span search of every point would find span i
+        if not ((i == 0 or u[e] >= lo) and (i == ns - 1 or u[e] < hi)):
+            pt = np.empty(N_POINT_ROWS)
+            for e2 in range(n):
+                _point(brk, coef, p, T, u[e2], pt)
+                for r in range(N_POINT_ROWS):
+                    P[r, e2] = pt[r]
+            return
+    X = P[N_POINT_ROWS]
+    S0 = P[0]
+    S1 = P[1]
+    S2 = P[2]
+    D0 = P[N_POINT_ROWS + 1]
+    D1 = P[N_POINT_ROWS + 2]
+    D2 = P[N_POINT_ROWS + 3]
+    A0 = P[N_POINT_ROWS + 4]
+    A1 = P[N_POINT_ROWS + 5]
+    A2 = P[N_POINT_ROWS + 6]
+    c0, c1, c2, dc0, dc1, dc2, ac0, ac1, ac2 = _leading_terms(coef, i, p)
+    for e in range(n):
+        X[e] = u[e] - lo
+        S0[e] = c0
+        S1[e] = c1
+        S2[e] = c2
+        D0[e] = dc0
+        D1[e] = dc1
+        D2[e] = dc2
+        A0[e] = ac0
+        A1[e] = ac1
+        A2[e] = ac2
+    for k in range(p - 1, -1, -1):
+        _horner_step(S0, S1, S2, X, n, coef, i, k, 1)
+        if k >= 1:
+            _horner_step(D0, D1, D2, X, n, coef, i, k, k)
+        if k >= 2:
+            _horner_step(A0, A1, A2, X, n, coef, i, k, k * (k - 1))
+    W0 = P[3]
+    W1 = P[4]
+    W2 = P[5]
+    Y0 = P[6]
+    Y1 = P[7]
+    Y2 = P[8]
+    for e in range(n):
+        W0[e], W1[e], W2[e], Y0[e], Y1[e], Y2[e] = _rates(
+            S0[e], S1[e], S2[e], D0[e], D1[e], D2[e], A0[e], A1[e], A2[e], T
+        )

@@ -5,6 +5,7 @@ corrections of docs/design.md §5; vectorised over the time samples.
 
 Beside the references are their compiled twins (numba), which compute the same numbers
 one sample at a time: :func:`_euler_norm` (the norm of :func:`euler_torque`),
+:func:`_euler_torques_into` (:func:`euler_torque` of the nodes of a panel),
 :func:`_rw_rhs` (:func:`wheel_torques`), :func:`c2_mix` (:func:`c2_from_parts`) and
 :func:`trajectory_costs`, which integrates ``C0, C1, E_plus, W_net`` of a fitted
 trajectory: with the exact wheel speeds of :func:`wheel_speeds_exact` and the composite
@@ -27,9 +28,9 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from attgym.core.bspline import _point, to_pp
+from attgym.core.bspline import N_POINT_ROWS, _point, points_into, to_pp
 from attgym.core.mrp import mrp_dcm, mrp_to_dcm
-from attgym.core.quadrature import GL_X, _panel_integrals
+from attgym.core.quadrature import FINE_SUB, GL_MAX, GL_X, N_FINE_ROWS, _panel_integrals
 
 FloatArray = NDArray[np.float64]
 
@@ -136,6 +137,27 @@ def _euler_norm(
     l1 += w2 * h0 - w0 * h2
     l2 += w0 * h1 - w1 * h0
     return np.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+
+
+@njit(cache=True)
+def _euler_torques_into(
+    I_B: np.ndarray, P: np.ndarray, n: int, F: np.ndarray
+) -> None:  # pragma: no cover
+    """Euler torques ``L = [I] omega' + omega x [I] omega`` (eq. 15) of ``n`` states.
+
+    ``P`` holds the states column by column (:func:`attgym.core.bspline.points_into`:
+    ``omega`` in rows 3-5, ``omega_dot`` in rows 6-8); ``F[0:3, e]`` receives ``L`` of
+    column ``e``, N m (the arithmetic of :func:`_euler_norm`, without the norm).
+    """
+    for e in range(n):
+        w0 = P[3, e]
+        w1 = P[4, e]
+        w2 = P[5, e]
+        i0, i1, i2 = _mv(I_B, w0, w1, w2)
+        l0, l1, l2 = _mv(I_B, P[6, e], P[7, e], P[8, e])
+        F[0, e] = l0 + w1 * i2 - w2 * i1
+        F[1, e] = l1 + w2 * i0 - w0 * i2
+        F[2, e] = l2 + w0 * i1 - w1 * i0
 
 
 def wheel_torques(
@@ -360,17 +382,19 @@ def trajectory_costs(
                     GGt[i, j] += Gs[i, m] * Gs[j, m]
         # panels: every knot span split into per_span equal panels sharing the nodes
         n_spans = brk.shape[0] - 1
-        per_span = -(-samples // (n_spans * GL_X.shape[1]))
+        per_span = -(-samples // (n_spans * GL_MAX))
         n_panels = n_spans * per_span
         base = samples // n_panels
         extra = samples - base * n_panels
         if base < 3:
             base = 3
             extra = 0
-        F = np.empty((GL_X.shape[1], n_comp))
-        V = np.empty((2 * GL_X.shape[1] + 1, max(M, 1)))
-        cw = np.empty(GL_X.shape[1])
-        SD = np.empty((GL_X.shape[1] // 2, 6))
+        F = np.empty((n_comp, GL_MAX))
+        V = np.empty((2 * GL_MAX + 1, max(M, 1)))
+        cw = np.empty(GL_MAX)
+        E = np.empty((N_FINE_ROWS, FINE_SUB * GL_MAX // 2))
+        uu = np.empty(GL_MAX)
+        P = np.empty((2 * N_POINT_ROWS, GL_MAX))
         acc = np.zeros(4)
         # one extra pass (ip == n_panels) evaluates the state at t_state
         for ip in range(n_panels + 1):
@@ -381,57 +405,55 @@ def trajectory_costs(
                 ua = brk[ks] + hs_ * (js / per_span)
                 hu = brk[ks] + hs_ * ((js + 1) / per_span) - ua
                 g = base + 1 if ip < extra else base
+                for e in range(g):
+                    uu[e] = ua + hu * GL_X[g, e]
             else:
                 if not wheels:
                     break
-                ua = t_state / T
                 hu = 0.0
                 g = 1
-            for e in range(g):
-                u = ua + hu * GL_X[g, e] if ip < n_panels else ua
-                _point(brk, coef, p, T, u, pt)
-                w0 = pt[3]
-                w1 = pt[4]
-                w2 = pt[5]
-                a0 = pt[6]
-                a1 = pt[7]
-                a2 = pt[8]
-                i0, i1, i2 = _mv(I_B, w0, w1, w2)
-                l0, l1, l2 = _mv(I_B, a0, a1, a2)
-                F[e, 0] = l0 + w1 * i2 - w2 * i1
-                F[e, 1] = l1 + w2 * i0 - w0 * i2
-                F[e, 2] = l2 + w0 * i1 - w1 * i0
-                if not wheels:
-                    continue
-                mrp_dcm(pt[0:3], C, Sk)
-                H0, H1, H2 = _mv(C, HN0, HN1, HN2)
-                # Lr = I_RW w' + w x H_B ; us = -Gs^+ Lr
-                l0, l1, l2 = _mv(I_RW, a0, a1, a2)
-                l0 += w1 * H2 - w2 * H1
-                l1 += w2 * H0 - w0 * H2
-                l2 += w0 * H1 - w1 * H0
-                # Gs (Omega - Omega0) = (H_B - I_RW w)/I_ws - Gs Gs^T w - Gs Omega0
-                r0, r1, r2 = _mv(I_RW, w0, w1, w2)
-                q0, q1, q2 = _mv(GGt, w0, w1, w2)
-                d0 = (H0 - r0) / I_ws - q0 - g0
-                d1 = (H1 - r1) / I_ws - q1 - g1
-                d2 = (H2 - r2) / I_ws - q2 - g2
-                # the wheel torque Gs u_s = -Gs Gs^+ Lr = -Lr (Gs has rank 3): |Gs u_s| = |Lr|
-                F[e, 3] = l0
-                F[e, 4] = l1
-                F[e, 5] = l2
-                for m in range(M):
-                    om = Omega0[m] + Gp[m, 0] * d0 + Gp[m, 1] * d1 + Gp[m, 2] * d2
-                    um = -(Gp[m, 0] * l0 + Gp[m, 1] * l1 + Gp[m, 2] * l2)
-                    F[e, 6 + m] = um * om
+                uu[0] = t_state / T
+            points_into(brk, coef, p, T, uu, g, P)
+            _euler_torques_into(I_B, P, g, F)
+            if wheels:
+                for e in range(g):
+                    w0 = P[3, e]
+                    w1 = P[4, e]
+                    w2 = P[5, e]
+                    a0 = P[6, e]
+                    a1 = P[7, e]
+                    a2 = P[8, e]
+                    for c in range(3):
+                        pt[c] = P[c, e]
+                    mrp_dcm(pt[0:3], C, Sk)
+                    H0, H1, H2 = _mv(C, HN0, HN1, HN2)
+                    # Lr = I_RW w' + w x H_B ; us = -Gs^+ Lr
+                    l0, l1, l2 = _mv(I_RW, a0, a1, a2)
+                    l0 += w1 * H2 - w2 * H1
+                    l1 += w2 * H0 - w0 * H2
+                    l2 += w0 * H1 - w1 * H0
+                    # Gs (Omega - Omega0) = (H_B - I_RW w)/I_ws - Gs Gs^T w - Gs Omega0
+                    r0, r1, r2 = _mv(I_RW, w0, w1, w2)
+                    q0, q1, q2 = _mv(GGt, w0, w1, w2)
+                    d0 = (H0 - r0) / I_ws - q0 - g0
+                    d1 = (H1 - r1) / I_ws - q1 - g1
+                    d2 = (H2 - r2) / I_ws - q2 - g2
+                    # the wheel torque Gs u_s = -Gs Gs^+ Lr = -Lr (Gs has rank 3): |Gs u_s| = |Lr|
+                    F[3, e] = l0
+                    F[4, e] = l1
+                    F[5, e] = l2
+                    for m in range(M):
+                        om = Omega0[m] + Gp[m, 0] * d0 + Gp[m, 1] * d1 + Gp[m, 2] * d2
+                        um = -(Gp[m, 0] * l0 + Gp[m, 1] * l1 + Gp[m, 2] * l2)
+                        F[6 + m, e] = um * om
+                        if ip == n_panels:
+                            state[3 + m] = om
                     if ip == n_panels:
-                        state[3 + m] = om
-                if ip == n_panels:
-                    state[0] = w0
-                    state[1] = w1
-                    state[2] = w2
+                        state[0] = w0
+                        state[1] = w1
+                        state[2] = w2
             if ip < n_panels:
-                _panel_integrals(F, g, n_comp, hu * T, V, cw, SD, acc, only)
+                _panel_integrals(F, g, n_comp, hu * T, V, cw, E, acc, only)
         c0 = acc[0]
         c1 = acc[1]
         ep = acc[2]

@@ -112,12 +112,13 @@ def interpolation_tables(
     Returns
     -------
     fine, fine_off
-        (n_sub g / 2, g): row ``f`` maps the node values to the interpolant's values at
-        fine points ``f`` and ``n_sub g - 1 - f`` (:func:`fine_points`), using the
+        (g, n_sub g / 2): column ``f`` maps the node values to the interpolant's values
+        at fine points ``f`` and ``n_sub g - 1 - f`` (:func:`fine_points`), using the
         symmetry of the rule: with ``S_j = F_j + F_{g-1-j}`` and ``D_j = F_j - F_{g-1-j}``
-        (j < g // 2) the row holds ``a_j`` then ``b_j`` (then, for odd g, ``c`` of the
+        (j < g // 2) the column holds ``a_j`` then ``b_j`` (then, for odd g, ``c`` of the
         middle node ``m``), and ``p(xi_f) = E + O``, ``p(-xi_f) = E - O`` with
-        ``E = sum a_j S_j + c F_m``, ``O = sum b_j D_j``.
+        ``E = sum a_j S_j + c F_m``, ``O = sum b_j D_j``. Stored by rows, so that a row
+        (one node, every fine point) is contiguous.
     brk, brk_off
         (2 g + 1, g): the Lagrange basis at :func:`bracket_points`.
     leg, leg_off
@@ -133,7 +134,7 @@ def interpolation_tables(
         lo, hi = A[:, :half], A[:, g - 1 : g - 1 - half : -1]
         sym = [0.5 * (lo + hi), 0.5 * (lo - hi)] + ([A[:, half : half + 1]] if g % 2 else [])
         new = {
-            "fine": np.hstack(sym),
+            "fine": np.ascontiguousarray(np.hstack(sym).T),
             "brk": _lagrange(g, bracket_points(g)),
             "leg": (np.arange(g)[:, None] + 0.5)
             * np.polynomial.legendre.legvander(xi, g - 1).T
@@ -355,6 +356,26 @@ def panel_integrals(
     return C0, C1, E_plus, W_net
 
 
+@njit(cache=True, inline="always")
+def _sym_pair(
+    Fx: np.ndarray, Fy: np.ndarray, Fz: np.ndarray, j: int, jj: int
+) -> tuple[float, float, float, float, float, float]:  # pragma: no cover
+    """``S_j = F_j + F_jj`` and ``D_j = F_j - F_jj`` of a 3-vector integrand (``fine``)."""
+    return (
+        Fx[j] + Fx[jj],
+        Fy[j] + Fy[jj],
+        Fz[j] + Fz[jj],
+        Fx[j] - Fx[jj],
+        Fy[j] - Fy[jj],
+        Fz[j] - Fz[jj],
+    )
+
+
+#: Rows of :func:`_panel_integrals`' work array ``E``: the sums ``E`` and ``O`` of the
+#: three torque components at every fine point, and the norms' sum.
+N_FINE_ROWS = 7
+
+
 @njit(cache=True)
 def _panel_integrals(
     F: np.ndarray,
@@ -363,7 +384,7 @@ def _panel_integrals(
     h: float,
     V: np.ndarray,
     c: np.ndarray,
-    SD: np.ndarray,
+    E: np.ndarray,
     acc: np.ndarray,
     only: int = 0,
 ) -> None:  # pragma: no cover
@@ -371,48 +392,100 @@ def _panel_integrals(
 
     The compiled twin of :func:`panel_integrals`, where the rule is described.
 
-    ``F[:g]`` holds the integrands at the panel's nodes: ``L0`` (columns 0-2), ``L_r``
-    (3-5) and the powers ``W`` (6 on); ``n_comp`` = 3 integrates C0 alone. ``h`` is the
-    panel length in s; ``V`` (2 GL_MAX + 1, M), ``c`` (GL_MAX,) and ``SD`` (GL_MAX // 2, 6)
-    are work arrays. ``only`` = 2 adds C1 alone (the C0 norm and the powers are skipped).
+    ``F[:, :g]`` holds the integrands at the panel's nodes, one row a component:
+    ``L0`` (rows 0-2), ``L_r`` (3-5) and the powers ``W`` (6 on); ``n_comp`` = 3
+    integrates C0 alone. ``h`` is the panel length in s; ``V`` (2 GL_MAX + 1, M), ``c``
+    (GL_MAX,) and ``E`` (N_FINE_ROWS, FINE_SUB GL_MAX / 2) are work arrays. ``only`` = 2
+    adds C1 alone (the C0 norm and the powers are skipped).
+
+    The interpolants at the fine points are accumulated node by node over all fine
+    points at once (the same sums, term by term, as one fine point at a time).
     """
     half = g // 2
     odd = g % 2 == 1
     n_norm = 1 if n_comp == 3 else 2
-    nf = FINE_SUB * g
+    nf2 = FINE_SUB * g // 2
+    base = FINE_OFF[g]
+    E0 = E[0, :nf2]
+    E1 = E[1, :nf2]
+    E2 = E[2, :nf2]
+    O0 = E[3, :nf2]
+    O1 = E[4, :nf2]
+    O2 = E[5, :nf2]
+    LR = E[6, :nf2]
     for q in range(1 if only == 2 else 0, n_norm):
         k0 = 3 * q
-        for j in range(half):
+        Fx = F[k0]
+        Fy = F[k0 + 1]
+        Fz = F[k0 + 2]
+        for f in range(nf2):
+            E0[f] = 0.0
+            E1[f] = 0.0
+            E2[f] = 0.0
+            O0[f] = 0.0
+            O1[f] = 0.0
+            O2[f] = 0.0
+        # two nodes a pass (half the loads and stores of the sums), then the odd one
+        j = 0
+        while j < half:
+            two = j + 1 < half
             jj = g - 1 - j
-            for i in range(3):
-                SD[j, i] = F[j, k0 + i] + F[jj, k0 + i]
-                SD[j, 3 + i] = F[j, k0 + i] - F[jj, k0 + i]
-        tot = 0.0
-        for f in range(nf // 2):
-            row = FINE_OFF[g] + f * g
-            e0 = 0.0
-            e1 = 0.0
-            e2 = 0.0
-            o0 = 0.0
-            o1 = 0.0
-            o2 = 0.0
-            for j in range(half):
-                a = FINE[row + j]
-                b = FINE[row + half + j]
-                e0 += a * SD[j, 0]
-                e1 += a * SD[j, 1]
-                e2 += a * SD[j, 2]
-                o0 += b * SD[j, 3]
-                o1 += b * SD[j, 4]
-                o2 += b * SD[j, 5]
-            if odd:
-                cm = FINE[row + 2 * half]
-                e0 += cm * F[half, k0]
-                e1 += cm * F[half, k0 + 1]
-                e2 += cm * F[half, k0 + 2]
+            sx, sy, sz, dx, dy, dz = _sym_pair(Fx, Fy, Fz, j, jj)
+            a_row = FINE[base + j * nf2 : base + (j + 1) * nf2]
+            b_row = FINE[base + (half + j) * nf2 : base + (half + j + 1) * nf2]
+            if two:
+                tx, ty, tz, ex, ey, ez = _sym_pair(Fx, Fy, Fz, j + 1, jj - 1)
+                a2_row = FINE[base + (j + 1) * nf2 : base + (j + 2) * nf2]
+                b2_row = FINE[base + (half + j + 1) * nf2 : base + (half + j + 2) * nf2]
+                for f in range(nf2):
+                    a = a_row[f]
+                    b = b_row[f]
+                    a2 = a2_row[f]
+                    b2 = b2_row[f]
+                    E0[f] = E0[f] + a * sx + a2 * tx
+                    E1[f] = E1[f] + a * sy + a2 * ty
+                    E2[f] = E2[f] + a * sz + a2 * tz
+                    O0[f] = O0[f] + b * dx + b2 * ex
+                    O1[f] = O1[f] + b * dy + b2 * ey
+                    O2[f] = O2[f] + b * dz + b2 * ez
+                j += 2
+            else:
+                for f in range(nf2):
+                    a = a_row[f]
+                    b = b_row[f]
+                    E0[f] += a * sx
+                    E1[f] += a * sy
+                    E2[f] += a * sz
+                    O0[f] += b * dx
+                    O1[f] += b * dy
+                    O2[f] += b * dz
+                j += 1
+        if odd:
+            rc = base + 2 * half * nf2
+            c_row = FINE[rc : rc + nf2]
+            mx = Fx[half]
+            my = Fy[half]
+            mz = Fz[half]
+            for f in range(nf2):
+                cm = c_row[f]
+                E0[f] += cm * mx
+                E1[f] += cm * my
+                E2[f] += cm * mz
+        for f in range(nf2):
+            e0 = E0[f]
+            e1 = E1[f]
+            e2 = E2[f]
+            o0 = O0[f]
+            o1 = O1[f]
+            o2 = O2[f]
             left = np.sqrt((e0 + o0) ** 2 + (e1 + o1) ** 2 + (e2 + o2) ** 2)
             right = np.sqrt((e0 - o0) ** 2 + (e1 - o1) ** 2 + (e2 - o2) ** 2)
-            tot += GL_W[g, f % g] * (left + right)
+            LR[f] = left + right
+        tot = 0.0
+        r = 0  # f % g
+        for f in range(nf2):
+            tot += GL_W[g, r] * LR[f]
+            r = 0 if r == g - 1 else r + 1
         acc[q] += h * tot / FINE_SUB
     if only == 2:
         return
@@ -426,15 +499,15 @@ def _panel_integrals(
         for j in range(g):
             a = BRK[row + j]
             for m in range(n_w):
-                V[f, m] += a * F[j, 6 + m]
+                V[f, m] += a * F[6 + m, j]
     for f in range(1, nb, 2):
         for m in range(n_w):
-            V[f, m] = F[f // 2, 6 + m]
+            V[f, m] = F[6 + m, f // 2]
     for m in range(n_w):
         k = 6 + m
         wsum = 0.0
         for e in range(g):
-            wsum += GL_W[g, e] * F[e, k]
+            wsum += GL_W[g, e] * F[k, e]
         acc[3] += h * wsum
         changes = False
         for f in range(1, nb):
@@ -450,7 +523,7 @@ def _panel_integrals(
             row = LEG_OFF[g] + n * g
             cn = 0.0
             for j in range(g):
-                cn += LEG[row + j] * F[j, k]
+                cn += LEG[row + j] * F[k, j]
             c[n] = cn
         up = V[0, m] > 0.0
         a_lo = 0.0

@@ -157,6 +157,40 @@ def test_compiled_metric_astar_equals_the_python_reference() -> None:
     assert {"path", "ExpansionLimitError", "InfeasibleAtLimitError"} <= seen
 
 
+def test_compiled_effort_astar_equals_the_python_reference() -> None:
+    """Paths, expansions, evaluations, priorities, errors, progress calls and curve checks,
+    for every cost, with and without the checker, pruning and a small cap."""
+    from attgym.model.costs import CostModel
+    from attgym.model.objective import Objective
+    from attgym.model.problem import ProblemGraph
+    from attgym.planning import astar
+    from attgym.scenarios import get_suite
+
+    seen = set()
+    settings = (("C0", False, 2000), ("C1", True, 2000), ("C2", False, 2000), ("C1", False, 3))
+    for suite in ("train", "hard"):
+        s = get_suite(suite)
+        for i in range(6):
+            sc = s[i].replace(eta=0.5)
+            pg = ProblemGraph.build(sc.N, sc.constraints, sc.sigma_start, sc.sigma_goal)
+            for (cost, prune, cap), feasibility in itertools.product(
+                settings, ("continuous", "waypoints")
+            ):
+                obj = Objective(cost, feasibility=feasibility)
+                outcomes = []
+                for search in (astar.effort_astar, astar.effort_astar_reference):
+                    checker = obj.curve_checker(sc)
+                    problem = astar.SearchProblem(
+                        pg, obj, CostModel.for_objective(sc, obj), checker
+                    )
+                    ticks: list[int] = []
+                    got = _search_outcome(search, problem, cap, ticks.append, prune)
+                    outcomes.append((got, ticks, None if checker is None else checker.checks))
+                assert outcomes[0] == outcomes[1]
+                seen.add(outcomes[0][0][0] if isinstance(outcomes[0][0][0], str) else "path")
+    assert {"path", "ExpansionLimitError", "InfeasibleAtLimitError"} <= seen
+
+
 def test_metric_astar_is_deterministic() -> None:
     sc = instances(1, N=7, first_seed=3)[0]
     a = plan(sc)

@@ -276,6 +276,18 @@ class CurveChecker:
         """The kernels' settings of the fitted curves (those of the cost model)."""
         return self._par
 
+    @property
+    def kernel_args(
+        self,
+    ) -> tuple[FloatArray, FloatArray, PathParams, PackedCones, float, float]:
+        """``(omega_0, omega_q, par, cones, mu, tol)``: the compiled checks' arguments.
+
+        As :func:`attgym.core.feasibility.extension_margins` takes them (end rates in B,
+        rad/s, shape (3,); the fit settings; the packed cones; the margin and the
+        tolerance, rad).
+        """
+        return self._w0, self._wq, self._par, self.cones, self.mu, self.tol
+
     def extension_margins(
         self,
         prefix: FloatArray,

@@ -37,7 +37,9 @@ Determinism
     compute a few ulps apart still order alike (docs/design.md §6.4). The open set
     is a binary heap of ``(key(f), key(h), node)`` entries for metric A* (compiled,
     :mod:`attgym.core.astar_kernels`; :func:`metric_astar_reference` is the same search
-    with :mod:`heapq`) and ``(key(p), node)`` for effort A* (:mod:`heapq`): equal keys
+    with :mod:`heapq`) and ``(key(p), node)`` for effort A* (compiled,
+    :mod:`attgym.planning.effort_kernel`; :func:`effort_astar_reference` with
+    :mod:`heapq`): equal keys
     in ``f`` go to the node nearer the goal (smaller ``key(h)``), then to the smaller
     node index; equal keys in ``p`` to the smaller node index. A node's backpointer is
     replaced only when the new key is strictly smaller, so a near-tie keeps the parent
@@ -56,21 +58,35 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from attgym.constants import COST_NAMES
 from attgym.core import astar_kernels as _ak
 from attgym.core.mrp import mrp_distance, mrp_to_quat
+from attgym.core.paths import PathParams
 from attgym.core.ties import tie_round, tie_round_array
-from attgym.model.certification import CurveChecker
+from attgym.model.certification import CurveChecker, pack_constraints
 from attgym.model.costs import CostModel
 from attgym.model.mrp_grid import MRPGrid
 from attgym.model.objective import Objective
 from attgym.model.problem import ProblemGraph, component_labels, problem_graph
 from attgym.model.scenario import Scenario
+from attgym.planning import effort_kernel as _ek
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 #: Heuristics of metric A*: ``"angle"`` (consistent, the default) or ``"distance"`` (Basilisk's).
 HEURISTICS = ("angle", "distance")
+
+#: :func:`attgym.planning.effort_kernel.effort_run`'s checker arguments when nothing is
+#: checked (never read).
+_NO_CHECK = (
+    np.zeros(3),
+    np.zeros(3),
+    PathParams(1.0, 0, 0, -1, 0, 10, 1.0, 0),
+    pack_constraints(()),
+    0.0,
+    1.0,
+)
 
 #: Default expansion cap of effort A*. The paper's cases need 20-200 expansions at N = 7;
 #: every expansion costs about 0.3-1 ms, so the cap bounds a search to about 1-2 s.
@@ -553,6 +569,10 @@ def effort_astar(
 ) -> SearchResult:
     """Effort-based A* (paper section 4, Basilisk's ``effortBasedAStar``; docs/design.md §6).
 
+    The loop is compiled (:func:`attgym.planning.effort_kernel.effort_run`); it expands
+    the nodes of :func:`effort_astar_reference` in the same order, evaluates the same
+    candidates and returns the same path (module docstring).
+
     Parameters
     ----------
     problem : SearchProblem
@@ -590,6 +610,81 @@ def effort_astar(
     grid, i_start, i_goal, checker = problem.grid, problem.i_start, problem.i_goal, problem.checker
     model, cost = problem.model, problem.cost
     assert model is not None
+    K = len(grid)
+    prio = np.full(K, np.inf)
+    prio_k = np.full(K, np.inf)
+    parent = np.full(K, -1, dtype=np.int64)
+    closed = np.zeros(K, dtype=bool)
+    prio[i_start] = prio_k[i_start] = 0.0
+    heap = np.empty((64, 4))
+    heap[0] = (0.0, i_start, i_start, 0.0)  # (key(p), node, node, p)
+    st = np.zeros(4, dtype=np.int64)
+    st[_ek.ST_SIZE] = 1
+    best = np.full(1, -math.inf)  # best decision margin of a rejected goal candidate, rad
+    if checker is None:
+        check, cargs = _ek.CHECK_NONE, _NO_CHECK
+    else:
+        check = _ek.CHECK_ALL if prune else _ek.CHECK_GOAL
+        cargs = checker.kernel_args
+    steps = 0 if on_expansion is None else 1
+    index = COST_NAMES.index(cost)
+    sig = np.ascontiguousarray(grid.sigma)
+    while True:
+        status, heap = _ek.effort_run(
+            grid.indptr, grid.indices, sig, i_goal, max_expansions, steps,
+            model.args, index, model.eta, check, cargs,
+            prio, prio_k, parent, closed, heap, st, best,
+        )  # fmt: skip
+        if status != _ek.PAUSED:
+            break
+        assert on_expansion is not None
+        on_expansion(int(st[_ek.ST_EXPANSIONS]))
+    if checker is not None:
+        checker.checks += int(st[_ek.ST_CHECKS])
+    expansions, evaluations = int(st[_ek.ST_EXPANSIONS]), int(st[_ek.ST_EVALUATIONS])
+    if status == _ek.FOUND:
+        path = _ak.backtrack(parent, i_goal)
+        return SearchResult(path, expansions, evaluations, float(prio[i_goal]))
+    raise _effort_failure(problem, expansions, max_expansions, float(best[0]), status == _ek.LIMIT)
+
+
+def _effort_failure(
+    problem: SearchProblem, expansions: int, cap: int, best: float, limit: bool
+) -> PlanningError:
+    """The error of an effort A* that hit its cap (``limit``) or ran out of open nodes."""
+    grid, checker, cost = problem.grid, problem.checker, problem.cost
+    if checker is not None:
+        return _infeasible_error(f"effort A* ({cost})", grid, expansions, cap, checker, best)
+    if limit:
+        return _limit_error(
+            f"effort A* ({cost})",
+            expansions,
+            cap,
+            "Raise max_expansions, coarsen the grid (smaller N), or plan with method='metric'.",
+        )
+    i_start, i_goal = problem.i_start, problem.i_goal
+    return UnreachableGoalError(
+        f"effort A* ({cost}) exhausted the open set: the goal node {_key(grid, i_goal)} "
+        f"cannot be reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax "
+        "a constraint, move the goal, or refine the grid (larger N)",
+        i_start,
+        i_goal,
+    )
+
+
+def effort_astar_reference(
+    problem: SearchProblem,
+    max_expansions: int,
+    on_expansion: Callable[[int], object] | None = None,
+    prune: bool = False,
+) -> SearchResult:
+    """:func:`effort_astar` in Python with :mod:`heapq`: the reference of its compiled loop.
+
+    Same parameters, result and errors as :func:`effort_astar`.
+    """
+    grid, i_start, i_goal, checker = problem.grid, problem.i_start, problem.i_goal, problem.checker
+    model, cost = problem.model, problem.cost
+    assert model is not None
     sig = grid.sigma
     goal = np.ascontiguousarray(sig[i_goal])
     indptr = grid.indptr
@@ -616,16 +711,7 @@ def effort_astar(
             path = np.asarray(_backtrack(parent, n), dtype=np.int64)
             return SearchResult(path, expansions, evaluations, p)
         if expansions >= max_expansions:
-            if checker is not None:
-                raise _infeasible_error(
-                    f"effort A* ({cost})", grid, expansions, max_expansions, checker, best
-                )
-            raise _limit_error(
-                f"effort A* ({cost})",
-                expansions,
-                max_expansions,
-                "Raise max_expansions, coarsen the grid (smaller N), or plan with method='metric'.",
-            )
+            raise _effort_failure(problem, expansions, max_expansions, best, True)
         expansions += 1
         closed[n] = True
         nb = indices[indptr[n] : indptr[n + 1]]
@@ -655,17 +741,7 @@ def effort_astar(
                     push(heap, (kj, j, pj))
         if on_expansion is not None:
             on_expansion(expansions)
-    if checker is not None:
-        raise _infeasible_error(
-            f"effort A* ({cost})", grid, expansions, max_expansions, checker, best
-        )
-    raise UnreachableGoalError(
-        f"effort A* ({cost}) exhausted the open set: the goal node {_key(grid, i_goal)} "
-        f"cannot be reached from the start node {_key(grid, i_start)} (N={grid.N}). Relax "
-        "a constraint, move the goal, or refine the grid (larger N)",
-        i_start,
-        i_goal,
-    )
+    raise _effort_failure(problem, expansions, max_expansions, best, False)
 
 
 def effort_search(

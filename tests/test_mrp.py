@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from attgym.core.mrp import (
+    SHADOW_EPS,
     B_dot,
     B_inverse,
     B_matrix,
@@ -592,6 +593,47 @@ SHAPE_ERRORS = [
 def test_shape_errors_raise(call) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match="shape"):
         call()
+
+
+def _mrp_distance_numpy(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`mrp_distance`'s NumPy formula (the broadcasting path), for the compiled one."""
+    a2 = np.sum(a * a, axis=-1, keepdims=True)
+    b2 = np.sum(b * b, axis=-1, keepdims=True)
+    ta, tb = a2 > SHADOW_EPS**2, b2 > SHADOW_EPS**2
+    aS = np.where(ta, -a / np.where(ta, a2, 1.0), a)
+    bS = np.where(tb, -b / np.where(tb, b2, 1.0), b)
+    d = np.linalg.norm(a - b, axis=-1)
+    for x, y in ((a, bS), (aS, b), (aS, bS)):
+        d = np.minimum(d, np.linalg.norm(x - y, axis=-1))
+    return np.asarray(d)
+
+
+def test_mrp_distance_of_pairs_gives_the_numpy_formulas_bits() -> None:
+    """(k, 3) pairs take the compiled loop: the NumPy formula's bits, on grid nodes, random
+    and tiny MRPs (the shadow threshold), antipodes, huge values (overflow to inf) and
+    the origin; a NaN keeps NumPy's propagation."""
+    from attgym.model.mrp_grid import MRPGrid
+
+    rng = np.random.default_rng(5)
+    s = np.ascontiguousarray(MRPGrid(9).sigma)
+    i, j = rng.integers(len(s), size=(2, 20000))
+    u = rng.normal(size=(500, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    pairs = [
+        (s[i], s[j]),
+        (rng.normal(size=(20000, 3)), 3.0 * rng.normal(size=(20000, 3))),
+        (1e-8 * rng.normal(size=(5000, 3)), 1e-8 * rng.normal(size=(5000, 3))),
+        (1e-8 * u, u * (1.0 + 1e-16)),
+        (u, -u),
+        (1e160 * rng.normal(size=(500, 3)), 1e-160 * rng.normal(size=(500, 3))),
+        (np.zeros((4, 3)), u[:4]),
+    ]
+    for a, b in pairs:
+        a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+        np.testing.assert_array_equal(mrp_distance(a, b), _mrp_distance_numpy(a, b))
+    a = u[:3].copy()
+    a[1, 0] = np.nan
+    np.testing.assert_array_equal(mrp_distance(a, u[3:6]), _mrp_distance_numpy(a, u[3:6]))
 
 
 def test_compiled_pair_distances_give_mrp_distance_bit_for_bit() -> None:

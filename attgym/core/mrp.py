@@ -433,6 +433,10 @@ def mrp_distance(a: ArrayLike, b: ArrayLike) -> FloatArray:
     ``d(a, b) = min(|a-b|, |a-b^S|, |a^S-b|, |a^S-b^S|)``; a shadow term is skipped for
     an operand with ``|sigma| <= 1e-8``.
 
+    Pairs of finite (k, 3) arrays (a path's steps) take the compiled loop
+    :func:`mrp_distances_into`, which gives the NumPy formula's bits; other shapes
+    broadcast through NumPy.
+
     Parameters
     ----------
     a, b : array_like, shape (..., 3)
@@ -444,6 +448,10 @@ def mrp_distance(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """
     a = _vec(a)
     b = _vec(b)
+    if a.ndim == 2 and a.shape == b.shape and np.isfinite(a).all() and np.isfinite(b).all():
+        out = np.empty(a.shape[0])
+        mrp_distances_into(np.ascontiguousarray(a), np.ascontiguousarray(b), SHADOW_EPS**2, out)
+        return out
     a2 = np.sum(a * a, axis=-1, keepdims=True)
     b2 = np.sum(b * b, axis=-1, keepdims=True)
     ta = a2 > SHADOW_EPS**2
@@ -515,6 +523,31 @@ def mrp_dist(
     return dist_with_shadows(
         a[0], a[1], a[2], sa0, sa1, sa2, ta, b[0], b[1], b[2], sb0, sb1, sb2, tb
     )
+
+
+@njit(cache=True)
+def mrp_distances_into(
+    a: np.ndarray, b: np.ndarray, eps2: float, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """``out[e] = d(a[e], b[e])`` by :func:`mrp_distance`'s NumPy formula, term by term.
+
+    ``a``, ``b`` (k, 3) finite, ``out`` (k,). The shadow set of an operand with
+    ``|sigma|^2 > eps2``, the norms ``sqrt(x^2 + y^2 + z^2)`` of the four differences
+    (``a - b``, ``a - b^S``, ``a^S - b``, ``a^S - b^S``, an operand without a shadow set
+    standing for itself) and their running minimum, in NumPy's order.
+    """
+    for e in range(a.shape[0]):
+        a0, a1, a2 = a[e, 0], a[e, 1], a[e, 2]
+        b0, b1, b2 = b[e, 0], b[e, 1], b[e, 2]
+        sa0, sa1, sa2, _ = shadow_of(a0, a1, a2, eps2)
+        sb0, sb1, sb2, _ = shadow_of(b0, b1, b2, eps2)
+        d = np.sqrt(_sq3(a0 - b0, a1 - b1, a2 - b2))
+        t = np.sqrt(_sq3(a0 - sb0, a1 - sb1, a2 - sb2))
+        d = t if t < d else d
+        t = np.sqrt(_sq3(sa0 - b0, sa1 - b1, sa2 - b2))
+        d = t if t < d else d
+        t = np.sqrt(_sq3(sa0 - sb0, sa1 - sb1, sa2 - sb2))
+        out[e] = t if t < d else d
 
 
 @njit(cache=True)

@@ -193,6 +193,7 @@ def certified_margin(
     T: float,
     constraints: Sequence[Constraint],
     tol_deg: float = DEFAULT_TOL_DEG,
+    cones: PackedCones | None = None,
 ) -> MarginCheck:
     """Bracket the worst constraint margin of a B-spline curve to ``tol_deg``.
 
@@ -205,6 +206,9 @@ def certified_margin(
     constraints : sequence of KeepOut / KeepIn
     tol_deg : float
         Positive tolerance, deg.
+    cones : PackedCones, optional
+        :func:`pack_constraints` of ``constraints``, if known (a
+        :attr:`CurveChecker.cones`).
 
     Returns
     -------
@@ -217,10 +221,8 @@ def certified_margin(
         return MarginCheck(math.inf, math.inf, 0.0, -1, 0, float(tol_deg))
     brk, coef = _pp(knots, ctrl, degree)
     res = np.empty(5)
-    fk.curve_margin(
-        brk, coef, int(degree), 1.0, pack_constraints(cs),
-        math.inf, math.radians(tol_deg), 0, res,
-    )  # fmt: skip
+    packed = pack_constraints(cs) if cones is None else cones
+    fk.curve_margin(brk, coef, int(degree), 1.0, packed, math.inf, math.radians(tol_deg), 0, res)
     return MarginCheck(
         margin_deg=math.degrees(res[fk.RES_HI]),
         lower_deg=math.degrees(res[fk.RES_LO]),

@@ -27,6 +27,13 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 
+def _n_ctrl_of(scenario: Scenario, waypoints: ArrayLike) -> int | None:
+    """The scenario's ``n_ctrl`` for a path: at most ``k + 1``, None below 4 waypoints."""
+    k = np.shape(waypoints)[0] if np.ndim(waypoints) == 2 else 0
+    n = scenario.n_ctrl
+    return None if n is None or k < 4 else min(n, k + 1)  # k < 4: interpolated
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """A fitted reference trajectory ``sigma(t)``, ``t`` in ``[0, T]``.
@@ -115,10 +122,30 @@ class Trajectory:
                 f"waypoints {k} and {k + 1} are the same attitude; "
                 "consecutive waypoints must differ"
             )
+        return cls._fit_trusted(wp, w0, wq, float(omega_avg), time_law, mode, n_ctrl)
+
+    @classmethod
+    def _fit_trusted(
+        cls,
+        waypoints: FloatArray,
+        omega_BN_B_start: FloatArray,
+        omega_BN_B_goal: FloatArray,
+        omega_avg: float,
+        time_law: bspline.TimeLaw,
+        mode: bspline.FitMode,
+        n_ctrl: int | None,
+    ) -> Trajectory:
+        """:meth:`fit` after its checks, for inputs known to pass them.
+
+        ``waypoints`` (q+1, 3) float64, short sets (:func:`attgym.core.mrp.mrp_switch`),
+        finite, consecutive waypoints distinct attitudes; end rates (3,) float64 in
+        rad/s, finite; ``omega_avg`` > 0 rad/s; ``n_ctrl`` in range.
+        """
+        wp = waypoints
         stored = bspline.store_waypoints(wp)
-        t = bspline.waypoint_times(stored, float(omega_avg), time_law)
-        sd0 = omega_to_sigma_dot(stored[0], w0)
-        sdq = omega_to_sigma_dot(stored[-1], wq)
+        t = bspline.waypoint_times(stored, omega_avg, time_law)
+        sd0 = omega_to_sigma_dot(stored[0], omega_BN_B_start)
+        sdq = omega_to_sigma_dot(stored[-1], omega_BN_B_goal)
         U, ctrl, p = bspline.fit_control_points(stored, t, sd0, sdq, mode, n_ctrl)
         for a in (wp, stored, t, U, ctrl):
             a.setflags(write=False)
@@ -133,12 +160,40 @@ class Trajectory:
         fewer than 4 waypoints are interpolated).
         """
         s = scenario
-        k = np.shape(waypoints)[0] if np.ndim(waypoints) == 2 else 0
-        n_ctrl = None if s.n_ctrl is None or k < 4 else min(s.n_ctrl, k + 1)  # k < 4: interp
         return cls.fit(
             waypoints, s.omega_BN_B_start, s.omega_BN_B_goal, s.omega_avg,
-            s.time_law, s.fit, n_ctrl,
+            s.time_law, s.fit, _n_ctrl_of(s, waypoints),
         )  # fmt: skip
+
+    @classmethod
+    def for_grid_path(cls, scenario: Scenario, waypoints: FloatArray) -> Trajectory:
+        """:meth:`for_scenario` of a path of grid nodes, without :meth:`fit`'s checks.
+
+        For the planners' own paths (:func:`attgym.planning.plan`): the nodes of a path
+        on the grid, from the exact start to the exact goal attitude, are finite and
+        distinct, and a scenario's end rates and settings were validated when it was
+        built. The same bits as :meth:`for_scenario`.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        waypoints : ndarray, shape (k, 3), float64
+            MRPs ``sigma_BN`` of the path's nodes.
+
+        Returns
+        -------
+        Trajectory
+        """
+        s = scenario
+        return cls._fit_trusted(
+            mrp_switch(np.asarray(waypoints, dtype=np.float64)),
+            np.asarray(s.omega_BN_B_start, dtype=np.float64),
+            np.asarray(s.omega_BN_B_goal, dtype=np.float64),
+            float(s.omega_avg),
+            s.time_law,
+            s.fit,
+            _n_ctrl_of(s, waypoints),
+        )
 
     @property
     def T(self) -> float:

@@ -35,6 +35,7 @@ from attgym.core.ties import tie_round
 from attgym.model.certification import (
     DEFAULT_TOL_DEG,
     MarginCheck,
+    certified_margin,
     inflated,
     keeps_margin,
     reported_margin_deg,
@@ -430,19 +431,13 @@ def plan(
     # -- final evaluation ------------------------------------------------------------------
     grid = pg.grid
     waypoints = _ro(grid.sigma[res.node_path])
-    trajectory = Trajectory.for_scenario(sc, waypoints)
-    costs = model.costs(np.ascontiguousarray(waypoints))
-    check = trajectory.certified_margin(sc.constraints, DEFAULT_TOL_DEG)
+    trajectory = Trajectory.for_grid_path(sc, waypoints)
+    costs = model.costs(waypoints)
+    curve = (trajectory.knots, trajectory.ctrl, trajectory.degree, trajectory.T)
+    cones = None if checker is None else checker.cones  # the same constraints, packed
+    check = certified_margin(*curve, sc.constraints, DEFAULT_TOL_DEG, cones)
     compliant = _keeps(check, trajectory, sc, 0.0)
-    reported = reported_margin_deg(
-        trajectory.knots,
-        trajectory.ctrl,
-        trajectory.degree,
-        trajectory.T,
-        sc.constraints,
-        DEFAULT_TOL_DEG,
-        check,
-    )
+    reported = reported_margin_deg(*curve, sc.constraints, DEFAULT_TOL_DEG, check)
     feasible = True if checker is not None else _keeps(check, trajectory, sc, margin)
     t3 = time.perf_counter()
     bad = [k for k, v in costs.items() if not math.isfinite(v)]

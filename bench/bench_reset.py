@@ -2,13 +2,16 @@
 
 For each of ``--n`` instances of the ``train`` suite (3000 stored instances, the
 training configurations' size) that this process has not seen, it times the first
-``reset`` (the stored row rebuilt and checked, the problem graph, the environment's
-per-instance set-up) and then a reset of the same, now cached, instance, interleaved
-instance by instance, and prints the medians and their ratio, for the default v1
-observation and for the shipped policy's observation (turn, rollout and feasibility
-features). It also prints the bytes the instance cache holds per instance (the arrays
-of :class:`attgym.envs.instance._Instance` and of its compiled data), the suite file's
-read time and the time to rebuild and check all its rows.
+``reset`` (the problem graph and the environment's per-instance set-up, with the
+instance cache and the problem-graph caches cleared first) and then a reset of the
+same, now cached, instance, interleaved instance by instance, and prints the medians
+and their ratio, for the default v1 observation and for the shipped policy's
+observation (turn, rollout and feasibility features). The suite's stored rows are
+rebuilt and checked when the suite is first accessed (every row at once; here by the
+untimed warm-up reset), not by the timed resets: that time is printed on its own, with
+the suite file's read time. It also prints the bytes the instance cache holds per
+instance (the arrays of :class:`attgym.envs.instance._Instance` and of its compiled
+data).
 
 Usage: ``python bench/bench_reset.py [--n 300]``
 """

@@ -794,7 +794,7 @@ def _alive(pid: int) -> bool:
 
 def _start_references(tmp_path: Path, workers: int) -> tuple[subprocess.Popen[str], Path]:
     root = tmp_path / "refs"
-    cmd = [sys.executable, "-m", "baselines.run_references", "--suite", "test", "--size", "400",
+    cmd = [sys.executable, "-m", "baselines.run_references", "--suite", "test", "--size", "2000",
            "--solvers", "astar-effort-C1", "--workers", str(workers), "--root", str(root),
            "--quiet"]  # fmt: skip
     proc = subprocess.Popen(

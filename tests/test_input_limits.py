@@ -792,6 +792,16 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+def _ctrl_c_as_at_a_terminal() -> None:
+    """Give the child the default SIGINT action of a terminal's foreground job.
+
+    A shell starts a background job (``cmd &``) with SIGINT ignored, and Python then keeps
+    it ignored: the run would not see the test's Ctrl-C when the suite itself runs in the
+    background.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_references(tmp_path: Path, workers: int) -> tuple[subprocess.Popen[str], Path]:
     root = tmp_path / "refs"
     cmd = [sys.executable, "-m", "baselines.run_references", "--suite", "test", "--size", "2000",
@@ -799,7 +809,7 @@ def _start_references(tmp_path: Path, workers: int) -> tuple[subprocess.Popen[st
            "--quiet"]  # fmt: skip
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True,
+        start_new_session=True, preexec_fn=_ctrl_c_as_at_a_terminal,
     )  # fmt: skip
     partial = root / get_suite("test").id / f"astar-effort-C1.json{references.PARTIAL_SUFFIX}"
     t_end = time.monotonic() + 60.0

@@ -10,6 +10,9 @@
 #   turn     the same with the per-action turn features and ProgressShaping, 3 seeds x 1M
 #   penalty  the main agent: MaskablePPO from scratch, the shipped policy's observation and
 #            the YAML's violation:penalty (the violation depth in the reward), 5 seeds x 2M
+#   slot     the main agent's settings with the action-scoring SlotPolicy (one network
+#            scores each link from its own features: training/slot_policy.py) from random
+#            weights, 3 seeds x 2M
 #   shipped  the same with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   finetune MaskablePPO from the shipped policy's start (behaviour cloning of
@@ -21,7 +24,7 @@
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the default-penalty, penalty, shipped and finetune groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the default-penalty, penalty, slot, shipped and finetune groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -30,6 +33,7 @@ BASE="--baseline shipped-policy=reference --baseline rollout-feasible=rollout-fe
 DEFAULT_FEATURES="turn_features:False rollout_features:False feasibility_features:False"
 DEFAULT_OBS="$DEFAULT_FEATURES violation:fail"
 TURN_OBS="turn_features:True rollout_features:False feasibility_features:False violation:fail"
+SLOT_NET="policy_kwargs:dict(ctx_width=64, slot_arch=[32, 16], vf_arch=[64, 64], optimizer_kwargs=dict(fused=True))"
 SHAPING="env_wrapper:[{training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}}]"
 run() {  # run RUN OUT ALGO STEPS SEED [ARGS...]: one resumable run; its export copied to OUT
   RUN=$1; OUT=$2; ALGO=$3; STEPS=$4; S=$5; shift 5
@@ -50,7 +54,7 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default default-penalty turn penalty shipped noop finetune shaping}
+GROUPS=${*:-default default-penalty turn penalty slot shipped noop finetune shaping}
 for G in $GROUPS; do
   case $G in
   default)
@@ -74,6 +78,15 @@ for G in $GROUPS; do
     done
     $PY -m training.curves $BASE --out $OUT \
       --group "MaskablePPO from scratch, turn features, with ProgressShaping (v1)=$(dirs scratch_turn 0 1 2)"
+    ;;
+  slot)
+    OUT=docs/results/learning/scratch-slot
+    for S in ${SEEDS:-0 1 2}; do
+      run runs/scratch_slot_$S $OUT maskable_ppo 2000000 $S --hyperparams policy:SlotPolicy \
+        "$SLOT_NET" --env-kwargs violation:penalty
+    done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, SlotPolicy, shipped observation, violation penalty (v1)=$(dirs scratch_slot 0 1 2)"
     ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped

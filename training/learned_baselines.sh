@@ -12,7 +12,7 @@
 #            the YAML's violation:penalty (the violation depth in the reward), 5 seeds x 2M
 #   slot     the main agent's settings with the action-scoring SlotPolicy (one network
 #            scores each link from its own features: training/slot_policy.py) from random
-#            weights, 3 seeds x 2M
+#            weights, 3 seeds x 1M
 #   shipped  the same with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   finetune MaskablePPO from the shipped policy's start (behaviour cloning of
@@ -82,7 +82,7 @@ for G in $GROUPS; do
   slot)
     OUT=docs/results/learning/scratch-slot
     for S in ${SEEDS:-0 1 2}; do
-      run runs/scratch_slot_$S $OUT maskable_ppo 2000000 $S --hyperparams policy:SlotPolicy \
+      run runs/scratch_slot_$S $OUT maskable_ppo 1000000 $S --hyperparams policy:SlotPolicy \
         "$SLOT_NET" --env-kwargs violation:penalty
     done
     $PY -m training.curves $BASE --out $OUT \

@@ -13,6 +13,7 @@
 #   slot     the main agent's settings with the action-scoring SlotPolicy (one network
 #            scores each link from its own features: training/slot_policy.py) from random
 #            weights, 3 seeds x 1M
+#   slot-default  the same on the default observation, 3 seeds x 1M
 #   shipped  the same with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   finetune MaskablePPO from the shipped policy's start (behaviour cloning of
@@ -24,7 +25,7 @@
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the default-penalty, penalty, slot, shipped and finetune groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the default-penalty, penalty, slot, slot-default, shipped and finetune groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -54,7 +55,7 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default default-penalty turn penalty slot shipped noop finetune shaping}
+GROUPS=${*:-default default-penalty turn penalty slot slot-default shipped noop finetune shaping}
 for G in $GROUPS; do
   case $G in
   default)
@@ -87,6 +88,15 @@ for G in $GROUPS; do
     done
     $PY -m training.curves $BASE --out $OUT \
       --group "MaskablePPO from scratch, SlotPolicy, shipped observation, violation penalty (v1)=$(dirs scratch_slot 0 1 2)"
+    ;;
+  slot-default)
+    OUT=docs/results/learning/scratch-slot-default
+    for S in ${SEEDS:-0 1 2}; do
+      run runs/scratch_slotdef_$S $OUT maskable_ppo 1000000 $S --hyperparams policy:SlotPolicy \
+        "$SLOT_NET" --env-kwargs $DEFAULT_FEATURES violation:penalty
+    done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, SlotPolicy, default observation, violation penalty (v1)=$(dirs scratch_slotdef 0 1 2)"
     ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped

@@ -39,3 +39,12 @@ def test_it_solves_val_instances_feasibly_more_often_than_greedy():
         return np.mean([feasible_success(r) for r in run.results])
 
     assert rate(ppo) > rate(greedy)
+
+
+def test_the_builtin_name_reads_either_policy_format(tmp_path, monkeypatch):
+    from tests.test_slot_policy import random_policy
+
+    path = random_policy().to_npz(tmp_path / "ppo-scratch.npz")
+    monkeypatch.setattr(P, "PPO_SCRATCH_POLICY_PATH", path)
+    pol = load_policy("ppo-scratch")
+    assert isinstance(pol, P.SlotPolicy) and pol.name == "ppo-scratch"

@@ -31,7 +31,8 @@ spec                       policy
 =========================  ==================================================================
 ``"reference"``            the shipped ``attgym/data/policies/reference.npz``
 ``"ppo-scratch"``          the shipped ``attgym/data/policies/ppo-scratch.npz``: MaskablePPO
-                           trained from scratch (no imitation), selected on ``val``
+                           trained from scratch (no imitation), selected on ``val`` (an
+                           MLP or an ``attgym-slot-policy`` file)
 ``path/to/policy.npz``     :meth:`MLPPolicy.from_npz`, or :meth:`SlotPolicy.from_npz` for a
                            file of format ``attgym-slot-policy`` (safe: arrays only, no
                            code runs)
@@ -308,6 +309,8 @@ def load_policy(
                 f"no from-scratch policy is shipped at {str(PPO_SCRATCH_POLICY_PATH)!r}; "
                 "sh training/learned_baselines.sh trains the candidates (docs/learning.md)"
             )
+        if npz_format(PPO_SCRATCH_POLICY_PATH) == SLOT_NPZ_FORMAT:
+            return SlotPolicy.from_npz(PPO_SCRATCH_POLICY_PATH, name="ppo-scratch")
         return MLPPolicy.from_npz(PPO_SCRATCH_POLICY_PATH, name="ppo-scratch")
     if spec == "greedy":
         return GreedyPolicy()

@@ -9,7 +9,7 @@ import pytest
 
 import attgym.policies as P
 from attgym.benchmark import feasible_success, run_policy
-from attgym.policies import PPO_SCRATCH_POLICY_PATH, MLPPolicy, PolicyError, load_policy
+from attgym.policies import PPO_SCRATCH_POLICY_PATH, PolicyError, SlotPolicy, load_policy
 from attgym.scenarios import get_suite
 
 
@@ -18,7 +18,7 @@ def test_it_is_a_builtin_weights_only_file():
     with np.load(PPO_SCRATCH_POLICY_PATH, allow_pickle=False) as z:  # arrays only
         meta = json.loads(str(z["meta_json"]))
     pol = load_policy("ppo-scratch")
-    assert isinstance(pol, MLPPolicy) and pol.name == "ppo-scratch"
+    assert isinstance(pol, SlotPolicy) and pol.name == "ppo-scratch"
     assert pol.env_id == "attgym/ConstrainedSlew-v1"
     # trained by reinforcement learning from random weights: no imitation, no start
     assert meta["num_timesteps"] > 0 and "pretrain" not in meta and "init_from" not in meta
@@ -47,4 +47,4 @@ def test_the_builtin_name_reads_either_policy_format(tmp_path, monkeypatch):
     path = random_policy().to_npz(tmp_path / "ppo-scratch.npz")
     monkeypatch.setattr(P, "PPO_SCRATCH_POLICY_PATH", path)
     pol = load_policy("ppo-scratch")
-    assert isinstance(pol, P.SlotPolicy) and pol.name == "ppo-scratch"
+    assert isinstance(pol, SlotPolicy) and pol.name == "ppo-scratch"

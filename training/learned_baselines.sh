@@ -14,7 +14,7 @@
 #            scores each link from its own features: training/slot_policy.py) from random
 #            weights, 3 seeds x 1M
 #   slot-default  the same on the default observation, 3 seeds x 1M
-#   shipped  the same with violation:fail (a violating arrival only fails), 3 seeds x 2M
+#   shipped  the main agent with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   finetune MaskablePPO from the shipped policy's start (behaviour cloning of
 #            rollout-feasible by the command of attgym/data/policies/README.md), the main

@@ -33,6 +33,7 @@ from attgym.commands._common import (
     atomic_write_text,
     version,
 )
+from attgym.io import ctrl_c_guard
 
 # The subcommands' shared helpers are attgym.commands._common's; these are re-exported
 # for the callers that read them here.
@@ -121,7 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, usage errors
         return int(exc.code) if isinstance(exc.code, int) else 2
     prog = f"attgym {args.command}"
-    with _escaped_output():
+    with _escaped_output(), ctrl_c_guard():  # a Ctrl-C numba would lose is delivered
         try:
             return int(args.func(args))
         except CLIError as exc:

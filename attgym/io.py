@@ -23,6 +23,8 @@ alone); :func:`is_temp_name` recognises them.
   folder and moved into place together at the end (``attgym benchmark``);
 * :func:`atomic_path`, :func:`atomic_write_json` - a temporary path for writers that
   take a path (SB3's ``save``), strict JSON;
+* :func:`ctrl_c_guard` - a Ctrl-C delivered in Python code, never inside numba's callbacks
+  (where the interrupt would be lost);
 * :func:`load_json` - the JSON reader of scenario, run and policy files: an object
   with a key twice is refused (:func:`reject_duplicate_keys`), as TOML does;
 * provenance: :func:`sha256_file`, :func:`utc_now`, :func:`dist_version`,
@@ -45,9 +47,10 @@ import shutil
 import signal
 import tempfile
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from datetime import UTC, datetime
 from pathlib import Path
+from types import FrameType
 from typing import IO, Any
 
 __all__ = [
@@ -61,6 +64,7 @@ __all__ = [
     "atomic_write_json",
     "atomic_write_text",
     "check_output_folder",
+    "ctrl_c_guard",
     "dist_version",
     "is_temp_name",
     "load_json",
@@ -507,6 +511,71 @@ def _ctrl_c_deferred() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
     if held:
         signal.raise_signal(signal.SIGINT)  # to the handler it was meant for
+
+
+#: Seconds after which :func:`ctrl_c_guard` sends again a Ctrl-C that landed in numba.
+_CTRL_C_AGAIN_S = 0.001
+
+#: The SIGINT handlers :func:`ctrl_c_guard` has installed (a guard inside a guard).
+_GUARD_HANDLERS: set[Callable[[int, Any], None]] = set()
+
+
+def _in_numba_callback(frame: FrameType | None) -> bool:
+    """Whether ``frame`` runs inside numba's unpickling for compiled code (or under it)."""
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "_numba_unpickle" and frame.f_globals.get("__name__", "") == (
+            "numba.core.serialize"
+        ):
+            return True
+        frame = frame.f_back
+    return False
+
+
+@contextlib.contextmanager
+def ctrl_c_guard() -> Iterator[None]:
+    """Deliver a Ctrl-C (SIGINT) in Python code, never inside numba's callbacks.
+
+    A numba function that returns a new array calls back into Python to box it
+    (``numba.core.serialize._numba_unpickle``). A ``KeyboardInterrupt`` raised there is
+    lost: numba drops it, so a long loop runs on to its end, or leaves it set under a
+    valid result, which Python then reports as a ``SystemError``. Inside the block a
+    Ctrl-C that lands in such a callback is sent again a millisecond later (from a
+    timer thread, until it lands elsewhere); anywhere else it is raised at once, by the
+    handler that was there before.
+
+    A no-op outside the main thread, or where SIGINT is not Python's own handler
+    (``signal.default_int_handler``, or a guard's around it): a Ctrl-C that is ignored,
+    kills the process, or goes to the caller's own handler stays so.
+
+    Examples
+    --------
+    >>> with ctrl_c_guard():
+    ...     pass  # a loop over compiled calls
+    """
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or not (
+        previous is signal.default_int_handler or previous in _GUARD_HANDLERS
+    ):
+        yield
+        return
+    outer: Callable[[int, Any], Any] = previous
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if _in_numba_callback(frame):  # send it again once numba is back in its own code
+            again = threading.Timer(_CTRL_C_AGAIN_S, signal.raise_signal, (signum,))
+            again.daemon = True
+            again.start()
+            return
+        outer(signum, frame)  # raises KeyboardInterrupt (Python's handler, at the end)
+
+    _GUARD_HANDLERS.add(handler)
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        _GUARD_HANDLERS.discard(handler)
 
 
 @contextlib.contextmanager

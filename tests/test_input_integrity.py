@@ -541,6 +541,68 @@ def test_a_staged_folder_appears_whole_even_if_ctrl_c_comes_while_it_moves(
     assert sorted(q.name for q in dest.iterdir()) == ["a.txt", "sub"]
 
 
+def test_ctrl_c_guard_sends_again_a_ctrl_c_that_lands_in_numbas_callback() -> None:
+    """Inside numba's unpickling the guard does not raise; the Ctrl-C comes back later."""
+    import signal
+
+    from attgym import io
+
+    ns: dict[str, Any] = {"__name__": "numba.core.serialize", "signal": signal}
+    exec("def _numba_unpickle():\n    signal.raise_signal(signal.SIGINT)\n    return 1\n", ns)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # Python's own
+    try:
+        with io.ctrl_c_guard():
+            assert ns["_numba_unpickle"]() == 1  # no KeyboardInterrupt inside it
+            with pytest.raises(KeyboardInterrupt):
+                t_end = time.monotonic() + 10.0
+                while time.monotonic() < t_end:
+                    time.sleep(0.001)
+        with pytest.raises(KeyboardInterrupt):  # outside numba: at once
+            with io.ctrl_c_guard():
+                signal.raise_signal(signal.SIGINT)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        with io.ctrl_c_guard():  # an ignored Ctrl-C stays ignored
+            signal.raise_signal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
+def test_a_ctrl_c_during_compiled_calls_always_raises_keyboard_interrupt() -> None:
+    """Real numba: a loop over a compiled function that returns a tuple with a new array.
+
+    Unguarded, numba drops some of these interrupts or leaves them under its result (a
+    ``SystemError``); guarded, every one is a ``KeyboardInterrupt``.
+    """
+    import signal
+    import threading
+
+    from numba import njit
+
+    from attgym import io
+
+    @njit(cache=False)
+    def fresh(n: int) -> tuple[int, np.ndarray]:
+        out = np.empty(n)
+        for i in range(n):
+            out[i] = i * 0.5
+        return n, out  # a tuple: numba loses an interrupt raised while it boxes the array
+
+    fresh(8)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        for k in range(20):
+            timer = threading.Timer(0.02 + 0.001 * k, signal.raise_signal, (signal.SIGINT,))
+            with pytest.raises(KeyboardInterrupt), io.ctrl_c_guard():
+                timer.start()
+                t_end = time.monotonic() + 10.0
+                while time.monotonic() < t_end:
+                    fresh(20_000)
+            timer.join()
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 # ------------------------------------------------------------------ fuzzers
 
 

@@ -211,6 +211,33 @@ def test_resume_after_interrupt(tmp_path: Path, monkeypatch: pytest.MonkeyPatch)
     assert json.loads((tmp_path / T.RUN).read_text())["num_timesteps"] == budget
 
 
+def test_a_run_stopped_before_its_first_checkpoint_resumes_from_the_start(
+    tmp_path: Path, runs: dict[str, Path], monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:  # fmt: skip
+    """Ctrl-C before any checkpoint: ``--resume`` runs it from step 0, to the same weights."""
+
+    def interrupt(self: T.CheckpointCallback) -> bool:
+        if self.model.num_timesteps >= 100:
+            raise KeyboardInterrupt
+        return True
+
+    with monkeypatch.context() as m:
+        m.setattr(T.CheckpointCallback, "_on_step", interrupt)
+        assert _train(tmp_path, "-n", str(2 * ROLLOUT)) == 130
+    err = capsys.readouterr().err
+    assert "before the first checkpoint" in err and "--resume" in err, err
+    assert not (tmp_path / T.STATE).exists()
+    args = ["--log-dir", str(tmp_path), "--resume", "--vec", "dummy", "--no-progress", "-v", "0"]
+    assert T.main(args) == 0
+    state = _state(tmp_path)
+    assert state["num_timesteps"] == 2 * ROLLOUT and state["sessions"] == 1
+    ours, uninterrupted = (MaskablePPO.load(d / T.LATEST).policy.state_dict()
+                           for d in (tmp_path, runs["snapshot"]))  # fmt: skip
+    for name, w in uninterrupted.items():
+        assert torch.equal(ours[name], w), name
+
+
 def test_resume_refuses_inconsistent_or_changed_runs(runs: dict[str, Path], tmp_path: Path) -> None:
     with pytest.raises(SystemExit, match="no run"):
         T.main(["--log-dir", str(tmp_path / "none"), "--resume"])

@@ -32,7 +32,14 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 from attgym.envs import ENV_ID_V1
-from attgym.io import AtomicGroup, atomic_path, atomic_write_json, sha256_file, utc_now
+from attgym.io import (
+    AtomicGroup,
+    atomic_path,
+    atomic_write_json,
+    ctrl_c_guard,
+    sha256_file,
+    utc_now,
+)
 from attgym.scenarios.suites import SUITES
 from training import run_setup
 from training.callbacks import (
@@ -164,10 +171,11 @@ def _check_resume_args(args: argparse.Namespace, config: Mapping[str, Any]) -> N
         raise _fail("--eval-suite cannot change on --resume")
 
 
-def _load_state(run_dir: Path, algo: str) -> dict[str, Any]:
+def _load_state(run_dir: Path, algo: str) -> dict[str, Any] | None:
+    """The run's checkpoint state, checked; ``None`` before its first checkpoint."""
     path = run_dir / STATE
     if not path.exists():
-        raise _fail(f"{run_dir} has config.json but no checkpoint ({STATE}); nothing to resume")
+        return None  # stopped before its first checkpoint: it starts again from step 0
     state = json.loads(path.read_text(encoding="utf-8"))
     if state.get("checkpoint_version") != CHECKPOINT_VERSION:
         raise _fail(f"{path}: unsupported checkpoint version {state.get('checkpoint_version')}")
@@ -516,18 +524,22 @@ class _Session:
         # An eval env is always a DummyVecEnv; SB3 warns when the training env is not.
         warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
         try:
-            model.learn(
-                total_timesteps=remaining,
-                callback=CallbackList(callbacks),
-                reset_num_timesteps=self.state is None,
-                tb_log_name="run",
-                progress_bar=sb3_bar,
-            )
+            with ctrl_c_guard():  # numba would lose a Ctrl-C
+                model.learn(
+                    total_timesteps=remaining,
+                    callback=CallbackList(callbacks),
+                    reset_num_timesteps=self.state is None,
+                    tb_log_name="run",
+                    progress_bar=sb3_bar,
+                )
         except KeyboardInterrupt:
-            last = self.state["num_timesteps"] if self.state else None
+            where = (
+                f"the last checkpoint is at {self.state['num_timesteps']} timesteps"
+                if self.state
+                else "before the first checkpoint (a resume starts again from step 0)"
+            )
             print(
-                f"\ninterrupted at {model.num_timesteps} timesteps; the last checkpoint is at "
-                f"{last} timesteps. Continue with: "
+                f"\ninterrupted at {model.num_timesteps} timesteps, {where}. Continue with: "
                 + run_setup.command_line(
                     "training.train", ["--log-dir", str(self.run_dir), "--resume"]
                 ),

@@ -42,7 +42,7 @@ from attgym.benchmark.pools import detach_worker, stop_pool
 from attgym.benchmark.results import InstanceResult, RunResult, _package_version
 from attgym.benchmark.tasks import as_suite, astar_task, run_objective, warm_astar
 from attgym.constants import DEFAULT_COST, DEFAULT_FEASIBILITY, ENV_ID, REFERENCE_ETA
-from attgym.io import load_json
+from attgym.io import ctrl_c_guard, load_json
 from attgym.model.limits import is_bool
 from attgym.model.objective import Objective
 from attgym.policies.planner import astar_solver_name
@@ -476,7 +476,10 @@ def run_astar(
         elif n_workers == 1:
             if todo:
                 warm_astar(s, method, obj)
-            with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
+            with (
+                tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar,
+                ctrl_c_guard(),  # numba would lose a Ctrl-C
+            ):
                 for i in todo:
                     finish(astar_task(s, i, method, obj, solver))
                     bar.update(1)

@@ -48,6 +48,7 @@ from attgym.benchmark.tasks import (
     warm_policy_run,
 )
 from attgym.constants import DEFAULT_COST, ENV_ID, REFERENCE_ETA
+from attgym.io import ctrl_c_guard
 from attgym.model.limits import is_integer
 from attgym.model.objective import Objective
 from attgym.scenarios.suites import Suite
@@ -286,7 +287,7 @@ def run_side_by_side(
         if idx:
             for pol, env in zip(pols, envs, strict=True):
                 warm_policy_run(pol, env, s, idx[0])
-        with bar:
+        with bar, ctrl_c_guard():  # numba would lose a Ctrl-C
             for n, i in positions:
                 rows[n] = _side_by_side_instance(pols, envs, s, n, i, seed, obj, store_waypoints)
                 bar.update(1)

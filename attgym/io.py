@@ -536,10 +536,12 @@ def _in_numba_callback(frame: FrameType | None) -> bool:
 def ctrl_c_guard() -> Iterator[None]:
     """Deliver a Ctrl-C (SIGINT) in Python code, never inside numba's callbacks.
 
-    A numba function that returns a new array calls back into Python to box it
-    (``numba.core.serialize._numba_unpickle``). A ``KeyboardInterrupt`` raised there is
-    lost: numba drops it, so a long loop runs on to its end, or leaves it set under a
-    valid result, which Python then reports as a ``SystemError``. Inside the block a
+    A numba function whose result holds a new array calls back into Python to box it
+    (``numba.core.serialize._numba_unpickle``), and a Ctrl-C during the compiled call is
+    raised there, at the first Python code that runs. When the array is inside a tuple,
+    numba loses that ``KeyboardInterrupt``: it drops it, so a long loop runs on to its
+    end, or leaves it set under a valid result, which Python then reports as a
+    ``SystemError``. Inside the block a
     Ctrl-C that lands in such a callback is sent again a millisecond later (from a
     timer thread, until it lands elsewhere); anywhere else it is raised at once, by the
     handler that was there before.
@@ -562,7 +564,7 @@ def ctrl_c_guard() -> Iterator[None]:
     outer: Callable[[int, Any], Any] = previous
 
     def handler(signum: int, frame: FrameType | None) -> None:
-        if _in_numba_callback(frame):  # send it again once numba is back in its own code
+        if _in_numba_callback(frame):  # send it again, to land once numba has returned
             again = threading.Timer(_CTRL_C_AGAIN_S, signal.raise_signal, (signum,))
             again.daemon = True
             again.start()

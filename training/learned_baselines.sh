@@ -20,12 +20,15 @@
 #            rollout-feasible by the command of attgym/data/policies/README.md), the main
 #            agent's settings (violation:penalty), 3 seeds x 2M; step 0 of the curves is
 #            the clone
+#   finetune-slot  MaskablePPO from a SlotPolicy start (behaviour cloning of the best-known
+#            search into the slot group's network), violation:penalty, 3 seeds x 2M; step 0
+#            of the curves is the clone
 #   shaping  reward ablation: the default group with the v0 block's ProgressShaping
 #   imitation  the 40k-step runs from imitation starts (SlotPolicy: behaviour cloning of
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the default-penalty, penalty, slot, slot-default, shipped and finetune groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the default-penalty, penalty, slot, slot-default, shipped, finetune and finetune-slot groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -55,7 +58,7 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default default-penalty turn penalty slot slot-default shipped noop finetune shaping}
+GROUPS=${*:-default default-penalty turn penalty slot slot-default shipped noop finetune finetune-slot shaping}
 for G in $GROUPS; do
   case $G in
   default)
@@ -138,6 +141,20 @@ for G in $GROUPS; do
     $PY -m training.curves $BASE --out $OUT \
       --group "MaskablePPO from the shipped clone, violation penalty (v1)=$(dirs ft_clone 0 1 2)"
     ;;
+  finetune-slot)
+    OUT=docs/results/learning/finetune-slot
+    BC=runs/slot_bc_v1  # behaviour cloning of best-known into the slot group's network
+    [ -f $BC/pretrained.zip ] || $PY -m training.pretrain --env $ENV --expert best-known \
+      --hyperparams policy:SlotPolicy "$SLOT_NET" --log-dir $BC --workers 2 --no-progress
+    for S in ${SEEDS:-0 1 2}; do
+      run runs/ft_slot_$S $OUT maskable_ppo 2000000 $S --init-from $BC/pretrained.zip \
+        --hyperparams policy:SlotPolicy "$SLOT_NET" --env-kwargs violation:penalty
+      mkdir -p runs/ft_slot_$S/eval/policies
+      cp $BC/pretrained_policy.npz runs/ft_slot_$S/eval/policies/policy_000000000.npz
+    done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from a SlotPolicy clone of best-known, violation penalty (v1)=$(dirs ft_slot 0 1 2)"
+    ;;
   shaping)
     OUT=docs/results/learning/ablation-shaping
     for S in 0 1 2; do
@@ -185,6 +202,6 @@ for G in $GROUPS; do
       --baseline "shipped policy=reference" --baseline "rollout-feasible=rollout-feasible" \
       --out docs/results/learning
     ;;
-  *) echo "unknown group $G (default, default-penalty, turn, shipped, penalty, noop, finetune, shaping, imitation)" >&2; exit 2 ;;
+  *) echo "unknown group $G (default, default-penalty, turn, penalty, slot, slot-default, shipped, noop, finetune, finetune-slot, shaping, imitation)" >&2; exit 2 ;;
   esac
 done

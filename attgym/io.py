@@ -541,10 +541,9 @@ def ctrl_c_guard() -> Iterator[None]:
     raised there, at the first Python code that runs. When the array is inside a tuple,
     numba loses that ``KeyboardInterrupt``: it drops it, so a long loop runs on to its
     end, or leaves it set under a valid result, which Python then reports as a
-    ``SystemError``. Inside the block a
-    Ctrl-C that lands in such a callback is sent again a millisecond later (from a
-    timer thread, until it lands elsewhere); anywhere else it is raised at once, by the
-    handler that was there before.
+    ``SystemError``. Inside the block a Ctrl-C that lands in such a callback is sent
+    again a millisecond later (from a timer thread, until it lands elsewhere); anywhere
+    else it is raised at once, by the handler that was there before.
 
     A no-op outside the main thread, or where SIGINT is not Python's own handler
     (``signal.default_int_handler``, or a guard's around it): a Ctrl-C that is ignored,

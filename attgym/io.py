@@ -64,6 +64,7 @@ __all__ = [
     "atomic_write_json",
     "atomic_write_text",
     "check_output_folder",
+    "ctrl_c_deferred",
     "ctrl_c_guard",
     "dist_version",
     "is_temp_name",
@@ -497,8 +498,14 @@ class OutputFolder:
 
 
 @contextlib.contextmanager
-def _ctrl_c_deferred() -> Iterator[None]:
-    """Hold a Ctrl-C (SIGINT) that arrives during the block; it is delivered after it."""
+def ctrl_c_deferred() -> Iterator[None]:
+    """Hold a Ctrl-C (SIGINT) that arrives during the block; it is delivered after it.
+
+    For short blocks that must not be cut in the middle: moving a set of files into
+    place, or ``concurrent.futures.wait``, which a ``KeyboardInterrupt`` can leave holding
+    the futures' locks (the pool's manager thread then blocks on them, and so does the
+    interpreter's exit).
+    """
     previous = signal.getsignal(signal.SIGINT)
     if threading.current_thread() is not threading.main_thread() or previous is None:
         yield  # only the main thread handles signals; a handler set outside Python stays
@@ -606,7 +613,7 @@ def staged_folder(dest: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield tmp
         files = sorted(q for q in tmp.rglob("*") if q.is_file())
-        with _ctrl_c_deferred():
+        with ctrl_c_deferred():
             for q in files:
                 target = root / q.relative_to(tmp)
                 target.parent.mkdir(parents=True, exist_ok=True)

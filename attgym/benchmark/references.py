@@ -42,7 +42,7 @@ from attgym.benchmark.pools import detach_worker, stop_pool
 from attgym.benchmark.results import InstanceResult, RunResult, _package_version
 from attgym.benchmark.tasks import as_suite, astar_task, run_objective, warm_astar
 from attgym.constants import DEFAULT_COST, DEFAULT_FEASIBILITY, ENV_ID, REFERENCE_ETA
-from attgym.io import ctrl_c_guard, load_json
+from attgym.io import ctrl_c_deferred, ctrl_c_guard, load_json
 from attgym.model.limits import is_bool
 from attgym.model.objective import Objective
 from attgym.policies.planner import astar_solver_name
@@ -495,7 +495,8 @@ def run_astar(
                 }
                 with tqdm(total=n, initial=n - len(todo), desc=solver, disable=not progress) as bar:
                     while futs:
-                        fin, futs = wait(futs, return_when=FIRST_COMPLETED)
+                        with ctrl_c_deferred():  # a Ctrl-C in wait() can leave its locks held
+                            fin, futs = wait(futs, timeout=0.1, return_when=FIRST_COMPLETED)
                         for fut in fin:
                             finish(fut.result())
                             bar.update(1)

@@ -48,7 +48,7 @@ from attgym.benchmark.tasks import (
     warm_policy_run,
 )
 from attgym.constants import DEFAULT_COST, ENV_ID, REFERENCE_ETA
-from attgym.io import ctrl_c_guard
+from attgym.io import ctrl_c_deferred, ctrl_c_guard
 from attgym.model.limits import is_integer
 from attgym.model.objective import Objective
 from attgym.scenarios.suites import Suite
@@ -304,7 +304,8 @@ def run_side_by_side(
             futs = {ex.submit(_side_chunk, c, seed, obj, store_waypoints) for c in chunks}
             with bar:
                 while futs:
-                    fin, futs = wait(futs, return_when=FIRST_COMPLETED)
+                    with ctrl_c_deferred():  # a Ctrl-C in wait() can leave its locks held
+                        fin, futs = wait(futs, timeout=0.1, return_when=FIRST_COMPLETED)
                     for fut in fin:
                         got = fut.result()
                         rows.update(got)

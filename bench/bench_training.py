@@ -7,11 +7,16 @@ shipped policy's observation (turn, rollout and feasibility features), it prints
 
 * the batched environment's random-action env-steps/s (``n_envs`` sub-environments,
   random valid actions read from the masks: what the environment alone allows),
-* MaskablePPO's env-steps/s (``model.learn`` over ``--rollouts`` rollouts), and the
-  share of its time spent in the updates,
-* their ratio,
+* MaskablePPO's env-steps/s (``model.learn`` over ``--rollouts`` rollouts) as training
+  runs it (:class:`training.lean_ppo.LeanMaskablePPO`, ``training.train``'s
+  ``maskable_ppo``) and as ``sb3_contrib.MaskablePPO`` runs it (the same results, bit for
+  bit), and the share of their time spent in the updates,
+* the ratios: training / random actions, and training / sb3-contrib, each the median of
+  the rounds' ratios (the runs of a round follow one another, so a shared machine's
+  changing speed cancels), with the ratio of the medians beside it,
 
-as medians of ``--repeats`` interleaved runs in this process, after every instance of
+as medians of ``--repeats`` interleaved runs in this process (rotating order, garbage
+collected before each run), after every instance of
 the 3000-instance training suite was set up once (timed and printed apart: a training
 run pays it once per process). The process starts as ``training.train`` starts it
 (:func:`training.run_setup.start_up`: torch's distribution argument checks off, attgym's
@@ -20,12 +25,13 @@ OpenMP waits);
 ``--wait-policy-active`` reruns the default observation in a child process with
 ``OMP_WAIT_POLICY=ACTIVE`` for comparison.
 
-Usage: ``python bench/bench_training.py [--rollouts 4] [--repeats 3] [--wait-policy-active]``
+Usage: ``python bench/bench_training.py [--rollouts 4] [--repeats 7] [--wait-policy-active]``
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import platform
 import subprocess
@@ -42,11 +48,14 @@ from _timing import interleaved, median  # bench/ is on sys.path
 if str(Path(__file__).resolve().parents[1]) not in sys.path:  # training/ is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from sb3_contrib import MaskablePPO
+
 from attgym.envs import ENV_ID_V1
 from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from training.batched import BatchedVecEnv
+from training.lean_ppo import LeanMaskablePPO
 from training.run_setup import start_up
-from training.utils import build_model, prepare_hyperparams, resolve_hyperparams
+from training.utils import ALGOS, build_model, prepare_hyperparams, resolve_hyperparams
 
 OBSERVATIONS: dict[str, dict[str, bool]] = {
     "default observation": {
@@ -72,6 +81,7 @@ def settings(features: dict[str, bool]) -> tuple[dict[str, Any], dict[str, Any]]
 
 def random_rate(venv: BatchedVecEnv, steps: int, seed: int) -> float:
     """Env-steps/s of random valid actions (drawn from the masks, vectorised)."""
+    gc.collect()  # no garbage of the previous measurement in this one's collections
     venv.seed(seed)
     venv.reset()
     rng = np.random.default_rng(seed)
@@ -85,10 +95,15 @@ def random_rate(venv: BatchedVecEnv, steps: int, seed: int) -> float:
 
 
 def ppo_rate(
-    venv: BatchedVecEnv, kwargs: dict[str, Any], rollouts: int, seed: int
+    venv: BatchedVecEnv, kwargs: dict[str, Any], rollouts: int, seed: int, cls: type[Any]
 ) -> tuple[float, float]:
-    """Env-steps/s of MaskablePPO's ``learn`` and the share of it spent in ``train``."""
-    model = build_model("maskable_ppo", venv, "MlpPolicy", kwargs, seed=seed)
+    """Env-steps/s of ``cls``'s ``learn`` and the share of it spent in ``train``."""
+    gc.collect()
+    ALGOS["maskable_ppo"] = cls
+    try:
+        model = build_model("maskable_ppo", venv, "MlpPolicy", kwargs, seed=seed)
+    finally:
+        ALGOS["maskable_ppo"] = LeanMaskablePPO
     spent = [0.0]
     inner = model.train
 
@@ -110,7 +125,7 @@ def ppo_rate(
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rollouts", type=int, default=4)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", choices=sorted(OBSERVATIONS), default=None)
     ap.add_argument("--wait-policy-active", action="store_true")
@@ -141,24 +156,43 @@ def main() -> None:
             {
                 "random": lambda r, venv=venv, steps=steps: random_rate(venv, steps, r),
                 "ppo": lambda r, venv=venv, kwargs=kwargs: ppo_rate(
-                    venv, kwargs, args.rollouts, args.seed + r
+                    venv, kwargs, args.rollouts, args.seed + r, LeanMaskablePPO
+                ),
+                "sb3": lambda r, venv=venv, kwargs=kwargs: ppo_rate(
+                    venv, kwargs, args.rollouts, args.seed + r, MaskablePPO
                 ),
             },
             args.repeats,
+            order="rotate",
         )
         rnd = runs["random"]
-        ppo, upd = [p for p, _ in runs["ppo"]], [u for _, u in runs["ppo"]]
-        R, P = median(rnd), median(ppo)
-        runs_r, runs_p = (", ".join(f"{x:,.0f}" for x in xs) for xs in (rnd, ppo))
+        lines = []
+        rates = {}
+        for key, label in (("ppo", "MaskablePPO (training)"), ("sb3", "sb3-contrib's own")):
+            ppo, upd = [p for p, _ in runs[key]], [u for _, u in runs[key]]
+            rates[key] = median(ppo)
+            lines.append(
+                f"  {label:23s}{rates[key]:9,.0f} env-steps/s  (runs "
+                f"{', '.join(f'{x:,.0f}' for x in ppo)}; updates {100 * median(upd):.0f}% "
+                "of the time)"
+            )
+        R = median(rnd)
+        # ratios within a round (the three runs next to each other), then their median
+        per_round = {
+            key: median([p / q for (p, _), q in zip(runs["ppo"], base, strict=True)])
+            for key, base in (("random", rnd), ("sb3", [p for p, _ in runs["sb3"]]))
+        }
         print(
             f"{what}: n_envs {st['n_envs']}, n_steps {kwargs['n_steps']}, batch "
             f"{kwargs['batch_size']}, epochs {kwargs['n_epochs']}, nets "
             f"{kwargs['policy_kwargs']['net_arch']}; set-up of "
             f"{env_kwargs.get('suite_size')} instances {setup:.1f} s\n"
-            f"  random actions {R:9,.0f} env-steps/s  (runs {runs_r})\n"
-            f"  MaskablePPO    {P:9,.0f} env-steps/s  (runs {runs_p}; "
-            f"updates {100 * median(upd):.0f}% of the time)\n"
-            f"  MaskablePPO / random actions: {P / R:.2f}",
+            f"  {'random actions':23s}{R:9,.0f} env-steps/s  (runs "
+            f"{', '.join(f'{x:,.0f}' for x in rnd)})\n" + "\n".join(lines) + "\n"
+            f"  MaskablePPO (training) / random actions: {per_round['random']:.2f} (median of "
+            f"the rounds' ratios; of the medians {rates['ppo'] / R:.2f})\n"
+            f"  MaskablePPO (training) / sb3-contrib's own: {per_round['sb3']:.2f} (of the "
+            f"medians {rates['ppo'] / rates['sb3']:.2f})",
             flush=True,
         )
     if args.wait_policy_active:

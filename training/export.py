@@ -83,7 +83,12 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "NpzPolicy", "export_npz", "package_versi
 _ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}
 
 #: Algorithm names by SB3 class name.
-_ALGO_NAMES = {"MaskablePPO": "maskable_ppo", "PPO": "ppo", "DQN": "dqn"}
+_ALGO_NAMES = {
+    "MaskablePPO": "maskable_ppo",
+    "LeanMaskablePPO": "maskable_ppo",
+    "PPO": "ppo",
+    "DQN": "dqn",
+}
 
 _DISTRIBUTIONS = (
     "attgym",

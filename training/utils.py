@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 import torch
 import yaml
-from sb3_contrib import MaskablePPO
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.utils import LinearSchedule
@@ -32,9 +31,10 @@ from attgym.envs import ENV_ID
 from attgym.io import sha256_file
 from attgym.model.limits import is_bool
 from training.envs import parse_wrappers
+from training.lean_ppo import LeanMaskablePPO
 
 #: Algorithms by CLI name.
-ALGOS: dict[str, type[BaseAlgorithm]] = {"maskable_ppo": MaskablePPO, "ppo": PPO, "dqn": DQN}
+ALGOS: dict[str, type[BaseAlgorithm]] = {"maskable_ppo": LeanMaskablePPO, "ppo": PPO, "dqn": DQN}
 
 #: Default hyperparameter files, ``<algo>.yml``.
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"

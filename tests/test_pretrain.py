@@ -334,3 +334,32 @@ def test_one_demonstrations_file_for_pretraining_and_dagger(tmp_path: Path) -> N
     np.savez(tmp_path / "bad.npz", obs=base["obs"], actions=base["actions"][:3])
     with pytest.raises(ValueError, match=r"bad\.npz: no \['masks', 'instance'\]"):
         IM.Demos.load(tmp_path / "bad.npz")
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_ctrl_c_ends_pretraining_with_one_line(tmp_path: Path, workers: int) -> None:
+    """A Ctrl-C during the demonstrations ends the command (numba would lose it)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "training.pretrain", "--log-dir", str(run), "--no-progress"]
+    cmd += ["--env-kwargs", "suite_size:3000", "--workers", str(workers)]
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen(
+        cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not run.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)  # the run folder exists: start-up is over, the experts play
+    time.sleep(2.0)
+    assert proc.poll() is None, proc.communicate()
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole process group
+    _, err = proc.communicate(timeout=120)  # a bound, not a speed
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.strip().splitlines()[-1].startswith("python -m training.pretrain: interrupted; ")

@@ -348,4 +348,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from training.run_setup import run_main
+
+    raise SystemExit(
+        run_main(
+            "python -m training.curves",
+            main,
+            "the checkpoints scored so far are cached: run the same command again",
+        )
+    )

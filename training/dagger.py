@@ -425,4 +425,10 @@ def _json(obj: Any) -> Any:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(
+        run_setup.run_main(
+            "python -m training.dagger",
+            main,
+            "run the same command again to resume after the last finished round",
+        )
+    )

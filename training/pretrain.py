@@ -272,4 +272,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(
+        run_setup.run_main(
+            "python -m training.pretrain",
+            main,
+            "run the same command again (it reuses the demonstrations once all were collected)",
+        )
+    )

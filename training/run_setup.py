@@ -30,13 +30,15 @@ import json
 import multiprocessing
 import os
 import shlex
+import signal
+import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
 from attgym.envs import ENV_ID_V1, register_envs
-from attgym.io import load_json
+from attgym.io import ctrl_c_guard, load_json
 from attgym.threads import set_thread_budget
 from training.utils import HYPERPARAMS_DIR, prepare_hyperparams, resolve_hyperparams
 
@@ -56,6 +58,7 @@ __all__ = [
     "resolve",
     "resume_record",
     "run_directory",
+    "run_main",
     "seed",
     "start_up",
     "timesteps",
@@ -189,6 +192,23 @@ def check_fit_arguments(p: argparse.ArgumentParser, args: argparse.Namespace) ->
         p.error(f"--lr must be positive, got {args.lr}")
 
 
+def run_main(prog: str, main: Callable[[], int], resume_hint: str = "") -> int:
+    """Run a command's ``main`` so that a Ctrl-C ends it, with exit status 130.
+
+    The Ctrl-C guard (:func:`attgym.io.ctrl_c_guard`) delivers an interrupt that lands in
+    numba's boxing of a compiled result (which would otherwise lose it and run on); the
+    interrupt then ends the command with one line, ``prog: interrupted`` and the
+    ``resume_hint``, instead of a traceback.
+    """
+    with ctrl_c_guard():
+        try:
+            return int(main())
+        except KeyboardInterrupt:
+            hint = f"; {resume_hint}" if resume_hint else ""
+            print(f"{prog}: interrupted{hint}", file=sys.stderr, flush=True)
+            return 130
+
+
 def fail(msg: str) -> SystemExit:
     """The exit of a command whose settings or run folder are refused (``error: msg``)."""
     return SystemExit(f"error: {msg}")
@@ -232,8 +252,13 @@ def pool_map(fn: Callable[[_T], _R], tasks: Sequence[_T], workers: int) -> Itera
     if n <= 1:
         yield from map(fn, tasks)
         return
-    with multiprocessing.Pool(n) as pool:
+    with multiprocessing.Pool(n, initializer=_ignore_ctrl_c) as pool:
         yield from pool.imap(fn, tasks)
+
+
+def _ignore_ctrl_c() -> None:
+    """A pool worker leaves a Ctrl-C to its parent, which ends the pool (no tracebacks)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 # --------------------------------------------------------------------------- hyperparameters

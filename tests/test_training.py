@@ -29,6 +29,7 @@ from attgym.envs import ENV_ID, ENV_ID_V1, register_envs  # noqa: E402
 from attgym.io import AtomicGroup, atomic_write_json, is_temp_name  # noqa: E402
 from training import train as T  # noqa: E402
 from training.export import NpzPolicy, export_npz  # noqa: E402
+from training.utils import resolve_hyperparams  # noqa: E402
 
 TINY_PPO = [
     "--n-envs", "2", "--vec", "dummy",
@@ -432,3 +433,17 @@ def test_progress_shaping_telescopes_to_a_constant_on_success():
                 break
         assert term and inner.node == i_goal
         assert shaped == pytest.approx(plain + 0.7, abs=1e-9)
+
+
+def test_repeated_override_flags_add_up() -> None:
+    """Two --hyperparams (or --env-kwargs) flags: both apply, a later key wins."""
+    args = T.parse_args(
+        ["--hyperparams", "n_epochs:3", "gamma:0.99", "--env-kwargs", "suite_size:10",
+         "--hyperparams", "n_epochs:4", "--env-kwargs", "max_steps:9"]
+    )  # fmt: skip
+    assert args.hyperparams == ["n_epochs:3", "gamma:0.99", "n_epochs:4"]
+    raw, over, env_over = resolve_hyperparams(
+        "maskable_ppo", ENV_ID_V1, hyperparams=args.hyperparams, env_kwargs=args.env_kwargs
+    )
+    assert over == {"n_epochs": 4, "gamma": 0.99} and raw["n_epochs"] == 4
+    assert env_over == {"suite_size": 10, "max_steps": 9}

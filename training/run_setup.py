@@ -144,17 +144,20 @@ def add_run_arguments(
         "--hyperparams",
         "-params",
         nargs="+",
+        action="extend",
         default=None,
         metavar="KEY:VALUE",
         help="override hyperparameters, e.g. learning_rate:lin_1e-4 n_steps:512 "
-        "'policy_kwargs:dict(net_arch=[64])'",
+        "'policy_kwargs:dict(net_arch=[64])' (repeated flags add up; a later key wins)",
     )
     p.add_argument(
         "--env-kwargs",
         nargs="+",
+        action="extend",
         default=None,
         metavar="KEY:VALUE",
-        help="override environment arguments, e.g. suite_size:1000 (the training suite)",
+        help="override environment arguments, e.g. suite_size:1000 (the training suite; "
+        "repeated flags add up)",
     )
 
 

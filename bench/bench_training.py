@@ -23,9 +23,11 @@ run pays it once per process). The process starts as ``training.train`` starts i
 thread budget of :mod:`attgym.threads`: numba on the cores, torch on one thread, passive
 OpenMP waits);
 ``--wait-policy-active`` reruns the default observation in a child process with
-``OMP_WAIT_POLICY=ACTIVE`` for comparison.
+``OMP_WAIT_POLICY=ACTIVE`` for comparison; ``--also n_epochs:3`` (repeatable) times
+MaskablePPO with other settings in the same rounds.
 
-Usage: ``python bench/bench_training.py [--rollouts 4] [--repeats 7] [--wait-policy-active]``
+Usage: ``python bench/bench_training.py [--rollouts 4] [--repeats 7] [--also KEY:VALUE]
+[--wait-policy-active]``
 """
 
 from __future__ import annotations
@@ -55,7 +57,13 @@ from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
 from training.batched import BatchedVecEnv
 from training.lean_ppo import LeanMaskablePPO
 from training.run_setup import start_up
-from training.utils import ALGOS, build_model, prepare_hyperparams, resolve_hyperparams
+from training.utils import (
+    ALGOS,
+    META_KEYS,
+    build_model,
+    prepare_hyperparams,
+    resolve_hyperparams,
+)
 
 OBSERVATIONS: dict[str, dict[str, bool]] = {
     "default observation": {
@@ -77,6 +85,22 @@ def settings(features: dict[str, bool]) -> tuple[dict[str, Any], dict[str, Any]]
         "maskable_ppo", ENV_ID_V1, env_kwargs=[f"{k}:{v}" for k, v in features.items()]
     )
     return prepare_hyperparams(raw)
+
+
+def variants(kwargs: dict[str, Any], also: list[str]) -> list[tuple[str, dict[str, Any]]]:
+    """``--also`` settings: each ``KEY:VALUE[,KEY:VALUE...]`` over the YAML's kwargs."""
+    out = []
+    for spec in also:
+        raw, over, _ = resolve_hyperparams("maskable_ppo", ENV_ID_V1, hyperparams=spec.split(","))
+        fixed = sorted(set(over) & set(META_KEYS))
+        if fixed:
+            raise SystemExit(
+                f"--also {spec}: {fixed} shape the environment; only algorithm "
+                "settings (n_epochs, batch_size, learning_rate, ...) can vary"
+            )
+        new, _ = prepare_hyperparams(raw)
+        out.append((spec, {**kwargs, **{k: new[k] for k in over}}))
+    return out
 
 
 def random_rate(venv: BatchedVecEnv, steps: int, seed: int) -> float:
@@ -129,6 +153,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", choices=sorted(OBSERVATIONS), default=None)
     ap.add_argument("--wait-policy-active", action="store_true")
+    ap.add_argument(
+        "--also",
+        action="append",
+        default=[],
+        metavar="KEY:VALUE[,KEY:VALUE]",
+        help="time MaskablePPO with these settings too, e.g. n_epochs:3 (repeatable)",
+    )
     args = ap.parse_args()
     budget = start_up(1)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -161,6 +192,12 @@ def main() -> None:
                 "sb3": lambda r, venv=venv, kwargs=kwargs: ppo_rate(
                     venv, kwargs, args.rollouts, args.seed + r, MaskablePPO
                 ),
+                **{
+                    f"also {v}": lambda r, venv=venv, kw=over: ppo_rate(
+                        venv, kw, args.rollouts, args.seed + r, LeanMaskablePPO
+                    )
+                    for v, over in variants(kwargs, args.also)
+                },
             },
             args.repeats,
             order="rotate",
@@ -195,6 +232,15 @@ def main() -> None:
             f"medians {rates['ppo'] / rates['sb3']:.2f})",
             flush=True,
         )
+        for key in (k for k in runs if k.startswith("also ")):
+            rate = [p for p, _ in runs[key]]
+            to_rnd = median([p / q for p, q in zip(rate, rnd, strict=True)])
+            to_yaml = median([p / q for p, (q, _) in zip(rate, runs["ppo"], strict=True)])
+            print(
+                f"  with {key[5:]}: {median(rate):,.0f} env-steps/s, {to_rnd:.2f} of random "
+                f"actions, {to_yaml:.2f}x the YAML's settings (medians of the rounds' ratios)",
+                flush=True,
+            )
     if args.wait_policy_active:
         env = {**os.environ, "OMP_WAIT_POLICY": "ACTIVE"}
         cmd = [sys.executable, __file__, "--only", "default observation"]

@@ -123,3 +123,16 @@ def test_training_uses_it_and_its_models_load_in_sb3_contrib(tmp_path: Path) -> 
     assert np.array_equal(a, b)
     for k, v in lean.policy.state_dict().items():
         assert torch.equal(v, plain.policy.state_dict()[k])
+
+
+def test_a_frozen_parameter_takes_torchs_own_step() -> None:
+    kwargs, st = _settings(DEFAULT_OBS)
+    models = []
+    for cls in (MaskablePPO, LeanMaskablePPO):
+        venv = VecMonitor(BatchedVecEnv(ENV_ID_V1, st["env_kwargs"], 16))
+        model = cls("MlpPolicy", venv, seed=3, device="cpu", **kwargs)
+        model.policy.value_net.bias.requires_grad_(False)
+        model.learn(3 * 16 * int(kwargs["n_steps"]))
+        models.append(model)
+    assert models[1]._lean()
+    _assert_same(*models)

@@ -16,7 +16,9 @@ and on the same shapes, so a run gives the same weights bit for bit
 * the per-call bookkeeping of ``optimizer.zero_grad``, ``clip_grad_norm_`` and the fused
   Adam step (the same kernels: ``torch._foreach_norm``, ``torch._foreach_mul_``,
   ``torch._fused_adam_``), and the per-environment mask list of ``get_action_masks``
-  (the batched environment's masks in one array).
+  (the batched environment's masks in one array);
+* the per-module call machinery of the networks (the lean path runs only where no
+  module has hooks).
 
 Any other configuration (another policy class such as ``SlotActorCriticPolicy``, value
 clipping, a non-fused or non-Adam optimiser, several parameter groups) runs sb3-contrib's
@@ -223,7 +225,10 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
     def _adam_step(self, params: list[th.Tensor], max_grad_norm: float) -> None:
         """``clip_grad_norm_`` then the fused Adam step, with torch's own kernels."""
         grads = [q.grad for q in params]
-        assert all(g is not None for g in grads)
+        if any(g is None for g in grads):  # a frozen or unused parameter: torch's own path
+            th.nn.utils.clip_grad_norm_(params, max_grad_norm)
+            self.policy.optimizer.step()
+            return
         norms = th._foreach_norm(grads, 2.0)
         total = th.linalg.vector_norm(th.stack(list(norms)), 2.0)
         th._foreach_mul_(grads, th.clamp(max_grad_norm / (total + 1e-6), max=1.0))

@@ -7,6 +7,7 @@
 # resumes, so the script can be rerun until it completes. Groups:
 #   default  MaskablePPO from scratch, default observation, violation:fail, 3 seeds x 1M
 #   default-penalty  the same with the YAML's violation:penalty, 3 seeds x 2M
+#   default-wide  the default-penalty group with actor and critic of [256, 256], 3 seeds x 1M
 #   turn     the same with the per-action turn features and ProgressShaping, 3 seeds x 1M
 #   penalty  the main agent: MaskablePPO from scratch, the shipped policy's observation and
 #            the YAML's violation:penalty (the violation depth in the reward), 5 seeds x 2M
@@ -28,7 +29,7 @@
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the default-penalty, penalty, slot, slot-default, shipped, finetune and finetune-slot groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the default-penalty, default-wide, penalty, slot, slot-default, shipped, finetune and finetune-slot groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -38,6 +39,7 @@ DEFAULT_FEATURES="turn_features:False rollout_features:False feasibility_feature
 DEFAULT_OBS="$DEFAULT_FEATURES violation:fail"
 TURN_OBS="turn_features:True rollout_features:False feasibility_features:False violation:fail"
 SLOT_NET="policy_kwargs:dict(ctx_width=64, slot_arch=[32, 16], vf_arch=[64, 64], optimizer_kwargs=dict(fused=True))"
+WIDE_NET="policy_kwargs:dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh, optimizer_kwargs=dict(fused=True))"
 SHAPING="env_wrapper:[{training.shaping.ProgressShaping: {k: 0.3, truncation_penalty: 1.0, gamma: 0.995}}]"
 run() {  # run RUN OUT ALGO STEPS SEED [ARGS...]: one resumable run; its export copied to OUT
   RUN=$1; OUT=$2; ALGO=$3; STEPS=$4; S=$5; shift 5
@@ -58,7 +60,7 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default default-penalty turn penalty slot slot-default shipped noop finetune finetune-slot shaping}
+GROUPS=${*:-default default-penalty default-wide turn penalty slot slot-default shipped noop finetune finetune-slot shaping}
 for G in $GROUPS; do
   case $G in
   default)
@@ -74,6 +76,15 @@ for G in $GROUPS; do
     done
     $PY -m training.curves $BASE --out $OUT \
       --group "MaskablePPO from scratch, default observation, violation penalty (v1)=$(dirs scratch_plainpen 0 1 2)"
+    ;;
+  default-wide)
+    OUT=docs/results/learning/scratch-default-wide
+    for S in ${SEEDS:-0 1 2}; do
+      run runs/scratch_plainwide_$S $OUT maskable_ppo 1000000 $S --env-kwargs $DEFAULT_FEATURES \
+        violation:penalty --hyperparams "$WIDE_NET"
+    done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, default observation, violation penalty, networks [256, 256] (v1)=$(dirs scratch_plainwide 0 1 2)"
     ;;
   turn)
     OUT=docs/results/learning/scratch-turn

@@ -14,6 +14,9 @@ shipped policy's observation (turn, rollout and feasibility features), it prints
 * the ratios: training / random actions, and training / sb3-contrib, each the median of
   the rounds' ratios (the runs of a round follow one another, so a shared machine's
   changing speed cancels), with the ratio of the medians beside it,
+* for the default observation, one update alone (``train`` on the same stored rollout,
+  training's loop and sb3-contrib's, interleaved): the update's share of the comparison
+  without the environment's noise,
 
 as medians of ``--repeats`` interleaved runs in this process (rotating order, garbage
 collected before each run), after every instance of
@@ -146,6 +149,40 @@ def ppo_rate(
     return rollouts * roll / wall, spent[0] / wall
 
 
+def update_ms(venv: BatchedVecEnv, kwargs: dict[str, Any], rounds: int) -> dict[str, list[float]]:
+    """Times of one update on the same rollout: the lean loop's and sb3-contrib's (ms).
+
+    Each model collects three rollouts (the same seed, so the same weights and rollouts,
+    bit for bit); the last rollout is then kept and ``train`` timed on copies of it,
+    interleaved, without the environment's share of the machine's noise.
+    """
+    saved = {}
+    for key, cls in (("lean", LeanMaskablePPO), ("sb3", MaskablePPO)):
+        ALGOS["maskable_ppo"] = cls
+        try:
+            model = build_model("maskable_ppo", venv, "MlpPolicy", kwargs, seed=0)
+        finally:
+            ALGOS["maskable_ppo"] = LeanMaskablePPO
+        model.learn(3 * int(kwargs["n_steps"]) * venv.num_envs)
+        buf = model.rollout_buffer
+        arrays = {k: v.copy() for k, v in vars(buf).items() if isinstance(v, np.ndarray)}
+        saved[key] = (model, arrays, buf.generator_ready)
+
+    def once(key: str) -> float:
+        model, arrays, ready = saved[key]
+        buf = model.rollout_buffer
+        for k, v in arrays.items():
+            setattr(buf, k, v.copy())
+        buf.generator_ready, buf.full = ready, True
+        gc.collect()
+        t = time.perf_counter()
+        model.train()
+        return 1000 * (time.perf_counter() - t)
+
+    once("lean"), once("sb3")  # warm-up
+    return interleaved({key: lambda r, key=key: once(key) for key in saved}, rounds, order="rotate")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rollouts", type=int, default=4)
@@ -232,6 +269,16 @@ def main() -> None:
             f"medians {rates['ppo'] / rates['sb3']:.2f})",
             flush=True,
         )
+        if what == "default observation":
+            ms = update_ms(venv, kwargs, 3 * args.repeats)
+            ratio = median([a / b for a, b in zip(ms["lean"], ms["sb3"], strict=True)])
+            print(
+                f"  one update alone (the same rollout, {3 * args.repeats} interleaved rounds): "
+                f"training {median(ms['lean']):.1f} ms, sb3-contrib's own "
+                f"{median(ms['sb3']):.1f} ms, ratio {ratio:.2f} "
+                "(median of the rounds' ratios)",
+                flush=True,
+            )
         for key in (k for k in runs if k.startswith("also ")):
             rate = [p for p, _ in runs[key]]
             to_rnd = median([p / q for p, q in zip(rate, rnd, strict=True)])

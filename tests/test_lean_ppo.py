@@ -8,12 +8,13 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+from gymnasium import spaces
 from sb3_contrib import MaskablePPO
 from stable_baselines3.common.vec_env import VecMonitor
 
 from attgym.envs import ENV_ID_V1
 from training.batched import BatchedVecEnv
-from training.lean_ppo import LeanMaskablePPO
+from training.lean_ppo import LeanMaskablePPO, _MaskedLogSumExp, _Masks
 from training.utils import ALGOS, prepare_hyperparams, resolve_hyperparams
 
 DEFAULT_OBS = ["turn_features:False", "rollout_features:False", "feasibility_features:False"]
@@ -136,3 +137,39 @@ def test_a_frozen_parameter_takes_torchs_own_step() -> None:
         models.append(model)
     assert models[1]._lean()
     _assert_same(*models)
+
+
+@pytest.mark.parametrize("valid_per_row", [1, 7, 52])
+def test_masked_logsumexp_is_torchs_bit_for_bit(valid_per_row: int) -> None:
+    g = torch.Generator().manual_seed(valid_per_row)
+    raw = 4 * torch.randn(64, 52, generator=g)
+    order = torch.rand(64, 52, generator=g).argsort(dim=-1)
+    masks = order < valid_per_row  # each row: valid_per_row valid actions
+    first = raw - raw.logsumexp(dim=-1, keepdim=True)
+    m = _Masks.of(masks)
+    x = (first * m.valid + m.fill).requires_grad_()
+    ref = torch.where(masks, first, torch.tensor(-1e8)).requires_grad_()
+    assert torch.equal(x, ref)
+    w = torch.randn(64, 1, generator=g)
+    out, want = _MaskedLogSumExp.apply(x, m.valid), ref.logsumexp(dim=-1, keepdim=True)
+    assert torch.equal(out, want)
+    (out * w).sum().backward()
+    (want * w).sum().backward()
+    assert torch.equal(x.grad[masks], ref.grad[masks])
+    assert not x.grad[~masks].any()
+
+
+def test_a_row_without_valid_actions_takes_torchs_logsumexp() -> None:
+    masks = torch.ones(4, 52, dtype=torch.bool)
+    masks[2] = False
+    m = _Masks.of(masks)
+    assert not m.complete and _Masks.of(masks[:2]).complete
+    model = LeanMaskablePPO.__new__(LeanMaskablePPO)
+    model.action_space = spaces.Discrete(52)
+    model.policy = type("P", (), {"action_net": torch.nn.Identity()})()
+    latent = torch.randn(4, 52)
+    logits = model._logits(latent, m)
+    first = latent - latent.logsumexp(dim=-1, keepdim=True)
+    masked = torch.where(masks, first, torch.tensor(-1e8))
+    assert torch.equal(logits, masked - masked.logsumexp(dim=-1, keepdim=True))
+    assert torch.isfinite(logits).all()

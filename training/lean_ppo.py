@@ -4,8 +4,8 @@
 collection and update for the configuration attgym trains (a ``MaskableActorCriticPolicy``
 with the flatten extractor and an ``MlpExtractor``, a discrete action space, no value
 clipping, ``torch.optim.Adam``). Every floating-point operation that reaches the weights,
-the rollout buffer or the random streams is the one sb3-contrib performs, in the same order
-and on the same shapes, so a run gives the same weights bit for bit
+the rollout buffer or the random streams has the value sb3-contrib's has, computed in the
+same order and on the same shapes, so a run gives the same weights bit for bit
 (``tests/test_lean_ppo.py`` compares the two after several updates). What it leaves out:
 
 * the distribution objects: sb3-contrib's ``MaskableCategorical`` normalises the logits
@@ -18,7 +18,17 @@ and on the same shapes, so a run gives the same weights bit for bit
   ``torch._fused_adam_``), and the per-environment mask list of ``get_action_masks``
   (the batched environment's masks in one array);
 * the per-module call machinery of the networks (the lean path runs only where no
-  module has hooks).
+  module has hooks);
+* the slow path of the exponential: the second normalisation's ``logsumexp`` takes
+  ``exp`` of the masked logits (about -1e8), which underflow to 0 through the math
+  library's slow special-case path (about 10x the time of ``exp`` of ordinary values on
+  this kind of CPU); :class:`_MaskedLogSumExp` takes ``exp`` of 0 there and writes the
+  0 itself, the same values and gradients as ``torch.logsumexp``;
+* the boolean selects: ``torch.where(masks, x, -1e8)`` and ``torch.where(masks, x, 0)``
+  become ``x * valid + fill`` and ``x * valid`` with 0/1 and 0/-1e8 float masks
+  (:class:`_Masks`; the same values up to the sign of a zero, several times faster);
+* the per-minibatch gathers: the rollout is permuted once an epoch and the minibatches
+  are its consecutive slices (the same rows).
 
 Any other configuration (another policy class such as ``SlotActorCriticPolicy``, value
 clipping, a non-fused or non-Adam optimiser, several parameter groups) runs sb3-contrib's
@@ -28,7 +38,7 @@ and the other way round.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch as th
@@ -46,10 +56,51 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 __all__ = ["LeanMaskablePPO"]
 
-#: The logit sb3-contrib gives a masked action (``MaskableCategorical.apply_masking``).
-_HUGE_NEG = th.tensor(-1e8, dtype=th.float32)
-#: The entropy term of a masked action (``MaskableCategorical.entropy``).
-_ZERO = th.tensor(0.0)
+
+class _MaskedLogSumExp(th.autograd.Function):
+    """``x.logsumexp(-1, keepdim=True)`` for rows whose masked entries underflow in ``exp``.
+
+    The masked entries of ``x`` (``valid`` 0) are ``-1e8`` less a log-probability, so
+    ``exp(x - max)`` is 0 there in float32; this computes ``torch.logsumexp``'s
+    operations (``amax``, ``exp`` of the difference, ``sum``, ``log``, ``add``) with those
+    zeros written directly (``exp`` of 0, times 0), and its backward is ``torch``'s
+    (``grad * exp(x - result)``) with the same zeros. Every row needs a valid entry (the
+    caller checks).
+    """
+
+    @staticmethod
+    def forward(ctx: Any, x: th.Tensor, valid: th.Tensor) -> th.Tensor:
+        top = x.amax(dim=-1, keepdim=True)
+        e = ((x - top) * valid).exp_().mul_(valid)
+        out = e.sum(dim=-1, keepdim=True).log_().add_(top)
+        ctx.save_for_backward(x, out, valid)
+        return out
+
+    @staticmethod
+    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor, None]:
+        x, out, valid = ctx.saved_tensors
+        return grad * ((x - out) * valid).exp_().mul_(valid), None
+
+
+class _Masks(NamedTuple):
+    """Action masks as the lean arithmetic uses them.
+
+    ``valid`` is 1.0 where an action is valid and 0.0 elsewhere, ``fill`` 0.0 and
+    ``-1e8`` (sb3-contrib's masked logit): ``x * valid + fill`` is ``torch.where(masks,
+    x, -1e8)`` and ``x * valid`` is ``torch.where(masks, x, 0)``, the same values (up to
+    the sign of a zero) in a fraction of the time of a boolean select. ``complete``: every
+    row has a valid action.
+    """
+
+    valid: th.Tensor
+    fill: th.Tensor
+    complete: bool
+
+    @classmethod
+    def of(cls, masks: th.Tensor) -> _Masks:
+        """From boolean masks."""
+        valid = masks.to(th.float32)
+        return cls(valid, (valid - 1.0) * 1e8, bool(masks.any(dim=-1).all()))
 
 
 def _batched_masks(env: VecEnv) -> Any:
@@ -111,15 +162,17 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         )
 
     # -- the policy's arithmetic -----------------------------------------------------------
-    def _logits(self, latent_pi: th.Tensor, masks: th.Tensor) -> th.Tensor:
+    def _logits(self, latent_pi: th.Tensor, masks: _Masks) -> th.Tensor:
         """Masked, normalised logits (``MaskableCategorical`` after ``apply_masking``)."""
         n = int(self.action_space.n)
         raw = self.policy.action_net.forward(latent_pi).view(-1, n)
         first = raw - raw.logsumexp(dim=-1, keepdim=True)
-        masked = th.where(masks, first, _HUGE_NEG)
-        return masked - masked.logsumexp(dim=-1, keepdim=True)
+        masked = first * masks.valid + masks.fill
+        if not masks.complete:  # a row without a valid action: torch's own logsumexp
+            return masked - masked.logsumexp(dim=-1, keepdim=True)
+        return masked - _MaskedLogSumExp.apply(masked, masks.valid)
 
-    def _act(self, obs: th.Tensor, masks: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    def _act(self, obs: th.Tensor, masks: _Masks) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Sampled actions, values and log-probabilities (the policy's ``forward``)."""
         p = self.policy
         latent_pi = _forward(p.mlp_extractor.policy_net, obs)
@@ -132,7 +185,7 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         return actions, values, log_prob
 
     def _evaluate(
-        self, obs: th.Tensor, actions: th.Tensor, masks: th.Tensor
+        self, obs: th.Tensor, actions: th.Tensor, masks: _Masks
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Values, log-probabilities and entropies (the policy's ``evaluate_actions``)."""
         p = self.policy
@@ -141,8 +194,7 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         logits = self._logits(latent_pi, masks)
         log_prob = logits.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
         values = p.value_net.forward(latent_vf)
-        p_log_p = logits * F.softmax(logits, dim=-1)
-        p_log_p = th.where(masks, p_log_p, _ZERO)
+        p_log_p = logits * F.softmax(logits, dim=-1) * masks.valid
         return values, log_prob, -p_log_p.sum(-1)
 
     def _value(self, obs: np.ndarray) -> th.Tensor:
@@ -183,8 +235,10 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
             action_masks = np.asarray(batched()) if batched is not None else get_action_masks(env)
             with th.no_grad():
                 obs_tensor = th.as_tensor(self._last_obs)
-                masks = th.as_tensor(action_masks, dtype=th.bool).reshape(
-                    env.num_envs, int(self.action_space.n)
+                masks = _Masks.of(
+                    th.as_tensor(action_masks, dtype=th.bool).reshape(
+                        env.num_envs, int(self.action_space.n)
+                    )
                 )
                 actions_t, values, log_probs = self._act(obs_tensor, masks)
             actions = actions_t.numpy()
@@ -272,6 +326,7 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         n = buf.buffer_size * buf.n_envs
         params = list(self.policy.optimizer.param_groups[0]["params"])
         data: dict[str, th.Tensor] | None = None
+        complete = True
         entropy_losses: list[th.Tensor] = []
         pg_losses: list[th.Tensor] = []
         value_losses: list[th.Tensor] = []
@@ -282,16 +337,15 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         for epoch in range(self.n_epochs):
             approx_kl_divs = []
             # the buffer's own draw, once an epoch, from numpy's global stream as SB3 seeds it
-            indices = np.random.permutation(n)  # noqa: NPY002
+            perm = th.from_numpy(np.random.permutation(n))  # noqa: NPY002
             if data is None:
-                data = self._flat_rollout(buf)
+                data, complete = self._flat_rollout(buf)
+            shuffled = {k: v.index_select(0, perm) for k, v in data.items()}
             for start in range(0, n, self.batch_size):
-                idx = th.from_numpy(indices[start : start + self.batch_size])
-                part = {k: v.index_select(0, idx) for k, v in data.items()}
+                part = {k: v[start : start + self.batch_size] for k, v in shuffled.items()}
                 actions = part["actions"].long().flatten()
-                values, log_prob, entropy = self._evaluate(
-                    part["observations"], actions, part["masks"]
-                )
+                masks = _Masks(part["valid"], part["fill"], complete)
+                values, log_prob, entropy = self._evaluate(part["observations"], actions, masks)
                 values = values.flatten()
                 advantages = part["advantages"]
                 if self.normalize_advantage:
@@ -342,8 +396,11 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/clip_range", clip_range)
 
-    def _flat_rollout(self, buf: MaskableRolloutBuffer) -> dict[str, th.Tensor]:
-        """The rollout as flat tensors, in the buffer's own (env-major) order."""
+    def _flat_rollout(self, buf: MaskableRolloutBuffer) -> tuple[dict[str, th.Tensor], bool]:
+        """The rollout as flat tensors, in the buffer's own (env-major) order.
+
+        Also returns whether every step had a valid action (:class:`_Masks`).
+        """
         if not buf.generator_ready:
             for name in (
                 "observations",
@@ -356,11 +413,13 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
             ):
                 buf.__dict__[name] = buf.swap_and_flatten(buf.__dict__[name])
             buf.generator_ready = True
+        masks = _Masks.of(th.as_tensor(buf.action_masks.reshape(-1, buf.mask_dims), dtype=th.bool))
         return {
             "observations": th.as_tensor(buf.observations),
             "actions": th.as_tensor(buf.actions),
             "log_probs": th.as_tensor(buf.log_probs.reshape(-1)),
             "advantages": th.as_tensor(buf.advantages.reshape(-1)),
             "returns": th.as_tensor(buf.returns.reshape(-1)),
-            "masks": th.as_tensor(buf.action_masks.reshape(-1, buf.mask_dims), dtype=th.bool),
-        }
+            "valid": masks.valid,
+            "fill": masks.fill,
+        }, masks.complete

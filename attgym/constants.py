@@ -6,6 +6,8 @@ name                 meaning
 :data:`ENV_ID`       ``attgym/ConstrainedSlew-v0``, the environment (its id carries its
                      version); results and policies record it
 :data:`ENV_ID_V1`    ``attgym/ConstrainedSlew-v1``, v0 plus the continuous-curve check
+:data:`ENV_ID_V2`    ``attgym/ConstrainedSlew-v2``, v1 with per-link turn and margin
+                     observation blocks on by default
 :data:`COST_NAMES`   ``("C0", "C1", "C2")``, the costs of docs/design.md §5
 :data:`OBJECTIVE_COSTS`  :data:`COST_NAMES` and ``"metric"`` (the path length): what a
                      solver or the environment's reward may minimise
@@ -34,6 +36,7 @@ __all__ = [
     "DEFAULT_MARGIN_DEG",
     "ENV_ID",
     "ENV_ID_V1",
+    "ENV_ID_V2",
     "FEASIBILITY_RULES",
     "OBJECTIVE_COSTS",
     "REFERENCE_ETA",
@@ -48,6 +51,9 @@ ENV_ID = "attgym/ConstrainedSlew-v0"
 
 #: Gymnasium id of v1: the feasible environment (docs/design.md §7.7).
 ENV_ID_V1 = "attgym/ConstrainedSlew-v1"
+
+#: Gymnasium id of v2: v1 whose default observation gives each link its turn and margin.
+ENV_ID_V2 = "attgym/ConstrainedSlew-v2"
 
 #: The costs of a trajectory (docs/design.md §5): hub torque, wheel torque, motor energy.
 COST_NAMES = ("C0", "C1", "C2")

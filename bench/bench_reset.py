@@ -5,8 +5,10 @@ training configurations' size) that this process has not seen, it times the firs
 ``reset`` (the problem graph and the environment's per-instance set-up, with the
 instance cache and the problem-graph caches cleared first) and then a reset of the
 same, now cached, instance, interleaved instance by instance, and prints the medians
-and their ratio, for the default v1 observation and for the shipped policy's
-observation (turn, rollout and feasibility features). The suite's stored rows are
+and their ratio, for the default v1 observation for the shipped policy's
+observation (turn, rollout and feasibility features) and for the observation of
+``attgym/ConstrainedSlew-v2`` (v1 with turn and link-margin features: its set-up adds
+the per-instance link-margin table). The suite's stored rows are
 rebuilt and checked when the suite is first accessed (every row at once; here by the
 untimed warm-up reset), not by the timed resets: that time is printed on its own, with
 the suite file's read time. It also prints the bytes the instance cache holds per
@@ -34,6 +36,7 @@ from attgym.scenarios import store
 from attgym.scenarios.suites import SUITE_VERSIONS
 
 SHIPPED = {"turn_features": True, "rollout_features": True, "feasibility_features": True}
+V2 = {"turn_features": True, "link_margin_features": True}  # ConstrainedSlewEnvV2's default
 
 
 def _nbytes(obj: Any, seen: set[int]) -> int:
@@ -86,13 +89,17 @@ def main() -> None:
         f"train suite file: {len(rows)} instances read in {read:.3f} s, every row rebuilt and "
         f"its hash checked in {time.perf_counter() - t:.3f} s"
     )
-    cases = (("default observation", {}, 1), ("shipped observation", SHIPPED, 1001))
+    cases = (
+        ("v1, default observation", {}, 1),
+        ("v1, shipped observation", SHIPPED, 1001),
+        ("v2, default observation", V2, 2001),
+    )
     for what, kw, offset in cases:
         inst_mod.clear_instance_cache()
         clear_caches()
         f, c, mib = run(args.n, offset, **kw)
         print(
-            f"v1, {what}: first reset of an unseen instance median {f * 1e3:.3f} ms, cached "
+            f"{what}: first reset of an unseen instance median {f * 1e3:.3f} ms, cached "
             f"reset {c * 1e3:.3f} ms, ratio {f / c:.1f}x; {mib:.3f} MiB per cached instance "
             f"({args.n} instances)"
         )

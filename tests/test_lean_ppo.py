@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import VecMonitor
 from attgym.envs import ENV_ID_V1
 from training.batched import BatchedVecEnv
 from training.lean_ppo import LeanMaskablePPO, _MaskedLogSumExp, _Masks
+from training.prior_policy import PriorActorCriticPolicy, with_observation
 from training.utils import ALGOS, prepare_hyperparams, resolve_hyperparams
 
 DEFAULT_OBS = ["turn_features:False", "rollout_features:False", "feasibility_features:False"]
@@ -31,9 +32,11 @@ def _settings(features: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
     return kwargs, st
 
 
-def _learn(cls: type[MaskablePPO], kwargs: dict[str, Any], st: dict[str, Any]) -> MaskablePPO:
+def _learn(
+    cls: type[MaskablePPO], kwargs: dict[str, Any], st: dict[str, Any], policy: Any = "MlpPolicy"
+) -> MaskablePPO:
     venv = VecMonitor(BatchedVecEnv(ENV_ID_V1, st["env_kwargs"], 16))
-    model = cls("MlpPolicy", venv, seed=3, device="cpu", **kwargs)
+    model = cls(policy, venv, seed=3, device="cpu", **kwargs)
     model.learn(4 * 16 * int(kwargs["n_steps"]))
     return model
 
@@ -84,6 +87,25 @@ def test_lean_updates_equal_sb3_contrib_bit_for_bit(features: list[str]) -> None
         not torch.equal(v, lean.policy.state_dict()[k]) for k, v in init.policy.state_dict().items()
     ]
     assert all(moved)
+
+
+def test_the_prior_policy_runs_lean_and_equals_sb3_contrib_bit_for_bit() -> None:
+    kwargs, st = _settings([])  # the shipped observation: turn features on
+    init = [-3.0, 0.5, -0.25]
+    prior = {"prior_blocks": ["slot_progress", "slot_turn", "slot_goal_turn"], "prior_init": init}
+    kwargs["policy_kwargs"] = with_observation(
+        {**kwargs["policy_kwargs"], **prior}, st["env_kwargs"]
+    )
+    ref = _learn(MaskablePPO, kwargs, st, PriorActorCriticPolicy)
+    lean = _learn(LeanMaskablePPO, kwargs, st, PriorActorCriticPolicy)
+    assert isinstance(lean.policy, PriorActorCriticPolicy) and lean._lean()
+    # the prior's weights are in the one parameter group, so in the compared Adam state
+    params = lean.policy.optimizer.param_groups[0]["params"]
+    assert any(q is lean.policy.prior_weights for q in params)
+    _assert_same(ref, lean)  # state dicts (prior_weights, prior_index), Adam state, rollouts
+    w = lean.policy.prior_weights.detach()
+    assert not torch.equal(w, torch.tensor(init))  # the updates moved the prior
+    assert torch.equal(w, ref.policy.prior_weights.detach())
 
 
 def test_early_stop_on_target_kl_is_the_same() -> None:

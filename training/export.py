@@ -9,8 +9,8 @@ through :func:`~attgym.policies.npz.write_npz` for an MLP and
 :class:`NpzPolicy` reads it with the one reader and runs the one forward pass
 (:class:`attgym.policies.MLPPolicy`).
 
-File format (``format = "attgym-mlp-policy"``, ``format_version = 1``)
-----------------------------------------------------------------------
+File format (``format = "attgym-mlp-policy"``, ``format_version = 1`` or ``2``)
+---------------------------------------------------------------------------------
 Every entry is a numpy array; ``numpy.load(path, allow_pickle=False)`` reads them all.
 
 ==================  ===========================  ==============================================
@@ -31,12 +31,19 @@ Key                 dtype, shape                 Meaning
 ``env_kwargs_json`` str, ()                      JSON of the training env's keyword arguments
 ``meta_json``       str, ()                      JSON: seed, timesteps, package versions, ...
 ``format``          str, ()                      ``"attgym-mlp-policy"``
-``format_version``  int64, ()                    1
+``format_version``  int64, ()                    1 (2 with ``prior_starts``)
 ``obs_mean``        float32, (obs_dim,)          optional: observation normalisation (below)
 ``obs_var``         float32, (obs_dim,)          optional
 ``obs_clip``        float32, ()                  optional
 ``obs_epsilon``     float32, ()                  optional
+``prior_starts``    int64, (k,)                  version 2: start of each prior block in the
+                                                 raw observation
+``prior_weights``   float32, (k,)                version 2: weight of each prior block
 ==================  ===========================  ==============================================
+
+``format_version`` is 1 for a file without ``prior_starts`` and ``prior_weights``, 2 for
+a file with them (a model with :class:`training.prior_policy.PriorActorCriticPolicy`;
+``meta_json`` then names the blocks, ``prior_blocks``).
 
 Forward pass (``x`` the float32 observation, ``mask`` the bool action mask
 ``info["action_mask"]`` / ``env.action_masks()``)::
@@ -47,6 +54,8 @@ Forward pass (``x`` the float32 observation, ``mask`` the bool action mask
     for i in range(n_hidden):
         h = act(h @ W{i} + b{i})             # act = tanh or relu (max(h, 0))
     y = h @ Wout + bout                      # logits or Q-values
+    if "prior_starts" in f:                  # on the raw observation, block order
+        y += sum(w * obs[s : s + n_actions] for s, w in zip(prior_starts, prior_weights))
     y[~mask] = -inf
     action = argmax(y)
 
@@ -220,11 +229,22 @@ def export_npz(
     Raises
     ------
     TypeError, ValueError
-        For a policy, observation space or layer structure the format cannot represent.
+        For a policy, observation space or layer structure the format cannot represent,
+        or a :class:`~training.prior_policy.PriorActorCriticPolicy` trained with
+        observation normalisation (its prior reads the normalised observation, the
+        format's the raw one).
+
+    Notes
+    -----
+    A model with :class:`~training.prior_policy.PriorActorCriticPolicy` is written with
+    its prior (``prior_starts``, ``prior_weights``; ``format_version`` 2), the block names
+    in ``meta_json["prior_blocks"]``, and the policy's observation arguments merged into
+    ``env_kwargs`` (they place the blocks).
     """
     from gymnasium import spaces
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
+    from training.prior_policy import PriorActorCriticPolicy
     from training.slot_policy import SlotScorer
 
     if isinstance(getattr(model.policy, "mlp_extractor", None), SlotScorer):
@@ -269,6 +289,23 @@ def export_npz(
         "hidden_sizes": [int(W.shape[1]) for W, _ in layers[:-1]],
         "versions": package_versions(),
     }
+    kw = dict(env_kwargs or {})
+    normalisation = _obs_normalisation(vec_normalize)
+    prior: dict[str, NDArray[Any]] = {}
+    policy = model.policy
+    if isinstance(policy, PriorActorCriticPolicy):
+        if normalisation:
+            raise ValueError(
+                "cannot export a PriorActorCriticPolicy trained with observation "
+                "normalisation (VecNormalize norm_obs=True): its prior reads the normalised "
+                "observation, the npz format's prior the raw one"
+            )
+        prior = {
+            "prior_starts": np.asarray(policy.prior_starts, dtype=np.int64),
+            "prior_weights": policy.prior_weights.detach().cpu().numpy().astype(np.float32),
+        }
+        info["prior_blocks"] = list(policy.prior_blocks)
+        kw.update(policy.observation)
     if meta:
         info.update(dict(meta))
     return write_npz(
@@ -278,9 +315,10 @@ def export_npz(
         output=output,
         algo=algo,
         env_id=env_id,
-        env_kwargs=dict(env_kwargs or {}),
+        env_kwargs=kw,
         meta=info,
-        normalisation=_obs_normalisation(vec_normalize),
+        normalisation=normalisation,
+        **prior,
     )
 
 

@@ -30,10 +30,12 @@ same order and on the same shapes, so a run gives the same weights bit for bit
 * the per-minibatch gathers: the rollout is permuted once an epoch and the minibatches
   are its consecutive slices (the same rows).
 
-Any other configuration (another policy class such as ``SlotActorCriticPolicy``, value
-clipping, a non-fused or non-Adam optimiser, several parameter groups) runs sb3-contrib's
-own code unchanged. A model saved by this class loads with ``sb3_contrib.MaskablePPO``
-and the other way round.
+The policy may also be :class:`training.prior_policy.PriorActorCriticPolicy` (the MLP
+with a learned prior on its logits): its raw logits are ``action_net(latent_pi) +
+policy.prior_logits(obs)``, the policy's own sum. Any other configuration (another
+policy class such as ``SlotActorCriticPolicy``, value clipping, a non-fused or non-Adam
+optimiser, several parameter groups) runs sb3-contrib's own code unchanged. A model
+saved by this class loads with ``sb3_contrib.MaskablePPO`` and the other way round.
 """
 
 from __future__ import annotations
@@ -53,6 +55,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.torch_layers import FlattenExtractor, MlpExtractor
 from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+
+from training.prior_policy import PriorActorCriticPolicy
 
 __all__ = ["LeanMaskablePPO"]
 
@@ -119,6 +123,10 @@ def _forward(seq: th.nn.Sequential, x: th.Tensor) -> th.Tensor:
     return x
 
 
+#: The policy classes the lean path reproduces (exactly these, not their subclasses).
+_LEAN_POLICIES = (MaskableActorCriticPolicy, PriorActorCriticPolicy)
+
+
 class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
     """``sb3_contrib.MaskablePPO``, bit for bit, with a leaner collection and update.
 
@@ -130,7 +138,7 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
     def _lean(self) -> bool:
         """Whether this model's configuration is the one the lean path reproduces."""
         p = self.policy
-        if type(p) is not MaskableActorCriticPolicy or not p.share_features_extractor:
+        if type(p) not in _LEAN_POLICIES or not p.share_features_extractor:
             return False
         if not isinstance(self.action_space, spaces.Discrete):
             return False
@@ -162,10 +170,21 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         )
 
     # -- the policy's arithmetic -----------------------------------------------------------
-    def _logits(self, latent_pi: th.Tensor, masks: _Masks) -> th.Tensor:
-        """Masked, normalised logits (``MaskableCategorical`` after ``apply_masking``)."""
+    def _logits(
+        self, latent_pi: th.Tensor, masks: _Masks, obs: th.Tensor | None = None
+    ) -> th.Tensor:
+        """Masked, normalised logits (``MaskableCategorical`` after ``apply_masking``).
+
+        ``obs`` (B, obs_dim) is needed by a :class:`PriorActorCriticPolicy` (its prior).
+        """
         n = int(self.action_space.n)
-        raw = self.policy.action_net.forward(latent_pi).view(-1, n)
+        p = self.policy
+        raw = p.action_net.forward(latent_pi)
+        if type(p) is PriorActorCriticPolicy:
+            if obs is None:
+                raise ValueError("the logits of a PriorActorCriticPolicy need the observation")
+            raw = raw + p.prior_logits(obs)
+        raw = raw.view(-1, n)
         first = raw - raw.logsumexp(dim=-1, keepdim=True)
         masked = first * masks.valid + masks.fill
         if not masks.complete:  # a row without a valid action: torch's own logsumexp
@@ -178,7 +197,7 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         latent_pi = _forward(p.mlp_extractor.policy_net, obs)
         latent_vf = _forward(p.mlp_extractor.value_net, obs)
         values = p.value_net.forward(latent_vf)
-        logits = self._logits(latent_pi, masks)
+        logits = self._logits(latent_pi, masks, obs)
         probs = F.softmax(logits, dim=-1)
         actions = th.multinomial(probs, 1, True).T.reshape(-1)
         log_prob = logits.gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
@@ -191,7 +210,7 @@ class LeanMaskablePPO(MaskablePPO):  # type: ignore[misc]
         p = self.policy
         latent_pi = _forward(p.mlp_extractor.policy_net, obs)
         latent_vf = _forward(p.mlp_extractor.value_net, obs)
-        logits = self._logits(latent_pi, masks)
+        logits = self._logits(latent_pi, masks, obs)
         log_prob = logits.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
         values = p.value_net.forward(latent_vf)
         p_log_p = logits * F.softmax(logits, dim=-1) * masks.valid

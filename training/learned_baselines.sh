@@ -1,10 +1,11 @@
 #!/bin/sh
 # Learned baselines at their budgets (docs/learning.md, docs/results/learning/). Each run
-# trains on the registered attgym/ConstrainedSlew-v1 (the YAML's v1 block, no reward
-# wrapper unless a group says otherwise), scores a checkpoint every 100k env steps on val
-# (training.curves, cached beside each checkpoint) and copies its val-selected policy and
-# run record beside the curves. A finished run is read back and an interrupted one
-# resumes, so the script can be rerun until it completes. Groups:
+# trains on the registered attgym/ConstrainedSlew-v1 (the YAML's v1 block; the v2 group
+# on -v2 and its block; no reward wrapper unless a group says otherwise), scores a
+# checkpoint every 100k env steps on val (training.curves, cached beside each checkpoint)
+# and copies its val-selected policy and run record beside the curves. A finished run is
+# read back and an interrupted one resumes, so the script can be rerun until it completes.
+# Groups:
 #   default  MaskablePPO from scratch, default observation, violation:fail, 3 seeds x 1M
 #   default-penalty  the same with the YAML's violation:penalty, 3 seeds x 2M
 #   default-wide  the default-penalty group with actor and critic of [256, 256], 3 seeds x 1M
@@ -15,6 +16,10 @@
 #            scores each link from its own features: training/slot_policy.py) from random
 #            weights, 3 seeds x 1M
 #   slot-default  the same on the default observation, 3 seeds x 1M
+#   v2       MaskablePPO from scratch on attgym/ConstrainedSlew-v2 (the default observation
+#            with each link's turn cosines and constraint margin) with the prior-logit
+#            actor (policy: PriorPolicy, training/prior_policy.py): the YAML's v2 block,
+#            3 seeds x 1M
 #   shipped  the main agent with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   finetune MaskablePPO from the shipped policy's start (behaviour cloning of
@@ -29,7 +34,7 @@
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the default-penalty, default-wide, penalty, slot, slot-default, shipped, finetune and finetune-slot groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the default-penalty, default-wide, penalty, slot, slot-default, v2, shipped, finetune and finetune-slot groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -60,8 +65,9 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default default-penalty default-wide turn penalty slot slot-default shipped noop finetune finetune-slot shaping}
+GROUPS=${*:-default default-penalty default-wide turn penalty slot slot-default v2 shipped noop finetune finetune-slot shaping}
 for G in $GROUPS; do
+  ENV=attgym/ConstrainedSlew-v1
   case $G in
   default)
     OUT=docs/results/learning/scratch-default
@@ -111,6 +117,13 @@ for G in $GROUPS; do
     done
     $PY -m training.curves $BASE --out $OUT \
       --group "MaskablePPO from scratch, SlotPolicy, default observation, violation penalty (v1)=$(dirs scratch_slotdef 0 1 2)"
+    ;;
+  v2)
+    ENV=attgym/ConstrainedSlew-v2
+    OUT=docs/results/learning/scratch-v2
+    for S in ${SEEDS:-0 1 2}; do run runs/scratch_v2_$S $OUT maskable_ppo 1000000 $S; done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, prior-logit actor, default observation (v2)=$(dirs scratch_v2 0 1 2)"
     ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped

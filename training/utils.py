@@ -9,6 +9,7 @@ file names.
 from __future__ import annotations
 
 import base64
+import functools
 import inspect
 import json
 import os
@@ -273,8 +274,10 @@ def build_model(
         Training environments (their spaces shape the networks).
     policy : str
         Policy name, e.g. ``"MlpPolicy"`` (``settings["policy"]`` of
-        :func:`prepare_hyperparams`), or ``"SlotPolicy"``: the action-scoring policy
-        (:class:`training.slot_policy.SlotActorCriticPolicy`, MaskablePPO only).
+        :func:`prepare_hyperparams`), ``"SlotPolicy"``: the action-scoring policy
+        (:class:`training.slot_policy.SlotActorCriticPolicy`, MaskablePPO only), or
+        ``"PriorPolicy"``: the MLP with a learned linear prior on its logits
+        (:class:`training.prior_policy.PriorActorCriticPolicy`, MaskablePPO only).
     algo_kwargs : mapping
         The algorithm's keyword arguments (first output of :func:`prepare_hyperparams`).
     seed : int
@@ -283,25 +286,31 @@ def build_model(
     tensorboard_log : str, optional
     verbose : int
     env_kwargs : mapping, optional
-        The environment's arguments: ``"SlotPolicy"`` reads the observation's layout
-        from them (unless ``policy_kwargs`` has ``observation``).
+        The environment's arguments: ``"SlotPolicy"`` and ``"PriorPolicy"`` read the
+        observation's layout from them (unless ``policy_kwargs`` has ``observation``;
+        ``"PriorPolicy"`` reads the layout arguments absent from them from ``env``).
 
     Returns
     -------
     BaseAlgorithm
     """
     policy_obj: Any = policy
-    if policy == "SlotPolicy":
+    if policy in ("SlotPolicy", "PriorPolicy"):
         if algo != "maskable_ppo":
-            raise ValueError(f"policy 'SlotPolicy' is for maskable_ppo, not {algo!r}")
-        from training.slot_policy import SlotActorCriticPolicy, with_observation
+            raise ValueError(f"policy {policy!r} is for maskable_ppo, not {algo!r}")
+        if policy == "SlotPolicy":
+            from training.slot_policy import SlotActorCriticPolicy, with_observation
 
-        policy_obj = SlotActorCriticPolicy
+            policy_obj, inject = SlotActorCriticPolicy, with_observation
+        else:
+            from training.prior_policy import PriorActorCriticPolicy
+            from training.prior_policy import with_observation as prior_observation
+
+            policy_obj = PriorActorCriticPolicy
+            inject = functools.partial(prior_observation, env=env)  # the env's defaults too
         algo_kwargs = {
             **algo_kwargs,
-            "policy_kwargs": with_observation(
-                algo_kwargs.get("policy_kwargs") or {}, env_kwargs or {}
-            ),
+            "policy_kwargs": inject(algo_kwargs.get("policy_kwargs") or {}, env_kwargs or {}),
         }
     return ALGOS[algo](
         policy_obj,

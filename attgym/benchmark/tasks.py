@@ -21,7 +21,13 @@ from typing import Any
 import numpy as np
 
 from attgym.benchmark.results import InstanceResult
-from attgym.constants import DEFAULT_COST, DEFAULT_FEASIBILITY, ENV_ID_V1, REFERENCE_ETA
+from attgym.constants import (
+    DEFAULT_COST,
+    DEFAULT_FEASIBILITY,
+    ENV_ID_V1,
+    ENV_ID_V2,
+    REFERENCE_ETA,
+)
 from attgym.model.objective import Objective
 from attgym.policies import AStarPolicy, PlannerPolicy, PolicyError
 from attgym.policies.planner import REFERENCE_OBJECTIVE
@@ -260,18 +266,24 @@ def warm_policy_run(pol: Any, env: Any, suite: Suite, i: int) -> None:
 
 
 def policy_env_class(pol: Any) -> type[Any]:
-    """The environment class of a policy: v1's for one trained in ``ConstrainedSlew-v1``.
+    """The environment class of a policy: that of the version it was trained in.
 
-    A policy whose ``env_id`` is ``attgym/ConstrainedSlew-v1`` (an ``.npz`` trained
-    there, whose observation may hold v1's ``feasibility_features``) runs in
-    :class:`~attgym.envs.constrained_slew_v1.ConstrainedSlewEnvV1`; every other policy in
+    A policy whose ``env_id`` is ``attgym/ConstrainedSlew-v1`` or ``-v2`` (an ``.npz``
+    trained there, whose observation may hold v1's optional blocks) runs in
+    :class:`~attgym.envs.constrained_slew_v1.ConstrainedSlewEnvV1` or
+    :class:`~attgym.envs.constrained_slew_v2.ConstrainedSlewEnvV2`; every other policy in
     v0's :class:`~attgym.envs.constrained_slew.ConstrainedSlewEnv` (the episodes, and
     hence the paths, are the same; scores judge feasibility from the path).
     """
     from attgym.envs.constrained_slew import ConstrainedSlewEnv
     from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
+    from attgym.envs.constrained_slew_v2 import ConstrainedSlewEnvV2
 
-    return ConstrainedSlewEnvV1 if getattr(pol, "env_id", None) == ENV_ID_V1 else ConstrainedSlewEnv
+    classes: dict[str, type[ConstrainedSlewEnv]] = {
+        ENV_ID_V1: ConstrainedSlewEnvV1,
+        ENV_ID_V2: ConstrainedSlewEnvV2,
+    }
+    return classes.get(str(getattr(pol, "env_id", "")), ConstrainedSlewEnv)
 
 
 def policy_env(

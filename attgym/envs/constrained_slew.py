@@ -428,7 +428,11 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.rollout_features = bool(rollout_features)
         self.render_mode = render_mode
         self._layout = _Layout(
-            self.max_cones, self.turn_features, self.rollout_features, self._feasibility_obs()
+            self.max_cones,
+            self.turn_features,
+            self.rollout_features,
+            self._feasibility_obs(),
+            self._link_margin_obs(),
         )
         self._p0 = self._layout.progress.start
         low, high = _bounds(self._layout)
@@ -465,6 +469,10 @@ class ConstrainedSlewEnv(gym.Env[NDArray[np.float32], np.int64]):
     # -- set-up ------------------------------------------------------------------------------
     def _feasibility_obs(self) -> bool:
         """Whether the observation has the feasibility blocks (v0: never)."""
+        return False
+
+    def _link_margin_obs(self) -> bool:
+        """Whether the observation has the ``slot_link_margin`` block (v0: never)."""
         return False
 
     def _set_instance(

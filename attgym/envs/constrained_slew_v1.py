@@ -58,6 +58,28 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
                                                       none is feasible)
     ==========  ====  ==============================  ==================================  ======
 
+    With ``link_margin_features=True`` one more block of 52 follows (after
+    ``slot_rollout_feasible_best`` where present; on by default in
+    :class:`~attgym.envs.constrained_slew_v2.ConstrainedSlewEnvV2`):
+
+    ==========  ====  ====================  ============================================  ======
+    Index       Size  Name                  Meaning                                       Bounds
+    ==========  ====  ====================  ============================================  ======
+    next 52     52    ``slot_link_margin``  per action: the worst signed constraint       [-1, 1]
+                                            margin (deg) at 1/4, 1/2, 3/4 and 1 of the
+                                            way along the straight MRP segment from the
+                                            current node to the link's target, / 10 deg,
+                                            clipped; 0 where the node has no link in
+                                            that slot, 1 on every link of a scenario
+                                            without constraints
+    ==========  ====  ====================  ============================================  ======
+
+    Both nodes of a link keep every constraint (the grid removes the others), but the
+    curve between them need not: a link whose segment cuts a cone reads below 0. The
+    table is computed once per instance (compiled, all links at once) and read per step;
+    it describes the straight segment, not the fitted curve, so it is a hint, not a
+    certificate.
+
     The curve checked is the one whose cost ``R(a)`` the rollout block rates: the
     trajectory through ``{start, ..., n, target(a)}`` completed by the metric shortest
     path to the goal; feasible means its certified decision margin at 0 deg is positive
@@ -126,6 +148,8 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     ``violation_penalty``        ``1.0``       reward units per degree of violation depth
     ``feasibility_features``     ``False``     add the least-cost feasible rollout action
                                                (52 entries; needs ``rollout_features``)
+    ``link_margin_features``     ``False``     add each link's worst constraint margin
+                                               along its segment (52 entries)
     ===========================  ============  ================================================
 
     Version History
@@ -133,7 +157,8 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
     * v1: success means a feasible final trajectory; ``info["constraint_cost"]``,
       ``info["constraint_margin_deg"]``, ``info["reached_goal"]``; the ``violation`` and
       ``violation_penalty`` arguments; the optional ``feasibility_features`` observation
-      block ``slot_rollout_feasible_best`` (off by default).
+      block ``slot_rollout_feasible_best`` (off by default). Added since, off by
+      default (the default environment is unchanged): ``link_margin_features``.
     * v0: initial release (attgym 0.1); unchanged and reproducible.
     """
 
@@ -162,8 +187,11 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
         violation: Literal["fail", "penalty"] = "fail",
         violation_penalty: float = 1.0,
         feasibility_features: bool = False,
+        link_margin_features: bool = False,
     ) -> None:
         check_bool("feasibility_features", feasibility_features)
+        check_bool("link_margin_features", link_margin_features)
+        self.link_margin_features = bool(link_margin_features)
         if feasibility_features and not rollout_features:
             raise ValueError(
                 "feasibility_features=True rates the rollout completions of rollout_features: "
@@ -191,6 +219,9 @@ class ConstrainedSlewEnvV1(ConstrainedSlewEnv):
 
     def _feasibility_obs(self) -> bool:
         return self.feasibility_features
+
+    def _link_margin_obs(self) -> bool:
+        return self.link_margin_features
 
     def _info(self, dead_end: bool, invalid: bool, success: bool) -> dict[str, Any]:
         info = super()._info(dead_end, invalid, success)

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from attgym.constants import COST_NAMES
 from attgym.core.feasibility import PackedCones
+from attgym.core.grid import BOUNDARY_TOL, N_SLOTS, OFFSETS
 from attgym.core.ties import tie_round_array
 from attgym.envs.observation import (
     CONE_BORESIGHT,
@@ -28,13 +29,15 @@ from attgym.envs.observation import (
     CONE_FIELDS,
     CONE_KEEP_IN,
     CONE_VALID,
+    LINK_MARGIN_FRACTIONS,
+    LINK_MARGIN_SCALE_DEG,
     MAX_WHEELS,
     _bounds,
     _Layout,
 )
-from attgym.envs.observation_kernels import node_block
+from attgym.envs.observation_kernels import link_margin_table, node_block
 from attgym.envs.transition import InstanceData, new_instance_data
-from attgym.model.certification import CurveChecker
+from attgym.model.certification import CurveChecker, pack_constraints
 from attgym.model.constraints import KeepOut
 from attgym.model.costs import CostModel
 from attgym.model.problem import problem_graph
@@ -52,6 +55,13 @@ NO_CONES = PackedCones(
     np.zeros((0, 3)),
     np.zeros(1, dtype=np.int64),
 )
+
+#: The lattice slot of the opposite offset: slot ``s`` from a node and
+#: ``REVERSE_SLOT[s]`` from its target are the same link.
+REVERSE_SLOT = np.array(
+    [int(np.flatnonzero((OFFSETS == -o).all(axis=1))[0]) for o in OFFSETS], dtype=np.int64
+)
+REVERSE_SLOT.flags.writeable = False
 
 #: Most instances the process-wide set-up cache keeps.
 INSTANCE_CACHE_SIZE = 8192
@@ -181,6 +191,17 @@ class _Instance:
             dtype=np.intp,
         )
 
+        # link_margin_features: every link's worst margin along its straight MRP segment.
+        self.link_margin = np.zeros((K if lay.margins else 0, N_SLOTS), dtype=np.float32)
+        if lay.margins:
+            cons = self.scenario_constraints
+            cones = pack_constraints(cons) if cons else NO_CONES
+            link_margin_table(
+                self.sigma, self.targets, REVERSE_SLOT, cones,
+                np.array(LINK_MARGIN_FRACTIONS), BOUNDARY_TOL,
+                math.radians(LINK_MARGIN_SCALE_DEG), self.link_margin,
+            )  # fmt: skip
+
         # rollout_features: the metric shortest-path tree towards the goal (next hop and
         # graph distance of every node) and a cheaper cost model for the completions.
         self.next_hop = np.zeros(0, dtype=np.int64)
@@ -236,7 +257,7 @@ class _Instance:
             self._data = new_instance_data(
                 self.sigma, self.sigma_goal, self.targets, self.d_goal, f64(self.d_graph),
                 f64(self.d_graph_key), self.next_hop, self.template, self.node_obs,
-                self.rows_cols, f64(self.state0), f64(self.state_scale),
+                self.rows_cols, self.link_margin, f64(self.state0), f64(self.state_scale),
                 self.i_start, self.i_goal, self.inv_step, float(self.eta),
                 self.cost_model.args, c1,
                 roll[0].args if roll else c1, roll[1].args if roll else c1,
@@ -277,7 +298,14 @@ class _Instance:
     @property
     def nbytes(self) -> int:
         """Bytes of the instance's own arrays (those it shares with its grid excluded)."""
-        own = (self.sigma, self.targets, self.d_goal, self.node_obs, self.template)
+        own = (
+            self.sigma,
+            self.targets,
+            self.d_goal,
+            self.node_obs,
+            self.template,
+            self.link_margin,
+        )
         extra = (self.next_hop, self.d_graph, self.d_graph_key)
         return sum(int(a.nbytes) for a in own + extra)
 

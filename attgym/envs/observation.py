@@ -32,6 +32,14 @@ RATE_BOUND = 20.0
 
 COST_BOUND = 100.0
 
+#: Where along each link ``slot_link_margin`` samples the straight MRP segment besides
+#: the target node (fractions of the way from the current node; symmetric about 1/2).
+LINK_MARGIN_FRACTIONS = (0.25, 0.5, 0.75)
+
+#: ``slot_link_margin`` is the worst margin along the link divided by this, in deg,
+#: then clipped to [-1, 1].
+LINK_MARGIN_SCALE_DEG = 10.0
+
 #: Fields per constraint row of the observation.
 CONE_FIELDS = 10
 
@@ -50,6 +58,7 @@ class _Layout:
     turns: bool = False
     rollout: bool = False
     feasible: bool = False  # v1's feasibility_features (needs rollout)
+    margins: bool = False  # v1's link_margin_features
 
     sigma: ClassVar[slice] = slice(0, 3)
     sigma_rel: ClassVar[slice] = slice(3, 6)
@@ -109,8 +118,13 @@ class _Layout:
         return slice(a, a + (N_SLOTS if self.feasible else 0))
 
     @functools.cached_property
+    def slot_link_margin(self) -> slice:
+        a = self.slot_rollout_feasible_best.stop
+        return slice(a, a + (N_SLOTS if self.margins else 0))
+
+    @functools.cached_property
     def size(self) -> int:
-        return self.slot_rollout_feasible_best.stop
+        return self.slot_link_margin.stop
 
 
 def observation_layout(
@@ -118,6 +132,7 @@ def observation_layout(
     turn_features: bool = False,
     rollout_features: bool = False,
     feasibility_features: bool = False,
+    link_margin_features: bool = False,
 ) -> dict[str, slice]:
     """Name to index range of the observation vector (the Observation Space table).
 
@@ -131,6 +146,9 @@ def observation_layout(
         The environment's ``rollout_features``.
     feasibility_features : bool
         ``attgym/ConstrainedSlew-v1``'s ``feasibility_features`` (v0: False).
+    link_margin_features : bool
+        ``attgym/ConstrainedSlew-v1``'s ``link_margin_features`` (v0: False; on by default
+        in ``-v2``).
 
     Returns
     -------
@@ -141,11 +159,16 @@ def observation_layout(
         ``slot_goal_turn`` (these two empty without ``turn_features``), ``slot_rollout``,
         ``slot_rollout_rank`` and ``slot_rollout_best`` (empty without
         ``rollout_features``) and ``slot_rollout_feasible_best`` (empty without
-        ``feasibility_features``); the cone rows are
+        ``feasibility_features``) and ``slot_link_margin`` (empty without
+        ``link_margin_features``); the cone rows are
         ``cones.start + 10 r + (0..9)``.
     """
     lay = _Layout(
-        max_cones, bool(turn_features), bool(rollout_features), bool(feasibility_features)
+        max_cones,
+        bool(turn_features),
+        bool(rollout_features),
+        bool(feasibility_features),
+        bool(link_margin_features),
     )
     return {
         "sigma_BN": lay.sigma, "sigma_GB": lay.sigma_rel, "sigma_BN_goal": lay.sigma_goal,
@@ -157,6 +180,7 @@ def observation_layout(
         "slot_rollout": lay.slot_rollout, "slot_rollout_rank": lay.slot_rollout_rank,
         "slot_rollout_best": lay.slot_rollout_best,
         "slot_rollout_feasible_best": lay.slot_rollout_feasible_best,
+        "slot_link_margin": lay.slot_link_margin,
     }  # fmt: skip
 
 

@@ -30,6 +30,7 @@ SHADOW_EPS2 = SHADOW_EPS**2
 __all__ = [
     "base_observation",
     "feasible_best",
+    "link_margin_table",
     "node_block",
     "rollout_block",
     "rollout_fill",
@@ -323,6 +324,99 @@ def rollout_block(
     for i in range(nf):
         obs[fb + found[i]] = 1.0
     return n_known, n_rated
+
+
+@njit(cache=True)
+def _worst_on_segment(
+    p: np.ndarray,
+    q: np.ndarray,
+    fractions: np.ndarray,
+    cones: PackedCones,
+    s: np.ndarray,
+    C: np.ndarray,
+    S: np.ndarray,
+) -> float:  # pragma: no cover - compiled
+    """Worst margin (rad) at the points ``(1 - f) p + f q``, ``f`` in ``fractions``.
+
+    The point is two products and one sum, so swapping ``p`` and ``q`` with ``f`` and
+    ``1 - f`` gives the same bits: the reverse link reuses the value.
+    """
+    worst = 1e300
+    for f in fractions:
+        g = 1.0 - f
+        for c in range(3):
+            s[c] = g * p[c] + f * q[c]
+        m, _ = fk.margin_of(s, cones, C, S)
+        if m < worst:
+            worst = m
+    return worst
+
+
+@njit(cache=True)
+def link_margin_table(
+    sigma: np.ndarray,
+    targets: np.ndarray,
+    reverse_slot: np.ndarray,
+    cones: PackedCones,
+    fractions: np.ndarray,
+    boundary_tol: float,
+    scale_rad: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The ``slot_link_margin`` table of an instance: every link's worst margin, scaled.
+
+    ``out[i, a]`` (float32 (K, 52)) is the worst signed margin (rad) over ``cones`` at
+    the target node ``j = targets[i, a]`` and at the points ``(1 - f) p + f q``, ``f`` in
+    ``fractions`` (symmetric about 1/2), of the straight MRP segment from ``p`` to
+    ``q``, divided by ``scale_rad`` and clipped to [-1, 1]; 0 where ``targets[i, a] < 0``
+    (no link), 1 on every link when there are no cones. ``p, q = sigma[i], sigma[j]`` for
+    a lattice slot (``a < 26``); an antipodal slot joins a boundary node to a neighbour
+    of its antipode, and the segment starts from the boundary node's shadow set
+    (``-sigma``, the same attitude): ``p, q = -sigma[i], sigma[j]`` when node ``i`` is on
+    the boundary (``abs(|sigma| - 1) < boundary_tol``), else ``sigma[i], -sigma[j]``.
+    The segment of lattice slot ``a`` from ``i`` is that of ``reverse_slot[a]`` from
+    ``j`` and is evaluated once.
+    """
+    C = np.empty((3, 3))
+    S = np.empty((3, 3))
+    s = np.empty(3)
+    p = np.empty(3)
+    q = np.empty(3)
+    K, n_slots = targets.shape
+    n_lattice = reverse_slot.shape[0]
+    if cones.dirs.shape[0] == 0:
+        for i in range(K):
+            for a in range(n_slots):
+                out[i, a] = 1.0 if targets[i, a] >= 0 else 0.0
+        return
+    node_m = np.empty(K)
+    for i in range(K):
+        node_m[i], _ = fk.margin_of(sigma[i], cones, C, S)
+    seg = np.full((K, n_slots), np.nan)
+    for i in range(K):
+        on_boundary = abs(np.sqrt(sigma[i, 0] ** 2 + sigma[i, 1] ** 2 + sigma[i, 2] ** 2) - 1.0)
+        for a in range(n_slots):
+            j = targets[i, a]
+            if j < 0 or not np.isnan(seg[i, a]):
+                continue
+            if a < n_lattice:
+                m = _worst_on_segment(sigma[i], sigma[j], fractions, cones, s, C, S)
+                seg[i, a] = m
+                seg[j, reverse_slot[a]] = m
+            else:
+                shadow_start = on_boundary < boundary_tol
+                for c in range(3):
+                    p[c] = -sigma[i, c] if shadow_start else sigma[i, c]
+                    q[c] = sigma[j, c] if shadow_start else -sigma[j, c]
+                seg[i, a] = _worst_on_segment(p, q, fractions, cones, s, C, S)
+    for i in range(K):
+        for a in range(n_slots):
+            j = targets[i, a]
+            if j < 0:
+                out[i, a] = 0.0
+            else:
+                m = min(seg[i, a], node_m[j])
+                out[i, a] = min(max(m / scale_rad, -1.0), 1.0)
 
 
 @njit(cache=True)

@@ -89,7 +89,8 @@ CFG_A0 = 10
 CFG_R0 = 11
 CFG_B0 = 12
 CFG_FB = 13  #: start of slot_rollout_feasible_best, -1 without feasibility_features
-CFG_SIZE = 14
+CFG_LM = 14  #: start of slot_link_margin, -1 without link_margin_features
+CFG_SIZE = 15
 
 
 def new_config(lay: _Layout, objective: Objective, mask_visited: bool) -> NDArray[np.int64]:
@@ -109,6 +110,7 @@ def new_config(lay: _Layout, objective: Objective, mask_visited: bool) -> NDArra
     cfg[CFG_R0] = lay.slot_rollout_rank.start
     cfg[CFG_B0] = lay.slot_rollout_best.start
     cfg[CFG_FB] = lay.slot_rollout_feasible_best.start if lay.feasible else -1
+    cfg[CFG_LM] = lay.slot_link_margin.start if lay.margins else -1
     return cfg
 
 
@@ -127,7 +129,9 @@ class InstanceData(structref.StructRefProxy):
     link table, ``d_goal`` (K,) distance to the goal, ``d_graph``/``d_graph_key``/
     ``next_hop`` (K,) the metric shortest-path tree (rollout features), ``template``
     (D,) float32 observation template, ``node_obs`` (K, c) per-node observation rows,
-    ``rows_cols`` their cone columns, ``state0`` and ``state_scale`` (3 + M,), the
+    ``rows_cols`` their cone columns, ``link_margin`` (K, 52) float32 the
+    ``slot_link_margin`` rows ((0, 52) without ``link_margin_features``), ``state0`` and
+    ``state_scale`` (3 + M,), the
     scalars ``i_start``, ``i_goal``, ``inv_step``, ``eta``; the cost models' kernel
     arguments ``full`` and ``c1`` (:class:`attgym.core.paths.CostArgs`, all parts and
     C1 alone), ``roll0``/``roll1``/``roll2`` (the rollout models of C0, C1 and all
@@ -139,9 +143,9 @@ class InstanceData(structref.StructRefProxy):
 
 INSTANCE_FIELDS = (
     "sigma", "sigma_goal", "targets", "d_goal", "d_graph", "d_graph_key", "next_hop",
-    "template", "node_obs", "rows_cols", "state0", "state_scale", "i_start", "i_goal",
-    "inv_step", "eta", "full", "c1", "roll0", "roll1", "roll2", "has_checker", "end_check",
-    "check_par", "cones", "mu", "tol",
+    "template", "node_obs", "rows_cols", "link_margin", "state0", "state_scale", "i_start",
+    "i_goal", "inv_step", "eta", "full", "c1", "roll0", "roll1", "roll2", "has_checker",
+    "end_check", "check_par", "cones", "mu", "tol",
 )  # fmt: skip
 structref.define_proxy(InstanceData, InstanceDataType, list(INSTANCE_FIELDS))
 
@@ -279,6 +283,11 @@ def observe(I: Any, E: Any) -> np.ndarray:  # pragma: no cover - compiled
     )  # fmt: skip
     if cfg[CFG_ROLLOUT] != 0:
         _rollout(I, E, obs)
+    lm = cfg[CFG_LM]
+    if lm >= 0:
+        row = I.link_margin[node]
+        for a in range(row.shape[0]):
+            obs[lm + a] = row[a]
     return obs
 
 

@@ -24,9 +24,15 @@ from attgym.core.grid import N_SLOTS
 from attgym.envs import transition as tr
 from attgym.envs.constrained_slew import ConstrainedSlewEnv, InvalidActionError
 from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
+from attgym.envs.constrained_slew_v2 import ConstrainedSlewEnvV2
 from attgym.model.limits import is_integer
 
-__all__ = ["ConstrainedSlewVectorEnv", "ConstrainedSlewVectorEnvV1", "sub_info"]
+__all__ = [
+    "ConstrainedSlewVectorEnv",
+    "ConstrainedSlewVectorEnvV1",
+    "ConstrainedSlewVectorEnvV2",
+    "sub_info",
+]
 
 _MODES = {AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP}
 
@@ -440,3 +446,13 @@ class ConstrainedSlewVectorEnvV1(ConstrainedSlewVectorEnv):
     """
 
     env_class = ConstrainedSlewEnvV1
+
+
+class ConstrainedSlewVectorEnvV2(ConstrainedSlewVectorEnvV1):
+    """``attgym/ConstrainedSlew-v2`` batched (sub-environments :class:`ConstrainedSlewEnvV2`).
+
+    As :class:`ConstrainedSlewVectorEnvV1`; the sub-environments are v2's (the per-link
+    turn and margin blocks in the default observation).
+    """
+
+    env_class = ConstrainedSlewEnvV2

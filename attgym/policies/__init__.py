@@ -56,9 +56,10 @@ spec                       policy
 
 The ``.npz`` policy format
 --------------------------
-``attgym-mlp-policy`` version 1: read by :func:`~attgym.policies.npz.read_npz` and written
-by :func:`~attgym.policies.npz.write_npz` (used by :meth:`MLPPolicy.from_npz`,
-:meth:`MLPPolicy.to_npz` and ``training/export.py``'s ``export_npz``). Every policy
+``attgym-mlp-policy`` version 1, or 2 with a logit prior: read by
+:func:`~attgym.policies.npz.read_npz` and written by :func:`~attgym.policies.npz.write_npz`
+(used by :meth:`MLPPolicy.from_npz`, :meth:`MLPPolicy.to_npz` and
+``training/export.py``'s ``export_npz``). Every policy
 ``.npz``, this format and the action-scoring ``attgym-slot-policy`` of
 :class:`SlotPolicy`, is written by the one writer
 :func:`~attgym.policies.npz.write_policy_npz`. Arrays:
@@ -78,11 +79,17 @@ name                         content
                              ``max_cones`` and ``mask_visited`` shape the observation
                              and are used when the policy is evaluated
 ``algo``, ``meta_json``      algorithm name; JSON of free metadata (seed, steps, ...)
-``format``                   ``"attgym-mlp-policy"``; ``format_version``: 1
+``format``                   ``"attgym-mlp-policy"``; ``format_version``: 1, or 2 in a
+                             file with ``prior_starts`` and ``prior_weights``
 ``obs_mean``, ``obs_var``    optional observation normalisation (VecNormalize):
                              ``clip((obs - mean) / sqrt(var + obs_epsilon), -obs_clip,
                              obs_clip)`` (defaults 1e-8 and 10; ranges in
                              docs/limits.md)
+``prior_starts``             version 2: int64 (k,), start of each per-action block of the
+                             raw observation (before any normalisation)
+``prior_weights``            version 2: (k,), the weights' dtype; the outputs become
+                             ``y + sum_j prior_weights[j] * obs[prior_starts[j] :
+                             prior_starts[j] + n_actions]``, summed in block order
 ===========================  =========================================================
 
 A file without ``format`` may instead store ``W`` shaped (out, in), as torch ``Linear``

@@ -27,6 +27,7 @@ OBSERVATION_ENV_KWARGS = (
     "turn_features",
     "rollout_features",
     "feasibility_features",
+    "link_margin_features",
 )
 
 

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from attgym.constants import ENV_ID, ENV_ID_V1
+from attgym.constants import ENV_ID, ENV_ID_V1, ENV_ID_V2
 from attgym.model.limits import real_in
 from attgym.policies.base import OBSERVATION_ENV_KWARGS, BoolArray, FloatArray, Policy, PolicyError
 from attgym.policies.npz import check_floats, read_npz, write_npz
@@ -28,11 +28,14 @@ _ACT_CODES = {"tanh": 1, "relu": 2}
 
 
 def _env_id_of(env: Any) -> str:
-    """The id of an environment built directly (no ``spec``): v1 for its class, else v0."""
+    """The id of an environment built directly (no ``spec``): that of its class."""
     from attgym.envs.constrained_slew_v1 import ConstrainedSlewEnvV1
+    from attgym.envs.constrained_slew_v2 import ConstrainedSlewEnvV2
 
-    v1 = isinstance(getattr(env, "unwrapped", env), ConstrainedSlewEnvV1)
-    return ENV_ID_V1 if v1 else ENV_ID
+    e = getattr(env, "unwrapped", env)
+    if isinstance(e, ConstrainedSlewEnvV2):
+        return ENV_ID_V2
+    return ENV_ID_V1 if isinstance(e, ConstrainedSlewEnvV1) else ENV_ID
 
 
 def _infer_max_cones(obs_dim: int, env_kwargs: Mapping[str, Any] | None = None) -> int | None:
@@ -45,8 +48,9 @@ def _infer_max_cones(obs_dim: int, env_kwargs: Mapping[str, Any] | None = None) 
         bool(kw.get("turn_features", False)),
         bool(kw.get("rollout_features", False)),
         bool(kw.get("feasibility_features", False)),
+        bool(kw.get("link_margin_features", False)),
     )
-    n, r = divmod(obs_dim - lay["slot_rollout_feasible_best"].stop, CONE_FIELDS)
+    n, r = divmod(obs_dim - max(s.stop for s in lay.values()), CONE_FIELDS)
     return n if r == 0 and n >= 0 else None
 
 
@@ -95,19 +99,30 @@ class MLPPolicy(Policy):
         Free metadata (training run, seed, ...).
     training_env_kwargs : dict, optional
         All arguments of the training environment, for the record.
+    prior_starts : array_like of int, shape (k,), optional
+        Logit prior: the start of each per-action block in the raw observation, each in
+        ``[0, obs_dim - n_actions]``.
+    prior_weights : ndarray, shape (k,), optional
+        Logit prior: the weight of each block, finite float32 or float64 that converts
+        to the weights' dtype without loss. Give both or neither.
 
     Notes
     -----
     The arithmetic runs in the weights' dtype (float32 for exported networks), as
     ``h = act(h @ W.T + b)`` with ``W.T`` stored contiguously: ``training.export.NpzPolicy``
-    is this class (one forward pass).
+    is this class (one forward pass). With a prior the outputs are ``y + p``,
+    ``p = w_0 x_0 + w_1 x_1 + ...`` summed in block order, where ``x_j =
+    obs[prior_starts[j] : prior_starts[j] + n_actions]`` is read from the raw observation
+    (before any normalisation): the logits of ``training.prior_policy``'s
+    ``PriorActorCriticPolicy``.
 
     Raises
     ------
     PolicyError
         If the layer shapes do not chain, an activation is unknown, a weight or
         normaliser array is not finite float32 or float64 (float16 is refused, naming
-        the dtype), or a normaliser field is out of its range.
+        the dtype), a normaliser field is out of its range, or the prior's arrays differ
+        in length, a start is out of range or a prior weight is not finite.
     """
 
     def __init__(
@@ -127,6 +142,8 @@ class MLPPolicy(Policy):
         output: str = "logits",
         meta: dict[str, Any] | None = None,
         training_env_kwargs: dict[str, Any] | None = None,
+        prior_starts: Any = None,
+        prior_weights: NDArray[Any] | None = None,
     ) -> None:
         super().__init__()
         where = f"policy {name!r}"
@@ -214,6 +231,53 @@ class MLPPolicy(Policy):
                     f"obs_epsilon={self.obs_epsilon}"
                 )
             self._norm = (mean, var, np.sqrt(var_eps))
+        self.prior_starts: NDArray[np.int64] | None = None
+        self.prior_weights: NDArray[Any] | None = None
+        if prior_starts is not None or prior_weights is not None:
+            self.prior_starts, self.prior_weights = self._check_prior(
+                prior_starts, prior_weights, where
+            )
+
+    def _check_prior(
+        self, starts: Any, weights: Any, where: str
+    ) -> tuple[NDArray[np.int64], NDArray[Any]]:
+        """The prior's starts (int64) and weights (the weights' dtype), checked."""
+        if starts is None or weights is None:
+            raise PolicyError(f"{where}: give both prior_starts and prior_weights, or neither")
+        s = np.asarray(starts)
+        if s.size == 0:
+            raise PolicyError(
+                f"{where}: prior_starts is empty; give one start and one weight a block "
+                "(same length >= 1), or neither for no prior"
+            )
+        if s.ndim != 1 or s.dtype.kind not in "iu":
+            raise PolicyError(
+                f"{where}: prior_starts must be a 1-D integer array, got dtype {s.dtype} "
+                f"shape {s.shape}"
+            )
+        w = check_floats(weights, "prior_weights", where)
+        if w.ndim != 1:
+            raise PolicyError(f"{where}: prior_weights must be 1-D, got shape {w.shape}")
+        if s.size != w.size or s.size == 0:
+            raise PolicyError(
+                f"{where}: prior_starts and prior_weights must have the same length >= 1 "
+                f"(one start and one weight a block), got {s.size} and {w.size}"
+            )
+        hi = self.obs_dim - self.n_actions
+        bad = np.flatnonzero((s < 0) | (s > hi))
+        if bad.size:
+            j = int(bad[0])
+            raise PolicyError(
+                f"{where}: prior_starts[{j}]={int(s[j])} must be in [0, {hi}] (obs_dim "
+                f"{self.obs_dim} - n_actions {self.n_actions}: the block of {self.n_actions} "
+                "entries must fit in the observation)"
+            )
+        if not np.can_cast(w.dtype, self.dtype, casting="safe"):
+            raise PolicyError(
+                f"{where}: prior_weights of dtype {w.dtype} would lose precision in the "
+                f"weights' dtype {self.dtype}; give them as {self.dtype}"
+            )
+        return s.astype(np.int64), np.ascontiguousarray(w, dtype=self.dtype)
 
     @property
     def weights(self) -> list[NDArray[Any]]:
@@ -264,6 +328,8 @@ class MLPPolicy(Policy):
             output=f.output,
             meta=f.meta,
             training_env_kwargs=f.env_kwargs,
+            prior_starts=f.prior_starts,
+            prior_weights=f.prior_weights,
         )
         if pol.obs_dim != f.obs_dim or pol.n_actions != f.n_actions:
             raise PolicyError(
@@ -274,7 +340,10 @@ class MLPPolicy(Policy):
         return pol
 
     def to_npz(self, path: str | os.PathLike[str]) -> Path:
-        """Write the policy as an ``attgym-mlp-policy`` v1 ``.npz`` (:func:`write_npz`)."""
+        """Write the policy as an ``attgym-mlp-policy`` ``.npz`` (:func:`write_npz`).
+
+        Version 1 without a logit prior, version 2 with one.
+        """
         if len(set(self.activations)) > 1:
             raise PolicyError(
                 f"{self.name}: the npz format has one activation for all hidden layers, this "
@@ -299,15 +368,18 @@ class MLPPolicy(Policy):
             env_kwargs={**self.training_env_kwargs, **self.env_kwargs},
             meta=self.meta,
             normalisation=normalisation,
+            prior_starts=self.prior_starts,
+            prior_weights=self.prior_weights,
         )
 
     # -- acting ------------------------------------------------------------------------------
     def logits(self, observation: NDArray[Any]) -> NDArray[Any]:
         """The last layer's output for one observation (or a batch, leading axis).
 
-        Compiled (:func:`_dense`), one call a layer: each output is the bias plus the
-        products summed in input order, in the weights' dtype, so the bits do not depend
-        on the BLAS build or the CPU's vector width.
+        Compiled (:func:`_forward`), one call for the network: each output is the bias
+        plus the products summed in input order, in the weights' dtype, so the bits do not
+        depend on the BLAS build or the CPU's vector width. A logit prior is added last,
+        from the raw observation (:func:`_add_prior`, in block order).
         """
         h = np.asarray(observation, dtype=self.dtype)
         if h.shape[-1] != self.obs_dim:
@@ -315,14 +387,16 @@ class MLPPolicy(Policy):
                 f"{self.name}: observation of size {h.shape[-1]}, the network takes {self.obs_dim}"
             )
         lead = h.shape[:-1]
-        h = np.ascontiguousarray(h.reshape(-1, self.obs_dim))
+        raw = np.ascontiguousarray(h.reshape(-1, self.obs_dim))
+        h = raw
         if self._norm is not None:
             mean, _, std = self._norm
             h = np.clip((h - mean) / std, -self.obs_clip, self.obs_clip).astype(self.dtype)
         out = np.empty((h.shape[0], self.n_actions), dtype=self.dtype)
         _forward(h, self._Wts, self._bs, self._codes, self._width, out)
-        h = out
-        return h.reshape(*lead, self.n_actions)
+        if self.prior_starts is not None and self.prior_weights is not None:
+            _add_prior(raw, self.prior_starts, self.prior_weights, out)
+        return out.reshape(*lead, self.n_actions)
 
     def act(self, observation: NDArray[Any], action_mask: BoolArray, env: Any) -> int:
         """Masked argmax of the outputs (ties to the lower action index)."""
@@ -378,6 +452,26 @@ def _masked_argmax(z: NDArray[Any], mask: BoolArray) -> int:  # pragma: no cover
         if mask[a] and (best < 0 or z[a] > z[best]):
             best = a
     return best
+
+
+@njit(cache=True)
+def _add_prior(
+    x: NDArray[Any], starts: NDArray[np.int64], w: NDArray[Any], out: NDArray[Any]
+) -> None:  # pragma: no cover - compiled
+    """``out[r] += w[0] x_0 + w[1] x_1 + ...``, ``x_j = x[r, starts[j] : starts[j] + n_out]``.
+
+    The prior term of each output is summed in block order (``w[0] * x_0`` first) and
+    then added to the output, in the arrays' dtype: the bits do not depend on the CPU's
+    vector width.
+    """
+    n_out = out.shape[1]
+    k = starts.shape[0]
+    for r in range(x.shape[0]):
+        for o in range(n_out):
+            p = w[0] * x[r, starts[0] + o]
+            for j in range(1, k):
+                p = p + w[j] * x[r, starts[j] + o]
+            out[r, o] = out[r, o] + p
 
 
 @njit(cache=True)

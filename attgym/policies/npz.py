@@ -8,7 +8,9 @@ Two formats share the file layout, weights then a header of plain arrays (``form
   :meth:`attgym.policies.MLPPolicy.from_npz` / :meth:`~attgym.policies.MLPPolicy.to_npz`
   and of the training export (``training.export.export_npz``); the reader infers the
   layout of a file without ``format`` (weights shaped (out, in)) and refuses an
-  ambiguous one;
+  ambiguous one; version 1 files hold the MLP, version 2 files also a linear logit
+  prior over per-action observation blocks (:data:`PRIOR_ENTRIES`), so that a reader
+  of version 1 alone refuses them instead of dropping the prior;
 * ``attgym-slot-policy`` (:data:`SLOT_NPZ_FORMAT`): the action-scoring policy
   (:meth:`attgym.policies.SlotPolicy.to_npz` / ``from_npz``).
 
@@ -40,15 +42,29 @@ from attgym.policies.base import PolicyError
 #: The ``format`` entry of MLP policy files (``training/export.py`` writes them).
 NPZ_FORMAT = "attgym-mlp-policy"
 
+#: The version of an ``attgym-mlp-policy`` file without a logit prior.
 NPZ_FORMAT_VERSION = 1
+
+#: The version of an ``attgym-mlp-policy`` file with a logit prior (``prior_starts``,
+#: ``prior_weights``): a reader of version 1 alone refuses it instead of dropping the prior.
+NPZ_PRIOR_FORMAT_VERSION = 2
+
+#: The optional entries of an ``attgym-mlp-policy`` file of version 2, in file order.
+PRIOR_ENTRIES = ("prior_starts", "prior_weights")
 
 #: The ``format`` entry of action-scoring policy files (:class:`attgym.policies.SlotPolicy`).
 SLOT_NPZ_FORMAT = "attgym-slot-policy"
 
 SLOT_NPZ_FORMAT_VERSION = 1
 
-#: The version this attgym reads and writes, by format.
+#: The version this attgym writes by default, by format.
 FORMAT_VERSIONS = {NPZ_FORMAT: NPZ_FORMAT_VERSION, SLOT_NPZ_FORMAT: SLOT_NPZ_FORMAT_VERSION}
+
+#: The versions this attgym reads, by format.
+READ_VERSIONS: dict[str, tuple[int, ...]] = {
+    NPZ_FORMAT: (NPZ_FORMAT_VERSION, NPZ_PRIOR_FORMAT_VERSION),
+    SLOT_NPZ_FORMAT: (SLOT_NPZ_FORMAT_VERSION,),
+}
 
 #: Header entries of each format, in the order they follow the weights in its files
 #: (``numpy.savez`` keeps the order, and the bytes of a rewritten file with it).
@@ -168,6 +184,10 @@ class NpzPolicyFile:
     algo, output : str
     obs_mean, obs_var : ndarray or None
     obs_clip, obs_epsilon : float
+    prior_starts : ndarray of int, shape (k,), or None
+        Start of each logit-prior block in the raw observation (version 2 files).
+    prior_weights : ndarray, shape (k,), or None
+        Weight of each logit-prior block (version 2 files).
     """
 
     weights: list[NDArray[Any]]
@@ -184,6 +204,8 @@ class NpzPolicyFile:
     obs_var: NDArray[Any] | None
     obs_clip: float
     obs_epsilon: float
+    prior_starts: NDArray[Any] | None = None
+    prior_weights: NDArray[Any] | None = None
 
 
 def load_arrays(path: str | os.PathLike[str]) -> tuple[dict[str, NDArray[Any]], str]:
@@ -232,7 +254,7 @@ def npz_format(path: str | os.PathLike[str]) -> str | None:
 def check_format(
     arrays: Mapping[str, NDArray[Any]], where: str, expect: str, *, unversioned: bool = False
 ) -> str | None:
-    """The file's ``format`` entry, checked to be ``expect`` at the version this attgym reads.
+    """The file's ``format`` entry, checked to be ``expect`` at a version this attgym reads.
 
     Parameters
     ----------
@@ -241,7 +263,7 @@ def check_format(
     where : str
         The file, for messages.
     expect : str
-        A key of :data:`FORMAT_VERSIONS`.
+        A key of :data:`READ_VERSIONS`.
     unversioned : bool
         Accept a file without ``format`` (an early ``attgym-mlp-policy`` file); None is
         then returned.
@@ -255,10 +277,12 @@ def check_format(
     if fmt is None and unversioned:
         return None
     version = _as_int(arrays.get("format_version", np.array(-1)), "format_version", where)
-    if fmt != expect or version != FORMAT_VERSIONS[expect]:
+    readable = READ_VERSIONS[expect]
+    if fmt != expect or version not in readable:
+        versions = " or ".join(str(v) for v in readable)
         raise PolicyError(
             f"{where}: format {fmt!r} version {version}; this attgym reads {expect!r} version "
-            f"{FORMAT_VERSIONS[expect]} here"
+            f"{versions} here"
         )
     return fmt
 
@@ -317,13 +341,16 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
     """Read a weights-only policy ``.npz`` (the one reader; format in :mod:`attgym.policies`).
 
     A file without ``format`` may store ``W`` shaped (out, in); the layout is then
-    inferred from ``obs_dim`` and ``n_actions`` (an ambiguous file is refused).
+    inferred from ``obs_dim`` and ``n_actions`` (an ambiguous file is refused). A file of
+    version 2 (:data:`NPZ_PRIOR_FORMAT_VERSION`) also holds the logit prior
+    (:data:`PRIOR_ENTRIES`); a file of version 1, or without ``format``, holds none.
 
     Raises
     ------
     PolicyError
         If the file is missing, not an ``.npz``, holds pickled objects, or an array
-        is missing or malformed; the message names the file and the array.
+        is missing or malformed, or the prior arrays do not match the file's version;
+        the message names the file and the array.
     """
     arrays, where = load_arrays(path)
     for k in ("Wout", "bout", "activation", "obs_dim", "n_actions"):
@@ -333,6 +360,22 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
                 "..., Wout, bout, activation, obs_dim, n_actions, env_id, env_kwargs_json"
             )
     fmt = check_format(arrays, where, NPZ_FORMAT, unversioned=True)
+    version = NPZ_FORMAT_VERSION
+    if fmt is not None:
+        version = _as_int(arrays["format_version"], "format_version", where)
+    prior = [k for k in PRIOR_ENTRIES if k in arrays]
+    if version == NPZ_PRIOR_FORMAT_VERSION and len(prior) != len(PRIOR_ENTRIES):
+        missing = [k for k in PRIOR_ENTRIES if k not in arrays]
+        raise PolicyError(
+            f"{where}: format_version {version} files hold the logit prior "
+            f"{list(PRIOR_ENTRIES)}; missing {missing}"
+        )
+    if version != NPZ_PRIOR_FORMAT_VERSION and prior:
+        raise PolicyError(
+            f"{where}: holds {prior}, the logit prior of format_version "
+            f"{NPZ_PRIOR_FORMAT_VERSION} files, but its format_version is "
+            f"{version if fmt is not None else 'absent'}"
+        )
     n_hidden = 0
     while f"W{n_hidden}" in arrays:
         if f"b{n_hidden}" not in arrays:
@@ -392,6 +435,8 @@ def read_npz(path: str | os.PathLike[str]) -> NpzPolicyFile:
         obs_var=arrays.get("obs_var"),
         obs_clip=scalar("obs_clip", 10.0),
         obs_epsilon=scalar("obs_epsilon", 1e-8),
+        prior_starts=arrays.get("prior_starts"),
+        prior_weights=arrays.get("prior_weights"),
     )
 
 
@@ -428,6 +473,7 @@ def write_policy_npz(
     meta: Mapping[str, Any],
     entries: Mapping[str, NDArray[Any]] | None = None,
     extra: Mapping[str, NDArray[Any]] | None = None,
+    version: int | None = None,
 ) -> Path:
     """Write a weights-only policy ``.npz`` atomically: the one writer of policy files.
 
@@ -439,8 +485,7 @@ def write_policy_npz(
     path : path-like
         Destination (used as given: no suffix is added).
     fmt : str
-        :data:`NPZ_FORMAT` or :data:`SLOT_NPZ_FORMAT`; ``format_version`` is its
-        :data:`FORMAT_VERSIONS` entry.
+        :data:`NPZ_FORMAT` or :data:`SLOT_NPZ_FORMAT`.
     weights : mapping of str to ndarray
         The network's arrays, stored as given.
     env_id, algo : str
@@ -455,6 +500,9 @@ def write_policy_npz(
         ``n_hidden``, ``obs_dim``, ``n_actions``, ``output``).
     extra : mapping of str to ndarray, optional
         Optional entries after the header (the MLP's ``obs_mean`` ...).
+    version : int, optional
+        ``format_version``, one of the format's :data:`READ_VERSIONS`; default its
+        :data:`FORMAT_VERSIONS` entry.
 
     Returns
     -------
@@ -466,14 +514,21 @@ def write_policy_npz(
     TypeError
         If ``env_kwargs`` holds a value that is not JSON, naming its key.
     ValueError
-        If ``fmt`` is not a known format or ``entries`` are not the format's own header
-        entries.
+        If ``fmt`` is not a known format, ``version`` is not one of its versions or
+        ``entries`` are not the format's own header entries.
     """
     if fmt not in HEADER_ENTRIES:
         raise ValueError(f"fmt={fmt!r} is not a policy format (one of {sorted(HEADER_ENTRIES)})")
+    if version is None:
+        version = FORMAT_VERSIONS[fmt]
+    if version not in READ_VERSIONS[fmt]:
+        raise ValueError(
+            f"version={version!r} is not a version of format {fmt!r} (one of "
+            f"{list(READ_VERSIONS[fmt])})"
+        )
     header: dict[str, NDArray[Any]] = {
         "format": np.array(fmt),
-        "format_version": np.array(FORMAT_VERSIONS[fmt], dtype=np.int64),
+        "format_version": np.array(version, dtype=np.int64),
         "env_id": np.array(env_id),
         "env_kwargs_json": _json_entry(env_kwargs, "env_kwargs", fallback=False),
         "algo": np.array(algo),
@@ -505,8 +560,13 @@ def write_npz(
     env_kwargs: Mapping[str, Any],
     meta: Mapping[str, Any],
     normalisation: Mapping[str, NDArray[Any]] | None = None,
+    prior_starts: NDArray[Any] | None = None,
+    prior_weights: NDArray[Any] | None = None,
 ) -> Path:
-    """Write an ``attgym-mlp-policy`` v1 ``.npz`` atomically (:func:`write_policy_npz`).
+    """Write an ``attgym-mlp-policy`` ``.npz`` atomically (:func:`write_policy_npz`).
+
+    Version 1 (:data:`NPZ_FORMAT_VERSION`) without a logit prior, version 2
+    (:data:`NPZ_PRIOR_FORMAT_VERSION`) with one.
 
     Parameters
     ----------
@@ -523,12 +583,29 @@ def write_npz(
         :func:`write_policy_npz`).
     normalisation : mapping, optional
         ``obs_mean``, ``obs_var``, ``obs_clip``, ``obs_epsilon`` arrays.
+    prior_starts : ndarray of int, shape (k,), optional
+        Start of each logit-prior block in the raw observation (stored as int64).
+    prior_weights : ndarray, shape (k,), optional
+        Weight of each block (stored as given): the outputs are ``y + sum_j
+        prior_weights[j] * obs[prior_starts[j] : prior_starts[j] + n_actions]``. Give
+        both or neither.
 
     Returns
     -------
     pathlib.Path
         ``path``.
+
+    Raises
+    ------
+    ValueError
+        If only one of ``prior_starts`` and ``prior_weights`` is given.
     """
+    if (prior_starts is None) != (prior_weights is None):
+        raise ValueError("give both prior_starts and prior_weights, or neither")
+    if prior_starts is not None and np.asarray(prior_starts).dtype.kind not in "iu":
+        raise ValueError(
+            f"prior_starts must be integers, got dtype {np.asarray(prior_starts).dtype}"
+        )
     weights: dict[str, NDArray[Any]] = {}
     for m, (W, b) in enumerate(layers[:-1]):
         weights[f"W{m}"], weights[f"b{m}"] = W, b
@@ -540,6 +617,12 @@ def write_npz(
         "n_actions": np.array(int(layers[-1][0].shape[1]), dtype=np.int64),
         "output": np.array(output),
     }
+    extra = dict(normalisation or {})
+    version = NPZ_FORMAT_VERSION
+    if prior_starts is not None and prior_weights is not None:
+        extra["prior_starts"] = np.asarray(prior_starts, dtype=np.int64)
+        extra["prior_weights"] = np.asarray(prior_weights)
+        version = NPZ_PRIOR_FORMAT_VERSION
     return write_policy_npz(
         path,
         NPZ_FORMAT,
@@ -549,5 +632,6 @@ def write_npz(
         algo=algo,
         meta=meta,
         entries=entries,
-        extra=normalisation,
+        extra=extra,
+        version=version,
     )

@@ -58,7 +58,9 @@ def mlp_from_state_dict(
     ----------
     state_dict : mapping of str to array-like
         ``mlp_extractor.policy_net.<i>.weight/bias`` (Linear layers) and
-        ``action_net.weight/bias``; value and optimiser entries are ignored.
+        ``action_net.weight/bias``, and ``prior_index`` (k, n_actions) and
+        ``prior_weights`` (k,) for the logit prior of ``training.prior_policy``'s
+        ``PriorActorCriticPolicy``; value and optimiser entries are ignored.
     activation : {"tanh", "relu"}
         Activation of the hidden layers (not stored in the weights; SB3's default for
         PPO is tanh).
@@ -72,7 +74,8 @@ def mlp_from_state_dict(
     ------
     PolicyError
         If the actor has layers other than a flat MLP (a feature extractor with
-        parameters, shared layers) or the action head is missing.
+        parameters, shared layers), the action head is missing, or the prior's entries
+        are incomplete or not contiguous blocks.
     """
 
     def arr(v: Any) -> NDArray[Any]:
@@ -114,7 +117,41 @@ def mlp_from_state_dict(
         bs.append(lay["bias"])
     Ws.append(arr(state_dict["action_net.weight"]))
     bs.append(arr(state_dict["action_net.bias"]))
-    return MLPPolicy(Ws, bs, activation, name=name, algo="sb3")
+    starts, prior_w = _prior_from_state_dict(state_dict, int(Ws[-1].shape[0]), name)
+    return MLPPolicy(
+        Ws, bs, activation, name=name, algo="sb3", prior_starts=starts, prior_weights=prior_w
+    )
+
+
+def _prior_from_state_dict(
+    state_dict: Mapping[str, Any], n_actions: int, name: str
+) -> tuple[NDArray[np.int64] | None, NDArray[Any] | None]:
+    """``prior_starts`` and ``prior_weights`` of a state dict's logit prior (or two None).
+
+    ``prior_index`` holds each block's observation indices, (k, n_actions); every row
+    must be consecutive (``start + arange(n_actions)``).
+    """
+    have = [k for k in ("prior_index", "prior_weights") if k in state_dict]
+    if not have:
+        return None, None
+    if len(have) != 2:
+        raise PolicyError(
+            f"{name}: the weights hold {have} but not both prior_index and prior_weights"
+        )
+
+    def arr(v: Any) -> NDArray[Any]:
+        return np.asarray(v.detach().cpu().numpy() if hasattr(v, "detach") else v)
+
+    index, w = arr(state_dict["prior_index"]), arr(state_dict["prior_weights"])
+    if index.dtype.kind not in "iu" or index.shape != (w.size, n_actions):
+        raise PolicyError(
+            f"{name}: prior_index must be an integer array of shape ({w.size}, {n_actions}) "
+            f"(prior_weights' length, n_actions), got dtype {index.dtype} shape {index.shape}"
+        )
+    starts = index[:, 0].astype(np.int64)
+    if not np.array_equal(index, starts[:, None] + np.arange(index.shape[1])):
+        raise PolicyError(f"{name}: prior_index rows must be consecutive observation indices")
+    return starts, w
 
 
 def load_sb3_zip_weights(path: str | os.PathLike[str], activation: str = "tanh") -> MLPPolicy:

@@ -69,3 +69,32 @@ attgym/ConstrainedSlew-v1:
     violation: penalty          # the violation depth in the reward (1 unit a degree): from
                                 # scratch 97% feasible success on val at 2M against 87% with
                                 # violation: fail (no reward change; docs/learning.md)
+
+# attgym/ConstrainedSlew-v2 (v1 whose default observation adds each link's turn cosines
+# and its worst constraint margin along the segment): the v1 block's loop and networks,
+# the default observation, and the prior-logit actor (training/prior_policy.py): the
+# logits are the MLP's plus learned weights times the per-action blocks slot_progress,
+# slot_link_margin, slot_turn and slot_goal_turn (the progress weight starts at -3, the
+# others at 0). From scratch, no imitation, no reward wrapper (docs/learning.md).
+attgym/ConstrainedSlew-v2:
+  n_envs: 128
+  n_timesteps: !!float 1e6
+  policy: 'PriorPolicy'
+  n_steps: 16
+  batch_size: 256
+  n_epochs: 5
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: lin_3e-4
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, optimizer_kwargs=dict(fused=True))"
+  env_kwargs:
+    suite: train
+    suite_size: 3000
+    cost: C1
+    mask_visited: true
+    invalid_action: raise
+    violation: penalty          # the violation depth in the reward, 1 unit a degree

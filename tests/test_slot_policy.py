@@ -52,13 +52,15 @@ def observations(n: int, kw=KW, seed=1) -> tuple[np.ndarray, np.ndarray]:
         {"max_cones": 3},
         KW,
         {**KW, "feasibility_features": True},
+        {"turn_features": True, "link_margin_features": True},
+        {**KW, "feasibility_features": True, "link_margin_features": True},
     ],
 )
 def test_layout_partitions_the_observation(kw):
     lay = slot_layout(kw)
     full = observation_layout(
         kw.get("max_cones", 8), kw.get("turn_features", False), kw.get("rollout_features", False),
-        kw.get("feasibility_features", False),
+        kw.get("feasibility_features", False), kw.get("link_margin_features", False),
     )  # fmt: skip
     mask = np.arange(full["action_mask"].start, full["action_mask"].stop)
     every = np.concatenate([lay.ctx_idx, lay.slot_idx.ravel(), mask])
@@ -67,7 +69,7 @@ def test_layout_partitions_the_observation(kw):
         assert np.array_equal(lay.slot_idx[i], np.arange(full[b].start, full[b].stop))
     assert len(lay.blocks) == 1 + 2 * kw.get("turn_features", False) + 3 * kw.get(
         "rollout_features", False
-    ) + kw.get("feasibility_features", False)
+    ) + kw.get("feasibility_features", False) + kw.get("link_margin_features", False)
 
 
 def test_slot_directions():

@@ -144,3 +144,36 @@ def test_train_cli_runs_the_slot_policy_end_to_end(tmp_path):
     assert isinstance(load_policy(str(tmp_path / "policy.npz")), SlotPolicy)
     ckpts = sorted((tmp_path / "eval" / "policies").glob("policy_*.npz"))
     assert [p.name for p in ckpts] == ["policy_000000064.npz", "policy_000000128.npz"]
+
+
+def test_slot_policy_on_v2_reads_each_links_margin(tmp_path):
+    """On ``-v2`` the env's defaults (turn and link-margin blocks) reach the network and the
+    export, though the block's ``env_kwargs`` do not name them."""
+    from attgym.envs import ENV_ID_V2
+    from attgym.envs.observation import observation_layout
+
+    kw = {"suite": "train", "suite_size": 4}
+    venv = BatchedVecEnv(ENV_ID_V2, kw, 2)
+    model = build_model(
+        "maskable_ppo", venv, "SlotPolicy", {"n_steps": 8, "batch_size": 16, "n_epochs": 1},
+        seed=0, env_kwargs=kw,
+    )  # fmt: skip
+    scorer = model.policy.mlp_extractor
+    lay = observation_layout(8, True, False, False, True)
+    assert scorer.slot_idx.shape == (52, 4)
+    np.testing.assert_array_equal(
+        scorer.slot_idx[:, 3].numpy(),
+        np.arange(lay["slot_link_margin"].start, lay["slot_link_margin"].stop),
+    )
+    model.learn(16)
+    path = export_npz(model, tmp_path / "p.npz", env_id=ENV_ID_V2, env_kwargs=kw)
+    pol = load_policy(str(path))
+    assert pol.env_kwargs["link_margin_features"] and pol.env_kwargs["turn_features"]
+    obs = venv.reset()
+    with torch.no_grad():
+        s_torch = scorer.forward_actor(torch.as_tensor(obs)).numpy()
+    assert np.allclose(pol.scores(obs), s_torch, atol=1e-5)
+    # the margin block moves the scores: the network reads it
+    obs2 = obs.copy()
+    obs2[:, lay["slot_link_margin"]] = -obs2[:, lay["slot_link_margin"]] - 0.5
+    assert not np.allclose(pol.scores(obs2), pol.scores(obs))

@@ -20,6 +20,8 @@
 #            with each link's turn cosines and constraint margin) with the prior-logit
 #            actor (policy: PriorPolicy, training/prior_policy.py): the YAML's v2 block,
 #            3 seeds x 1M
+#   slot-v2  the v2 group's environment and YAML block with the SlotPolicy actor of the
+#            slot group (each link scored from its progress, turns and margin), 3 seeds x 1M
 #   shipped  the main agent with violation:fail (a violating arrival only fails), 3 seeds x 2M
 #   noop     PPO and DQN on the penalised no-op variant (no masks), 3 seeds x 1M each
 #   finetune MaskablePPO from the shipped policy's start (behaviour cloning of
@@ -34,7 +36,7 @@
 #            best-known then MaskablePPO, 5 seeds; DAgger, 3 seeds) and the 40k-step
 #            from-scratch ablations, curves in docs/results/learning/curves.*
 # Run from the repository root: sh training/learned_baselines.sh [GROUP ...] (default all);
-# SEEDS="0 1" limits the default-penalty, default-wide, penalty, slot, slot-default, v2, shipped, finetune and finetune-slot groups to those seeds (the curves use the finished runs).
+# SEEDS="0 1" limits the default-penalty, default-wide, penalty, slot, slot-default, v2, slot-v2, shipped, finetune and finetune-slot groups to those seeds (the curves use the finished runs).
 set -e
 PY=${PY:-.venv/bin/python}
 ENV=attgym/ConstrainedSlew-v1
@@ -65,7 +67,7 @@ dirs() {  # dirs PREFIX SEED...: the finished runs among runs/PREFIX_S0,runs/PRE
   for S in "$@"; do [ -f runs/${P}_$S/run.json ] && L="$L${L:+,}runs/${P}_$S"; done
   echo $L
 }
-GROUPS=${*:-default default-penalty default-wide turn penalty slot slot-default v2 shipped noop finetune finetune-slot shaping}
+GROUPS=${*:-default default-penalty default-wide turn penalty slot slot-default v2 slot-v2 shipped noop finetune finetune-slot shaping}
 for G in $GROUPS; do
   ENV=attgym/ConstrainedSlew-v1
   case $G in
@@ -124,6 +126,15 @@ for G in $GROUPS; do
     for S in ${SEEDS:-0 1 2}; do run runs/scratch_v2_$S $OUT maskable_ppo 1000000 $S; done
     $PY -m training.curves $BASE --out $OUT \
       --group "MaskablePPO from scratch, prior-logit actor, default observation (v2)=$(dirs scratch_v2 0 1 2)"
+    ;;
+  slot-v2)
+    ENV=attgym/ConstrainedSlew-v2
+    OUT=docs/results/learning/scratch-slot-v2
+    for S in ${SEEDS:-0 1 2}; do
+      run runs/scratch_slotv2_$S $OUT maskable_ppo 1000000 $S --hyperparams policy:SlotPolicy "$SLOT_NET"
+    done
+    $PY -m training.curves $BASE --out $OUT \
+      --group "MaskablePPO from scratch, SlotPolicy, default observation (v2)=$(dirs scratch_slotv2 0 1 2)"
     ;;
   shipped)
     OUT=docs/results/learning/scratch-shipped

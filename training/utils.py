@@ -301,7 +301,8 @@ def build_model(
         if policy == "SlotPolicy":
             from training.slot_policy import SlotActorCriticPolicy, with_observation
 
-            policy_obj, inject = SlotActorCriticPolicy, with_observation
+            policy_obj = SlotActorCriticPolicy
+            inject = functools.partial(with_observation, env=env)  # the env's defaults too
         else:
             from training.prior_policy import PriorActorCriticPolicy
             from training.prior_policy import with_observation as prior_observation

@@ -9,7 +9,7 @@ with the *same* weights, from that link's own features and the episode's context
   (attitudes, rates, wheels, inertia, cone rows, progress), encoded once,
   ``h_c = tanh(W_c c + b_c)`` (width ``Hc``);
 * per link ``a``: its entries of every per-slot block the observation has
-  (:data:`SLOT_BLOCKS`: progress, turns, rollout cost, rank and hints), and a fixed
+  (:data:`SLOT_BLOCKS`: progress, turns, rollout cost, rank, hints and link margin), and a fixed
   description of the slot, the unit lattice offset and whether it leads into the
   antipodal key (:func:`slot_directions`);
 * ``score_a = w_o . tanh(W_2 tanh(W_1 [x_a, d_a, h_c] + b_1) + b_2) + b_o``; the action is
@@ -69,6 +69,7 @@ SLOT_BLOCKS = (
     "slot_rollout_rank",
     "slot_rollout_best",
     "slot_rollout_feasible_best",
+    "slot_link_margin",
 )
 
 #: Names of the weight arrays, torch ``Linear`` layout (out, in).
@@ -127,6 +128,7 @@ def slot_layout(env_kwargs: Mapping[str, Any]) -> SlotLayout:
         bool(env_kwargs.get("turn_features", False)),
         bool(env_kwargs.get("rollout_features", False)),
         bool(env_kwargs.get("feasibility_features", False)),
+        bool(env_kwargs.get("link_margin_features", False)),
     )
     blocks = tuple(b for b in SLOT_BLOCKS if lay[b].stop > lay[b].start)
     D = max(s.stop for s in lay.values())

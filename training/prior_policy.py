@@ -426,6 +426,9 @@ def with_observation(
 ) -> dict[str, Any]:
     """``policy_kwargs`` with ``observation`` taken from ``env_kwargs`` if absent.
 
+    The layout both ``PriorPolicy`` and ``SlotPolicy`` are built for
+    (:func:`training.utils.build_model`).
+
     Parameters
     ----------
     policy_kwargs : mapping

@@ -10,7 +10,8 @@ an MLP over the whole observation. In a hyperparameter block::
     policy_kwargs: "dict(ctx_width=64, slot_arch=[32, 16], vf_arch=[256, 256])"
 
 (:func:`training.utils.build_model` resolves the name; the observation's layout comes
-from the block's ``env_kwargs`` and the environment's defaults, :func:`with_observation`).
+from the block's ``env_kwargs`` and the environment's defaults,
+:func:`training.prior_policy.with_observation`).
 ``training.export.export_npz`` writes the actor's weights as an ``attgym-slot-policy``
 ``.npz``.
 """
@@ -23,14 +24,13 @@ from typing import Any
 import numpy as np
 import torch
 from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
-from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from attgym.core.grid import N_SLOTS
 from attgym.policies.base import OBSERVATION_ENV_KWARGS
 from attgym.policies.slot import slot_directions, slot_layout
 
-__all__ = ["SlotActorCriticPolicy", "SlotScorer", "with_observation"]
+__all__ = ["SlotActorCriticPolicy", "SlotScorer"]
 
 
 class SlotScorer(nn.Module):
@@ -173,17 +173,3 @@ class SlotActorCriticPolicy(MaskableActorCriticPolicy):
         data = super()._get_constructor_parameters()
         data.update(self._slot_kwargs)
         return data
-
-
-def with_observation(
-    policy_kwargs: Mapping[str, Any], env_kwargs: Mapping[str, Any], env: VecEnv | None = None
-) -> dict[str, Any]:
-    """``policy_kwargs`` with ``observation`` taken from ``env_kwargs`` if absent.
-
-    As :func:`training.prior_policy.with_observation`: a layout argument absent from
-    ``env_kwargs`` is read from ``env``'s attributes (the environment's default, e.g.
-    ``link_margin_features`` of ``attgym/ConstrainedSlew-v2``).
-    """
-    from training.prior_policy import with_observation as _with_observation
-
-    return _with_observation(policy_kwargs, env_kwargs, env)

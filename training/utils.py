@@ -9,7 +9,6 @@ file names.
 from __future__ import annotations
 
 import base64
-import functools
 import inspect
 import json
 import os
@@ -287,8 +286,8 @@ def build_model(
     verbose : int
     env_kwargs : mapping, optional
         The environment's arguments: ``"SlotPolicy"`` and ``"PriorPolicy"`` read the
-        observation's layout from them (unless ``policy_kwargs`` has ``observation``;
-        ``"PriorPolicy"`` reads the layout arguments absent from them from ``env``).
+        observation's layout from them, and the layout arguments absent from them from
+        ``env`` (unless ``policy_kwargs`` has ``observation``).
 
     Returns
     -------
@@ -298,20 +297,15 @@ def build_model(
     if policy in ("SlotPolicy", "PriorPolicy"):
         if algo != "maskable_ppo":
             raise ValueError(f"policy {policy!r} is for maskable_ppo, not {algo!r}")
-        if policy == "SlotPolicy":
-            from training.slot_policy import SlotActorCriticPolicy, with_observation
+        from training.prior_policy import PriorActorCriticPolicy, with_observation
+        from training.slot_policy import SlotActorCriticPolicy
 
-            policy_obj = SlotActorCriticPolicy
-            inject = functools.partial(with_observation, env=env)  # the env's defaults too
-        else:
-            from training.prior_policy import PriorActorCriticPolicy
-            from training.prior_policy import with_observation as prior_observation
-
-            policy_obj = PriorActorCriticPolicy
-            inject = functools.partial(prior_observation, env=env)  # the env's defaults too
+        policy_obj = SlotActorCriticPolicy if policy == "SlotPolicy" else PriorActorCriticPolicy
         algo_kwargs = {
             **algo_kwargs,
-            "policy_kwargs": inject(algo_kwargs.get("policy_kwargs") or {}, env_kwargs or {}),
+            "policy_kwargs": with_observation(  # the env's defaults fill what env_kwargs omit
+                algo_kwargs.get("policy_kwargs") or {}, env_kwargs or {}, env
+            ),
         }
     return ALGOS[algo](
         policy_obj,

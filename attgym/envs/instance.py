@@ -37,7 +37,7 @@ from attgym.envs.observation import (
 )
 from attgym.envs.observation_kernels import link_margin_table, node_block
 from attgym.envs.transition import InstanceData, new_instance_data
-from attgym.model.certification import CurveChecker, pack_constraints
+from attgym.model.certification import CurveChecker
 from attgym.model.constraints import KeepOut
 from attgym.model.costs import CostModel
 from attgym.model.problem import problem_graph
@@ -146,6 +146,7 @@ class _Instance:
         self.Omega_ref = self.H_ref / sc.I_ws
         self.eta = eta
         self.cost_model = CostModel(scenario, eta=eta)
+        self._curve_checker: CurveChecker | None = None  # curve_checker, built on first use
         #: The step's model for a C1 reward: C1 and the state alone (the same bits).
         self.c1_model = CostModel(scenario, eta=eta, alone="C1")
         #: The direct start-goal path, shape (2, 3); its cost is fitted on first use
@@ -194,8 +195,8 @@ class _Instance:
         # link_margin_features: every link's worst margin along its straight MRP segment.
         self.link_margin = np.zeros((K if lay.margins else 0, N_SLOTS), dtype=np.float32)
         if lay.margins:
-            cons = self.scenario_constraints
-            cones = pack_constraints(cons) if cons else NO_CONES
+            # the checker's packed cones (it is built for every instance with constraints)
+            cones = self.curve_checker.cones if self.scenario_constraints else NO_CONES
             link_margin_table(
                 self.sigma, self.targets, REVERSE_SLOT, cones,
                 np.array(LINK_MARGIN_FRACTIONS), BOUNDARY_TOL,
@@ -215,7 +216,6 @@ class _Instance:
         self.rollout_models: dict[int, CostModel] = {}
         #: Certified check of the rollout completions (v1's feasibility_features), or None.
         self.rollout_checker: CurveChecker | None = None
-        self._curve_checker: CurveChecker | None = None
         self._data: InstanceData | None = None
         if lay.feasible and scenario.constraints:
             self.rollout_checker = self.curve_checker
